@@ -1,0 +1,33 @@
+cmake_minimum_required(VERSION 3.25)
+project(srd VERSION 0.1.0 LANGUAGES CXX)
+
+# srd — Symmetry Robust Descriptor for non-rigid shape matching. GPL-3.0-or-later (see LICENSE):
+# CHOLMOD's Supernodal module is GPL-2+, CGAL's shortest paths GPL-3+.
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+
+# The SHREC'07 data is read in place, never copied: tests and benchmarks skip when it is absent.
+set(SRD_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Folder holding shrec07/")
+option(SRD_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(SRD_BUILD_BENCHMARKS "Build the Google Benchmark programs (not part of ctest)" ON)
+
+add_compile_options(-Wall -Wextra)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(CHOLMOD REQUIRED)
+find_package(TBB REQUIRED)
+find_package(nlohmann_json REQUIRED)
+
+add_subdirectory(core)
+add_subdirectory(client)
+if(SRD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

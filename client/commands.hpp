@@ -1,0 +1,11 @@
+#pragma once
+// The srd subcommands. Each registers itself on the CLI11 app; the action it sets runs after
+// parsing and throws srd::Error on bad input (main maps it to an exit code once).
+
+#include <CLI/CLI.hpp>
+
+namespace srd::cli {
+
+void add_offline_commands(CLI::App& app);  // info, descriptor, fields
+
+}  // namespace srd::cli

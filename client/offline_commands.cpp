@@ -1,0 +1,248 @@
+// srd info / descriptor / fields: commands on mesh files, no server.
+
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "client/commands.hpp"
+#include "core/error.hpp"
+#include "core/grounded_laplacian.hpp"
+#include "core/harmonic.hpp"
+#include "core/laplacian.hpp"
+#include "core/mesh_check.hpp"
+#include "core/mesh_io.hpp"
+#include "core/srd.hpp"
+
+namespace srd::cli {
+namespace {
+
+using json = nlohmann::ordered_json;
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+void print_json(const json& j) { std::printf("%s\n", j.dump(2).c_str()); }
+
+json report_json(const MeshReport& r) {
+  return json{{"input_vertices", r.input_vertices},
+              {"input_faces", r.input_faces},
+              {"vertices", r.vertices},
+              {"faces", r.faces},
+              {"area", r.input_area},
+              {"components", r.components},
+              {"boundary_loops", r.boundary_loops},
+              {"euler_characteristic", r.euler_characteristic},
+              {"genus", r.genus},
+              {"manifold", r.manifold},
+              {"orientable", r.orientable},
+              {"closed", r.closed},
+              {"flipped_orientation", r.flipped_orientation},
+              {"repairs", r.repairs},
+              {"warnings", r.warnings}};
+}
+
+// A mesh read and prepared, with the time each took.
+struct LoadedMesh {
+  PreparedMesh prepared;
+  double load_ms = 0, prepare_ms = 0;
+};
+
+LoadedMesh load(const std::string& path) {
+  LoadedMesh out;
+  auto start = Clock::now();
+  const Mesh input = read_mesh(path);
+  out.load_ms = ms_since(start);
+  start = Clock::now();
+  out.prepared = prepare_mesh(input);
+  out.prepare_ms = ms_since(start);
+  return out;
+}
+
+// The prepared-mesh ids of a tuple of input vertex ids.
+std::array<int, 4> mesh_tuple(const PreparedMesh& prepared, const std::vector<int>& tuple) {
+  if (tuple.size() != 4)
+    throw invalid_argument("--tuple needs 4 vertex ids a,b,c,d, got " + std::to_string(tuple.size()));
+  std::array<int, 4> out{};
+  for (int i = 0; i < 4; ++i) out[i] = prepared.to_mesh_vertex(tuple[i]);
+  for (int i = 0; i < 4; ++i)
+    for (int j = i + 1; j < 4; ++j)
+      if (out[i] == out[j])
+        throw invalid_argument("tuple vertices " + std::to_string(tuple[i]) + " and " +
+                               std::to_string(tuple[j]) + " are the same point");
+  return out;
+}
+
+// The fields of one tuple: the grounded factorization, the harmonic fields and their pair
+// gradients, timed stage by stage.
+struct TupleFields {
+  std::unique_ptr<GroundedLaplacian> poisson;
+  std::unique_ptr<HarmonicFields> harmonic;
+  std::unique_ptr<PairGradients> gradients;
+  json timings_ms;
+};
+
+TupleFields tuple_fields(const Mesh& mesh, const std::array<int, 4>& tuple, const SrdOptions& options) {
+  TupleFields out;
+  auto start = Clock::now();
+  const SparseMatrix L = cotangent_laplacian(mesh);
+  out.timings_ms["laplacian"] = ms_since(start);
+  start = Clock::now();
+  out.poisson = std::make_unique<GroundedLaplacian>(L, tuple[0]);
+  out.timings_ms["factorization"] = ms_since(start);
+  start = Clock::now();
+  out.harmonic = std::make_unique<HarmonicFields>(*out.poisson, std::vector<int>(tuple.begin(), tuple.end()));
+  out.timings_ms["harmonic_fields"] = ms_since(start);
+  start = Clock::now();
+  out.gradients = std::make_unique<PairGradients>(mesh, *out.harmonic, options);
+  out.timings_ms["gradients"] = ms_since(start);
+  return out;
+}
+
+json matrix_row_major(const Eigen::MatrixXd& m) {
+  json values = json::array();
+  for (Eigen::Index i = 0; i < m.rows(); ++i)
+    for (Eigen::Index j = 0; j < m.cols(); ++j) values.push_back(m(i, j));
+  return values;
+}
+
+// Blue (−π) through white (0) to red (π), as the paper's Figure 1(d); faces left out are grey.
+Eigen::Matrix<unsigned char, Eigen::Dynamic, 3> angle_colors(const Eigen::VectorXd& theta) {
+  Eigen::Matrix<unsigned char, Eigen::Dynamic, 3> colors(theta.size(), 3);
+  for (Eigen::Index f = 0; f < theta.size(); ++f) {
+    if (std::isnan(theta[f])) {
+      colors.row(f) << 128, 128, 128;
+      continue;
+    }
+    const double s = theta[f] / std::numbers::pi;  // [−1, 1]
+    const double r = s > 0 ? 1.0 : 1.0 + s, b = s < 0 ? 1.0 : 1.0 - s, g = 1.0 - std::abs(s);
+    colors.row(f) << static_cast<unsigned char>(std::lround(255 * r)),
+        static_cast<unsigned char>(std::lround(255 * g)),
+        static_cast<unsigned char>(std::lround(255 * b));
+  }
+  return colors;
+}
+
+// The prepared mesh back in input coordinates, so that files line up with the input mesh.
+Mesh in_input_coordinates(const PreparedMesh& prepared) {
+  Mesh out = prepared.mesh;
+  out.vertices = (out.vertices / prepared.scale).rowwise() + prepared.centroid.transpose();
+  return out;
+}
+
+struct TupleArgs {
+  std::string mesh;
+  std::vector<int> tuple;
+  int bins = SrdOptions{}.bins;
+  double threshold = SrdOptions{}.gradient_threshold;
+};
+
+void add_tuple_options(CLI::App* cmd, TupleArgs& args) {
+  cmd->add_option("MESH", args.mesh, "mesh file (.off, .obj, .ply)")->required();
+  cmd->add_option("--tuple", args.tuple, "four 0-based vertex ids of the input file: a,b,c,d")
+      ->required()->delimiter(',')->expected(4);
+  cmd->add_option("--bins", args.bins, "histogram bins k per angle (even)")->capture_default_str();
+  cmd->add_option("--gradient-threshold", args.threshold,
+                  "leave out faces whose gradient is below this fraction of the field's median")
+      ->capture_default_str();
+}
+
+void run_info(const std::string& path) {
+  const LoadedMesh loaded = load(path);
+  json out = {{"mesh", path}};
+  out.update(report_json(loaded.prepared.report));
+  out["timings_ms"] = {{"load", loaded.load_ms}, {"prepare", loaded.prepare_ms}};
+  print_json(out);
+}
+
+void run_descriptor(const TupleArgs& args, const std::string& metric_name) {
+  const SrdMetric metric = parse_srd_metric(metric_name);
+  const SrdOptions options{args.bins, args.threshold};
+  validate(options);
+  const LoadedMesh loaded = load(args.mesh);
+  const std::array<int, 4> tuple = mesh_tuple(loaded.prepared, args.tuple);
+  TupleFields fields = tuple_fields(loaded.prepared.mesh, tuple, options);
+  auto start = Clock::now();
+  const Descriptor d = fields.gradients->descriptor(0, 1, 2, 3);
+  fields.timings_ms["descriptor"] = ms_since(start);
+  json timings = {{"load", loaded.load_ms}, {"prepare", loaded.prepare_ms}};
+  timings.update(fields.timings_ms);
+  print_json(json{{"mesh", args.mesh},
+                  {"tuple", args.tuple},
+                  {"bins", args.bins},
+                  {"metric", srd_metric_name(metric)},
+                  {"srd", matrix_row_major(d.histogram)},
+                  {"sum", d.histogram.sum()},
+                  // How far the tuple is from its own mirror image: 0 for a tuple whose
+                  // configuration is mirror-symmetric, large for a chiral one.
+                  {"distance_to_mirror", descriptor_distance(d.histogram, mirrored_descriptor(d.histogram), metric)},
+                  {"faces", loaded.prepared.mesh.num_faces()},
+                  {"faces_left_out", d.faces_left_out},
+                  {"repairs", loaded.prepared.report.repairs},
+                  {"warnings", loaded.prepared.report.warnings},
+                  {"timings_ms", timings}});
+}
+
+void run_fields(const TupleArgs& args, const std::string& out_path) {
+  const SrdOptions options{args.bins, args.threshold};
+  validate(options);
+  const LoadedMesh loaded = load(args.mesh);
+  const std::array<int, 4> tuple = mesh_tuple(loaded.prepared, args.tuple);
+  const TupleFields fields = tuple_fields(loaded.prepared.mesh, tuple, options);
+  // Field 1: A[(a,b),(c,d)]; field 2: A[(a,c),(b,d)] (DESIGN §3).
+  const Eigen::VectorXd theta1 = fields.gradients->angle_field(0, 1, 2, 3);
+  const Eigen::VectorXd theta2 = fields.gradients->angle_field(0, 2, 1, 3);
+  const Mesh mesh = in_input_coordinates(loaded.prepared);
+  const std::filesystem::path first(out_path);
+  std::filesystem::path second = first;
+  second.replace_filename(first.stem().string() + ".field2" + first.extension().string());
+  const std::pair<std::filesystem::path, const Eigen::VectorXd*> outputs[] = {{first, &theta1},
+                                                                               {second, &theta2}};
+  for (const auto& [path, theta] : outputs) {
+    PlyProperties properties;
+    properties.face_colors = angle_colors(*theta);
+    properties.face_scalars = {{"theta1", theta1}, {"theta2", theta2}};
+    write_ply(path.string(), mesh, properties);
+  }
+  print_json(json{{"mesh", args.mesh},
+                  {"tuple", args.tuple},
+                  {"field1", {{"pairs", "(a,b),(c,d)"}, {"ply", first.string()}}},
+                  {"field2", {{"pairs", "(a,c),(b,d)"}, {"ply", second.string()}}},
+                  {"faces", mesh.num_faces()},
+                  {"timings_ms", fields.timings_ms}});
+}
+
+}  // namespace
+
+void add_offline_commands(CLI::App& app) {
+  auto* info = app.add_subcommand("info", "validate a mesh and print what was found and repaired (JSON)");
+  auto info_path = std::make_shared<std::string>();
+  info->add_option("MESH", *info_path, "mesh file (.off, .obj, .ply)")->required();
+  info->callback([info_path] { run_info(*info_path); });
+
+  auto* descriptor = app.add_subcommand("descriptor", "the SRD of one 4-tuple of vertices (JSON)");
+  auto d_args = std::make_shared<TupleArgs>();
+  auto metric = std::make_shared<std::string>("l1");
+  add_tuple_options(descriptor, *d_args);
+  descriptor->add_option("--metric", *metric, "distance for distance_to_mirror: l1, l2, chi2")
+      ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
+  descriptor->callback([d_args, metric] { run_descriptor(*d_args, *metric); });
+
+  auto* fields = app.add_subcommand("fields", "write the two signed angle fields of a tuple as coloured PLY");
+  auto f_args = std::make_shared<TupleArgs>();
+  auto out = std::make_shared<std::string>();
+  add_tuple_options(fields, *f_args);
+  fields->add_option("--out", *out, "PLY for field 1; field 2 goes beside it as NAME.field2.ply")->required();
+  fields->callback([f_args, out] { run_fields(*f_args, *out); });
+}
+
+}  // namespace srd::cli

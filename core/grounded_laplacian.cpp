@@ -1,0 +1,52 @@
+#include "core/grounded_laplacian.hpp"
+
+#include <string>
+
+#include "core/error.hpp"
+
+namespace srd {
+
+namespace {
+int checked_ground(const SparseMatrix& L, int ground) {
+  if (ground < 0 || ground >= L.rows())
+    throw invalid_argument("ground vertex " + std::to_string(ground) + " is out of range (" +
+                           std::to_string(L.rows()) + " vertices)");
+  return ground;
+}
+}  // namespace
+
+GroundedLaplacian::GroundedLaplacian(const SparseMatrix& L, int ground,
+                                     const CholeskyOptions& options)
+    : ground_(checked_ground(L, ground)),
+      num_vertices_(static_cast<int>(L.rows())),
+      factor_(remove_row_column(L, ground_), options) {}
+
+Eigen::MatrixXd GroundedLaplacian::solve(const Eigen::MatrixXd& B) const {
+  const int n = num_vertices_, r = ground_;
+  if (B.rows() != n)
+    throw invalid_argument("right-hand side has " + std::to_string(B.rows()) + " rows, mesh has " +
+                           std::to_string(n) + " vertices");
+  Eigen::MatrixXd reduced(n - 1, B.cols());
+  reduced.topRows(r) = B.topRows(r);
+  reduced.bottomRows(n - 1 - r) = B.bottomRows(n - 1 - r);
+  const Eigen::MatrixXd x = factor_.solve(reduced);
+  Eigen::MatrixXd X(n, B.cols());
+  X.topRows(r) = x.topRows(r);
+  X.row(r).setZero();
+  X.bottomRows(n - 1 - r) = x.bottomRows(n - 1 - r);
+  return X;
+}
+
+Eigen::MatrixXd GroundedLaplacian::unit_solves(const std::vector<int>& sources) const {
+  Eigen::MatrixXd B = Eigen::MatrixXd::Zero(num_vertices_, static_cast<Eigen::Index>(sources.size()));
+  for (size_t c = 0; c < sources.size(); ++c) {
+    const int s = sources[c];
+    if (s < 0 || s >= num_vertices_)
+      throw invalid_argument("source vertex " + std::to_string(s) + " is out of range (" +
+                             std::to_string(num_vertices_) + " vertices)");
+    B(s, static_cast<Eigen::Index>(c)) = 1.0;  // row r is dropped: the column for s = r is 0
+  }
+  return solve(B);
+}
+
+}  // namespace srd

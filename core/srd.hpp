@@ -1,0 +1,104 @@
+#pragma once
+// Gradient fields, signed angle fields and the Symmetry Robust Descriptor (paper §3-4,
+// DESIGN §2-3).
+//
+// Tuple (a, b, c, d): field 1 is the signed angle between ∇f_ab and ∇f_cd, field 2 between
+// ∇f_ac and ∇f_bd (the paper's "switching of the second and third points"). The SRD is the
+// k × k joint histogram of (θ1, θ2) over faces, area-weighted, normalised to sum 1 over the
+// faces kept; row = field-1 bin. Reflecting the surface negates both angles, so a mirrored
+// shape's SRD at the corresponding tuple is H[k−1−i][k−1−j].
+
+#include <array>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/harmonic.hpp"
+#include "core/laplacian.hpp"
+#include "core/mesh.hpp"
+
+namespace srd {
+
+using FaceVectors = Eigen::Matrix<double, Eigen::Dynamic, 3>;  // one 3-vector per face
+
+enum class SrdMetric { kL1, kL2, kChiSquared };
+SrdMetric parse_srd_metric(std::string_view name);  // "l1", "l2", "chi2"; throws otherwise
+const char* srd_metric_name(SrdMetric metric);
+
+struct SrdOptions {
+  int bins = 6;  // k, even (DESIGN §3: the mirror rule needs a bin edge at 0)
+  // A face is left out of a histogram when any of the four gradients its two angles use is
+  // shorter than this fraction of that pair field's median |∇f| (DESIGN §2). Gradients vanish on
+  // limbs without a source and at saddles, where their direction is noise. Measured in
+  // tests/srd_test.cpp (SignedAngle.ThresholdEffect).
+  double gradient_threshold = 1e-3;
+};
+void validate(const SrdOptions& options);  // throws kInvalidArgument for odd or small k
+
+// The per-face gradient operator G (3F × V): rows 3f..3f+2 hold ∇f on face f,
+// ∇f = (1 / 2A) Σ_i f_i (n × e_i), e_i the edge opposite vertex i, counter-clockwise.
+SparseMatrix gradient_operator(const Mesh& mesh);
+FaceVectors face_gradients(const Mesh& mesh, const Eigen::VectorXd& f);
+
+// θ_i = atan2(dot(cross(a_i, b_i), n_i), dot(a_i, b_i)) ∈ (−π, π]: the paper's eq. 2-3,
+// computed stably. Inputs need not be unit length.
+double signed_angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& n);
+Eigen::VectorXd signed_angle_field(const FaceVectors& a, const FaceVectors& b,
+                                   const FaceVectors& normals);
+
+// bin(θ) = min(k − 1, floor((θ + π) / (2π / k))), clamped to [0, k − 1].
+int angle_bin(double theta, int bins);
+
+struct Descriptor {
+  Eigen::MatrixXd histogram;  // k × k, sums to 1 (all zero if every face was left out)
+  int faces_left_out = 0;
+};
+
+Eigen::MatrixXd mirrored_descriptor(const Eigen::MatrixXd& histogram);
+// L1: Σ|a − b|; L2: sqrt(Σ(a − b)²); chi-squared: ½ Σ (a − b)² / (a + b), empty bins skipped.
+double descriptor_distance(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, SrdMetric metric);
+
+// Everything the SRDs of one source set need, computed once: the face normals and areas, and
+// the unit gradient of f_pq for every pair of sources with its keep mask. ∇f_pq is a positive
+// multiple of ∇g_q − ∇g_p (DESIGN §2), so one sparse product G · green serves all pairs.
+class PairGradients {
+ public:
+  PairGradients(const Mesh& mesh, const HarmonicFields& fields, const SrdOptions& options = {});
+
+  // Signed angle between ∇f_ab and ∇f_cd per face (a, b, c, d: positions in the source set);
+  // NaN where the face is left out.
+  Eigen::VectorXd angle_field(int a, int b, int c, int d) const;
+
+  // The SRD of the tuple (a, b, c, d) of source positions.
+  Descriptor descriptor(int a, int b, int c, int d) const;
+
+  // Unit gradient of f_ab on every face (zero rows where |∇f| is 0).
+  FaceVectors unit_gradient(int a, int b) const;
+  bool kept(int a, int b, int face) const;
+
+  int num_sources() const { return num_sources_; }
+  const SrdOptions& options() const { return options_; }
+  const Eigen::VectorXd& areas() const { return areas_; }
+  const FaceVectors& normals() const { return normals_; }
+
+ private:
+  int pair_index(int a, int b) const;  // a < b
+  int num_sources_;
+  SrdOptions options_;
+  Eigen::VectorXd areas_;
+  FaceVectors normals_;
+  std::vector<FaceVectors> unit_;          // per pair a < b: unit ∇f_ab
+  std::vector<std::vector<char>> keep_;    // per pair a < b: gradient above threshold
+};
+
+}  // namespace srd
+
+namespace srd {
+
+// One-shot: the SRD of one tuple of vertex ids on a prepared (normalised, oriented) mesh, with
+// its own factorization. The classes above are the way to compute many.
+Descriptor tuple_descriptor(const Mesh& mesh, const std::array<int, 4>& tuple,
+                            const SrdOptions& options = {});
+
+}  // namespace srd

@@ -1,0 +1,35 @@
+#pragma once
+// Shared fixtures of the test suites: generated meshes, prepared (normalised, outward) the way
+// the pipeline sees them, and the SHREC'07 data when it is present.
+
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "core/mesh_check.hpp"
+#include "core/shapes.hpp"
+
+namespace srd::testing {
+
+inline Mesh normalised(const Mesh& mesh) { return prepare_mesh(mesh).mesh; }
+
+// A humanoid normalised to area 1, landmarks unchanged (prepare keeps ids of a clean mesh).
+inline Humanoid normalised(Humanoid h) {
+  h.mesh = normalised(h.mesh);
+  return h;
+}
+
+inline std::string shrec_mesh(int id) {
+  return std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(id) + ".off";
+}
+
+inline bool have_shrec() { return std::filesystem::exists(shrec_mesh(1)); }
+
+#define SRD_REQUIRE_SHREC()                                                              \
+  do {                                                                                   \
+    if (!::srd::testing::have_shrec()) GTEST_SKIP() << "SHREC'07 data not found under " \
+                                                    << SRD_DATA_DIR;                     \
+  } while (0)
+
+}  // namespace srd::testing
