@@ -6,6 +6,6 @@
 
 namespace srd::cli {
 
-void add_offline_commands(CLI::App& app);  // info, descriptor, fields
+void add_offline_commands(CLI::App& app);  // info, descriptor, fields, generate
 
 }  // namespace srd::cli

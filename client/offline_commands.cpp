@@ -19,6 +19,7 @@
 #include "core/laplacian.hpp"
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
+#include "core/shapes.hpp"
 #include "core/srd.hpp"
 
 namespace srd::cli {
@@ -221,6 +222,53 @@ void run_fields(const TupleArgs& args, const std::string& out_path) {
                   {"timings_ms", fields.timings_ms}});
 }
 
+struct GenerateArgs {
+  std::string shape = "humanoid";
+  std::string out;
+  int subdivisions = 3;
+  std::vector<double> pose;  // shoulders, elbows, hips, knees (left, right each), neck
+  bool mirror = false;
+};
+
+// The project's ground truth as files: a shape, and for the humanoid its landmark vertex ids.
+void run_generate(const GenerateArgs& args) {
+  json out = {{"shape", args.shape}, {"out", args.out}};
+  Mesh mesh;
+  if (args.shape == "humanoid") {
+    HumanoidOptions options;
+    options.subdivisions = args.subdivisions;
+    if (!args.pose.empty()) {
+      if (args.pose.size() != 9)
+        throw invalid_argument("--pose needs 9 angles (radians): left/right shoulder, left/right "
+                               "elbow, left/right hip, left/right knee, neck; got " +
+                               std::to_string(args.pose.size()));
+      HumanoidPose& p = options.pose;
+      double* fields[] = {&p.left_shoulder, &p.right_shoulder, &p.left_elbow, &p.right_elbow,
+                          &p.left_hip, &p.right_hip, &p.left_knee, &p.right_knee, &p.neck};
+      for (int i = 0; i < 9; ++i) *fields[i] = args.pose[i];
+    }
+    Humanoid h = humanoid(options);
+    if (args.mirror) h = mirrored(h);
+    mesh = h.mesh;
+    json landmarks;
+    for (int l = 0; l < kNumLandmarks; ++l)
+      landmarks[landmark_name(static_cast<Landmark>(l))] = h.landmarks[l];
+    out["landmarks"] = landmarks;
+  } else if (args.shape == "sphere") {
+    mesh = icosphere(args.subdivisions);
+  } else if (args.shape == "torus") {
+    const int n = 16 << std::max(0, args.subdivisions - 1);
+    mesh = torus(2 * n, n);
+  } else {
+    throw invalid_argument("unknown shape '" + args.shape + "' (humanoid, sphere, torus)");
+  }
+  if (args.mirror && args.shape != "humanoid") mesh = mirrored(mesh);
+  write_ply(args.out, mesh);
+  out["vertices"] = mesh.num_vertices();
+  out["faces"] = mesh.num_faces();
+  print_json(out);
+}
+
 }  // namespace
 
 void add_offline_commands(CLI::App& app) {
@@ -243,6 +291,17 @@ void add_offline_commands(CLI::App& app) {
   add_tuple_options(fields, *f_args);
   fields->add_option("--out", *out, "PLY for field 1; field 2 goes beside it as NAME.field2.ply")->required();
   fields->callback([f_args, out] { run_fields(*f_args, *out); });
+
+  auto* generate = app.add_subcommand("generate", "write a generated shape (the project's ground truth) as PLY");
+  auto g_args = std::make_shared<GenerateArgs>();
+  generate->add_option("SHAPE", g_args->shape, "humanoid, sphere or torus")
+      ->check(CLI::IsMember({"humanoid", "sphere", "torus"}))->required();
+  generate->add_option("--out", g_args->out, "output PLY file")->required();
+  generate->add_option("--subdivisions", g_args->subdivisions, "resolution level")->capture_default_str();
+  generate->add_option("--pose", g_args->pose,
+                       "humanoid joint angles in radians: ls,rs,le,re,lh,rh,lk,rk,neck")->delimiter(',');
+  generate->add_flag("--mirror", g_args->mirror, "mirror it (x -> -x); the humanoid's labels swap sides");
+  generate->callback([g_args] { run_generate(*g_args); });
 }
 
 }  // namespace srd::cli

@@ -65,6 +65,9 @@ Cholesky::Cholesky(const Eigen::SparseMatrix<double>& A, const CholeskyOptions& 
     case CholeskyMethod::kSupernodal: c.supernodal = CHOLMOD_SUPERNODAL; break;
   }
   c.quick_return_if_not_posdef = 1;
+  // LLᵀ also in simplicial mode: CHOLMOD's simplicial LDLᵀ accepts indefinite matrices (it only
+  // stops at a zero pivot), and an indefinite matrix here is a bug upstream that must surface.
+  c.final_ll = 1;
   c.print = 0;
   cholmod_sparse view = view_lower(*input);
   state_->n = static_cast<int>(A.rows());

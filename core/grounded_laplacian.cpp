@@ -1,16 +1,46 @@
 #include "core/grounded_laplacian.hpp"
 
 #include <string>
+#include <vector>
 
 #include "core/error.hpp"
 
 namespace srd {
 
 namespace {
+// L_r is SPD exactly when the mesh graph is connected. Check it on the pattern first: a
+// disconnected mesh leaves a singular block whose last pivot is rounding noise of either sign,
+// which a factorization alone cannot be trusted to report.
+int connected_components(const SparseMatrix& L) {
+  const int n = static_cast<int>(L.rows());
+  std::vector<int> label(n, -1), stack;
+  int components = 0;
+  for (int start = 0; start < n; ++start) {
+    if (label[start] >= 0) continue;
+    label[start] = components;
+    stack.push_back(start);
+    while (!stack.empty()) {
+      const int v = stack.back();
+      stack.pop_back();
+      for (SparseMatrix::InnerIterator it(L, v); it; ++it)
+        if (label[it.row()] < 0 && it.value() != 0) {
+          label[it.row()] = components;
+          stack.push_back(static_cast<int>(it.row()));
+        }
+    }
+    ++components;
+  }
+  return components;
+}
+
 int checked_ground(const SparseMatrix& L, int ground) {
   if (ground < 0 || ground >= L.rows())
     throw invalid_argument("ground vertex " + std::to_string(ground) + " is out of range (" +
                            std::to_string(L.rows()) + " vertices)");
+  if (const int components = connected_components(L); components != 1)
+    throw Error(ErrorKind::kNotPositiveDefinite,
+                "the grounded Laplacian is singular: the mesh has " + std::to_string(components) +
+                    " connected components (keep one, e.g. with prepare_mesh)");
   return ground;
 }
 }  // namespace

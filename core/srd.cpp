@@ -78,6 +78,8 @@ Eigen::VectorXd signed_angle_field(const FaceVectors& a, const FaceVectors& b,
   return theta;
 }
 
+int n_choose_4(int n) { return n < 4 ? 0 : n * (n - 1) * (n - 2) * (n - 3) / 24; }
+
 int angle_bin(double theta, int bins) {
   const double width = 2.0 * std::numbers::pi / bins;
   const int bin = static_cast<int>(std::floor((theta + std::numbers::pi) / width));
@@ -146,10 +148,14 @@ int PairGradients::pair_index(int a, int b) const {
   return a * (2 * num_sources_ - a - 1) / 2 + (b - a - 1);
 }
 
-FaceVectors PairGradients::unit_gradient(int a, int b) const {
+void PairGradients::check_pair(int a, int b) const {
   if (a == b || a < 0 || b < 0 || a >= num_sources_ || b >= num_sources_)
     throw invalid_argument("pair (" + std::to_string(a) + ", " + std::to_string(b) +
-                           ") is not a pair of distinct sources");
+                           ") is not a pair of distinct sources of " + std::to_string(num_sources_));
+}
+
+FaceVectors PairGradients::unit_gradient(int a, int b) const {
+  check_pair(a, b);
   return a < b ? unit_[pair_index(a, b)] : FaceVectors(-unit_[pair_index(b, a)]);
 }
 
@@ -158,10 +164,20 @@ bool PairGradients::kept(int a, int b, int face) const {
 }
 
 Eigen::VectorXd PairGradients::angle_field(int a, int b, int c, int d) const {
-  const FaceVectors ab = unit_gradient(a, b), cd = unit_gradient(c, d);
-  Eigen::VectorXd theta = signed_angle_field(ab, cd, normals_);
+  check_pair(a, b);
+  check_pair(c, d);
+  // Read the stored a < b fields in place; a reversed pair is a negated gradient.
+  const FaceVectors& ab = unit_[a < b ? pair_index(a, b) : pair_index(b, a)];
+  const FaceVectors& cd = unit_[c < d ? pair_index(c, d) : pair_index(d, c)];
+  const std::vector<char>& keep_ab = keep_[a < b ? pair_index(a, b) : pair_index(b, a)];
+  const std::vector<char>& keep_cd = keep_[c < d ? pair_index(c, d) : pair_index(d, c)];
+  const double sign_ab = a < b ? 1.0 : -1.0, sign_cd = c < d ? 1.0 : -1.0;
+  Eigen::VectorXd theta(ab.rows());
   for (Eigen::Index f = 0; f < theta.size(); ++f)
-    if (!kept(a, b, f) || !kept(c, d, f)) theta[f] = std::numeric_limits<double>::quiet_NaN();
+    theta[f] = keep_ab[f] && keep_cd[f]
+                   ? signed_angle(sign_ab * ab.row(f).transpose(), sign_cd * cd.row(f).transpose(),
+                                  normals_.row(f))
+                   : std::numeric_limits<double>::quiet_NaN();
   return theta;
 }
 
@@ -192,6 +208,133 @@ Descriptor tuple_descriptor(const Mesh& mesh, const std::array<int, 4>& tuple,
   const GroundedLaplacian poisson(cotangent_laplacian(mesh), tuple[0]);
   const HarmonicFields fields(poisson, {tuple.begin(), tuple.end()});
   return PairGradients(mesh, fields, options).descriptor(0, 1, 2, 3);
+}
+
+}  // namespace srd
+
+namespace srd {
+
+namespace {
+
+// Partition of a 4-subset {p0<p1<p2<p3} by the partner of p0: p1 → A (0), p2 → B (1), p3 → C (2).
+// Base histograms of a subset: (A,B) = 0, (A,C) = 1, (B,C) = 2.
+int base_index(int x, int y) { return x + y - 1; }  // x < y ∈ {0, 1, 2}
+
+// How the tuple's angle field angle(∇f_uv, ∇f_xy) relates to its partition's base field.
+struct FieldMap {
+  int partition = 0;
+  bool negate = false;  // pairs in the other order
+  bool shift = false;   // an odd number of reversed pairs: + π
+};
+
+FieldMap field_map(const std::array<int, 4>& sorted, int u, int v, int x, int y) {
+  const int p0 = sorted[0];
+  FieldMap m;
+  const bool p0_first = (u == p0 || v == p0);
+  const int partner = p0_first ? (u == p0 ? v : u) : (x == p0 ? y : x);
+  m.partition = partner == sorted[1] ? 0 : partner == sorted[2] ? 1 : 2;
+  m.negate = !p0_first;
+  // The p0 pair is canonical as (p0, w); the other pair as (smaller, larger).
+  const bool p0_pair_reversed = p0_first ? (v == p0) : (y == p0);
+  const bool other_reversed = p0_first ? (x > y) : (u > v);
+  m.shift = p0_pair_reversed != other_reversed;
+  return m;
+}
+
+int map_bin(int bin, const FieldMap& m, int k) {
+  if (m.negate) bin = k - 1 - bin;
+  if (m.shift) bin = (bin + k / 2) % k;
+  return bin;
+}
+
+}  // namespace
+
+TupleDescriptors::TupleDescriptors(int num_points, int bins, std::vector<float> histograms)
+    : num_points_(num_points), bins_(bins), histograms_(std::move(histograms)) {
+  if (num_points < 0 || num_points > 16 || bins < 2 || bins % 2 != 0)
+    throw invalid_argument("tuple descriptors: bad shape (" + std::to_string(num_points) +
+                           " points, " + std::to_string(bins) + " bins)");
+  binomial_.assign(static_cast<size_t>(num_points_ + 1) * 5, 0);
+  for (int m = 0; m <= num_points_; ++m) {
+    binomial_[m * 5] = 1;
+    for (int r = 1; r <= 4; ++r)
+      binomial_[m * 5 + r] = m == 0 ? 0 : binomial_[(m - 1) * 5 + r - 1] + binomial_[(m - 1) * 5 + r];
+  }
+  const size_t subsets = num_points_ >= 4 ? static_cast<size_t>(binomial_[num_points_ * 5 + 4]) : 0;
+  if (histograms_.size() != subsets * 3 * bins_ * bins_)
+    throw invalid_argument("tuple descriptors: " + std::to_string(histograms_.size()) +
+                           " values for " + std::to_string(subsets) + " subsets of " +
+                           std::to_string(bins_) + "x" + std::to_string(bins_) + " bins");
+}
+
+TupleDescriptors::TupleDescriptors(const PairGradients& gradients)
+    : TupleDescriptors(gradients.num_sources(), gradients.options().bins,
+                       std::vector<float>(gradients.num_sources() >= 4
+                                              ? static_cast<size_t>(n_choose_4(gradients.num_sources())) * 3 *
+                                                    gradients.options().bins * gradients.options().bins
+                                              : 0)) {
+  const int n = num_points_, k = bins_;
+  std::vector<std::array<int, 4>> subsets;
+  for (int p3 = 3; p3 < n; ++p3)
+    for (int p2 = 2; p2 < p3; ++p2)
+      for (int p1 = 1; p1 < p2; ++p1)
+        for (int p0 = 0; p0 < p1; ++p0) subsets.push_back({p0, p1, p2, p3});
+  const Eigen::VectorXd& areas = gradients.areas();
+  tbb::parallel_for(0, static_cast<int>(subsets.size()), [&](int s) {
+    const auto& p = subsets[s];
+    const int index = subset_index(p);
+    const Eigen::VectorXd theta[3] = {gradients.angle_field(p[0], p[1], p[2], p[3]),
+                                      gradients.angle_field(p[0], p[2], p[1], p[3]),
+                                      gradients.angle_field(p[0], p[3], p[1], p[2])};
+    for (int x = 0; x < 3; ++x)
+      for (int y = x + 1; y < 3; ++y) {
+        Eigen::MatrixXd h = Eigen::MatrixXd::Zero(k, k);
+        for (Eigen::Index f = 0; f < areas.size(); ++f)
+          if (!std::isnan(theta[x][f]) && !std::isnan(theta[y][f]))
+            h(angle_bin(theta[x][f], k), angle_bin(theta[y][f], k)) += areas[f];
+        const double total = h.sum();
+        if (total > 0) h /= total;
+        float* out = histograms_.data() + (static_cast<size_t>(index) * 3 + base_index(x, y)) * k * k;
+        for (int i = 0; i < k; ++i)
+          for (int j = 0; j < k; ++j) out[i * k + j] = static_cast<float>(h(i, j));
+      }
+  });
+}
+
+int TupleDescriptors::subset_index(const std::array<int, 4>& sorted) const {
+  return binomial_[sorted[0] * 5 + 1] + binomial_[sorted[1] * 5 + 2] + binomial_[sorted[2] * 5 + 3] +
+         binomial_[sorted[3] * 5 + 4];
+}
+
+void TupleDescriptors::descriptor_into(const std::array<int, 4>& t, Eigen::MatrixXd& out) const {
+  for (int i = 0; i < 4; ++i) {
+    if (t[i] < 0 || t[i] >= num_points_)
+      throw invalid_argument("tuple point " + std::to_string(t[i]) + " out of range (" +
+                             std::to_string(num_points_) + " points)");
+    for (int j = 0; j < i; ++j)
+      if (t[i] == t[j]) throw invalid_argument("tuple points must be distinct");
+  }
+  std::array<int, 4> sorted = t;
+  std::sort(sorted.begin(), sorted.end());
+  const int k = bins_;
+  // Field 1: angle(∇f_ab, ∇f_cd); field 2: angle(∇f_ac, ∇f_bd).
+  const FieldMap m1 = field_map(sorted, t[0], t[1], t[2], t[3]);
+  const FieldMap m2 = field_map(sorted, t[0], t[2], t[1], t[3]);
+  const bool transposed = m1.partition > m2.partition;
+  const int x = std::min(m1.partition, m2.partition), y = std::max(m1.partition, m2.partition);
+  const float* h = histograms_.data() + (static_cast<size_t>(subset_index(sorted)) * 3 + base_index(x, y)) * k * k;
+  out.resize(k, k);
+  for (int i = 0; i < k; ++i)      // base row: partition x's bin
+    for (int j = 0; j < k; ++j) {  // base column: partition y's bin
+      const int b1 = transposed ? j : i, b2 = transposed ? i : j;
+      out(map_bin(b1, m1, k), map_bin(b2, m2, k)) = h[i * k + j];
+    }
+}
+
+Eigen::MatrixXd TupleDescriptors::descriptor(int a, int b, int c, int d) const {
+  Eigen::MatrixXd out;
+  descriptor_into({a, b, c, d}, out);
+  return out;
 }
 
 }  // namespace srd

@@ -49,6 +49,7 @@ Eigen::VectorXd signed_angle_field(const FaceVectors& a, const FaceVectors& b,
 
 // bin(θ) = min(k − 1, floor((θ + π) / (2π / k))), clamped to [0, k − 1].
 int angle_bin(double theta, int bins);
+int n_choose_4(int n);
 
 struct Descriptor {
   Eigen::MatrixXd histogram;  // k × k, sums to 1 (all zero if every face was left out)
@@ -84,6 +85,7 @@ class PairGradients {
 
  private:
   int pair_index(int a, int b) const;  // a < b
+  void check_pair(int a, int b) const;
   int num_sources_;
   SrdOptions options_;
   Eigen::VectorXd areas_;
@@ -100,5 +102,46 @@ namespace srd {
 // its own factorization. The classes above are the way to compute many.
 Descriptor tuple_descriptor(const Mesh& mesh, const std::array<int, 4>& tuple,
                             const SrdOptions& options = {});
+
+}  // namespace srd
+
+namespace srd {
+
+// The SRD of every ordered 4-tuple of distinct points of a source set (DESIGN §3), stored as
+// three joint histograms per 4-subset and derived for each of its 24 orderings.
+//
+// A 4-subset {p0 < p1 < p2 < p3} has three pair partitions A = {p0p1|p2p3}, B = {p0p2|p1p3},
+// C = {p0p3|p1p2}, each with one base angle field θ_X = angle(∇f_{p0 w}, ∇f_{y z}) (y < z). A
+// tuple's field is some partition's θ_X up to orientation: swapping the two pairs negates it
+// (angle(v, u) = −angle(u, v)); reversing one pair negates one gradient (f_qp = 1 − f_pq), a
+// shift by π. With k even and bins symmetric about 0, negation maps bin i to k−1−i and the π
+// shift maps i to (i + k/2) mod k — exact up to faces within rounding of a bin edge. So C(n, 4)
+// × 3 histograms (H_AB, H_AC, H_BC) give all n!/(n−4)! SRDs: 3 instead of 24 per subset.
+class TupleDescriptors {
+ public:
+  TupleDescriptors() = default;
+  // All 4-subsets of the gradients' sources (n ≤ 16), in parallel.
+  explicit TupleDescriptors(const PairGradients& gradients);
+  // From stored values (see histograms()); throws kInvalidArgument on inconsistent sizes.
+  TupleDescriptors(int num_points, int bins, std::vector<float> histograms);
+
+  // The SRD of the ordered tuple (a, b, c, d) of distinct point positions.
+  Eigen::MatrixXd descriptor(int a, int b, int c, int d) const;
+  // The same, written into `out` (k × k), without allocating: the matcher's hot path.
+  void descriptor_into(const std::array<int, 4>& tuple, Eigen::MatrixXd& out) const;
+
+  int num_points() const { return num_points_; }
+  int bins() const { return bins_; }
+  // C(n, 4) × 3 × k² values: subsets in colexicographic order (rank C(p0,1) + C(p1,2) +
+  // C(p2,3) + C(p3,4)), each with H_AB, H_AC, H_BC row-major (row = first partition's bin).
+  const std::vector<float>& histograms() const { return histograms_; }
+
+ private:
+  int subset_index(const std::array<int, 4>& sorted) const;
+  int num_points_ = 0;
+  int bins_ = 0;
+  std::vector<float> histograms_;
+  std::vector<int> binomial_;  // C(m, r) table for subset ranking, (n + 1) × 5
+};
 
 }  // namespace srd

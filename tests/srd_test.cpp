@@ -1,0 +1,201 @@
+#include "core/srd.hpp"
+
+#include <numbers>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "core/error.hpp"
+#include "core/shapes.hpp"
+#include "tests/test_meshes.hpp"
+
+namespace srd {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+TEST(Gradient, ExactForALinearFunctionOnAPlanarPatch) {
+  Mesh patch = plane_patch(12, 2.0);
+  // Irregular triangles: move interior vertices within the plane.
+  for (int v = 0; v < patch.num_vertices(); ++v) {
+    const double x = patch.vertices(v, 0), y = patch.vertices(v, 1);
+    if (x > 0 && x < 2 && y > 0 && y < 2) {
+      patch.vertices(v, 0) += 0.03 * std::sin(7.0 * v);
+      patch.vertices(v, 1) += 0.03 * std::cos(5.0 * v);
+    }
+  }
+  const Eigen::VectorXd f =
+      (2.0 * patch.vertices.col(0) - 3.0 * patch.vertices.col(1)).array() + 5.0;
+  const FaceVectors g = face_gradients(patch, f);
+  for (int i = 0; i < g.rows(); ++i) {
+    EXPECT_NEAR(g(i, 0), 2.0, 1e-12);
+    EXPECT_NEAR(g(i, 1), -3.0, 1e-12);
+    EXPECT_NEAR(g(i, 2), 0.0, 1e-12);
+  }
+}
+
+TEST(SignedAngle, HandBuiltConfigurations) {
+  const Eigen::Vector3d x(1, 0, 0), y(0, 1, 0), n(0, 0, 1);
+  EXPECT_NEAR(signed_angle(x, y, n), kPi / 2, 1e-15);
+  EXPECT_NEAR(signed_angle(y, x, n), -kPi / 2, 1e-15);
+  EXPECT_NEAR(signed_angle(x, y, -n), -kPi / 2, 1e-15);  // the normal carries the orientation
+  EXPECT_NEAR(signed_angle(x, Eigen::Vector3d(1, 1, 0), n), kPi / 4, 1e-15);
+  EXPECT_NEAR(signed_angle(x, Eigen::Vector3d(-1, -1e-9, 0), n), -kPi + 1e-9, 1e-12);
+  EXPECT_NEAR(std::abs(signed_angle(x, -x, n)), kPi, 1e-15);
+  EXPECT_EQ(signed_angle(x, 3.0 * x, n), 0.0);
+  // Lengths do not matter, and a component along n does not either.
+  EXPECT_NEAR(signed_angle(5.0 * x, Eigen::Vector3d(0, 0.2, 0.7), n), kPi / 2, 1e-15);
+  // The paper's eq. 2-3 (D · acos(dot)) on unit vectors gives the same.
+  const Eigen::Vector3d a = Eigen::Vector3d(0.3, -0.8, 0).normalized(), b = Eigen::Vector3d(-0.5, -0.1, 0).normalized();
+  const double paper = (a.cross(b).dot(n) > 0 ? 1 : -1) * std::acos(a.dot(b));
+  EXPECT_NEAR(signed_angle(a, b, n), paper, 1e-12);
+}
+
+TEST(SignedAngle, BinsFollowTheDesignRule) {
+  EXPECT_EQ(angle_bin(-kPi, 6), 0);
+  EXPECT_EQ(angle_bin(kPi, 6), 5);
+  EXPECT_EQ(angle_bin(0.0, 6), 3);
+  EXPECT_EQ(angle_bin(-1e-12, 6), 2);
+  EXPECT_EQ(angle_bin(kPi / 3 + 1e-12, 6), 4);
+  // Mirror rule: bin(−θ) = k − 1 − bin(θ) away from edges.
+  for (double t = -3.1; t < 3.1; t += 0.0137) EXPECT_EQ(angle_bin(-t, 8), 7 - angle_bin(t, 8));
+}
+
+TEST(SrdDistance, MetricsOnHandMadeHistograms) {
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2, 2), b = Eigen::MatrixXd::Zero(2, 2);
+  a << 0.5, 0.5, 0, 0;
+  b << 0.5, 0, 0.5, 0;
+  EXPECT_DOUBLE_EQ(descriptor_distance(a, b, SrdMetric::kL1), 1.0);
+  EXPECT_DOUBLE_EQ(descriptor_distance(a, b, SrdMetric::kL2), std::sqrt(0.5));
+  EXPECT_DOUBLE_EQ(descriptor_distance(a, b, SrdMetric::kChiSquared), 0.5);  // ½(0.25/0.5·2)
+  EXPECT_EQ(descriptor_distance(a, a, SrdMetric::kChiSquared), 0.0);
+  EXPECT_EQ(parse_srd_metric("chi2"), SrdMetric::kChiSquared);
+  EXPECT_THROW(parse_srd_metric("l3"), Error);
+  Eigen::MatrixXd m(2, 2);
+  m << 1, 2, 3, 4;
+  Eigen::MatrixXd expected(2, 2);
+  expected << 4, 3, 2, 1;
+  EXPECT_EQ(mirrored_descriptor(m), expected);
+}
+
+// The humanoid's five tips and the paper's tuple order [rf, lh, lf, rh].
+struct Tips {
+  int head, lh, rh, lf, rf;
+  explicit Tips(const Humanoid& h)
+      : head(h.landmark(Landmark::kHeadTop)), lh(h.landmark(Landmark::kLeftHand)),
+        rh(h.landmark(Landmark::kRightHand)), lf(h.landmark(Landmark::kLeftFoot)),
+        rf(h.landmark(Landmark::kRightFoot)) {}
+  std::array<int, 4> paper() const { return {rf, lh, lf, rh}; }
+  std::array<int, 4> swapped() const { return {lf, rh, rf, lh}; }  // left ↔ right
+};
+
+class SrdOnHumanoid : public ::testing::Test {
+ protected:
+  static Humanoid posed(const HumanoidPose& pose) {
+    return testing::normalised(humanoid(HumanoidOptions{3, pose}));
+  }
+  static HumanoidPose bent() {
+    HumanoidPose p;
+    p.left_shoulder = 0.6, p.right_shoulder = -0.4, p.left_elbow = 0.8, p.right_elbow = 0.5;
+    p.left_hip = 0.5, p.right_hip = -0.3, p.left_knee = 0.7, p.right_knee = 0.2, p.neck = 0.2;
+    return p;
+  }
+};
+
+TEST_F(SrdOnHumanoid, SumsToOne) {
+  const Humanoid h = posed({});
+  const Descriptor d = tuple_descriptor(h.mesh, Tips(h).paper());
+  EXPECT_NEAR(d.histogram.sum(), 1.0, 1e-12);
+  EXPECT_EQ(d.histogram.rows(), 6);
+  EXPECT_GE(d.histogram.minCoeff(), 0.0);
+  EXPECT_LT(d.faces_left_out, h.mesh.num_faces() / 20);
+}
+
+TEST_F(SrdOnHumanoid, MirroredMeshGivesTheReflectedHistogram) {
+  const Humanoid h = posed(bent());
+  const Mesh mirror = mirrored(h.mesh);  // same vertex ids, labels kept on their vertices
+  for (int bins : {6, 8}) {
+    const Descriptor d = tuple_descriptor(h.mesh, Tips(h).paper(), {bins});
+    const Descriptor m = tuple_descriptor(mirror, Tips(h).paper(), {bins});
+    EXPECT_LT((m.histogram - mirrored_descriptor(d.histogram)).cwiseAbs().maxCoeff(), 1e-9);
+    // ... and the humanoid's tuple is chiral: its SRD is far from its own reflection.
+    EXPECT_GT(descriptor_distance(d.histogram, m.histogram, SrdMetric::kL1), 0.5);
+  }
+}
+
+TEST_F(SrdOnHumanoid, UnchangedByRigidMotionAndScale) {
+  const Humanoid h = posed(bent());
+  const Descriptor d = tuple_descriptor(h.mesh, Tips(h).paper());
+  Mesh moved = h.mesh;
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  moved.vertices = ((moved.vertices * R.transpose()) * 37.5).rowwise() + Eigen::RowVector3d(4, -2, 9);
+  const Descriptor e = tuple_descriptor(moved, Tips(h).paper());
+  // Only rounding differs; no face sits within rounding of a bin edge here (measured 1e-15).
+  EXPECT_LT((d.histogram - e.histogram).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_EQ(d.faces_left_out, e.faces_left_out);
+}
+
+TEST_F(SrdOnHumanoid, CloseUnderReposingAndFarForTheSwappedTuple) {
+  const Humanoid rest = posed({}), pose = posed(bent());
+  const Tips t(rest);  // the same ids in every pose
+  const SrdOptions options;
+  const Eigen::MatrixXd a = tuple_descriptor(rest.mesh, t.paper(), options).histogram;
+  const Eigen::MatrixXd same = tuple_descriptor(pose.mesh, t.paper(), options).histogram;
+  const Eigen::MatrixXd swapped = tuple_descriptor(pose.mesh, t.swapped(), options).histogram;
+  const double d_same = descriptor_distance(a, same, SrdMetric::kL1);
+  const double d_swapped = descriptor_distance(a, swapped, SrdMetric::kL1);
+  RecordProperty("l1_reposed", std::to_string(d_same));
+  RecordProperty("l1_swapped", std::to_string(d_swapped));
+  std::printf("L1 re-posed %.4f, left/right swapped %.4f\n", d_same, d_swapped);
+  EXPECT_LT(d_same, 0.25);
+  EXPECT_GT(d_swapped, 3.0 * d_same);
+  EXPECT_GT(d_swapped, 0.6);
+}
+
+TEST_F(SrdOnHumanoid, ThresholdLeavesOutMoreFacesAsItGrows) {
+  const Humanoid h = posed({});
+  int previous = -1;
+  for (double threshold : {0.0, 1e-4, 1e-3, 1e-2, 1e-1}) {
+    const Descriptor d = tuple_descriptor(h.mesh, Tips(h).paper(), {6, threshold});
+    std::printf("threshold %g: %d of %d faces left out\n", threshold, d.faces_left_out, h.mesh.num_faces());
+    EXPECT_GE(d.faces_left_out, previous);
+    previous = d.faces_left_out;
+  }
+}
+
+TEST_F(SrdOnHumanoid, TupleTableEqualsDirectComputationForEveryOrdering) {
+  const Humanoid h = posed(bent());
+  std::vector<int> points(h.landmarks.begin(), h.landmarks.end());
+  points.push_back(h.thumb_tip);  // six points: 15 subsets, 360 ordered tuples
+  const GroundedLaplacian poisson(cotangent_laplacian(h.mesh), points[0]);
+  const HarmonicFields fields(poisson, points);
+  for (int bins : {6, 8}) {
+    const PairGradients gradients(h.mesh, fields, {bins});
+    const TupleDescriptors table(gradients);
+    ASSERT_EQ(table.histograms().size(), 15u * 3 * bins * bins);
+    double worst = 0;
+    int tuples = 0;
+    for (int a = 0; a < 6; ++a)
+      for (int b = 0; b < 6; ++b)
+        for (int c = 0; c < 6; ++c)
+          for (int d = 0; d < 6; ++d) {
+            if (a == b || a == c || a == d || b == c || b == d || c == d) continue;
+            const Eigen::MatrixXd direct = gradients.descriptor(a, b, c, d).histogram;
+            worst = std::max(worst, (table.descriptor(a, b, c, d) - direct).cwiseAbs().sum());
+            ++tuples;
+          }
+    EXPECT_EQ(tuples, 360);
+    // Stored as float (1e-7 relative); faces within rounding of a bin edge would add more.
+    EXPECT_LT(worst, 1e-5) << bins << " bins";
+  }
+}
+
+TEST(SrdOptions, RejectOddOrTinyBinCounts) {
+  EXPECT_THROW(validate(SrdOptions{5}), Error);
+  EXPECT_THROW(validate(SrdOptions{0}), Error);
+  EXPECT_NO_THROW(validate(SrdOptions{8}));
+}
+
+}  // namespace
+}  // namespace srd
