@@ -22,11 +22,29 @@ Mesh plane_patch(int n, double size = 1.0);
 // mesh, with labelled landmark vertices. Its own left is +x (it faces −y, up is +z).
 // It is chiral on purpose (DESIGN §1): a thumb-like bump on the left hand only, so its mirror
 // is not merely another pose of it.
+//
+// Construction: an all-quad control cage of 226 quads (228 vertices) box-modelled from a torso
+// block — neck and head extruded from the top, arms (shoulder ring, upper arm, elbow ring,
+// forearm, hand) from the top row's sides, legs (hip ring, thigh, knee ring, shin) from the
+// bottom, feet extruded forward from the ankles, the thumb from the left palm — posed, then
+// Catmull-Clark subdivided and each quad split along its shorter diagonal in the zero pose.
+// Height ~1.83 (soles at z ≈ 0.03), hand tips at x ≈ ±0.71, toes at y ≈ −0.27.
+// Vertex counts V = 226·4^n + 2 (triangles 2·(V − 2)):
+//   subdivisions 1: 906   2: 3,618   3: 14,466   4: 57,858   5: 231,426
+// Min triangle angle ~25° in the zero pose (none below 25° at levels 2-4), ~20° with 40-60°
+// bends. Landmarks are face points of the end-cap quads, so their ids are the same at every
+// level (levels keep the coarser vertices' ids first).
+// Generation: the stencils and triangles of a level are built once per process (~20-40 ms at
+// level 3, ~100 ms at level 4) and cached; each further pose costs ~0.2 ms (level 3). Thread-safe
+// and deterministic.
 enum class Landmark { kHeadTop = 0, kLeftHand, kRightHand, kLeftFoot, kRightFoot };
 inline constexpr int kNumLandmarks = 5;
 const char* landmark_name(Landmark landmark);  // "head_top", "left_hand", ...
 
-// Joint bend angles in radians; the zero pose stands with arms spread 45° down.
+// Joint bend angles in radians; the zero pose stands with arms spread 45° down. Each is a rigid
+// rotation of the limb's cage beyond the joint, the ring at the joint turning by half of it.
+// Bends up to ±70° do not self-intersect, except that lowering an arm by more than 45° (below
+// hanging straight down) pushes it into the torso.
 struct HumanoidPose {
   double left_shoulder = 0, right_shoulder = 0;  // raise (+) / lower (−) the arm in its plane
   double left_elbow = 0, right_elbow = 0;        // bend forward
@@ -36,18 +54,23 @@ struct HumanoidPose {
 };
 
 struct HumanoidOptions {
-  int subdivisions = 3;  // each level multiplies the face count by about 4
+  int subdivisions = 3;  // in [1, 5]; each level multiplies the face count by 4
   HumanoidPose pose;
 };
 
 struct Humanoid {
   Mesh mesh;
   std::array<int, kNumLandmarks> landmarks{};  // vertex ids, indexed by Landmark
+  // The tip of the chiral thumb bump (on the left hand; mirrored() keeps the vertex, which is
+  // then on the mirror's right hand). Not a landmark: the SRD pipeline never sees it.
+  int thumb_tip = -1;
   int landmark(Landmark l) const { return landmarks[static_cast<int>(l)]; }
 };
 
 // Every pose has the same connectivity and landmark ids: vertex i of one pose corresponds to
-// vertex i of every other pose. Re-posing is near-isometric.
+// vertex i of every other pose. Re-posing is near-isometric: bending all nine joints by 20-60°
+// changes the total area by 1.5% and edge lengths by 0.05% (median) / 16% (95th percentile, at
+// the joints). Throws kInvalidArgument for subdivisions outside [1, 5] or a non-finite angle.
 Humanoid humanoid(const HumanoidOptions& options = {});
 
 // DESIGN §1: mesh mirrored (x → −x, faces reversed) and left/right labels swapped, so the

@@ -1,0 +1,634 @@
+#include "core/shapes.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <Eigen/SparseCore>
+
+#include "core/error.hpp"
+
+namespace srd {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::int64_t edge_key(int a, int b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<std::int64_t>(a) << 32) | static_cast<std::uint32_t>(b);
+}
+
+Mesh to_mesh(const std::vector<Eigen::Vector3d>& points, const std::vector<std::array<int, 3>>& tris) {
+  Mesh mesh;
+  mesh.vertices.resize(static_cast<Eigen::Index>(points.size()), 3);
+  for (std::size_t i = 0; i < points.size(); ++i) mesh.vertices.row(static_cast<Eigen::Index>(i)) = points[i];
+  mesh.faces.resize(static_cast<Eigen::Index>(tris.size()), 3);
+  for (std::size_t f = 0; f < tris.size(); ++f)
+    for (int k = 0; k < 3; ++k) mesh.faces(static_cast<Eigen::Index>(f), k) = tris[f][k];
+  return mesh;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The humanoid's control cage.
+//
+// Built at rest in a T-pose (arms along ±x, legs along −z, head along +z) by extruding quads of
+// a torso box; the zero pose lowers the arms 45° at the shoulders. Every cage vertex follows one
+// rigid transform of a small skeleton: a chain (a limb or the neck) of up to two joints, and a
+// level saying how much of the chain's rotation applies. The ring AT a joint turns by half the
+// joint's angle, so it lies in the bisector plane of the bend and the subdivided surface bends
+// smoothly instead of creasing. (Widening that ring by 1/cos(θ/2), a true mitre, was tried: it
+// halved the area change but raised the 95th-percentile edge change and lowered the minimum
+// angle, so the ring stays rigid.)
+
+enum Chain : int { kTorso = 0, kNeck, kLeftArm, kRightArm, kLeftLeg, kRightLeg, kNumChains };
+enum RigLevel : int {
+  kRigid = 0,           // torso, or the part of a chain before its first joint ring
+  kHalfFirst,           // the ring at the first joint (shoulder, hip, neck)
+  kFirst,               // the first segment (upper arm, thigh, head)
+  kFirstHalfSecond,     // the ring at the second joint (elbow, knee)
+  kFirstSecond,         // the second segment (forearm and hand, shin and foot)
+  kNumLevels
+};
+
+struct Rig {
+  int chain = kTorso;
+  int level = kRigid;
+};
+
+struct Joint {
+  Eigen::Vector3d pivot = Eigen::Vector3d::Zero();
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  // positive angle = the pose field's sense
+};
+
+struct Cage {
+  std::vector<Eigen::Vector3d> rest;
+  std::vector<Rig> rig;
+  std::vector<std::array<int, 4>> quads;  // counter-clockwise seen from outside
+  std::array<std::array<Joint, 2>, kNumChains> joints{};
+  std::array<int, kNumLandmarks> tip_faces{};  // end-cap quads whose face points are the tips
+  int thumb_face = -1;
+
+  int add_vertex(const Eigen::Vector3d& p, Rig r) {
+    rest.push_back(p);
+    rig.push_back(r);
+    return static_cast<int>(rest.size()) - 1;
+  }
+};
+
+// One cross-section of a limb: its centre and half-extents along the limb frame's u and w axes.
+struct Ring {
+  Eigen::Vector3d center;
+  double hu;
+  double hw;
+  int level;
+};
+
+// The corners of an extruded face keep their place in the limb frame: su/sw are the signs of a
+// corner along u and w, the same for every ring of the tube.
+struct Tube {
+  std::array<double, 4> su{};
+  std::array<double, 4> sw{};
+  std::vector<std::array<int, 4>> sides;  // per ring: side quad k joins corners k and k+1
+  int cap = -1;                           // the end-cap quad (it reuses the base face's index)
+
+  // The side quad of ring `ring` whose two corners lie on the `sign` side along w (u if !along_w).
+  int side(int ring, bool along_w, double sign) const {
+    const auto& s = along_w ? sw : su;
+    for (int k = 0; k < 4; ++k)
+      if (s[k] == sign && s[(k + 1) % 4] == sign) return sides[ring][k];
+    throw Error(ErrorKind::kInternal, "humanoid cage: tube has no side facing the requested way");
+  }
+};
+
+// Box-modelling extrusion: the base quad (a, b, c, d) becomes the cap of a tube; each ring adds
+// four side quads (a, b, b', a') whose orientation continues the base face's, so the cage stays
+// closed, manifold and outward.
+Tube extrude_tube(Cage& cage, int face, const Eigen::Vector3d& u, const Eigen::Vector3d& w,
+                  int chain, const std::vector<Ring>& rings) {
+  Tube tube;
+  std::array<int, 4> prev = cage.quads[face];
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  for (int k = 0; k < 4; ++k) center += cage.rest[prev[k]] / 4.0;
+  for (int k = 0; k < 4; ++k) {
+    const Eigen::Vector3d d = cage.rest[prev[k]] - center;
+    tube.su[k] = d.dot(u) > 0 ? 1.0 : -1.0;
+    tube.sw[k] = d.dot(w) > 0 ? 1.0 : -1.0;
+  }
+  for (const Ring& ring : rings) {
+    std::array<int, 4> next{};
+    for (int k = 0; k < 4; ++k)
+      next[k] = cage.add_vertex(ring.center + tube.su[k] * ring.hu * u + tube.sw[k] * ring.hw * w,
+                                Rig{chain, ring.level});
+    std::array<int, 4> sides{};
+    for (int k = 0; k < 4; ++k) {
+      const int k1 = (k + 1) % 4;
+      sides[k] = static_cast<int>(cage.quads.size());
+      cage.quads.push_back({prev[k], prev[k1], next[k1], next[k]});
+    }
+    cage.quads[face] = next;
+    tube.sides.push_back(sides);
+    prev = next;
+  }
+  tube.cap = face;
+  return tube;
+}
+
+// Cage dimensions. Height ~1.8 from the soles (z ≈ 0.03 after subdivision) to the head top. Ring spacing along a limb
+// is kept close to the limb's cross-section side so that cage quads are near-square: Catmull-Clark
+// keeps a cage quad's aspect ratio in its 4^n children, which sets the triangle quality.
+struct TorsoLevel {
+  double z, half_width, inner_x, half_depth;
+};
+constexpr std::array<TorsoLevel, 5> kTorsoLevels = {{
+    {0.90, 0.165, 0.050, 0.085},  // crotch / hip line: the legs hang from the outer bottom cells
+    {1.04, 0.155, 0.051, 0.086},
+    {1.18, 0.150, 0.053, 0.092},  // waist
+    {1.31, 0.170, 0.055, 0.098},
+    {1.45, 0.178, 0.055, 0.095},  // shoulder line: the top row's side cells carry the arms
+}};
+constexpr double kArmAxisZ = 1.38;          // centre of the top row's side cells
+// The shoulder pivot lies between the torso wall and the shoulder ring, so that lowering the arm
+// swings that ring out and down instead of folding the armpit's quads flat against the torso.
+constexpr double kShoulderPivotX = 0.21;
+constexpr double kShoulderRestAngle = -kPi / 4;  // the zero pose lowers the T-pose arms 45°
+
+Cage build_cage() {
+  Cage cage;
+  const Eigen::Vector3d ex = Eigen::Vector3d::UnitX(), ey = Eigen::Vector3d::UnitY(),
+                        ez = Eigen::Vector3d::UnitZ();
+
+  // Torso: a stack of 8-vertex rings, counter-clockwise seen from +z, starting at its right-front
+  // corner (its right is −x, its front −y). Side quad k of a row joins ring corners k and k+1:
+  // 0-2 front, 3 left side (+x), 4-6 back, 7 right side (−x).
+  std::array<std::array<int, 8>, kTorsoLevels.size()> ring{};
+  for (std::size_t l = 0; l < kTorsoLevels.size(); ++l) {
+    const TorsoLevel& t = kTorsoLevels[l];
+    const double xs[8] = {-t.half_width, -t.inner_x, t.inner_x, t.half_width,
+                          t.half_width,  t.inner_x,  -t.inner_x, -t.half_width};
+    const double ys[8] = {-t.half_depth, -t.half_depth, -t.half_depth, -t.half_depth,
+                          t.half_depth,  t.half_depth,  t.half_depth,  t.half_depth};
+    for (int k = 0; k < 8; ++k)
+      ring[l][k] = cage.add_vertex(Eigen::Vector3d(xs[k], ys[k], t.z), Rig{kTorso, kRigid});
+  }
+  std::array<int, 8> top_row{};
+  for (std::size_t l = 0; l + 1 < kTorsoLevels.size(); ++l)
+    for (int k = 0; k < 8; ++k) {
+      const int k1 = (k + 1) % 8;
+      if (l + 2 == kTorsoLevels.size()) top_row[k] = static_cast<int>(cage.quads.size());
+      cage.quads.push_back({ring[l][k], ring[l][k1], ring[l + 1][k1], ring[l + 1][k]});
+    }
+  const auto& top = ring.back();
+  const auto& bottom = ring.front();
+  cage.quads.push_back({top[0], top[1], top[6], top[7]});
+  const int neck_base = static_cast<int>(cage.quads.size());
+  cage.quads.push_back({top[1], top[2], top[5], top[6]});
+  cage.quads.push_back({top[2], top[3], top[4], top[5]});
+  const int right_leg_base = static_cast<int>(cage.quads.size());
+  cage.quads.push_back({bottom[7], bottom[6], bottom[1], bottom[0]});
+  cage.quads.push_back({bottom[6], bottom[5], bottom[2], bottom[1]});
+  const int left_leg_base = static_cast<int>(cage.quads.size());
+  cage.quads.push_back({bottom[5], bottom[4], bottom[3], bottom[2]});
+
+  // Neck and head along +z; the neck joint ring (pivot) sits between neck and head.
+  {
+    auto at = [](double z) { return Eigen::Vector3d(0, 0, z); };
+    const Tube head = extrude_tube(cage, neck_base, ex, ey, kNeck,
+                                   {{at(1.515), 0.050, 0.056, kRigid},
+                                    {at(1.570), 0.052, 0.058, kHalfFirst},
+                                    {at(1.630), 0.085, 0.100, kFirst},
+                                    {at(1.705), 0.092, 0.106, kFirst},
+                                    {at(1.775), 0.072, 0.082, kFirst},
+                                    {at(1.830), 0.038, 0.046, kFirst}});
+    cage.tip_faces[static_cast<int>(Landmark::kHeadTop)] = head.cap;
+    cage.joints[kNeck][0] = {at(1.570), ey};  // tilt towards +x (axis = direction × motion)
+  }
+
+  // Arms along ±x at rest (T-pose). Cross-sections in (y, z); the hand is flat (thin along y).
+  struct ArmRing {
+    double x, hy, hz;
+    int level;
+  };
+  constexpr std::array<ArmRing, 9> kArm = {{
+      {0.290, 0.075, 0.064, kHalfFirst},  // shoulder joint ring
+      {0.370, 0.062, 0.057, kFirst},
+      {0.450, 0.056, 0.052, kFirst},
+      {0.530, 0.050, 0.047, kFirstHalfSecond},  // elbow joint ring
+      {0.610, 0.047, 0.044, kFirstSecond},
+      {0.690, 0.042, 0.040, kFirstSecond},
+      {0.765, 0.032, 0.040, kFirstSecond},  // wrist
+      {0.845, 0.030, 0.048, kFirstSecond},  // palm
+      {0.925, 0.024, 0.036, kFirstSecond},  // finger tips (the hand's end cap)
+  }};
+  for (int side = 0; side < 2; ++side) {
+    const double s = side == 0 ? 1.0 : -1.0;  // +x: left arm
+    const int chain = side == 0 ? kLeftArm : kRightArm;
+    std::vector<Ring> rings;
+    for (const ArmRing& r : kArm)
+      rings.push_back({Eigen::Vector3d(s * r.x, 0, kArmAxisZ), r.hy, r.hz, r.level});
+    const Tube arm = extrude_tube(cage, top_row[side == 0 ? 3 : 7], ey, ez, chain, rings);
+    cage.tip_faces[static_cast<int>(side == 0 ? Landmark::kLeftHand : Landmark::kRightHand)] = arm.cap;
+    // Axis = limb direction × motion direction: raise towards +z, bend the elbow towards −y.
+    cage.joints[chain][0] = {Eigen::Vector3d(s * kShoulderPivotX, 0, kArmAxisZ), (s * ex).cross(ez)};
+    cage.joints[chain][1] = {Eigen::Vector3d(s * kArm[3].x, 0, kArmAxisZ), (s * ex).cross(-ey)};
+    if (side == 0) {
+      // DESIGN §1 chirality: a thumb on the left hand only, on the palm segment's +z side (a
+      // T-pose palm faces forward, so the thumb points up), leaning towards the finger tips.
+      const int base = arm.side(7, /*along_w=*/true, 1.0);
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (int v : cage.quads[base]) c += cage.rest[v] / 4.0;
+      const Tube thumb = extrude_tube(
+          cage, base, ex, ey, chain,
+          {{c + Eigen::Vector3d(0.018, 0, 0.050), 0.030, 0.018, kFirstSecond}});
+      cage.thumb_face = thumb.cap;
+    }
+  }
+
+  // Legs along −z at rest, cross-sections in (x, y); the foot is extruded forward (−y) from the
+  // front face of the last (ankle-to-sole) segment.
+  struct LegRing {
+    double z, hx, hy;
+    int level;
+  };
+  constexpr double kLegAxisX = 0.1075;
+  constexpr std::array<LegRing, 8> kLeg = {{
+      {0.815, 0.066, 0.084, kHalfFirst},  // hip joint ring
+      {0.705, 0.066, 0.076, kFirst},
+      {0.600, 0.058, 0.066, kFirst},
+      {0.500, 0.052, 0.056, kFirstHalfSecond},  // knee joint ring
+      {0.390, 0.050, 0.056, kFirstSecond},
+      {0.270, 0.043, 0.048, kFirstSecond},
+      {0.140, 0.038, 0.042, kFirstSecond},  // ankle
+      {0.030, 0.044, 0.050, kFirstSecond},  // sole (heel) cap
+  }};
+  for (int side = 0; side < 2; ++side) {
+    const double s = side == 0 ? 1.0 : -1.0;
+    const int chain = side == 0 ? kLeftLeg : kRightLeg;
+    std::vector<Ring> rings;
+    for (const LegRing& r : kLeg) rings.push_back({Eigen::Vector3d(s * kLegAxisX, 0, r.z), r.hx, r.hy, r.level});
+    const Tube leg = extrude_tube(cage, side == 0 ? left_leg_base : right_leg_base, ex, ey, chain, rings);
+    // Axis = (−z) × motion: swing the hip forward (−y), bend the knee back (+y).
+    cage.joints[chain][0] = {Eigen::Vector3d(s * kLegAxisX, 0, kLeg[0].z), (-ez).cross(-ey)};
+    cage.joints[chain][1] = {Eigen::Vector3d(s * kLegAxisX, 0, kLeg[3].z), (-ez).cross(ey)};
+    const int foot_base = leg.side(static_cast<int>(kLeg.size()) - 1, /*along_w=*/true, -1.0);
+    auto at = [&](double y, double z) { return Eigen::Vector3d(s * kLegAxisX, y, z); };
+    const Tube foot = extrude_tube(cage, foot_base, ex, ez, chain,
+                                   {{at(-0.125, 0.078), 0.046, 0.040, kFirstSecond},
+                                    {at(-0.205, 0.060), 0.044, 0.032, kFirstSecond},
+                                    {at(-0.275, 0.045), 0.036, 0.024, kFirstSecond}});
+    cage.tip_faces[static_cast<int>(side == 0 ? Landmark::kLeftFoot : Landmark::kRightFoot)] = foot.cap;
+  }
+  return cage;
+}
+
+const Cage& humanoid_cage() {
+  static const Cage cage = build_cage();  // magic static: built once, thread-safe
+  return cage;
+}
+
+Eigen::Affine3d rotation_about(const Joint& joint, double angle) {
+  return Eigen::Translation3d(joint.pivot) * Eigen::AngleAxisd(angle, joint.axis.normalized()) *
+         Eigen::Translation3d(-joint.pivot);
+}
+
+// Forward kinematics on the cage: joint rotations are defined in the rest frame, so a distal
+// segment's transform is (first joint) ∘ (second joint).
+Eigen::Matrix<double, Eigen::Dynamic, 3> posed_cage(const Cage& cage, const HumanoidPose& pose) {
+  std::array<std::array<double, 2>, kNumChains> angles{};
+  angles[kNeck] = {pose.neck, 0};
+  angles[kLeftArm] = {kShoulderRestAngle + pose.left_shoulder, pose.left_elbow};
+  angles[kRightArm] = {kShoulderRestAngle + pose.right_shoulder, pose.right_elbow};
+  angles[kLeftLeg] = {pose.left_hip, pose.left_knee};
+  angles[kRightLeg] = {pose.right_hip, pose.right_knee};
+  std::array<std::array<Eigen::Affine3d, kNumLevels>, kNumChains> transform;
+  for (int c = 0; c < kNumChains; ++c) {
+    const auto& j = cage.joints[c];
+    const auto& a = angles[c];
+    auto& t = transform[c];
+    t[kRigid] = Eigen::Affine3d::Identity();
+    t[kHalfFirst] = rotation_about(j[0], a[0] / 2);
+    t[kFirst] = rotation_about(j[0], a[0]);
+    t[kFirstHalfSecond] = t[kFirst] * rotation_about(j[1], a[1] / 2);
+    t[kFirstSecond] = t[kFirst] * rotation_about(j[1], a[1]);
+  }
+  Eigen::Matrix<double, Eigen::Dynamic, 3> out(static_cast<Eigen::Index>(cage.rest.size()), 3);
+  for (std::size_t i = 0; i < cage.rest.size(); ++i)
+    out.row(static_cast<Eigen::Index>(i)) = transform[cage.rig[i].chain][cage.rig[i].level] * cage.rest[i];
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Catmull-Clark subdivision as linear stencils. The new vertices are numbered old vertices first
+// (ids persist across levels), then one face point per quad (so the face point of quad f of the
+// previous level has id V + f), then one edge point per edge.
+
+using Stencil = Eigen::SparseMatrix<double, Eigen::RowMajor>;
+
+struct CatmullClarkStep {
+  Stencil stencil;  // fine positions = stencil · coarse positions
+  std::vector<std::array<int, 4>> quads;
+};
+
+// Appends weight w for column c to the row being built, merging a repeated column.
+void add_entry(std::vector<std::pair<int, double>>& row, int c, double w) {
+  for (auto& [col, weight] : row)
+    if (col == c) {
+      weight += w;
+      return;
+    }
+  row.emplace_back(c, w);
+}
+
+// One level on a closed manifold quad mesh. Half-edge h = 4f + k runs from corner k of quad f to
+// corner k + 1; the stencil rows are written straight into compressed row storage (the triplet
+// route spent most of its time in allocation and a transposing copy).
+CatmullClarkStep catmull_clark_step(int num_vertices, const std::vector<std::array<int, 4>>& quads) {
+  const int nv = num_vertices;
+  const int nf = static_cast<int>(quads.size());
+  const int nh = 4 * nf;
+  auto origin = [&](int h) { return quads[h / 4][h % 4]; };
+  auto target = [&](int h) { return quads[h / 4][(h + 1) % 4]; };
+
+  // Outgoing half-edges grouped by origin vertex; a vertex's valence is their count.
+  std::vector<int> first(nv + 1, 0);
+  for (int h = 0; h < nh; ++h) ++first[origin(h) + 1];
+  for (int v = 0; v < nv; ++v) first[v + 1] += first[v];
+  std::vector<int> outgoing(nh);
+  {
+    std::vector<int> fill(first.begin(), first.end() - 1);
+    for (int h = 0; h < nh; ++h) outgoing[fill[origin(h)]++] = h;
+  }
+  // Twins and edge ids, numbered by first half-edge (face order, then corner order).
+  std::vector<int> edge_of(nh, -1), twin(nh, -1), edge_half;
+  edge_half.reserve(nh / 2);
+  for (int h = 0; h < nh; ++h) {
+    if (edge_of[h] >= 0) continue;
+    const int a = origin(h), b = target(h);
+    int found = -1;
+    for (int i = first[b]; i < first[b + 1]; ++i)
+      if (target(outgoing[i]) == a) {
+        if (found >= 0) throw Error(ErrorKind::kInternal, "humanoid cage: non-manifold edge");
+        found = outgoing[i];
+      }
+    if (found < 0 || edge_of[found] >= 0)
+      throw Error(ErrorKind::kInternal, "humanoid cage: boundary or non-manifold edge");
+    edge_of[h] = edge_of[found] = static_cast<int>(edge_half.size());
+    twin[h] = found;
+    edge_half.push_back(h);
+  }
+  const int ne = static_cast<int>(edge_half.size());
+
+  std::vector<int> outer;
+  std::vector<int> inner;
+  std::vector<double> values;
+  outer.reserve(nv + nf + ne + 1);
+  inner.reserve(static_cast<std::size_t>(nv) * 9 + static_cast<std::size_t>(nf) * 4 +
+                static_cast<std::size_t>(ne) * 6);
+  values.reserve(inner.capacity());
+  outer.push_back(0);
+  std::vector<std::pair<int, double>> row;
+  auto flush = [&] {
+    std::sort(row.begin(), row.end());
+    for (const auto& [c, w] : row) {
+      inner.push_back(c);
+      values.push_back(w);
+    }
+    outer.push_back(static_cast<int>(inner.size()));
+    row.clear();
+  };
+  // Old vertex of valence n: (n − 2)/n · itself + 1/n² Σ edge neighbours + 1/n² Σ face points,
+  // which per incident corner (next, diagonal, previous) is 3/(4n²), 1/(4n²), 3/(4n²).
+  for (int v = 0; v < nv; ++v) {
+    const double n = first[v + 1] - first[v];
+    add_entry(row, v, (n - 2) / n + 1 / (4 * n));
+    for (int i = first[v]; i < first[v + 1]; ++i) {
+      const auto& q = quads[outgoing[i] / 4];
+      const int k = outgoing[i] % 4;
+      add_entry(row, q[(k + 1) % 4], 3 / (4 * n * n));
+      add_entry(row, q[(k + 2) % 4], 1 / (4 * n * n));
+      add_entry(row, q[(k + 3) % 4], 3 / (4 * n * n));
+    }
+    flush();
+  }
+  for (int f = 0; f < nf; ++f) {
+    for (int c : quads[f]) add_entry(row, c, 0.25);
+    flush();
+  }
+  // Edge point: mean of its two ends and the two face points: 3/8 per end, 1/16 per far corner.
+  for (int e = 0; e < ne; ++e) {
+    const int h = edge_half[e];
+    add_entry(row, origin(h), 0.375);
+    add_entry(row, target(h), 0.375);
+    for (int half : {h, twin[h]}) {
+      const auto& q = quads[half / 4];
+      const int k = half % 4;
+      add_entry(row, q[(k + 2) % 4], 1.0 / 16);
+      add_entry(row, q[(k + 3) % 4], 1.0 / 16);
+    }
+    flush();
+  }
+  CatmullClarkStep step;
+  step.stencil = Eigen::Map<const Stencil>(nv + nf + ne, nv, static_cast<Eigen::Index>(inner.size()),
+                                           outer.data(), inner.data(), values.data());
+  step.quads.reserve(4 * quads.size());
+  for (int f = 0; f < nf; ++f) {
+    const int face_point = nv + f;
+    for (int k = 0; k < 4; ++k) {
+      const int next_edge = nv + nf + edge_of[4 * f + k];
+      const int prev_edge = nv + nf + edge_of[4 * f + (k + 3) % 4];
+      step.quads.push_back({quads[f][k], next_edge, face_point, prev_edge});
+    }
+  }
+  return step;
+}
+
+// What a humanoid of a given subdivision level reuses across poses: the stencils and the
+// triangles. The quad diagonals are chosen once, on the zero pose (the shorter one), so that
+// every pose has the same connectivity.
+struct SubdivisionPlan {
+  std::vector<Stencil> stencils;
+  Faces faces;
+};
+
+Eigen::Matrix<double, Eigen::Dynamic, 3> subdivided(const SubdivisionPlan& plan,
+                                                    Eigen::Matrix<double, Eigen::Dynamic, 3> positions) {
+  for (const Stencil& s : plan.stencils) positions = s * positions;
+  return positions;
+}
+
+std::unique_ptr<const SubdivisionPlan> build_plan(const Cage& cage, int levels) {
+  auto plan = std::make_unique<SubdivisionPlan>();
+  std::vector<std::array<int, 4>> quads = cage.quads;
+  int nv = static_cast<int>(cage.rest.size());
+  for (int l = 0; l < levels; ++l) {
+    CatmullClarkStep step = catmull_clark_step(nv, quads);
+    nv = static_cast<int>(step.stencil.rows());
+    quads = std::move(step.quads);
+    plan->stencils.push_back(std::move(step.stencil));
+  }
+  const auto zero = subdivided(*plan, posed_cage(cage, HumanoidPose{}));
+  plan->faces.resize(static_cast<Eigen::Index>(2 * quads.size()), 3);
+  Eigen::Index row = 0;
+  for (const auto& q : quads) {
+    const double d02 = (zero.row(q[0]) - zero.row(q[2])).squaredNorm();
+    const double d13 = (zero.row(q[1]) - zero.row(q[3])).squaredNorm();
+    if (d02 <= d13) {
+      plan->faces.row(row++) << q[0], q[1], q[2];
+      plan->faces.row(row++) << q[0], q[2], q[3];
+    } else {
+      plan->faces.row(row++) << q[0], q[1], q[3];
+      plan->faces.row(row++) << q[1], q[2], q[3];
+    }
+  }
+  return plan;
+}
+
+constexpr int kMaxHumanoidSubdivisions = 5;
+
+const SubdivisionPlan& subdivision_plan(int levels) {
+  static std::mutex mutex;
+  static std::map<int, std::unique_ptr<const SubdivisionPlan>> plans;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto& plan = plans[levels];
+  if (!plan) plan = build_plan(humanoid_cage(), levels);
+  return *plan;  // map nodes are stable and plans immutable once built
+}
+
+}  // namespace
+
+Mesh icosphere(int subdivisions, double radius) {
+  if (subdivisions < 0 || subdivisions > 9)
+    throw invalid_argument("icosphere: subdivisions must be in [0, 9], got " + std::to_string(subdivisions));
+  if (!(radius > 0) || !std::isfinite(radius))
+    throw invalid_argument("icosphere: radius must be positive and finite, got " + std::to_string(radius));
+  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+  std::vector<Eigen::Vector3d> points = {
+      {-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+      {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  for (auto& p : points) p.normalize();
+  std::vector<std::array<int, 3>> tris = {
+      {0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+      {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+      {3, 8, 9},  {4, 9, 5},  {2, 4, 11},  {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+  for (int level = 0; level < subdivisions; ++level) {
+    std::unordered_map<std::int64_t, int> midpoint;
+    midpoint.reserve(3 * tris.size());
+    auto mid = [&](int a, int b) {
+      auto [it, inserted] = midpoint.try_emplace(edge_key(a, b), static_cast<int>(points.size()));
+      if (inserted) points.push_back((points[a] + points[b]).normalized());
+      return it->second;
+    };
+    std::vector<std::array<int, 3>> finer;
+    finer.reserve(4 * tris.size());
+    for (const auto& f : tris) {
+      const int ab = mid(f[0], f[1]), bc = mid(f[1], f[2]), ca = mid(f[2], f[0]);
+      finer.push_back({f[0], ab, ca});
+      finer.push_back({f[1], bc, ab});
+      finer.push_back({f[2], ca, bc});
+      finer.push_back({ab, bc, ca});
+    }
+    tris = std::move(finer);
+  }
+  for (auto& p : points) p *= radius;
+  return to_mesh(points, tris);
+}
+
+Mesh torus(int major_segments, int minor_segments, double major_radius, double minor_radius) {
+  if (major_segments < 3 || minor_segments < 3)
+    throw invalid_argument("torus: need at least 3 segments each way, got " + std::to_string(major_segments) +
+                           " × " + std::to_string(minor_segments));
+  if (!(minor_radius > 0) || !(major_radius > minor_radius) || !std::isfinite(major_radius))
+    throw invalid_argument("torus: radii must satisfy major > minor > 0, got " + std::to_string(major_radius) +
+                           " and " + std::to_string(minor_radius));
+  std::vector<Eigen::Vector3d> points;
+  points.reserve(static_cast<std::size_t>(major_segments) * minor_segments);
+  for (int i = 0; i < major_segments; ++i) {
+    const double u = 2 * kPi * i / major_segments;
+    for (int j = 0; j < minor_segments; ++j) {
+      const double v = 2 * kPi * j / minor_segments;
+      const double ring = major_radius + minor_radius * std::cos(v);
+      points.emplace_back(ring * std::cos(u), ring * std::sin(u), minor_radius * std::sin(v));
+    }
+  }
+  // ∂p/∂u × ∂p/∂v points outward, so (i, j) → (i+1, j) → (i+1, j+1) is counter-clockwise outside.
+  auto id = [&](int i, int j) { return (i % major_segments) * minor_segments + (j % minor_segments); };
+  std::vector<std::array<int, 3>> tris;
+  tris.reserve(2 * points.size());
+  for (int i = 0; i < major_segments; ++i)
+    for (int j = 0; j < minor_segments; ++j) {
+      const int a = id(i, j), b = id(i + 1, j), c = id(i + 1, j + 1), d = id(i, j + 1);
+      tris.push_back({a, b, c});
+      tris.push_back({a, c, d});
+    }
+  return to_mesh(points, tris);
+}
+
+Mesh plane_patch(int n, double size) {
+  if (n < 1) throw invalid_argument("plane_patch: n must be at least 1, got " + std::to_string(n));
+  if (!(size > 0) || !std::isfinite(size))
+    throw invalid_argument("plane_patch: size must be positive and finite, got " + std::to_string(size));
+  std::vector<Eigen::Vector3d> points;
+  points.reserve(static_cast<std::size_t>(n + 1) * (n + 1));
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) points.emplace_back(size * i / n, size * j / n, 0.0);
+  std::vector<std::array<int, 3>> tris;
+  tris.reserve(2 * static_cast<std::size_t>(n) * n);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const int a = j * (n + 1) + i, b = a + 1, c = a + n + 2, d = a + n + 1;
+      tris.push_back({a, b, c});
+      tris.push_back({a, c, d});
+    }
+  return to_mesh(points, tris);
+}
+
+const char* landmark_name(Landmark landmark) {
+  switch (landmark) {
+    case Landmark::kHeadTop: return "head_top";
+    case Landmark::kLeftHand: return "left_hand";
+    case Landmark::kRightHand: return "right_hand";
+    case Landmark::kLeftFoot: return "left_foot";
+    case Landmark::kRightFoot: return "right_foot";
+  }
+  return "unknown";
+}
+
+Humanoid humanoid(const HumanoidOptions& options) {
+  if (options.subdivisions < 1 || options.subdivisions > kMaxHumanoidSubdivisions)
+    throw invalid_argument("humanoid: subdivisions must be in [1, " + std::to_string(kMaxHumanoidSubdivisions) +
+                           "], got " + std::to_string(options.subdivisions));
+  const HumanoidPose& p = options.pose;
+  for (double angle : {p.left_shoulder, p.right_shoulder, p.left_elbow, p.right_elbow, p.left_hip,
+                       p.right_hip, p.left_knee, p.right_knee, p.neck})
+    if (!std::isfinite(angle)) throw invalid_argument("humanoid: pose angles must be finite");
+  const Cage& cage = humanoid_cage();
+  const SubdivisionPlan& plan = subdivision_plan(options.subdivisions);
+  Humanoid out;
+  out.mesh.vertices = subdivided(plan, posed_cage(cage, p));
+  out.mesh.faces = plan.faces;
+  // The face point of cage quad f is born at level 1 with id V0 + f and keeps it.
+  const int cage_vertices = static_cast<int>(cage.rest.size());
+  for (int l = 0; l < kNumLandmarks; ++l) out.landmarks[l] = cage_vertices + cage.tip_faces[l];
+  out.thumb_tip = cage_vertices + cage.thumb_face;
+  return out;
+}
+
+Humanoid mirrored(const Humanoid& humanoid) {
+  Humanoid out;
+  out.mesh = mirrored(humanoid.mesh);
+  out.landmarks = humanoid.landmarks;
+  std::swap(out.landmarks[static_cast<int>(Landmark::kLeftHand)], out.landmarks[static_cast<int>(Landmark::kRightHand)]);
+  std::swap(out.landmarks[static_cast<int>(Landmark::kLeftFoot)], out.landmarks[static_cast<int>(Landmark::kRightFoot)]);
+  out.thumb_tip = humanoid.thumb_tip;
+  return out;
+}
+
+}  // namespace srd

@@ -1,0 +1,634 @@
+// Generated shapes (core/shapes.hpp): counts, topology, orientation, and the humanoid's landmarks,
+// poses, near-isometry, triangle quality and chirality. Figures printed here ("[measured]") are the
+// ones the tolerances below were set from.
+
+#include "core/shapes.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <iostream>
+#include <map>
+#include <numeric>
+#include <thread>
+#include <unordered_map>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "core/error.hpp"
+
+namespace srd {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180;
+
+// ---- topology and geometry helpers -----------------------------------------------------------
+
+struct EdgeReport {
+  int edges = 0;          // undirected
+  int boundary = 0;       // in one face
+  int non_manifold = 0;   // in three or more faces
+  int same_direction = 0; // in two faces that traverse it the same way (inconsistent orientation)
+};
+
+std::int64_t key(int a, int b) { return (static_cast<std::int64_t>(a) << 32) | static_cast<std::uint32_t>(b); }
+
+EdgeReport edge_report(const Mesh& mesh) {
+  // For the undirected edge {a, b}: count of a→b and b→a traversals.
+  std::unordered_map<std::int64_t, std::array<int, 2>> uses;
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = mesh.faces(f, k), b = mesh.faces(f, (k + 1) % 3);
+      if (a < b) ++uses[key(a, b)][0];
+      else ++uses[key(b, a)][1];
+    }
+  EdgeReport r;
+  r.edges = static_cast<int>(uses.size());
+  for (const auto& [k, u] : uses) {
+    const int total = u[0] + u[1];
+    if (total == 1) ++r.boundary;
+    else if (total > 2) ++r.non_manifold;
+    else if (u[0] != 1) ++r.same_direction;
+  }
+  return r;
+}
+
+// Closed, manifold, consistently oriented: each undirected edge in exactly two faces, once each way.
+void expect_closed_oriented_manifold(const Mesh& mesh) {
+  const EdgeReport r = edge_report(mesh);
+  EXPECT_EQ(r.boundary, 0);
+  EXPECT_EQ(r.non_manifold, 0);
+  EXPECT_EQ(r.same_direction, 0);
+  EXPECT_EQ(2 * r.edges, 3 * mesh.num_faces());
+}
+
+int euler_characteristic(const Mesh& mesh) {
+  return mesh.num_vertices() - edge_report(mesh).edges + mesh.num_faces();
+}
+
+int connected_components(const Mesh& mesh) {
+  std::vector<int> parent(mesh.num_vertices());
+  std::iota(parent.begin(), parent.end(), 0);
+  auto find = [&](int v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  };
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    for (int k = 1; k < 3; ++k) parent[find(mesh.faces(f, k))] = find(mesh.faces(f, 0));
+  int roots = 0;
+  for (int v = 0; v < mesh.num_vertices(); ++v) roots += find(v) == v;
+  return roots;
+}
+
+double signed_volume(const Mesh& mesh) {
+  double v = 0;
+  for (int f = 0; f < mesh.num_faces(); ++f) {
+    const Eigen::Vector3d a = mesh.vertices.row(mesh.faces(f, 0)), b = mesh.vertices.row(mesh.faces(f, 1)),
+                          c = mesh.vertices.row(mesh.faces(f, 2));
+    v += a.dot(b.cross(c)) / 6;
+  }
+  return v;
+}
+
+double min_angle_degrees(const Mesh& mesh) {
+  double worst = 180;
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d p = mesh.vertices.row(mesh.faces(f, k));
+      const Eigen::Vector3d a = Eigen::Vector3d(mesh.vertices.row(mesh.faces(f, (k + 1) % 3))) - p;
+      const Eigen::Vector3d b = Eigen::Vector3d(mesh.vertices.row(mesh.faces(f, (k + 2) % 3))) - p;
+      worst = std::min(worst, std::atan2(a.cross(b).norm(), a.dot(b)) / kDeg);
+    }
+  return worst;
+}
+
+// Fraction of triangles with their smallest angle below `degrees`.
+double fraction_below(const Mesh& mesh, double degrees) {
+  int below = 0;
+  for (int f = 0; f < mesh.num_faces(); ++f) {
+    double m = 180;
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d p = mesh.vertices.row(mesh.faces(f, k));
+      const Eigen::Vector3d a = Eigen::Vector3d(mesh.vertices.row(mesh.faces(f, (k + 1) % 3))) - p;
+      const Eigen::Vector3d b = Eigen::Vector3d(mesh.vertices.row(mesh.faces(f, (k + 2) % 3))) - p;
+      m = std::min(m, std::atan2(a.cross(b).norm(), a.dot(b)) / kDeg);
+    }
+    below += m < degrees;
+  }
+  return static_cast<double>(below) / mesh.num_faces();
+}
+
+// Segment pq against triangle abc (Möller-Trumbore), strictly inside both.
+bool segment_hits_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& q, const Eigen::Vector3d& a,
+                           const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  const Eigen::Vector3d d = q - p, e1 = b - a, e2 = c - a;
+  const Eigen::Vector3d h = d.cross(e2);
+  const double det = e1.dot(h);
+  if (std::abs(det) < 1e-300) return false;
+  const Eigen::Vector3d s = p - a;
+  const double u = s.dot(h) / det;
+  if (u <= 0 || u >= 1) return false;
+  const Eigen::Vector3d qv = s.cross(e1);
+  const double v = d.dot(qv) / det;
+  if (v <= 0 || u + v >= 1) return false;
+  const double t = e2.dot(qv) / det;
+  return t > 0 && t < 1;
+}
+
+// Pairs of triangles without a shared vertex that cross each other. Two non-coplanar triangles
+// intersect iff an edge of one crosses the other, so six segment tests decide a pair; a uniform
+// grid of bounding boxes keeps the candidate pairs few.
+int self_intersections(const Mesh& mesh) {
+  const int nf = mesh.num_faces();
+  const double cell = 2 * mean_edge_length(mesh);
+  const Eigen::RowVector3d lo = mesh.vertices.colwise().minCoeff();
+  std::unordered_map<std::int64_t, std::vector<int>> grid;
+  auto cell_of = [&](double x, double l) { return static_cast<std::int64_t>(std::floor((x - l) / cell)); };
+  for (int f = 0; f < nf; ++f) {
+    Eigen::RowVector3d bmin = mesh.vertices.row(mesh.faces(f, 0)), bmax = bmin;
+    for (int k = 1; k < 3; ++k) {
+      bmin = bmin.cwiseMin(mesh.vertices.row(mesh.faces(f, k)));
+      bmax = bmax.cwiseMax(mesh.vertices.row(mesh.faces(f, k)));
+    }
+    for (auto i = cell_of(bmin.x(), lo.x()); i <= cell_of(bmax.x(), lo.x()); ++i)
+      for (auto j = cell_of(bmin.y(), lo.y()); j <= cell_of(bmax.y(), lo.y()); ++j)
+        for (auto k = cell_of(bmin.z(), lo.z()); k <= cell_of(bmax.z(), lo.z()); ++k)
+          grid[(i * 4096 + j) * 4096 + k].push_back(f);
+  }
+  std::vector<std::int64_t> pairs;
+  for (const auto& [c, faces] : grid)
+    for (std::size_t i = 0; i < faces.size(); ++i)
+      for (std::size_t j = i + 1; j < faces.size(); ++j)
+        pairs.push_back(key(std::min(faces[i], faces[j]), std::max(faces[i], faces[j])));
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  int crossings = 0;
+  for (std::int64_t pr : pairs) {
+    const int f = static_cast<int>(pr >> 32), g = static_cast<int>(pr & 0xffffffff);
+    bool shared = false;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) shared |= mesh.faces(f, a) == mesh.faces(g, b);
+    if (shared) continue;
+    auto v = [&](int face, int k) -> Eigen::Vector3d { return mesh.vertices.row(mesh.faces(face, k)); };
+    bool hit = false;
+    for (int k = 0; k < 3 && !hit; ++k) {
+      hit |= segment_hits_triangle(v(f, k), v(f, (k + 1) % 3), v(g, 0), v(g, 1), v(g, 2));
+      hit |= segment_hits_triangle(v(g, k), v(g, (k + 1) % 3), v(f, 0), v(f, 1), v(f, 2));
+    }
+    crossings += hit;
+  }
+  return crossings;
+}
+
+// Relative change of every edge's length and of the total area between two embeddings of the
+// same connectivity.
+struct Distortion {
+  double area_change = 0;  // |A1 − A0| / A0
+  double edge_median = 0, edge_p95 = 0, edge_max = 0;
+};
+
+Distortion distortion(const Mesh& a, const Mesh& b) {
+  Distortion d;
+  d.area_change = std::abs(total_area(b) - total_area(a)) / total_area(a);
+  std::vector<double> changes;
+  for (int f = 0; f < a.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int i = a.faces(f, k), j = a.faces(f, (k + 1) % 3);
+      if (i > j) continue;  // each interior edge once
+      const double la = (a.vertices.row(i) - a.vertices.row(j)).norm();
+      const double lb = (b.vertices.row(i) - b.vertices.row(j)).norm();
+      changes.push_back(std::abs(lb - la) / la);
+    }
+  std::sort(changes.begin(), changes.end());
+  d.edge_median = changes[changes.size() / 2];
+  d.edge_p95 = changes[changes.size() * 95 / 100];
+  d.edge_max = changes.back();
+  return d;
+}
+
+// Breadth-first hop distances over mesh edges: pose-independent, so they tell connectivity-level
+// facts (which hand carries the thumb) apart from geometry.
+std::vector<int> hop_distances(const Mesh& mesh, int source) {
+  std::vector<std::vector<int>> adjacent(mesh.num_vertices());
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) adjacent[mesh.faces(f, k)].push_back(mesh.faces(f, (k + 1) % 3));
+  std::vector<int> hops(mesh.num_vertices(), -1);
+  std::vector<int> queue = {source};
+  hops[source] = 0;
+  for (std::size_t head = 0; head < queue.size(); ++head)
+    for (int w : adjacent[queue[head]])
+      if (hops[w] < 0) {
+        hops[w] = hops[queue[head]] + 1;
+        queue.push_back(w);
+      }
+  return hops;
+}
+
+Eigen::Vector3d position(const Humanoid& h, int vertex) { return h.mesh.vertices.row(vertex); }
+Eigen::Vector3d position(const Humanoid& h, Landmark l) { return position(h, h.landmark(l)); }
+
+// ~40-60° bends at shoulders, elbows, hips and knees, plus a neck tilt.
+HumanoidPose bent_pose() {
+  HumanoidPose p;
+  p.left_shoulder = 50 * kDeg;
+  p.right_shoulder = -40 * kDeg;
+  p.left_elbow = 60 * kDeg;
+  p.right_elbow = 45 * kDeg;
+  p.left_hip = 50 * kDeg;
+  p.right_hip = -40 * kDeg;
+  p.left_knee = 60 * kDeg;
+  p.right_knee = 45 * kDeg;
+  p.neck = 20 * kDeg;
+  return p;
+}
+
+// Every joint at ~70°, the stated range free of self-intersections.
+HumanoidPose extreme_pose() {
+  HumanoidPose p;
+  p.left_shoulder = 70 * kDeg;
+  p.right_shoulder = 40 * kDeg;  // lowering 45°+ presses the arm against the torso
+  p.left_elbow = 70 * kDeg;
+  p.right_elbow = 70 * kDeg;
+  p.left_hip = 70 * kDeg;
+  p.right_hip = -40 * kDeg;
+  p.left_knee = 70 * kDeg;
+  p.right_knee = 70 * kDeg;
+  p.neck = -30 * kDeg;
+  return p;
+}
+
+// ---- icosphere, torus, plane ------------------------------------------------------------------
+
+TEST(Icosphere, CountsRadiusEulerAndOrientation) {
+  for (int n = 0; n <= 4; ++n) {
+    const Mesh m = icosphere(n, 2.5);
+    const int p = 1 << (2 * n);
+    EXPECT_EQ(m.num_vertices(), 10 * p + 2);
+    EXPECT_EQ(m.num_faces(), 20 * p);
+    EXPECT_NEAR((m.vertices.rowwise().norm().array() - 2.5).abs().maxCoeff(), 0.0, 1e-12);
+    EXPECT_EQ(euler_characteristic(m), 2);
+    expect_closed_oriented_manifold(m);
+    EXPECT_GT(signed_volume(m), 0);
+    // Each face's normal points away from the centre, not just the sum.
+    const auto normals = face_normals(m);
+    for (int f = 0; f < m.num_faces(); ++f)
+      ASSERT_GT(normals.row(f).dot(m.vertices.row(m.faces(f, 0))), 0) << "face " << f;
+  }
+  // Inscribed polyhedron: volume approaches 4/3 π r³ from below (measured ratio 0.99784 at n = 4).
+  const Mesh fine = icosphere(4, 1.0);
+  EXPECT_LT(signed_volume(fine), 4.0 / 3 * kPi);
+  EXPECT_GT(signed_volume(fine), 0.997 * 4.0 / 3 * kPi);
+}
+
+TEST(Torus, CountsEulerZeroClosedOutward) {
+  const Mesh m = torus(48, 24, 1.0, 0.35);
+  EXPECT_EQ(m.num_vertices(), 48 * 24);
+  EXPECT_EQ(m.num_faces(), 2 * 48 * 24);
+  EXPECT_EQ(euler_characteristic(m), 0);
+  expect_closed_oriented_manifold(m);
+  EXPECT_EQ(connected_components(m), 1);
+  // 2π² R r² for the smooth torus; the inscribed polyhedron is slightly smaller (measured 0.98580).
+  const double exact = 2 * kPi * kPi * 1.0 * 0.35 * 0.35;
+  EXPECT_GT(signed_volume(m), 0.984 * exact);
+  EXPECT_LT(signed_volume(m), exact);
+}
+
+TEST(PlanePatch, CountsPlanarCounterClockwiseFromAbove) {
+  const Mesh m = plane_patch(10, 2.0);
+  EXPECT_EQ(m.num_vertices(), 121);
+  EXPECT_EQ(m.num_faces(), 200);
+  EXPECT_EQ(m.vertices.col(2).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_NEAR(total_area(m), 4.0, 1e-12);
+  EXPECT_DOUBLE_EQ(m.vertices.col(0).minCoeff(), 0.0);
+  EXPECT_DOUBLE_EQ(m.vertices.col(1).maxCoeff(), 2.0);
+  const auto normals = face_normals(m);
+  EXPECT_NEAR(normals.col(2).minCoeff(), 1.0, 1e-12);
+  const EdgeReport r = edge_report(m);
+  EXPECT_EQ(r.boundary, 40);  // 4 sides × 10 edges
+  EXPECT_EQ(r.non_manifold, 0);
+  EXPECT_EQ(r.same_direction, 0);
+  EXPECT_EQ(euler_characteristic(m), 1);
+}
+
+TEST(Shapes, InvalidArgumentsThrowTyped) {
+  auto kind_of = [](auto&& make) {
+    try {
+      make();
+    } catch (const Error& e) {
+      return e.kind();
+    }
+    return ErrorKind::kInternal;
+  };
+  EXPECT_EQ(kind_of([] { icosphere(-1); }), ErrorKind::kInvalidArgument);
+  EXPECT_EQ(kind_of([] { icosphere(2, 0.0); }), ErrorKind::kInvalidArgument);
+  EXPECT_EQ(kind_of([] { torus(2, 8); }), ErrorKind::kInvalidArgument);
+  EXPECT_EQ(kind_of([] { torus(8, 8, 0.3, 0.35); }), ErrorKind::kInvalidArgument);
+  EXPECT_EQ(kind_of([] { plane_patch(0); }), ErrorKind::kInvalidArgument);
+  EXPECT_EQ(kind_of([] { humanoid({.subdivisions = 0, .pose = {}}); }), ErrorKind::kInvalidArgument);
+  EXPECT_EQ(kind_of([] { humanoid({.subdivisions = 6, .pose = {}}); }), ErrorKind::kInvalidArgument);
+  HumanoidOptions nan_pose;
+  nan_pose.pose.left_knee = std::nan("");
+  EXPECT_EQ(kind_of([&] { humanoid(nan_pose); }), ErrorKind::kInvalidArgument);
+}
+
+TEST(Shapes, LandmarkNames) {
+  EXPECT_STREQ(landmark_name(Landmark::kHeadTop), "head_top");
+  EXPECT_STREQ(landmark_name(Landmark::kLeftHand), "left_hand");
+  EXPECT_STREQ(landmark_name(Landmark::kRightHand), "right_hand");
+  EXPECT_STREQ(landmark_name(Landmark::kLeftFoot), "left_foot");
+  EXPECT_STREQ(landmark_name(Landmark::kRightFoot), "right_foot");
+}
+
+// ---- humanoid ---------------------------------------------------------------------------------
+
+// Vertex counts: the cage has 226 quads (V0 = 228), so level n has 226·4^n + 2 vertices and
+// 2·226·4^n triangles.
+TEST(Humanoid, VertexCountsPerLevel) {
+  const std::array<int, 4> expected = {906, 3618, 14466, 57858};
+  for (int n = 1; n <= 4; ++n) {
+    const Humanoid h = humanoid({.subdivisions = n, .pose = {}});
+    EXPECT_EQ(h.mesh.num_vertices(), expected[n - 1]) << "level " << n;
+    EXPECT_EQ(h.mesh.num_faces(), 2 * (expected[n - 1] - 2)) << "level " << n;
+  }
+}
+
+TEST(Humanoid, ClosedManifoldGenusZeroOneComponentOutward) {
+  for (int n = 1; n <= 4; ++n) {
+    for (const HumanoidPose& pose : {HumanoidPose{}, bent_pose()}) {
+      const Humanoid h = humanoid({.subdivisions = n, .pose = pose});
+      SCOPED_TRACE("level " + std::to_string(n));
+      expect_closed_oriented_manifold(h.mesh);
+      EXPECT_EQ(euler_characteristic(h.mesh), 2);
+      EXPECT_EQ(connected_components(h.mesh), 1);
+      EXPECT_GT(signed_volume(h.mesh), 0.05);  // measured 0.0638 at level 3 (zero pose)
+      EXPECT_TRUE(h.mesh.vertices.allFinite());
+    }
+  }
+}
+
+TEST(Humanoid, LandmarksAreTheFiveTipsInTheZeroPose) {
+  const Humanoid h = humanoid();
+  const Mesh& m = h.mesh;
+  std::vector<int> ids(h.landmarks.begin(), h.landmarks.end());
+  std::sort(ids.begin(), ids.end());
+  EXPECT_EQ(std::unique(ids.begin(), ids.end()), ids.end()) << "landmark ids must be distinct";
+  for (int id : h.landmarks) {
+    EXPECT_GE(id, 0);
+    EXPECT_LT(id, m.num_vertices());
+  }
+  // Proportions of a person 1.8 tall: measured bbox x ±0.722, y −0.270..0.097, z 0.028..1.826.
+  const Eigen::RowVector3d lo = m.vertices.colwise().minCoeff(), hi = m.vertices.colwise().maxCoeff();
+  EXPECT_NEAR(hi.z() - lo.z(), 1.8, 0.05);
+  EXPECT_NEAR(lo.z(), 0.0, 0.05);
+
+  const Eigen::Vector3d head = position(h, Landmark::kHeadTop), lh = position(h, Landmark::kLeftHand),
+                        rh = position(h, Landmark::kRightHand), lf = position(h, Landmark::kLeftFoot),
+                        rf = position(h, Landmark::kRightFoot);
+  EXPECT_DOUBLE_EQ(head.z(), hi.z());  // the head top is the highest vertex
+  EXPECT_GT(lh.x(), 0.6);              // its own left is +x
+  EXPECT_LT(rh.x(), -0.6);
+  EXPECT_GT(lh.x(), rh.x());
+  EXPECT_GT(lf.x(), 0);
+  EXPECT_LT(rf.x(), 0);
+  // Hands: the far end of each arm along the zero pose's 45°-down arm direction (the arm is the
+  // part with |x| > 0.3; torso and legs stay within |x| < 0.2).
+  for (const double side : {1.0, -1.0}) {
+    const Eigen::Vector3d dir = Eigen::Vector3d(side, 0, -1).normalized();
+    const int tip = h.landmark(side > 0 ? Landmark::kLeftHand : Landmark::kRightHand);
+    for (int v = 0; v < m.num_vertices(); ++v) {
+      if (side * m.vertices(v, 0) > 0.3) {
+        ASSERT_LE(dir.dot(m.vertices.row(v)), dir.dot(position(h, tip)) + 1e-12) << "vertex " << v;
+      }
+    }
+  }
+  // Feet: the toes are the front-most (−y) vertices, each on its own side.
+  for (int v = 0; v < m.num_vertices(); ++v) {
+    const double y = m.vertices(v, 1);
+    ASSERT_GE(y, (m.vertices(v, 0) > 0 ? lf : rf).y() - 1e-12) << "vertex " << v;
+  }
+  // Far apart: Euclidean (the feet are closest, measured 0.215) and along the surface (hops).
+  for (int a = 0; a < kNumLandmarks; ++a)
+    for (int b = a + 1; b < kNumLandmarks; ++b)
+      EXPECT_GT((position(h, h.landmarks[a]) - position(h, h.landmarks[b])).norm(), 0.2)
+          << landmark_name(static_cast<Landmark>(a)) << " – " << landmark_name(static_cast<Landmark>(b));
+  // Measured at level 3: 176 hops between the feet, 136-188 between any two tips.
+  for (int a = 0; a < kNumLandmarks; ++a) {
+    const std::vector<int> hops = hop_distances(m, h.landmarks[a]);
+    for (int b = 0; b < kNumLandmarks; ++b)
+      if (b != a) {
+        EXPECT_GT(hops[h.landmarks[b]], 120);
+      }
+  }
+  // The thumb is near the left hand tip but not at it (measured 0.133).
+  EXPECT_GT((position(h, h.thumb_tip) - lh).norm(), 0.1);
+  EXPECT_LT((position(h, h.thumb_tip) - lh).norm(), 0.2);
+}
+
+TEST(Humanoid, PosesKeepConnectivityLandmarksAndRigidSegments) {
+  const Humanoid zero = humanoid();
+  for (const HumanoidPose& pose : {bent_pose(), extreme_pose()}) {
+    const Humanoid h = humanoid({.subdivisions = 3, .pose = pose});
+    ASSERT_EQ(h.mesh.num_vertices(), zero.mesh.num_vertices());
+    EXPECT_TRUE((h.mesh.faces.array() == zero.mesh.faces.array()).all());
+    EXPECT_EQ(h.landmarks, zero.landmarks);
+    EXPECT_EQ(h.thumb_tip, zero.thumb_tip);
+    // The hand is rigid: tip-to-thumb distance unchanged; but the hand did move.
+    const double d0 = (position(zero, zero.thumb_tip) - position(zero, Landmark::kLeftHand)).norm();
+    const double d1 = (position(h, h.thumb_tip) - position(h, Landmark::kLeftHand)).norm();
+    EXPECT_NEAR(d1, d0, 1e-12);
+    EXPECT_GT((position(h, Landmark::kLeftHand) - position(zero, Landmark::kLeftHand)).norm(), 0.3);
+  }
+  // The torso does not move with the limbs: a pose leaves the torso vertices where they were.
+  HumanoidPose neck_only;
+  neck_only.neck = 0.3;
+  const Humanoid tilted = humanoid({.subdivisions = 3, .pose = neck_only});
+  EXPECT_NEAR((position(tilted, Landmark::kLeftHand) - position(zero, Landmark::kLeftHand)).norm(), 0, 1e-12);
+  EXPECT_GT((position(tilted, Landmark::kHeadTop) - position(zero, Landmark::kHeadTop)).norm(), 0.05);
+  // Positive neck tilt leans the head towards its own left (+x).
+  EXPECT_GT(position(tilted, Landmark::kHeadTop).x(), 0.05);
+}
+
+TEST(Humanoid, JointDirectionsFollowThePoseFields) {
+  const Humanoid zero = humanoid();
+  HumanoidPose p;
+  p.left_shoulder = p.right_shoulder = 0.5;  // raise both arms
+  p.left_hip = 0.5;                          // left leg forward (−y)
+  p.right_hip = -0.5;                        // right leg back (+y)
+  const Humanoid h = humanoid({.subdivisions = 3, .pose = p});
+  EXPECT_GT(position(h, Landmark::kLeftHand).z(), position(zero, Landmark::kLeftHand).z() + 0.2);
+  EXPECT_GT(position(h, Landmark::kRightHand).z(), position(zero, Landmark::kRightHand).z() + 0.2);
+  EXPECT_LT(position(h, Landmark::kLeftFoot).y(), position(zero, Landmark::kLeftFoot).y() - 0.2);
+  EXPECT_GT(position(h, Landmark::kRightFoot).y(), position(zero, Landmark::kRightFoot).y() + 0.2);
+  HumanoidPose q;
+  q.left_elbow = q.right_elbow = 1.0;  // forearms forward (−y)
+  q.left_knee = q.right_knee = 1.0;    // shins back (+y)
+  const Humanoid k = humanoid({.subdivisions = 3, .pose = q});
+  EXPECT_LT(position(k, Landmark::kLeftHand).y(), -0.15);
+  EXPECT_LT(position(k, Landmark::kRightHand).y(), -0.15);
+  EXPECT_GT(position(k, Landmark::kLeftFoot).y(), position(zero, Landmark::kLeftFoot).y() + 0.2);
+  EXPECT_GT(position(k, Landmark::kRightFoot).y(), position(zero, Landmark::kRightFoot).y() + 0.2);
+}
+
+// Near-isometry between the zero pose and bent_pose() (all nine joints bent 20-60°). Measured:
+//   level 2: area 1.47%, edge median 0.02%, p95 16.3%, max 43%
+//   level 3: area 1.51%, edge median 0.05%, p95 16.0%, max 43%
+//   level 4: area 1.52%, edge median 0.06%, p95 15.9%, max 43%
+// The change sits at the joints (inner side compressed, outer stretched, ~30% of the surface is
+// next to a joint ring); a single joint at 70° moves area by < 0.8% and the p95 by < 1%.
+TEST(Humanoid, ReposingIsNearIsometric) {
+  for (int n = 2; n <= 4; ++n) {
+    const Distortion d = distortion(humanoid({.subdivisions = n, .pose = {}}).mesh,
+                                    humanoid({.subdivisions = n, .pose = bent_pose()}).mesh);
+    std::cout << "[measured] level " << n << " bent pose: area change " << d.area_change << ", edge median "
+              << d.edge_median << ", p95 " << d.edge_p95 << ", max " << d.edge_max << "\n";
+    EXPECT_LT(d.area_change, 0.02);
+    EXPECT_LT(d.edge_median, 0.005);
+    EXPECT_LT(d.edge_p95, 0.18);
+    EXPECT_LT(d.edge_max, 0.5);
+  }
+  const Mesh zero = humanoid().mesh;
+  HumanoidPose single;
+  double* fields[] = {&single.left_shoulder, &single.right_elbow, &single.left_hip, &single.right_knee, &single.neck};
+  for (double* field : fields) {
+    *field = 70 * kDeg;
+    const Distortion d = distortion(zero, humanoid({.subdivisions = 3, .pose = single}).mesh);
+    EXPECT_LT(d.area_change, 0.008);
+    EXPECT_LT(d.edge_p95, 0.01);
+    *field = 0;
+  }
+}
+
+// Minimum triangle angle, zero pose / bent_pose() / extreme_pose(), measured:
+//   level 2: 25.28° / 19.91° / 19.31°
+//   level 3: 25.40° / 19.76° / 20.28°
+//   level 4: 25.38° / 19.60° / 20.36°
+// The bent pose's worst triangle is in the right armpit (that arm lowered to hang straight down).
+TEST(Humanoid, TriangleQuality) {
+  for (int n = 2; n <= 4; ++n) {
+    const double zero = min_angle_degrees(humanoid({.subdivisions = n, .pose = {}}).mesh);
+    const double bent = min_angle_degrees(humanoid({.subdivisions = n, .pose = bent_pose()}).mesh);
+    const double extreme = min_angle_degrees(humanoid({.subdivisions = n, .pose = extreme_pose()}).mesh);
+    std::cout << "[measured] level " << n << " min angle: zero " << zero << "°, bent " << bent << "°, extreme "
+              << extreme << "°\n";
+    EXPECT_GT(zero, 24.5);
+    EXPECT_GT(bent, 18.5);
+    EXPECT_GT(extreme, 18.0);
+  }
+  // Distribution at level 3, zero pose: none below 25°, 8.6% below 30°, 22.8% below 35°;
+  // bent_pose(): 0.20% below 25°.
+  const Mesh zero = humanoid().mesh;
+  EXPECT_EQ(fraction_below(zero, 25.0), 0.0);
+  EXPECT_LT(fraction_below(zero, 30.0), 0.10);
+  EXPECT_LT(fraction_below(humanoid({.subdivisions = 3, .pose = bent_pose()}).mesh, 25.0), 0.005);
+}
+
+// Rings at the joints are spaced so that bends up to ~70° do not make the surface cross itself.
+// Lowering an arm by more than 45° from the zero pose presses it into the torso (measured: 70°
+// lower gives ~350 crossing pairs) — that range is outside what the pose promises.
+TEST(Humanoid, NoSelfIntersectionsUpToSeventyDegrees) {
+  EXPECT_EQ(self_intersections(humanoid({.subdivisions = 2, .pose = {}}).mesh), 0);
+  EXPECT_EQ(self_intersections(humanoid({.subdivisions = 2, .pose = bent_pose()}).mesh), 0);
+  EXPECT_EQ(self_intersections(humanoid({.subdivisions = 2, .pose = extreme_pose()}).mesh), 0);
+  HumanoidPose other_way;  // the opposite senses at 70° (knees and elbows hyper-extended)
+  other_way.left_shoulder = -45 * kDeg;
+  other_way.right_shoulder = 70 * kDeg;
+  other_way.left_elbow = other_way.right_elbow = -70 * kDeg;
+  other_way.left_hip = -70 * kDeg;
+  other_way.right_hip = 70 * kDeg;
+  other_way.left_knee = other_way.right_knee = -70 * kDeg;
+  other_way.neck = 70 * kDeg;
+  EXPECT_EQ(self_intersections(humanoid({.subdivisions = 2, .pose = other_way}).mesh), 0);
+  // The check itself finds crossings: an arm lowered into the torso.
+  HumanoidPose into_torso;
+  into_torso.left_shoulder = -70 * kDeg;
+  EXPECT_GT(self_intersections(humanoid({.subdivisions = 2, .pose = into_torso}).mesh), 0);
+}
+
+TEST(Humanoid, MirrorSwapsLabelsAndIsNotAPose) {
+  const Humanoid h = humanoid();
+  const Humanoid m = mirrored(h);
+  expect_closed_oriented_manifold(m.mesh);
+  EXPECT_NEAR(signed_volume(m.mesh), signed_volume(h.mesh), 1e-12);
+  EXPECT_NEAR(total_area(m.mesh), total_area(h.mesh), 1e-12);
+  // Labels are swapped so that the mirror's left hand is again on its own left (+x).
+  EXPECT_GT(position(m, Landmark::kLeftHand).x(), 0.6);
+  EXPECT_LT(position(m, Landmark::kRightHand).x(), -0.6);
+  EXPECT_GT(position(m, Landmark::kLeftFoot).x(), 0);
+  EXPECT_EQ(m.landmark(Landmark::kLeftHand), h.landmark(Landmark::kRightHand));
+  EXPECT_EQ(m.landmark(Landmark::kHeadTop), h.landmark(Landmark::kHeadTop));
+  EXPECT_EQ(m.thumb_tip, h.thumb_tip);
+  // Mirroring twice gives the original back.
+  const Humanoid back = mirrored(m);
+  EXPECT_EQ((back.mesh.vertices - h.mesh.vertices).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_TRUE((back.mesh.faces.array() == h.mesh.faces.array()).all());
+  EXPECT_EQ(back.landmarks, h.landmarks);
+
+  // Not congruent to any pose: in every pose the thumb sits on the left hand, rigidly (measured
+  // 0.133 from its tip); the mirror's thumb is on its right hand, across the body (measured 1.42).
+  // The same holds along the surface, which no pose changes: hop counts from the labelled left
+  // hand to the thumb tip.
+  const double original = (position(h, h.thumb_tip) - position(h, Landmark::kLeftHand)).norm();
+  const double mirror = (position(m, m.thumb_tip) - position(m, Landmark::kLeftHand)).norm();
+  EXPECT_LT(original, 0.2);
+  EXPECT_GT(mirror, 1.0);
+  for (const HumanoidPose& pose : {bent_pose(), extreme_pose()}) {
+    const Humanoid p = humanoid({.subdivisions = 3, .pose = pose});
+    EXPECT_NEAR((position(p, p.thumb_tip) - position(p, Landmark::kLeftHand)).norm(), original, 1e-12);
+  }
+  const int hops_original = hop_distances(h.mesh, h.landmark(Landmark::kLeftHand))[h.thumb_tip];
+  const int hops_mirror = hop_distances(m.mesh, m.landmark(Landmark::kLeftHand))[m.thumb_tip];
+  EXPECT_LT(hops_original, 30);  // measured 24 at level 3
+  EXPECT_GT(hops_mirror, 150);   // measured 168
+  // And geometry near the tip: without the thumb, the mirror's left hand has fewer vertices
+  // within 0.17 of its tip.
+  auto near_count = [](const Humanoid& x) {
+    int count = 0;
+    const Eigen::Vector3d tip = position(x, Landmark::kLeftHand);
+    for (int v = 0; v < x.mesh.num_vertices(); ++v) count += (position(x, v) - tip).norm() < 0.17;
+    return count;
+  };
+  EXPECT_GT(near_count(h), near_count(m) + 150);  // measured 876 against 625
+}
+
+TEST(Humanoid, DeterministicAcrossThreads) {
+  // The subdivision plan is built lazily under a lock; four threads racing for it must agree
+  // with each other and with a later call, bit for bit.
+  std::array<Humanoid, 4> results;
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&results, t] { results[t] = humanoid({.subdivisions = 2, .pose = bent_pose()}); });
+  for (auto& thread : threads) thread.join();
+  const Humanoid again = humanoid({.subdivisions = 2, .pose = bent_pose()});
+  for (const Humanoid& r : results) {
+    EXPECT_EQ((r.mesh.vertices - again.mesh.vertices).cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_TRUE((r.mesh.faces.array() == again.mesh.faces.array()).all());
+    EXPECT_EQ(r.landmarks, again.landmarks);
+  }
+}
+
+// Measured on the 2-core build machine while other builds ran: level 3 first call (builds and
+// caches the subdivision plan) 20-40 ms, each further pose ~0.2 ms; level 4 first call 80-150 ms,
+// further poses ~1 ms. Under ctest every test is its own process, so "first call" is cold there.
+TEST(Humanoid, GenerationTime) {
+  using clock = std::chrono::steady_clock;
+  auto ms = [](clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); };
+  for (int n : {3, 4}) {
+    const auto t0 = clock::now();
+    const Humanoid first = humanoid({.subdivisions = n, .pose = {}});
+    const auto t1 = clock::now();
+    const Humanoid again = humanoid({.subdivisions = n, .pose = bent_pose()});
+    const auto t2 = clock::now();
+    std::cout << "[measured] level " << n << ": " << first.mesh.num_vertices() << " vertices, first call "
+              << ms(t1 - t0) << " ms, next pose " << ms(t2 - t1) << " ms\n";
+    EXPECT_LT(ms(t1 - t0), n == 3 ? 100.0 : 1000.0);
+    EXPECT_LT(ms(t2 - t1), n == 3 ? 20.0 : 100.0);
+  }
+}
+
+}  // namespace
+}  // namespace srd
