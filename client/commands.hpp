@@ -7,5 +7,6 @@
 namespace srd::cli {
 
 void add_offline_commands(CLI::App& app);  // info, descriptor, fields, generate
+void add_match_commands(CLI::App& app);    // features, match
 
 }  // namespace srd::cli

@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   CLI::App app{"srd: Symmetry Robust Descriptor — non-rigid shape matching that tells left from right"};
   app.require_subcommand(1);
   srd::cli::add_offline_commands(app);
+  srd::cli::add_match_commands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

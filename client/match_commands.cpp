@@ -1,0 +1,215 @@
+// srd features / match: the paper's §5 pipeline on mesh files, no server.
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <tbb/parallel_invoke.h>
+
+#include "client/commands.hpp"
+#include "core/error.hpp"
+#include "core/features.hpp"
+#include "core/matcher.hpp"
+#include "core/mesh_check.hpp"
+#include "core/mesh_io.hpp"
+
+namespace srd::cli {
+namespace {
+
+using json = nlohmann::ordered_json;
+
+struct FileFeatures {
+  std::string path;
+  PreparedMesh prepared;
+  ShapeFeatures features;
+  double load_ms = 0;
+};
+
+FileFeatures file_features(const std::string& path, const FeatureOptions& options) {
+  FileFeatures out;
+  out.path = path;
+  const auto start = std::chrono::steady_clock::now();
+  out.prepared = prepare_mesh(read_mesh(path));
+  out.load_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  out.features = compute_features(out.prepared, options);
+  return out;
+}
+
+json timings_json(const std::map<std::string, double>& timings) {
+  json j = json::object();
+  for (const auto& [name, ms] : timings) j[name] = ms;
+  return j;
+}
+
+json features_json(const FileFeatures& f) {
+  const ShapeFeatures& s = f.features;
+  json sparse = json::array(), extreme = json::array();
+  for (int v : s.sparse) sparse.push_back(s.input_vertex[v]);
+  for (int i = 0; i < s.num_extreme(); ++i) extreme.push_back(s.input_vertex[s.extreme_vertex(i)]);
+  json timings = timings_json(s.timings_ms);
+  timings["load_and_prepare"] = f.load_ms;
+  return json{{"mesh", f.path},
+              {"vertices", s.num_input_vertices},
+              {"prepared_vertices", s.num_vertices},
+              {"faces", s.num_faces},
+              {"sparse_count", s.sparse.size()},
+              {"extreme_count", s.num_extreme()},
+              {"sparse_radius", s.sparse_radius},
+              {"hks_time", s.hks_time},
+              {"sparse", sparse},
+              {"extreme", extreme},
+              {"eigenvalues", std::vector<double>(s.eigenvalues.data(), s.eigenvalues.data() + s.eigenvalues.size())},
+              {"embedding_eigenvalues", std::vector<double>(s.embedding_eigenvalues.data(),
+                                                            s.embedding_eigenvalues.data() + s.embedding_eigenvalues.size())},
+              {"tuple_srds", s.tuple_srds.histograms().size() / std::max(1, 3 * s.tuple_srds.bins() * s.tuple_srds.bins()) * 24},
+              {"warnings", s.warnings},
+              {"timings_ms", timings}};
+}
+
+// Figure 8 of the paper: matched points coloured the same. Every source vertex takes the colour
+// of its geodesically nearest source sparse point; every target vertex the colour of the source
+// sparse point matched to its nearest target sparse point (unmatched target points are grey).
+Eigen::Matrix<unsigned char, Eigen::Dynamic, 3> sparse_palette(int n) {
+  Eigen::Matrix<unsigned char, Eigen::Dynamic, 3> colors(n, 3);
+  for (int i = 0; i < n; ++i) {
+    const double h = std::fmod(i * 0.618033988749895, 1.0) * 6.0;  // golden-ratio hues
+    const double x = 1.0 - std::abs(std::fmod(h, 2.0) - 1.0);
+    double rgb[3] = {0, 0, 0};
+    const int sector = static_cast<int>(h);
+    const int big[6] = {0, 1, 1, 2, 2, 0}, small[6] = {1, 0, 2, 1, 0, 2};
+    rgb[big[sector]] = 1.0;
+    rgb[small[sector]] = x;
+    for (int c = 0; c < 3; ++c) colors(i, c) = static_cast<unsigned char>(40 + 215 * rgb[c]);
+  }
+  return colors;
+}
+
+std::vector<int> nearest_sparse(const ShapeFeatures& s) {
+  std::vector<int> nearest(s.num_vertices);
+  for (int v = 0; v < s.num_vertices; ++v) {
+    Eigen::Index i;
+    s.vertex_sparse_distances.row(v).minCoeff(&i);
+    nearest[v] = static_cast<int>(i);
+  }
+  return nearest;
+}
+
+void write_correspondence_plys(const std::string& prefix, const FileFeatures& a, const FileFeatures& b,
+                               const MatchResult& result) {
+  const int n = static_cast<int>(a.features.sparse.size());
+  const auto palette = sparse_palette(n);
+  std::vector<int> target_position(b.features.num_vertices, -1);
+  for (size_t i = 0; i < b.features.sparse.size(); ++i) target_position[b.features.sparse[i]] = static_cast<int>(i);
+  std::vector<int> colour_of_target_sparse(b.features.sparse.size(), -1);
+  for (int i = 0; i < n; ++i) {
+    const int t = target_position[result.sparse[i].second];
+    if (colour_of_target_sparse[t] < 0) colour_of_target_sparse[t] = i;
+  }
+  const std::vector<int> na = nearest_sparse(a.features), nb = nearest_sparse(b.features);
+  PlyProperties pa, pb;
+  pa.vertex_colors.resize(a.features.num_vertices, 3);
+  for (int v = 0; v < a.features.num_vertices; ++v) pa.vertex_colors.row(v) = palette.row(na[v]);
+  pb.vertex_colors.resize(b.features.num_vertices, 3);
+  for (int v = 0; v < b.features.num_vertices; ++v) {
+    const int c = colour_of_target_sparse[nb[v]];
+    if (c >= 0) pb.vertex_colors.row(v) = palette.row(c);
+    else pb.vertex_colors.row(v) << 128, 128, 128;
+  }
+  write_ply(prefix + "source.ply", a.prepared.mesh, pa);
+  write_ply(prefix + "target.ply", b.prepared.mesh, pb);
+}
+
+struct MatchArgs {
+  std::string source, target, method = "paper", out, ply_out, metric = "l1", chirality = "same";
+  bool dense = false, one_to_one = false;
+};
+
+Chirality parse_chirality(const std::string& name) {
+  if (name == "same") return Chirality::kSame;
+  if (name == "mirror") return Chirality::kMirror;
+  if (name == "any") return Chirality::kAny;
+  throw invalid_argument("unknown chirality '" + name + "' (same, mirror, any)");
+}
+
+void run_match(const MatchArgs& args) {
+  MatchOptions options;
+  options.method = parse_match_method(args.method);
+  options.metric = parse_srd_metric(args.metric);
+  options.chirality = parse_chirality(args.chirality);
+  options.dense = args.dense;
+  options.one_to_one_sparse = args.one_to_one;
+  const FeatureOptions feature_options;
+  FileFeatures a, b;
+  // The two shapes' pipelines are independent: one task each (DESIGN §6).
+  tbb::parallel_invoke([&] { a = file_features(args.source, feature_options); },
+                       [&] { b = file_features(args.target, feature_options); });
+  const MatchResult r = Matcher(options).match(a.features, b.features);
+  const auto& ia = a.features.input_vertex;
+  const auto& ib = b.features.input_vertex;
+  json extreme = json::array(), sparse = json::array();
+  for (const auto& [s, t] : r.extreme) extreme.push_back({ia[s], ib[t]});
+  for (const auto& [s, t] : r.sparse) sparse.push_back({ia[s], ib[t]});
+  json out = {{"source", args.source}, {"target", args.target}, {"method", args.method},
+              {"extreme", extreme}, {"sparse", sparse}};
+  if (args.dense) {
+    // Per input vertex of the source; vertices the repairs left out map to -1.
+    std::vector<int> dense(a.features.num_input_vertices, -1);
+    for (int v = 0; v < a.features.num_vertices; ++v) dense[ia[v]] = ib[r.dense[v]];
+    out["dense"] = dense;
+  }
+  const MatchCandidate& chosen = r.chosen_candidate();
+  out["signs"] = chosen.signs;
+  out["order"] = chosen.order;
+  out["cost"] = r.cost;
+  out["srd_decided"] = r.srd_decided;
+  out["candidates"] = r.candidates.size();
+  out["jain_zhang_choice_agrees"] = r.jain_zhang_choice == r.chosen;
+  json warnings = r.warnings;
+  for (const auto& w : a.features.warnings) warnings.push_back("source: " + w);
+  for (const auto& w : b.features.warnings) warnings.push_back("target: " + w);
+  out["warnings"] = warnings;
+  out["timings_ms"] = {{"source_features", timings_json(a.features.timings_ms)},
+                       {"target_features", timings_json(b.features.timings_ms)},
+                       {"match", timings_json(r.timings_ms)}};
+  const std::string text = out.dump(args.out.empty() ? 2 : -1);
+  if (!args.out.empty()) {
+    std::ofstream file(args.out);
+    if (!(file << text << "\n")) throw invalid_argument("cannot write " + args.out);
+  }
+  if (!args.ply_out.empty()) write_correspondence_plys(args.ply_out, a, b, r);
+  if (args.out.empty()) std::printf("%s\n", text.c_str());
+}
+
+}  // namespace
+
+void add_match_commands(CLI::App& app) {
+  auto* features = app.add_subcommand("features", "the per-shape features a match needs (JSON)");
+  auto path = std::make_shared<std::string>();
+  features->add_option("MESH", *path, "mesh file")->required();
+  features->callback([path] {
+    std::printf("%s\n", features_json(file_features(*path, FeatureOptions{})).dump(2).c_str());
+  });
+
+  auto* match = app.add_subcommand("match", "match two shapes: extreme, sparse and dense correspondences (JSON)");
+  auto args = std::make_shared<MatchArgs>();
+  match->add_option("SOURCE", args->source, "source mesh")->required();
+  match->add_option("TARGET", args->target, "target mesh")->required();
+  match->add_flag("--dense", args->dense, "also map every source vertex");
+  match->add_option("--method", args->method, "paper (sign search by SRD) or exhaustive (extremes first)")
+      ->check(CLI::IsMember({"paper", "exhaustive"}))->capture_default_str();
+  match->add_option("--metric", args->metric, "SRD distance: l1, l2, chi2")
+      ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
+  match->add_option("--chirality", args->chirality, "same, mirror or any (DESIGN §3)")
+      ->check(CLI::IsMember({"same", "mirror", "any"}))->capture_default_str();
+  match->add_flag("--one-to-one", args->one_to_one, "one-to-one sparse matching (Hungarian)");
+  match->add_option("--out", args->out, "write the JSON here instead of stdout");
+  match->add_option("--ply-out", args->ply_out, "write PREFIXsource.ply and PREFIXtarget.ply coloured by correspondence");
+  match->callback([args] { run_match(*args); });
+}
+
+}  // namespace srd::cli

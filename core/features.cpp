@@ -1,0 +1,108 @@
+#include "core/features.hpp"
+
+#include <chrono>
+#include <memory>
+
+#include "core/error.hpp"
+#include "core/geodesic.hpp"
+#include "core/grounded_laplacian.hpp"
+#include "core/harmonic.hpp"
+#include "core/laplacian.hpp"
+
+namespace srd {
+
+FeatureParameters feature_parameters(const FeatureOptions& o) {
+  return {o.srd.bins,         o.srd.gradient_threshold,         o.hks_time_factor,
+          o.spectrum.num_eigenpairs, o.sampling.target_sparse_points, o.sampling.max_extreme_points,
+          o.embedding.dimensions};
+}
+
+namespace {
+
+class StageTimer {
+ public:
+  explicit StageTimer(std::map<std::string, double>& timings) : timings_(timings) {}
+  void stage(const char* name) {
+    const auto now = std::chrono::steady_clock::now();
+    timings_[name] = std::chrono::duration<double, std::milli>(now - last_).count();
+    last_ = now;
+  }
+
+ private:
+  std::map<std::string, double>& timings_;
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
+
+}  // namespace
+
+ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOptions& options) {
+  validate(options.srd);
+  if (!(options.hks_time_factor > 0))
+    throw invalid_argument("HKS time factor must be positive");
+  const Mesh& mesh = prepared.mesh;
+  ShapeFeatures out;
+  out.parameters = feature_parameters(options);
+  out.num_input_vertices = static_cast<int>(prepared.mesh_vertex.size());
+  out.num_vertices = mesh.num_vertices();
+  out.num_faces = mesh.num_faces();
+  out.centroid = prepared.centroid;
+  out.scale = prepared.scale;
+  out.input_vertex = prepared.input_vertex;
+  out.warnings = prepared.report.warnings;
+  for (const std::string& repair : prepared.report.repairs) out.warnings.push_back("repaired: " + repair);
+
+  StageTimer timer(out.timings_ms);
+  const SparseMatrix L = cotangent_laplacian(mesh);
+  const SparseMatrix M = mass_matrix(mesh);
+  timer.stage("operators");
+
+  const Spectrum spectrum = laplacian_spectrum(L, M, options.spectrum);
+  out.eigenvalues = spectrum.eigenvalues;
+  timer.stage("spectrum");
+  out.hks_time = options.hks_time_factor / spectrum.eigenvalues[1];
+  const Eigen::VectorXd hks = heat_kernel_signature(spectrum, out.hks_time);
+  timer.stage("hks");
+
+  // One grounded factorization serves the heat method's Poisson step and the harmonic fields.
+  const auto poisson = std::make_shared<const GroundedLaplacian>(L, 0);
+  const HeatMethodDistance geodesics(mesh, L, M, poisson);
+  timer.stage("factorizations");
+
+  const SparsePoints sparse = sparse_points(mesh, hks, geodesics, options.sampling);
+  out.sparse = sparse.vertices;
+  out.sparse_radius = sparse.radius;
+  out.sparse_distances = sparse.distances;
+  out.extreme = sparse.extreme;
+  out.sparse_hks.resize(static_cast<Eigen::Index>(out.sparse.size()));
+  for (size_t i = 0; i < out.sparse.size(); ++i) out.sparse_hks[static_cast<Eigen::Index>(i)] = hks[out.sparse[i]];
+  timer.stage("sparse_points");
+
+  const SpectralEmbedding embedding = jain_zhang_embedding(out.sparse_distances, options.embedding);
+  out.embedding = embedding.coordinates;
+  out.embedding_eigenvalues = embedding.eigenvalues;
+  timer.stage("embedding");
+
+  if (out.num_extreme() >= 4) {
+    std::vector<int> sources(out.extreme.size());
+    for (int i = 0; i < out.num_extreme(); ++i) sources[i] = out.extreme_vertex(i);
+    const HarmonicFields fields(*poisson, sources);
+    timer.stage("harmonic_fields");
+    const PairGradients gradients(mesh, fields, options.srd);
+    out.tuple_srds = TupleDescriptors(gradients);
+    timer.stage("srds");
+  } else {
+    out.warnings.push_back("only " + std::to_string(out.num_extreme()) +
+                           " extreme points: SRD needs 4 and cannot decide the embedding's signs");
+  }
+
+  if (options.dense_data) {
+    out.vertex_sparse_distances = geodesics.distances(out.sparse).cast<float>();
+    timer.stage("dense_data");
+  }
+  double total = 0;
+  for (const auto& [name, ms] : out.timings_ms) total += ms;
+  out.timings_ms["total"] = total;
+  return out;
+}
+
+}  // namespace srd

@@ -1,0 +1,94 @@
+#pragma once
+// ShapeFeatures: everything a match needs, computed once per shape (DESIGN §4, §6). A plain value
+// type: the service stores it, and matching two ShapeFeatures recomputes nothing from the meshes.
+//
+// Data flow: prepared mesh → L, M → spectrum (shift-invert over CHOLMOD) → HKS at t = c/λ₁ →
+// heat-method geodesics (both factorizations built once) → sparse points (HKS-ordered geodesic
+// cover) and extreme points (local HKS maxima) → sparse geodesic matrix → Jain-Zhang embedding →
+// harmonic fields of the extreme points (the grounded factor reused) → the SRD of every ordered
+// 4-tuple of extreme points (TupleDescriptors) → [dense map data].
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/embedding.hpp"
+#include "core/mesh_check.hpp"
+#include "core/sampling.hpp"
+#include "core/spectrum.hpp"
+#include "core/srd.hpp"
+
+namespace srd {
+
+struct FeatureOptions {
+  SpectrumOptions spectrum;
+  // HKS time t = hks_time_factor / λ₁ (DESIGN §4: t = 1/λ₁ put the extreme points at the five
+  // tips of the SHREC'07 humans tried).
+  double hks_time_factor = 1.0;
+  SamplingOptions sampling;
+  EmbeddingOptions embedding;
+  SrdOptions srd;
+  // Keep each vertex's geodesic distances to the sparse points (float), for the dense map.
+  bool dense_data = true;
+};
+
+// The parameters that make two shapes' features comparable (the service refuses to mix others).
+struct FeatureParameters {
+  int bins = 0;
+  double gradient_threshold = 0;
+  double hks_time_factor = 0;
+  int num_eigenpairs = 0;
+  int target_sparse_points = 0;
+  int max_extreme_points = 0;
+  int embedding_dimensions = 0;
+  bool operator==(const FeatureParameters&) const = default;
+};
+FeatureParameters feature_parameters(const FeatureOptions& options);
+
+struct ShapeFeatures {
+  FeatureParameters parameters;
+  // The prepared mesh and how it relates to the input file (DESIGN §1).
+  int num_input_vertices = 0;
+  int num_vertices = 0;
+  int num_faces = 0;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  // normalised = (input − centroid)·scale
+  double scale = 1.0;
+  std::vector<int> input_vertex;  // prepared vertex → 0-based input vertex id
+
+  Eigen::VectorXd eigenvalues;  // of L φ = λ M φ, area-1 units
+  double hks_time = 0;
+
+  // Sparse points: prepared vertex ids in descending HKS order, their HKS, their pairwise
+  // geodesic distances (area-1 units) and the covering radius used.
+  std::vector<int> sparse;
+  Eigen::VectorXd sparse_hks;
+  Eigen::MatrixXd sparse_distances;
+  double sparse_radius = 0;
+
+  // Extreme points: positions into `sparse`, descending HKS (the canonical order of DESIGN §3).
+  std::vector<int> extreme;
+
+  // Jain-Zhang embedding of the sparse points (n × d) and its eigenvalues (descending).
+  Eigen::MatrixXd embedding;
+  Eigen::VectorXd embedding_eigenvalues;
+
+  // The SRD of every ordered 4-tuple of distinct extreme points (empty when fewer than 4).
+  TupleDescriptors tuple_srds;
+
+  // For the dense map: V × n geodesic distances from every prepared vertex to each sparse
+  // point; empty when FeatureOptions::dense_data is false.
+  Eigen::MatrixXf vertex_sparse_distances;
+
+  std::vector<std::string> warnings;           // from the mesh checks and the pipeline
+  std::map<std::string, double> timings_ms;    // per stage
+
+  int num_extreme() const { return static_cast<int>(extreme.size()); }
+  int extreme_vertex(int i) const { return sparse[extreme[i]]; }
+};
+
+// The whole per-shape pipeline, one shape in one task (DESIGN §6). Throws srd::Error.
+ShapeFeatures compute_features(const PreparedMesh& mesh, const FeatureOptions& options = {});
+
+}  // namespace srd

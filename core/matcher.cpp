@@ -1,0 +1,315 @@
+#include "core/matcher.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include <nanoflann.hpp>
+#include <tbb/parallel_for.h>
+
+#include "core/assignment.hpp"
+#include "core/error.hpp"
+
+namespace srd {
+
+MatchMethod parse_match_method(const std::string& name) {
+  if (name == "paper") return MatchMethod::kPaper;
+  if (name == "exhaustive") return MatchMethod::kExhaustive;
+  throw invalid_argument("unknown match method '" + name + "' (use paper or exhaustive)");
+}
+
+const char* match_method_name(MatchMethod method) {
+  return method == MatchMethod::kPaper ? "paper" : "exhaustive";
+}
+
+std::vector<std::array<int, 4>> cyclic_tuples(int m) {
+  std::vector<std::array<int, 4>> tuples;
+  if (m < 4) return tuples;
+  for (int i = 0; i < m; ++i) tuples.push_back({i, (i + 1) % m, (i + 2) % m, (i + 3) % m});
+  return tuples;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+// The source side of C(π), computed once per match: its cyclic tuples and their SRDs.
+struct SourceTuples {
+  std::vector<std::array<int, 4>> tuples;
+  std::vector<Eigen::MatrixXd> histograms;
+  std::vector<Eigen::MatrixXd> mirrored;
+
+  SourceTuples(const TupleDescriptors& source, int m) : tuples(cyclic_tuples(m)) {
+    for (const auto& t : tuples) {
+      histograms.push_back(source.descriptor(t[0], t[1], t[2], t[3]));
+      mirrored.push_back(mirrored_descriptor(histograms.back()));
+    }
+  }
+};
+
+// Σ over the cyclic tuples whose points are all assigned (assignment[i] ≥ 0) — the whole C(π)
+// when every point is assigned. With kAny, the smaller of the same and mirrored totals.
+double tuple_cost(const SourceTuples& source, const TupleDescriptors& target,
+                  const std::vector<int>& assignment, SrdMetric metric, Chirality chirality,
+                  bool* mirrored) {
+  double same = 0, mirror = 0;
+  Eigen::MatrixXd h;
+  for (size_t i = 0; i < source.tuples.size(); ++i) {
+    const auto& t = source.tuples[i];
+    const std::array<int, 4> image = {assignment[t[0]], assignment[t[1]], assignment[t[2]], assignment[t[3]]};
+    if (std::min({image[0], image[1], image[2], image[3]}) < 0) continue;
+    target.descriptor_into(image, h);
+    // Comparing H_s with mirror(H_t) is comparing mirror(H_s) with H_t: reflection is an
+    // isometry of every metric here.
+    if (chirality != Chirality::kMirror) same += descriptor_distance(source.histograms[i], h, metric);
+    if (chirality != Chirality::kSame) mirror += descriptor_distance(source.mirrored[i], h, metric);
+  }
+  const bool use_mirror = chirality == Chirality::kMirror || (chirality == Chirality::kAny && mirror < same);
+  if (mirrored != nullptr) *mirrored = use_mirror;
+  return use_mirror ? mirror : same;
+}
+
+// The target's embedding coordinates as one candidate sees them.
+Eigen::MatrixXd transformed(const Eigen::MatrixXd& y, const MatchCandidate& c) {
+  Eigen::MatrixXd out(y.rows(), y.cols());
+  for (Eigen::Index j = 0; j < y.cols(); ++j) out.col(j) = c.signs[j] * y.col(c.order[j]);
+  return out;
+}
+
+// Orders to try: the identity and each swap of adjacent near-degenerate eigenvectors.
+std::vector<std::vector<int>> candidate_orders(const Eigen::VectorXd& ls, const Eigen::VectorXd& lt,
+                                               double gap) {
+  const int d = static_cast<int>(lt.size());
+  std::vector<int> identity(d);
+  std::iota(identity.begin(), identity.end(), 0);
+  std::vector<std::vector<int>> orders = {identity};
+  auto close = [gap](const Eigen::VectorXd& l, int j) {
+    return std::abs(l[j] - l[j + 1]) <= gap * std::max(std::abs(l[j]), std::abs(l[j + 1]));
+  };
+  for (int j = 0; j + 1 < d; ++j)
+    if (close(ls, j) || close(lt, j)) {
+      std::vector<int> order = identity;
+      std::swap(order[j], order[j + 1]);
+      orders.push_back(order);
+    }
+  return orders;
+}
+
+double row_distance(const Eigen::MatrixXd& a, Eigen::Index i, const Eigen::MatrixXd& b, Eigen::Index j) {
+  return (a.row(i) - b.row(j)).norm();
+}
+
+// Nearest target row for each source row, and the summed distance (Jain-Zhang's criterion).
+std::vector<int> nearest_rows(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y, double* total) {
+  std::vector<int> nearest(x.rows());
+  double sum = 0;
+  for (Eigen::Index i = 0; i < x.rows(); ++i) {
+    double best = std::numeric_limits<double>::infinity();
+    for (Eigen::Index j = 0; j < y.rows(); ++j) {
+      const double d = (x.row(i) - y.row(j)).squaredNorm();
+      if (d < best) best = d, nearest[i] = static_cast<int>(j);
+    }
+    sum += std::sqrt(best);
+  }
+  if (total != nullptr) *total = sum;
+  return nearest;
+}
+
+// Best injective assignment of m source points into the target's points by C(π): depth-first
+// with the cost of completed tuples as a bound (exact: distances are non-negative).
+struct ExhaustiveSearch {
+  const SourceTuples& source;
+  const TupleDescriptors& target;
+  SrdMetric metric;
+  Chirality chirality;
+  int m, n_target;
+  std::vector<int> assignment, best;
+  std::vector<char> used;
+  double best_cost = std::numeric_limits<double>::infinity();
+
+  void run(int depth) {
+    if (chirality == Chirality::kSame || chirality == Chirality::kMirror) {
+      const double partial = tuple_cost(source, target, assignment, metric, chirality, nullptr);
+      if (partial >= best_cost) return;
+    }
+    if (depth == m) {
+      const double cost = tuple_cost(source, target, assignment, metric, chirality, nullptr);
+      if (cost < best_cost) best_cost = cost, best = assignment;
+      return;
+    }
+    for (int t = 0; t < n_target; ++t) {
+      if (used[t]) continue;
+      used[t] = 1;
+      assignment[depth] = t;
+      run(depth + 1);
+      assignment[depth] = -1;
+      used[t] = 0;
+    }
+  }
+};
+
+// Landmark geodesic coordinates (DESIGN §4): each vertex is described by its geodesic distances
+// to matched sparse points spread over the shape (farthest-point order from the first extreme);
+// a source vertex maps to the target vertex nearest in that space.
+std::vector<int> dense_map(const ShapeFeatures& source, const ShapeFeatures& target,
+                           const std::vector<std::pair<int, int>>& sparse_positions, int landmarks) {
+  const int n = static_cast<int>(sparse_positions.size());
+  const int k = std::min(landmarks, n);
+  std::vector<int> chosen;  // indices into sparse_positions
+  Eigen::VectorXd nearest = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
+  int next = source.extreme.empty() ? 0 : source.extreme[0];
+  while (static_cast<int>(chosen.size()) < k) {
+    chosen.push_back(next);
+    for (int i = 0; i < n; ++i) nearest[i] = std::min(nearest[i], source.sparse_distances(i, next));
+    Eigen::Index far;
+    nearest.maxCoeff(&far);
+    next = static_cast<int>(far);
+  }
+  Eigen::MatrixXf xs(source.num_vertices, k), xt(target.num_vertices, k);
+  for (int c = 0; c < k; ++c) {
+    xs.col(c) = source.vertex_sparse_distances.col(sparse_positions[chosen[c]].first);
+    xt.col(c) = target.vertex_sparse_distances.col(sparse_positions[chosen[c]].second);
+  }
+  using Tree = nanoflann::KDTreeEigenMatrixAdaptor<Eigen::MatrixXf, -1, nanoflann::metric_L2_Simple>;
+  const Tree tree(k, std::cref(xt), 16);
+  std::vector<int> image(source.num_vertices);
+  tbb::parallel_for(0, source.num_vertices, [&](int v) {
+    const Eigen::VectorXf q = xs.row(v).transpose();
+    Eigen::Index index = 0;
+    float dist = 0;
+    tree.query(q.data(), 1, &index, &dist);
+    image[v] = static_cast<int>(index);
+  });
+  return image;
+}
+
+}  // namespace
+
+double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptors& target,
+                           const std::vector<int>& assignment, SrdMetric metric,
+                           Chirality chirality, bool* mirrored) {
+  const SourceTuples tuples(source, static_cast<int>(assignment.size()));
+  return tuple_cost(tuples, target, assignment, metric, chirality, mirrored);
+}
+
+MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& target) const {
+  if (!(source.parameters == target.parameters))
+    throw invalid_argument("the two shapes' features were computed with different parameters");
+  if (options_.dense && (source.vertex_sparse_distances.size() == 0 || target.vertex_sparse_distances.size() == 0))
+    throw invalid_argument("a dense map needs features computed with dense data");
+  const auto start = Clock::now();
+  MatchResult result;
+  const int ns = source.num_extreme(), nt = target.num_extreme();
+  const int m = std::min(ns, nt);  // the n_s − m lowest-HKS source extremes are left out
+  result.srd_decided = m >= 4;
+  if (!result.srd_decided)
+    result.warnings.push_back("fewer than 4 extreme points (" + std::to_string(ns) + ", " +
+                              std::to_string(nt) + "): SRD cannot decide; Jain-Zhang's criterion used");
+  if (ns > nt)
+    result.warnings.push_back(std::to_string(ns - nt) + " lowest-HKS source extreme points left out");
+  const SourceTuples tuples(source.tuple_srds, result.srd_decided ? m : 0);
+
+  const int d = static_cast<int>(target.embedding.cols());
+  for (const auto& order : candidate_orders(source.embedding_eigenvalues, target.embedding_eigenvalues,
+                                            options_.degenerate_gap))
+    for (int mask = 0; mask < (1 << d); ++mask) {
+      MatchCandidate c;
+      c.order = order;
+      for (int j = 0; j < d; ++j) c.signs.push_back((mask >> j) & 1 ? -1 : 1);
+      result.candidates.push_back(std::move(c));
+    }
+
+  const Eigen::MatrixXd& xs = source.embedding;
+  tbb::parallel_for(0, static_cast<int>(result.candidates.size()), [&](int index) {
+    MatchCandidate& c = result.candidates[index];
+    const Eigen::MatrixXd yt = transformed(target.embedding, c);
+    Eigen::MatrixXd cost(m, nt);
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < nt; ++j) cost(i, j) = row_distance(xs, source.extreme[i], yt, target.extreme[j]);
+    c.extreme_target = m > 0 ? min_cost_assignment(cost) : std::vector<int>{};
+    if (result.srd_decided)
+      c.srd_cost = tuple_cost(tuples, target.tuple_srds, c.extreme_target, options_.metric,
+                              options_.chirality, &c.mirrored);
+    nearest_rows(xs, yt, &c.embedding_cost);
+  });
+  auto argmin = [&](auto key) {
+    int best = 0;
+    for (int i = 1; i < static_cast<int>(result.candidates.size()); ++i)
+      if (key(result.candidates[i]) < key(result.candidates[best])) best = i;
+    return best;
+  };
+  result.jain_zhang_choice = argmin([](const MatchCandidate& c) { return c.embedding_cost; });
+  result.chosen = result.srd_decided ? argmin([](const MatchCandidate& c) { return c.srd_cost; })
+                                     : result.jain_zhang_choice;
+  std::vector<int> extreme_assignment = result.chosen_candidate().extreme_target;
+  result.cost = result.chosen_candidate().srd_cost;
+  result.timings_ms["sign_search"] = ms_since(start);
+
+  if (options_.method == MatchMethod::kExhaustive) {
+    const auto t0 = Clock::now();
+    if (!result.srd_decided || std::max(ns, nt) > options_.max_exhaustive_points) {
+      result.warnings.push_back("exhaustive extreme search needs 4 to " +
+                                std::to_string(options_.max_exhaustive_points) +
+                                " extreme points; the sign search's answer is used");
+    } else {
+      ExhaustiveSearch search{tuples, target.tuple_srds, options_.metric, options_.chirality, m, nt,
+                              std::vector<int>(m, -1), {}, std::vector<char>(nt, 0)};
+      search.run(0);
+      extreme_assignment = search.best;
+      result.cost = search.best_cost;
+      // The embedding most consistent with the winner: most agreeing extremes, then the
+      // smallest embedding distance of the winner's pairs, then the lower index.
+      std::vector<std::pair<int, double>> score(result.candidates.size());
+      tbb::parallel_for(0, static_cast<int>(result.candidates.size()), [&](int index) {
+        const MatchCandidate& c = result.candidates[index];
+        const Eigen::MatrixXd yt = transformed(target.embedding, c);
+        int agree = 0;
+        double dist = 0;
+        for (int i = 0; i < m; ++i) {
+          agree += c.extreme_target[i] == extreme_assignment[i];
+          dist += row_distance(xs, source.extreme[i], yt, target.extreme[extreme_assignment[i]]);
+        }
+        score[index] = {-agree, dist};
+      });
+      result.chosen = static_cast<int>(std::min_element(score.begin(), score.end()) - score.begin());
+    }
+    result.timings_ms["exhaustive"] = ms_since(t0);
+  }
+
+  // Sparse correspondence in the chosen embedding; the extreme points keep their assignment.
+  const auto t1 = Clock::now();
+  const Eigen::MatrixXd yt = transformed(target.embedding, result.chosen_candidate());
+  std::vector<int> sparse_target;
+  if (options_.one_to_one_sparse && xs.rows() <= yt.rows()) {
+    Eigen::MatrixXd cost(xs.rows(), yt.rows());
+    for (Eigen::Index i = 0; i < xs.rows(); ++i)
+      for (Eigen::Index j = 0; j < yt.rows(); ++j) cost(i, j) = row_distance(xs, i, yt, j);
+    sparse_target = min_cost_assignment(cost);
+  } else {
+    sparse_target = nearest_rows(xs, yt, nullptr);
+  }
+  for (int i = 0; i < m; ++i) sparse_target[source.extreme[i]] = target.extreme[extreme_assignment[i]];
+  std::vector<std::pair<int, int>> sparse_positions;
+  for (size_t i = 0; i < sparse_target.size(); ++i) {
+    sparse_positions.emplace_back(static_cast<int>(i), sparse_target[i]);
+    result.sparse.emplace_back(source.sparse[i], target.sparse[sparse_target[i]]);
+  }
+  for (int i = 0; i < m; ++i)
+    result.extreme.emplace_back(source.extreme_vertex(i), target.extreme_vertex(extreme_assignment[i]));
+  result.timings_ms["sparse_map"] = ms_since(t1);
+
+  if (options_.dense) {
+    const auto t2 = Clock::now();
+    result.dense = dense_map(source, target, sparse_positions, options_.dense_landmarks);
+    result.timings_ms["dense_map"] = ms_since(t2);
+  }
+  result.timings_ms["total"] = ms_since(start);
+  return result;
+}
+
+}  // namespace srd

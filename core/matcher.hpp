@@ -1,0 +1,95 @@
+#pragma once
+// The matcher of the paper's §5 (DESIGN §4): Jain-Zhang embedding sign search decided by SRD,
+// the sparse correspondence in the winning embedding, and a dense map.
+//
+// A match reads two ShapeFeatures and nothing else: no mesh work. Thread-safe (a Matcher holds
+// only its options) and deterministic: candidates are scored in parallel with TBB into their own
+// slots and the reduction takes the lowest cost, ties to the lower candidate index, so 1 and N
+// threads give the same answer.
+
+#include <array>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/features.hpp"
+#include "core/srd.hpp"
+
+namespace srd {
+
+enum class MatchMethod {
+  kPaper,       // sign search over embeddings, each scored by the SRD cost of its extreme assignment
+  kExhaustive,  // every injective extreme assignment scored by SRD first (n ≤ 8), then the
+                // embedding most consistent with the winner
+};
+MatchMethod parse_match_method(const std::string& name);  // "paper", "exhaustive"
+const char* match_method_name(MatchMethod method);
+
+enum class Chirality {
+  kSame,    // compare H_s with H_t: orientation-preserving maps (DESIGN §3)
+  kMirror,  // compare H_s with mirror(H_t): find the mirrored shape
+  kAny,     // the smaller of the two, per candidate
+};
+
+struct MatchOptions {
+  MatchMethod method = MatchMethod::kPaper;
+  SrdMetric metric = SrdMetric::kL1;
+  Chirality chirality = Chirality::kSame;
+  // Adjacent embedding eigenvectors whose eigenvalues are within this relative gap may come in
+  // either order: their swap is searched too (DESIGN §4).
+  double degenerate_gap = 0.05;
+  bool one_to_one_sparse = false;  // Hungarian instead of nearest neighbour for the sparse map
+  bool dense = false;
+  int dense_landmarks = 24;        // landmark geodesic coordinates of the dense map
+  int max_exhaustive_points = 8;
+};
+
+// One embedding candidate: the target's columns permuted by `order`, then multiplied by `signs`.
+struct MatchCandidate {
+  std::vector<int> order;
+  std::vector<int> signs;            // ±1 per embedding dimension
+  std::vector<int> extreme_target;   // per used source extreme: its target extreme (position)
+  double srd_cost = 0;               // C(π), DESIGN §3
+  double embedding_cost = 0;         // Jain-Zhang's criterion: summed nearest-neighbour distance
+  bool mirrored = false;             // chirality any: the mirror comparison was the smaller
+};
+
+struct MatchResult {
+  // Correspondences in prepared vertex ids (see ShapeFeatures::input_vertex for file ids).
+  std::vector<std::pair<int, int>> extreme;
+  std::vector<std::pair<int, int>> sparse;  // every source sparse point
+  std::vector<int> dense;                   // per source vertex its target vertex (when asked)
+  int chosen = -1;                          // index into candidates
+  std::vector<MatchCandidate> candidates;
+  double cost = 0;                          // the chosen candidate's SRD cost (or exhaustive winner's)
+  bool srd_decided = true;                  // false when fewer than 4 extreme points on a side
+  int jain_zhang_choice = -1;               // the candidate Jain-Zhang's own criterion picks
+  std::vector<std::string> warnings;
+  std::map<std::string, double> timings_ms;
+
+  const MatchCandidate& chosen_candidate() const { return candidates.at(chosen); }
+};
+
+class Matcher {
+ public:
+  explicit Matcher(MatchOptions options = {}) : options_(options) {}
+  // Throws kInvalidArgument when the two were computed with different FeatureParameters or
+  // when a dense map is asked of features without dense data.
+  MatchResult match(const ShapeFeatures& source, const ShapeFeatures& target) const;
+  const MatchOptions& options() const { return options_; }
+
+ private:
+  MatchOptions options_;
+};
+
+// DESIGN §3: the cyclic tuples T_i = (e_i, e_{i+1}, e_{i+2}, e_{i+3}) of m ≥ 4 points.
+std::vector<std::array<int, 4>> cyclic_tuples(int m);
+
+// C(π) = Σ_i d(SRD_source(T_i), SRD_target(π(T_i))) over the cyclic tuples of the first
+// `assignment.size()` source extremes; `assignment[i]` is the target extreme of source extreme i.
+double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptors& target,
+                           const std::vector<int>& assignment, SrdMetric metric,
+                           Chirality chirality, bool* mirrored = nullptr);
+
+}  // namespace srd
