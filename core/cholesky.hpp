@@ -20,8 +20,13 @@ enum class CholeskyMethod {
 };
 
 struct CholeskyOptions {
-  // Measured in tests/cholesky_bench.cpp on Laplacians of 10k-100k vertices (see README).
-  CholeskyMethod method = CholeskyMethod::kAuto;
+  // Simplicial by measurement (tests/srd_bench.cpp, Factorization_*): on the grounded Laplacians
+  // of SHREC'07 models 8 and 292 it factors in about half the time of the supernodal method,
+  // which CHOLMOD's own heuristic (kAuto) picks. It also calls no BLAS, so concurrent
+  // factorizations in TBB tasks are safe whatever libblas.so.3 is installed: Debian's serial
+  // OpenBLAS is not built for concurrent callers (two supernodal factorizations in parallel
+  // were seen to fail with a bogus "not positive definite").
+  CholeskyMethod method = CholeskyMethod::kSimplicial;
 };
 
 class Cholesky {
