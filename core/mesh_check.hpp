@@ -13,6 +13,18 @@
 // Warnings: boundary loops (allowed, natural Neumann conditions), open-mesh orientation choice.
 // The result is normalised (area-weighted centroid at 0, total area 1) and outward-oriented
 // (positive enclosed signed volume; for an open mesh, the fan-closed volume).
+//
+// Details:
+//   - Steps in order: checks, repeated-vertex faces, zero-area collapses (repeated until none
+//     is left, the threshold fixed from the first mean), components, edges (non-manifold
+//     check), orientation, normalisation. A clean mesh keeps its vertex ids and face order.
+//   - A collapse keeps the edge's vertex with the smaller input id, at its own position.
+//   - Orientation is made consistent per edge-connected patch by reversing the minority of
+//     faces; then each patch whose (fan-closed) volume is negative is reversed as a whole. A
+//     patch enclosing no volume (|V| ≤ 1e-9 · area^1.5, e.g. a flat patch) keeps the input
+//     orientation, with a warning.
+//   - flipped_orientation: the outward step reversed a patch; faces reversed for consistency
+//     are reported as a repair.
 
 #include <string>
 #include <vector>
@@ -52,6 +64,7 @@ struct PreparedMesh {
   Mesh mesh;                          // repaired, normalised, oriented
   std::vector<int> input_vertex;      // prepared vertex → input vertex id
   std::vector<int> mesh_vertex;       // input vertex id → prepared vertex, −1 if not kept
+  std::vector<int> input_face;        // prepared face → input face (triangle) id
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  // normalised = (input − centroid)·scale
   double scale = 1.0;
   MeshReport report;
