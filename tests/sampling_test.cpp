@@ -95,9 +95,11 @@ const Sampled& sphere_case() {
 
 constexpr const char* kCaseNames[] = {"zero pose", "bent pose 1", "bent pose 2", "mirror"};
 
-// Measured (target 100): humanoid (14,466 vertices) 100 / 99 / 100 / 100 points in the zero pose,
-// the two bent poses and the mirror, r ≈ 0.107-0.108; icosphere(5) 104 points, r = 0.1061 (its
-// count jumps from 104 to 84: a ring of equal-HKS vertices changes hands at once).
+// Measured (target 100): humanoid (14,466 vertices) 99-100 points in each of the zero pose, the
+// two bent poses and the mirror, r = 0.1068-0.1078; icosphere(5) 103-104 points, r ≈ 0.1061 (its
+// count jumps from 104 to 84: a ring of equal-HKS vertices changes hands at once). The ±1 spread
+// is between builds: the humanoid's left and right HKS values tie to rounding, so a change of
+// solver (simplicial or supernodal CHOLMOD) can reorder them.
 TEST(SparsePoints, CountWithinTenPercentOfTarget) {
   for (int c = 0; c < 4; ++c) {
     const SparsePoints& sp = humanoid_case(c).sampled->sparse;
