@@ -1,0 +1,200 @@
+#include "core/geodesic.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <queue>
+#include <string>
+#include <utility>
+
+#include <Eigen/Geometry>
+
+#include "core/error.hpp"
+
+namespace srd {
+
+namespace {
+
+void check_sources(const std::vector<int>& sources, int num_vertices, const char* who) {
+  for (size_t c = 0; c < sources.size(); ++c)
+    if (sources[c] < 0 || sources[c] >= num_vertices)
+      throw invalid_argument(std::string(who) + ": source " + std::to_string(c) + " is vertex " +
+                             std::to_string(sources[c]) + ", the mesh has " +
+                             std::to_string(num_vertices) + " vertices");
+}
+
+SparseMatrix heat_operator(const SparseMatrix& L, const SparseMatrix& M, double t) {
+  SparseMatrix A = M + t * L;
+  A.makeCompressed();
+  return A;
+}
+
+double heat_time(const Mesh& mesh, double t_factor) {
+  if (!(t_factor > 0.0) || !std::isfinite(t_factor))
+    throw invalid_argument("HeatMethodDistance: t_factor must be positive and finite, got " +
+                           std::to_string(t_factor));
+  const double h = mean_edge_length(mesh);
+  return t_factor * h * h;  // Crane et al. 2013, §3.2.4: t = h² (DESIGN §4)
+}
+
+const SparseMatrix& checked_operators(const Mesh& mesh, const SparseMatrix& L,
+                                      const SparseMatrix& M) {
+  const Eigen::Index n = mesh.num_vertices();
+  if (n == 0 || mesh.num_faces() == 0) throw invalid_argument("HeatMethodDistance: empty mesh");
+  if (L.rows() != n || L.cols() != n || M.rows() != n || M.cols() != n)
+    throw invalid_argument("HeatMethodDistance: the mesh has " + std::to_string(n) +
+                           " vertices but L is " + std::to_string(L.rows()) + " x " +
+                           std::to_string(L.cols()) + " and M is " + std::to_string(M.rows()) +
+                           " x " + std::to_string(M.cols()));
+  return L;
+}
+
+}  // namespace
+
+HeatMethodDistance::HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L,
+                                       const SparseMatrix& M,
+                                       std::shared_ptr<const GroundedLaplacian> poisson,
+                                       double t_factor)
+    : num_vertices_(mesh.num_vertices()),
+      faces_(mesh.faces),
+      t_(heat_time(mesh, t_factor)),
+      heat_(heat_operator(checked_operators(mesh, L, M), M, t_)),
+      poisson_(poisson ? std::move(poisson) : std::make_shared<const GroundedLaplacian>(L)) {
+  if (poisson_->num_vertices() != num_vertices_)
+    throw invalid_argument("HeatMethodDistance: the grounded Laplacian has " +
+                           std::to_string(poisson_->num_vertices()) + " vertices, the mesh " +
+                           std::to_string(num_vertices_));
+  const int F = mesh.num_faces();
+  gradient_basis_.resize(static_cast<size_t>(F));
+  edges_.resize(static_cast<size_t>(F));
+  half_cot_.resize(static_cast<size_t>(F));
+  for (int f = 0; f < F; ++f) {
+    Eigen::Matrix3d p;
+    for (int i = 0; i < 3; ++i) p.col(i) = mesh.vertices.row(faces_(f, i)).transpose();
+    Eigen::Matrix3d& e = edges_[static_cast<size_t>(f)];
+    for (int i = 0; i < 3; ++i) e.col(i) = p.col((i + 1) % 3) - p.col(i);
+    const Eigen::Vector3d area_normal = e.col(0).cross(e.col(1));  // 2A · n
+    const double twice_area = area_normal.norm();
+    if (!(twice_area > 0.0))
+      throw invalid_argument("HeatMethodDistance: face " + std::to_string(f) +
+                             " has zero area; repair the mesh first (DESIGN §1)");
+    const Eigen::Vector3d n = area_normal / twice_area;
+    for (int i = 0; i < 3; ++i) {
+      // The edge opposite corner i, counter-clockwise, is e_{i+1} = p_{i+2} − p_{i+1}.
+      gradient_basis_[static_cast<size_t>(f)].col(i) = n.cross(e.col((i + 1) % 3)) / twice_area;
+      // Corner i lies between e_i (leaving it) and −e_{i+2} (the edge arriving at it).
+      const Eigen::Vector3d a = e.col(i), b = -e.col((i + 2) % 3);
+      half_cot_[static_cast<size_t>(f)][i] = 0.5 * a.dot(b) / a.cross(b).norm();
+    }
+  }
+}
+
+Eigen::MatrixXd HeatMethodDistance::distances(const std::vector<int>& sources) const {
+  check_sources(sources, num_vertices_, "HeatMethodDistance::distances");
+  const Eigen::Index S = static_cast<Eigen::Index>(sources.size());
+  const int F = static_cast<int>(faces_.rows());
+
+  // Step 1, one multi-column solve: (M + tL) u = δ_s.
+  Eigen::MatrixXd delta = Eigen::MatrixXd::Zero(num_vertices_, S);
+  for (Eigen::Index c = 0; c < S; ++c) delta(sources[static_cast<size_t>(c)], c) = 1.0;
+  const Eigen::MatrixXd u = heat_.solve(delta);
+
+  // Steps 2-3: normalised negative gradient per face, integrated divergence per vertex.
+  Eigen::MatrixXd divergence = Eigen::MatrixXd::Zero(num_vertices_, S);
+  for (Eigen::Index c = 0; c < S; ++c) {
+    const auto uc = u.col(c);
+    auto bc = divergence.col(c);
+    for (int f = 0; f < F; ++f) {
+      const size_t fi = static_cast<size_t>(f);
+      const Eigen::Vector3d face_u(uc[faces_(f, 0)], uc[faces_(f, 1)], uc[faces_(f, 2)]);
+      const Eigen::Vector3d gradient = gradient_basis_[fi] * face_u;
+      const double norm = gradient.norm();
+      // u underflows to exactly 0 only far beyond the heat's reach; such a face has no direction
+      // and contributes nothing rather than NaN.
+      if (!(norm > 0.0)) continue;
+      const Eigen::Vector3d X = -gradient / norm;
+      const Eigen::Matrix3d& e = edges_[fi];
+      const Eigen::Vector3d& half_cot = half_cot_[fi];
+      const Eigen::Vector3d edge_dot_X = e.transpose() * X;  // e_i · X
+      for (int i = 0; i < 3; ++i) {
+        const int j = (i + 1) % 3, k = (i + 2) % 3;
+        // Edges leaving corner i: e₁ = e_i (opposite angle at k), e₂ = −e_k (opposite angle at j).
+        bc[faces_(f, i)] += half_cot[k] * edge_dot_X[i] - half_cot[j] * edge_dot_X[k];
+      }
+    }
+  }
+
+  // Step 4, one multi-column solve: L φ = −b with the grounded factor (sign checked in
+  // tests/geodesic_test.cpp: distances grow away from the source).
+  Eigen::MatrixXd phi = poisson_->solve(-divergence);
+
+  // Step 5: φ(s) = 0; what remains negative is rounding and smoothing near s.
+  for (Eigen::Index c = 0; c < S; ++c) {
+    auto col = phi.col(c);
+    col.array() -= col[sources[static_cast<size_t>(c)]];
+    col = col.cwiseMax(0.0);
+  }
+  return phi;
+}
+
+Eigen::MatrixXd heat_geodesic_distances(const Mesh& mesh, const std::vector<int>& sources,
+                                        double t_factor) {
+  const SparseMatrix L = cotangent_laplacian(mesh);
+  const SparseMatrix M = mass_matrix(mesh);
+  return HeatMethodDistance(mesh, L, M, nullptr, t_factor).distances(sources);
+}
+
+Eigen::MatrixXd dijkstra_distances(const Mesh& mesh, const std::vector<int>& sources) {
+  const int n = mesh.num_vertices();
+  check_sources(sources, n, "dijkstra_distances");
+  // Undirected edge list in compressed (CSR) form; each edge appears once per direction.
+  std::vector<std::pair<int, int>> directed;
+  directed.reserve(static_cast<size_t>(mesh.num_faces()) * 6);
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = mesh.faces(f, k), b = mesh.faces(f, (k + 1) % 3);
+      directed.emplace_back(a, b);
+      directed.emplace_back(b, a);
+    }
+  std::sort(directed.begin(), directed.end());
+  directed.erase(std::unique(directed.begin(), directed.end()), directed.end());
+  std::vector<int> offsets(static_cast<size_t>(n) + 1, 0);
+  for (const auto& [a, b] : directed) ++offsets[static_cast<size_t>(a) + 1];
+  for (int i = 0; i < n; ++i)
+    offsets[static_cast<size_t>(i) + 1] += offsets[static_cast<size_t>(i)];
+  std::vector<int> neighbour(directed.size());
+  std::vector<double> length(directed.size());
+  for (size_t e = 0; e < directed.size(); ++e) {
+    neighbour[e] = directed[e].second;
+    length[e] =
+        (mesh.vertices.row(directed[e].first) - mesh.vertices.row(directed[e].second)).norm();
+  }
+
+  constexpr double kInfinity = std::numeric_limits<double>::infinity();
+  Eigen::MatrixXd D(n, static_cast<Eigen::Index>(sources.size()));
+  using Entry = std::pair<double, int>;
+  for (size_t c = 0; c < sources.size(); ++c) {
+    auto d = D.col(static_cast<Eigen::Index>(c));
+    d.setConstant(kInfinity);
+    std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
+    d[sources[c]] = 0.0;
+    queue.emplace(0.0, sources[c]);
+    while (!queue.empty()) {
+      const auto [dist, v] = queue.top();
+      queue.pop();
+      if (dist > d[v]) continue;  // a stale entry: v was settled through a shorter path
+      for (int e = offsets[static_cast<size_t>(v)]; e < offsets[static_cast<size_t>(v) + 1]; ++e) {
+        const int w = neighbour[static_cast<size_t>(e)];
+        const double candidate = dist + length[static_cast<size_t>(e)];
+        if (candidate < d[w]) {
+          d[w] = candidate;
+          queue.emplace(candidate, w);
+        }
+      }
+    }
+  }
+  return D;
+}
+
+}  // namespace srd

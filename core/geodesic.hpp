@@ -1,0 +1,75 @@
+#pragma once
+// Geodesic distances (DESIGN §4): the heat method of Crane, Weischedel and Wardetzky (2013) as a
+// solver class that factors in its constructor and answers many sources after
+// (geometry-central's HeatMethodDistanceSolver pattern), a one-shot free function beside it, and
+// exact graph (Dijkstra) distances for validation.
+//
+// Heat method, with this project's PSD L (rows sum to 0):
+//   1. (M + tL) u = δ_s, t = t_factor · h², h the mean edge length;
+//   2. X = −∇u / |∇u| per face;
+//   3. b_i = ½ Σ_faces cot θ₁ (e₁·X) + cot θ₂ (e₂·X), the integrated divergence at vertex i
+//      (e₁, e₂ the face's edges leaving i, θ₁, θ₂ the angles opposite them);
+//   4. L φ = −b (Crane's Laplacian is −L), solved with DESIGN §2's grounded factor L_r; Σ b = 0
+//      exactly, so the grounded solution solves the full system up to a constant;
+//   5. φ shifted so φ(s) = 0, negatives (numerical only) clamped to 0.
+// Not exact even on a plane: t smooths the distance (a rounded cone at the source) and the
+// natural (Neumann) boundary condition of both solves bends it near the boundary; the errors
+// measured in tests/geodesic_test.cpp are stated there.
+
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/cholesky.hpp"
+#include "core/grounded_laplacian.hpp"
+#include "core/laplacian.hpp"
+#include "core/mesh.hpp"
+
+namespace srd {
+
+class HeatMethodDistance {
+ public:
+  // Precomputes the per-face geometry, factors M + tL, and (when `poisson` is null) factors
+  // its own grounded Laplacian. A shared `poisson` must come from the same L (for example the
+  // harmonic fields' factor, DESIGN §2: one factorization serves every Poisson solve). L and M
+  // are cotangent_laplacian(mesh) and mass_matrix(mesh). Throws kInvalidArgument on mismatched
+  // sizes or t_factor ≤ 0, kNotPositiveDefinite on a disconnected mesh.
+  HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L, const SparseMatrix& M,
+                     std::shared_ptr<const GroundedLaplacian> poisson = nullptr,
+                     double t_factor = 1.0);
+
+  // V × |sources|: column c holds the distance from sources[c] to every vertex, in the mesh's
+  // length units. ONE multi-column solve for the heat step and ONE for the Poisson step, however
+  // many sources. Throws kInvalidArgument for a source out of range.
+  Eigen::MatrixXd distances(const std::vector<int>& sources) const;
+
+  double time() const { return t_; }
+  int num_vertices() const { return num_vertices_; }
+  const GroundedLaplacian& poisson() const { return *poisson_; }
+
+ private:
+  int num_vertices_;
+  Faces faces_;
+  // Per face f: column i of gradient_basis_[f] is (n × e_i) / (2A), e_i the edge opposite
+  // corner i, so ∇u = Σ_i u_i · column i (DESIGN §2's formula). edges_[f] column i is
+  // p_{i+1} − p_i, half_cot_[f][i] is ½ cot of the angle at corner i.
+  std::vector<Eigen::Matrix3d> gradient_basis_;
+  std::vector<Eigen::Matrix3d> edges_;
+  std::vector<Eigen::Vector3d> half_cot_;
+  double t_;
+  Cholesky heat_;
+  std::shared_ptr<const GroundedLaplacian> poisson_;
+};
+
+// One-shot: builds L, M and both factorizations, then solves. For repeated queries on the same
+// mesh keep a HeatMethodDistance instead.
+Eigen::MatrixXd heat_geodesic_distances(const Mesh& mesh, const std::vector<int>& sources,
+                                        double t_factor = 1.0);
+
+// Exact shortest paths along mesh edges (edge lengths), V × |sources|; +infinity for vertices
+// not connected to the source. The validation variant: never shorter than the polyhedral
+// geodesic, usually longer (paths zig-zag along edges).
+Eigen::MatrixXd dijkstra_distances(const Mesh& mesh, const std::vector<int>& sources);
+
+}  // namespace srd
