@@ -120,6 +120,38 @@ std::vector<int> nearest_rows(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y
   return nearest;
 }
 
+// Jain-Zhang's criterion for every candidate: Σ_i min_j |x_i − S P y_j|. With
+// |x − S y|² = |x|² + |y|² − 2 Σ_d s_d x_d y_d, one order's 2^d sign vectors are visited in Gray-code
+// order, so each candidate changes the cross term by one dimension's product matrix: O(n²) per
+// candidate instead of O(n² d), and the same sums whatever the thread count.
+void embedding_costs(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y, std::vector<MatchCandidate>& candidates) {
+  const int d = static_cast<int>(y.cols());
+  const Eigen::VectorXd xx = x.rowwise().squaredNorm(), yy = y.rowwise().squaredNorm();
+  std::vector<Eigen::MatrixXd> products(d);  // products[k](i, j) = x_i,k · y_j,k' for column k' of y
+  const int per_order = 1 << d;
+  for (size_t first = 0; first < candidates.size(); first += per_order) {
+    const std::vector<int>& order = candidates[first].order;
+    for (int k = 0; k < d; ++k) products[k] = x.col(k) * y.col(order[k]).transpose();
+    Eigen::MatrixXd cross = Eigen::MatrixXd::Zero(x.rows(), y.rows());
+    for (int k = 0; k < d; ++k) cross += products[k];  // all signs +1: mask 0
+    int mask = 0;
+    for (int step = 0; step < per_order; ++step) {
+      if (step > 0) {
+        const int bit = __builtin_ctz(static_cast<unsigned>(step));  // Gray code: flip one sign
+        mask ^= 1 << bit;
+        if (mask & (1 << bit)) cross -= 2.0 * products[bit];
+        else cross += 2.0 * products[bit];
+      }
+      double total = 0;
+      for (Eigen::Index i = 0; i < x.rows(); ++i) {
+        const double best = ((-2.0 * cross.row(i)).array() + yy.transpose().array()).minCoeff() + xx[i];
+        total += std::sqrt(std::max(0.0, best));
+      }
+      candidates[first + mask].embedding_cost = total;
+    }
+  }
+}
+
 // Best injective assignment of m source points into the target's points by C(π): depth-first
 // with the cost of completed tuples as a bound (exact: distances are non-negative).
 struct ExhaustiveSearch {
@@ -235,8 +267,8 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
     if (result.srd_decided)
       c.srd_cost = tuple_cost(tuples, target.tuple_srds, c.extreme_target, options_.metric,
                               options_.chirality, &c.mirrored);
-    nearest_rows(xs, yt, &c.embedding_cost);
   });
+  embedding_costs(xs, target.embedding, result.candidates);
   auto argmin = [&](auto key) {
     int best = 0;
     for (int i = 1; i < static_cast<int>(result.candidates.size()); ++i)

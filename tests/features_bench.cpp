@@ -1,0 +1,173 @@
+// Benchmarks of the matcher issue: per-stage features times, and the match of two precomputed
+// ShapeFeatures (median, p99; 1 and 2 threads).
+//
+// Floors, measured in the same run on the same mesh (DESIGN §6): the bare CHOLMOD factorization
+// of the grounded Laplacian plus the bare eigensolve (laplacian_spectrum with the features'
+// options). Counters: floor_ms and x_floor (this benchmark's CPU time / floor). Run
+// `build/tests/features_bench` (SRD_THREADS=2 for two threads); not part of ctest.
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <ctime>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
+
+#include "core/features.hpp"
+#include "core/grounded_laplacian.hpp"
+#include "core/matcher.hpp"
+#include "core/mesh_check.hpp"
+#include "core/mesh_io.hpp"
+#include "core/shapes.hpp"
+#include "core/spectrum.hpp"
+
+namespace srd {
+namespace {
+
+double cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+template <class F>
+double median_cpu_ms(F&& f, int repeats = 5) {
+  std::vector<double> t;
+  for (int i = 0; i < repeats; ++i) {
+    const double start = cpu_ms();
+    f();
+    t.push_back(cpu_ms() - start);
+  }
+  std::nth_element(t.begin(), t.begin() + repeats / 2, t.end());
+  return t[repeats / 2];
+}
+
+struct BenchShape {
+  std::string name;
+  PreparedMesh prepared;
+  double factorization_ms = 0, eigensolve_ms = 0;
+  ShapeFeatures features;
+  double floor_ms() const { return factorization_ms + eigensolve_ms; }
+};
+
+std::vector<std::unique_ptr<BenchShape>>& shapes() {
+  static std::vector<std::unique_ptr<BenchShape>> all = [] {
+    std::vector<std::unique_ptr<BenchShape>> out;
+    auto add = [&](std::string name, const Mesh& mesh) {
+      auto s = std::make_unique<BenchShape>();
+      s->name = std::move(name);
+      s->prepared = prepare_mesh(mesh);
+      const SparseMatrix L = cotangent_laplacian(s->prepared.mesh), M = mass_matrix(s->prepared.mesh);
+      s->factorization_ms = median_cpu_ms([&] { GroundedLaplacian g(L, 0); benchmark::DoNotOptimize(&g); });
+      const FeatureOptions options;
+      s->eigensolve_ms = median_cpu_ms([&] { benchmark::DoNotOptimize(laplacian_spectrum(L, M, options.spectrum)); }, 3);
+      s->features = compute_features(s->prepared, options);
+      out.push_back(std::move(s));
+    };
+    add("torus_10k", torus(125, 80));
+    add("torus_20k", torus(200, 100));
+    add("torus_100k", torus(500, 200));
+    add("humanoid_L3", humanoid({3, {}}).mesh);
+    for (int id : {8, 292, 1, 2}) {
+      const std::string path = std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(id) + ".off";
+      if (std::filesystem::exists(path)) add("shrec_" + std::to_string(id), read_mesh(path));
+    }
+    return out;
+  }();
+  return all;
+}
+
+const BenchShape* find(const std::string& name) {
+  for (const auto& s : shapes()) if (s->name == name) return s.get();
+  return nullptr;
+}
+
+void floor_counters(benchmark::State& state, const BenchShape& s) {
+  state.counters["vertices"] = s.prepared.mesh.num_vertices();
+  state.counters["factorization_ms"] = s.factorization_ms;
+  state.counters["eigensolve_ms"] = s.eigensolve_ms;
+  state.counters["floor_ms"] = s.floor_ms();
+  state.counters["x_floor"] = benchmark::Counter(1e-3 * s.floor_ms() * static_cast<double>(state.iterations()),
+                                                 benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
+// The whole per-shape pipeline; each stage's mean CPU ms as a counter.
+void BM_Features(benchmark::State& state, const BenchShape* s) {
+  std::map<std::string, double> stages;
+  for (auto _ : state) {
+    const ShapeFeatures f = compute_features(s->prepared);
+    for (const auto& [name, ms] : f.timings_ms) stages[name] += ms;
+    state.counters["extreme"] = f.num_extreme();
+    state.counters["sparse"] = static_cast<double>(f.sparse.size());
+  }
+  for (const auto& [name, ms] : stages) state.counters["ms_" + name] = ms / static_cast<double>(state.iterations());
+  floor_counters(state, *s);
+}
+
+void BM_FeaturesWithoutDenseData(benchmark::State& state, const BenchShape* s) {
+  FeatureOptions options;
+  options.dense_data = false;
+  for (auto _ : state) benchmark::DoNotOptimize(compute_features(s->prepared, options));
+  floor_counters(state, *s);
+}
+
+// A match of two precomputed ShapeFeatures: wall-clock p50/p99 over the iterations. Its target
+// is absolute (≤ 1 ms median); the per-shape floor does not apply to it.
+void BM_Match(benchmark::State& state, const BenchShape* a, const BenchShape* b, MatchMethod method, bool dense) {
+  MatchOptions options;
+  options.method = method;
+  options.dense = dense;
+  const Matcher matcher(options);
+  std::vector<double> times;
+  for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(matcher.match(a->features, b->features));
+    times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+  }
+  std::sort(times.begin(), times.end());
+  state.counters["p50_ms"] = times[times.size() / 2];
+  state.counters["p99_ms"] = times[std::min(times.size() - 1, times.size() * 99 / 100)];
+  state.counters["source_extreme"] = a->features.num_extreme();
+  state.counters["target_extreme"] = b->features.num_extreme();
+}
+
+void register_all() {
+  for (const auto& owned : shapes()) {
+    const BenchShape* s = owned.get();
+    benchmark::RegisterBenchmark(("Features/" + s->name).c_str(), BM_Features, s)->Unit(benchmark::kMillisecond)->MinTime(1.0);
+    benchmark::RegisterBenchmark(("FeaturesWithoutDenseData/" + s->name).c_str(), BM_FeaturesWithoutDenseData, s)
+        ->Unit(benchmark::kMillisecond)->MinTime(1.0);
+  }
+  std::pair<const char*, const char*> pairs[] = {{"shrec_1", "shrec_2"}, {"shrec_8", "shrec_292"}, {"humanoid_L3", "humanoid_L3"}};
+  for (const auto& [x, y] : pairs) {
+    const BenchShape *a = find(x), *b = find(y);
+    if (a == nullptr || b == nullptr) continue;
+    const std::string label = std::string(x) + "_" + y;
+    benchmark::RegisterBenchmark(("Match_paper/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false)
+        ->Unit(benchmark::kMicrosecond)->Iterations(200);
+    benchmark::RegisterBenchmark(("Match_exhaustive/" + label).c_str(), BM_Match, a, b, MatchMethod::kExhaustive, false)
+        ->Unit(benchmark::kMicrosecond)->Iterations(50);
+    benchmark::RegisterBenchmark(("Match_paper_dense/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, true)
+        ->Unit(benchmark::kMillisecond)->Iterations(5);
+  }
+}
+
+}  // namespace
+}  // namespace srd
+
+int main(int argc, char** argv) {
+  const char* threads = std::getenv("SRD_THREADS");
+  tbb::global_control parallelism(tbb::global_control::max_allowed_parallelism,
+                                  threads != nullptr ? std::max(1, std::atoi(threads)) : 1);
+  benchmark::Initialize(&argc, argv);
+  srd::register_all();
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
