@@ -15,8 +15,9 @@
 // Not exact even on a plane: t smooths the distance (a rounded cone at the source) and the
 // natural (Neumann) boundary condition of both solves bends it near the boundary; the errors
 // measured in tests/geodesic_test.cpp are stated there (unit-area sphere: below 3 % beyond 6
-// mean edge lengths from the source, mean 1 %; 4-7 % on the first rings). Step 5's clamp found
-// nothing to clamp on the sphere, plane patch and humanoid: the source was each column's minimum.
+// mean edge lengths from the source, mean 1 %; up to 22 % on the first ring, 4.4 % beyond 3).
+// Step 5's clamp found nothing to clamp on the sphere, plane patch and humanoid: the source was
+// each column's minimum.
 // On SHREC'07 human 8 (11,015 vertices) and armadillo 292 (21,774), 100 sources, vertices
 // farther than 0.1: heat / Dijkstra mean 0.97 and 0.96, range [0.84, 1.06] and [0.87, 1.07]
 // (Dijkstra zig-zags, so it overestimates). Cost on one core: constructor 0.06 s and 0.14 s
