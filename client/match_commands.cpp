@@ -124,9 +124,20 @@ void write_correspondence_plys(const std::string& prefix, const FileFeatures& a,
   write_ply(prefix + "target.ply", b.prepared.mesh, pb);
 }
 
+// The feature options a user may set; both shapes of a match get the same.
+void add_feature_options(CLI::App* cmd, FeatureOptions& o) {
+  cmd->add_option("--bins", o.srd.bins, "SRD bins k per angle (even)")->capture_default_str();
+  cmd->add_option("--gradient-threshold", o.srd.gradient_threshold,
+                  "leave out faces whose gradient is below this fraction of the field's median")->capture_default_str();
+  cmd->add_option("--eigenpairs", o.spectrum.num_eigenpairs, "Laplace-Beltrami eigenpairs for the HKS")->capture_default_str();
+  cmd->add_option("--hks-time", o.hks_time_factor, "HKS time in units of 1/lambda_1")->capture_default_str();
+  cmd->add_option("--sparse-points", o.sampling.target_sparse_points, "about this many sparse points")->capture_default_str();
+}
+
 struct MatchArgs {
   std::string source, target, method = "paper", out, ply_out, metric = "l1", chirality = "same";
   bool dense = false, one_to_one = false;
+  FeatureOptions features;
 };
 
 Chirality parse_chirality(const std::string& name) {
@@ -143,7 +154,7 @@ void run_match(const MatchArgs& args) {
   options.chirality = parse_chirality(args.chirality);
   options.dense = args.dense;
   options.one_to_one_sparse = args.one_to_one;
-  const FeatureOptions feature_options;
+  const FeatureOptions& feature_options = args.features;
   FileFeatures a, b;
   // The two shapes' pipelines are independent: one task each (DESIGN §6).
   tbb::parallel_invoke([&] { a = file_features(args.source, feature_options); },
@@ -190,9 +201,11 @@ void run_match(const MatchArgs& args) {
 void add_match_commands(CLI::App& app) {
   auto* features = app.add_subcommand("features", "the per-shape features a match needs (JSON)");
   auto path = std::make_shared<std::string>();
+  auto options = std::make_shared<FeatureOptions>();
   features->add_option("MESH", *path, "mesh file")->required();
-  features->callback([path] {
-    std::printf("%s\n", features_json(file_features(*path, FeatureOptions{})).dump(2).c_str());
+  add_feature_options(features, *options);
+  features->callback([path, options] {
+    std::printf("%s\n", features_json(file_features(*path, *options)).dump(2).c_str());
   });
 
   auto* match = app.add_subcommand("match", "match two shapes: extreme, sparse and dense correspondences (JSON)");
@@ -206,6 +219,7 @@ void add_match_commands(CLI::App& app) {
       ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
   match->add_option("--chirality", args->chirality, "same, mirror or any (DESIGN §3)")
       ->check(CLI::IsMember({"same", "mirror", "any"}))->capture_default_str();
+  add_feature_options(match, args->features);
   match->add_flag("--one-to-one", args->one_to_one, "one-to-one sparse matching (Hungarian)");
   match->add_option("--out", args->out, "write the JSON here instead of stdout");
   match->add_option("--ply-out", args->ply_out, "write PREFIXsource.ply and PREFIXtarget.ply coloured by correspondence");

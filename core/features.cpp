@@ -95,10 +95,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
                            " extreme points: SRD needs 4 and cannot decide the embedding's signs");
   }
 
-  if (options.dense_data) {
-    out.vertex_sparse_distances = geodesics.distances(out.sparse).cast<float>();
-    timer.stage("dense_data");
-  }
+  if (options.dense_data) out.vertex_sparse_distances = sparse.vertex_distances.cast<float>();
   double total = 0;
   for (const auto& [name, ms] : out.timings_ms) total += ms;
   out.timings_ms["total"] = total;

@@ -23,7 +23,10 @@
 namespace srd {
 
 struct FeatureOptions {
-  SpectrumOptions spectrum;
+  // 20 eigenpairs: at t = 1/λ₁ the HKS terms past λ₂₀ weigh exp(−λ₂₀/λ₁), negligible, and the
+  // extreme points of SHREC'07 models 1, 5, 8, 15 and 292 were identical with 15, 20, 30 and 50
+  // pairs, while the eigensolve's time grows with the count (README, features_bench).
+  SpectrumOptions spectrum = {.num_eigenpairs = 20};
   // HKS time t = hks_time_factor / λ₁ (DESIGN §4: t = 1/λ₁ put the extreme points at the five
   // tips of the SHREC'07 humans tried).
   double hks_time_factor = 1.0;

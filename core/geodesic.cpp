@@ -1,5 +1,7 @@
 #include "core/geodesic.hpp"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -101,8 +103,9 @@ Eigen::MatrixXd HeatMethodDistance::distances(const std::vector<int>& sources) c
   const Eigen::MatrixXd u = heat_.solve(delta);
 
   // Steps 2-3: normalised negative gradient per face, integrated divergence per vertex.
+  // Columns are independent and each writes only its own: parallel and deterministic.
   Eigen::MatrixXd divergence = Eigen::MatrixXd::Zero(num_vertices_, S);
-  for (Eigen::Index c = 0; c < S; ++c) {
+  tbb::parallel_for(Eigen::Index{0}, S, [&](Eigen::Index c) {
     const auto uc = u.col(c);
     auto bc = divergence.col(c);
     for (int f = 0; f < F; ++f) {
@@ -123,7 +126,7 @@ Eigen::MatrixXd HeatMethodDistance::distances(const std::vector<int>& sources) c
         bc[faces_(f, i)] += half_cot[k] * edge_dot_X[i] - half_cot[j] * edge_dot_X[k];
       }
     }
-  }
+  });
 
   // Step 4, one multi-column solve: L φ = −b with the grounded factor (sign checked in
   // tests/geodesic_test.cpp: distances grow away from the source).

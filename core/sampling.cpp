@@ -198,7 +198,8 @@ SparsePoints sparse_points(const Mesh& mesh, const Eigen::VectorXd& hks,
   result.vertices = std::move(best);
   result.radius = best_radius;
   // ONE multi-column heat-method solve for all sparse points (DESIGN §4, §6).
-  const Eigen::MatrixXd from_sparse = geodesics.distances(result.vertices);
+  result.vertex_distances = geodesics.distances(result.vertices);
+  const Eigen::MatrixXd& from_sparse = result.vertex_distances;
   const Eigen::Index k = static_cast<Eigen::Index>(result.vertices.size());
   Eigen::MatrixXd d(k, k);
   for (Eigen::Index j = 0; j < k; ++j)

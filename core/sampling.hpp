@@ -38,6 +38,9 @@ struct SparsePoints {
   // n × n heat-method geodesic distances between the sparse points, symmetrised (D + Dᵀ)/2
   // (the heat method is not exactly symmetric), zero diagonal.
   Eigen::MatrixXd distances;
+  // V × n: the heat-method distance of every vertex to each sparse point, the solve the matrix
+  // above is read from; kept because the dense map needs exactly it (DESIGN §4).
+  Eigen::MatrixXd vertex_distances;
   // Positions into `vertices` of the extreme points, descending HKS, at most max_extreme_points.
   std::vector<int> extreme;
 };
