@@ -1,5 +1,6 @@
 #include "core/cholesky.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <string>
 
@@ -97,21 +98,37 @@ Eigen::MatrixXd Cholesky::solve(const Eigen::MatrixXd& B) const {
   Eigen::MatrixXd X(B.rows(), B.cols());
   if (B.cols() == 0) return X;
   std::lock_guard<std::mutex> lock(state_->mutex);
-  cholmod_dense b;
-  std::memset(&b, 0, sizeof(b));
-  b.nrow = static_cast<size_t>(B.rows());
-  b.ncol = static_cast<size_t>(B.cols());
-  b.nzmax = b.nrow * b.ncol;
-  b.d = b.nrow;
-  b.x = const_cast<double*>(B.data());
-  b.xtype = CHOLMOD_REAL;
-  b.dtype = CHOLMOD_DOUBLE;
-  cholmod_dense* x = cholmod_solve(CHOLMOD_A, state_->factor, &b, &state_->common);
-  if (x == nullptr)
-    throw Error(ErrorKind::kInternal, "CHOLMOD solve failed, status " +
-                                          std::to_string(state_->common.status));
-  std::memcpy(X.data(), x->x, sizeof(double) * b.nzmax);
-  cholmod_free_dense(&x, &state_->common);
+  // Blocks of 4 columns through cholmod_solve2 with reused workspace. Measured on SHREC'07
+  // model 8 (simplicial factor, 100 columns): one call with all columns 83-136 ms, blocks of 1
+  // 73 ms, blocks of 4 43 ms. CHOLMOD's simplicial kernels walk the factor once per group of up
+  // to 4 columns; a wide right-hand side costs cache misses in its workspace.
+  constexpr Eigen::Index kBlock = 4;
+  cholmod_common* c = &state_->common;
+  cholmod_dense* x = nullptr;
+  cholmod_dense* y = nullptr;
+  cholmod_dense* e = nullptr;
+  for (Eigen::Index first = 0; first < B.cols(); first += kBlock) {
+    const Eigen::Index cols = std::min(kBlock, B.cols() - first);
+    cholmod_dense b;
+    std::memset(&b, 0, sizeof(b));
+    b.nrow = static_cast<size_t>(B.rows());
+    b.ncol = static_cast<size_t>(cols);
+    b.nzmax = b.nrow * b.ncol;
+    b.d = b.nrow;
+    b.x = const_cast<double*>(B.data() + first * B.rows());
+    b.xtype = CHOLMOD_REAL;
+    b.dtype = CHOLMOD_DOUBLE;
+    if (!cholmod_solve2(CHOLMOD_A, state_->factor, &b, nullptr, &x, nullptr, &y, &e, c)) {
+      cholmod_free_dense(&x, c);
+      cholmod_free_dense(&y, c);
+      cholmod_free_dense(&e, c);
+      throw Error(ErrorKind::kInternal, "CHOLMOD solve failed, status " + std::to_string(c->status));
+    }
+    std::memcpy(X.data() + first * B.rows(), x->x, sizeof(double) * b.nzmax);
+  }
+  cholmod_free_dense(&x, c);
+  cholmod_free_dense(&y, c);
+  cholmod_free_dense(&e, c);
   return X;
 }
 
