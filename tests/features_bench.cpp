@@ -17,6 +17,8 @@
 #include <vector>
 
 #include <benchmark/benchmark.h>
+
+#include "tests/bench_main.hpp"
 #include <tbb/global_control.h>
 
 #include "core/features.hpp"
@@ -161,13 +163,4 @@ void register_all() {
 }  // namespace
 }  // namespace srd
 
-int main(int argc, char** argv) {
-  const char* threads = std::getenv("SRD_THREADS");
-  tbb::global_control parallelism(tbb::global_control::max_allowed_parallelism,
-                                  threads != nullptr ? std::max(1, std::atoi(threads)) : 1);
-  benchmark::Initialize(&argc, argv);
-  srd::register_all();
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return srd::bench::run(argc, argv, srd::register_all); }

@@ -16,15 +16,8 @@
 namespace srd {
 namespace {
 
-Mesh unit_area(Mesh mesh) {
-  mesh.vertices /= std::sqrt(total_area(mesh));
-  return mesh;
-}
-
-struct Operators {
-  SparseMatrix L, M;
-  explicit Operators(const Mesh& mesh) : L(cotangent_laplacian(mesh)), M(mass_matrix(mesh)) {}
-};
+using testing::Operators;
+using testing::unit_area;
 
 // Great-circle distance on a sphere centred at 0.
 double great_circle(const Mesh& sphere, int a, int b) {

@@ -20,6 +20,8 @@
 #include <gtest/gtest.h>
 
 #include "core/error.hpp"
+#include "core/srd.hpp"
+#include "tests/test_meshes.hpp"
 
 namespace srd {
 namespace {
@@ -593,6 +595,27 @@ TEST(Humanoid, MirrorSwapsLabelsAndIsNotAPose) {
     return count;
   };
   EXPECT_GT(near_count(h), near_count(m) + 150);  // measured 876 against 625
+}
+
+// The SRD is intrinsic, so a body that is intrinsically front/back symmetric has an SRD equal to
+// its own reflection for the paper's tuple [right foot, left hand, left foot, right hand], and
+// the descriptor cannot tell left from right on it; the first version of the humanoid measured
+// 0.0006 (L1, k = 6, default threshold). The deep back, the forward shoulders and hips and the
+// neck set back (core/shapes.cpp, kTorsoLevels) make it asymmetric the way a person is. Measured
+// (level 3, area 1): zero pose MEASURED_REST, bent MEASURED_BENT (k = 6), MEASURED_BENT8 (k = 8);
+// SHREC'07 humans 0.22-0.72.
+TEST(Humanoid, IntrinsicallyFrontBackAsymmetric) {
+  for (const HumanoidPose& pose : {HumanoidPose{}, bent_pose()}) {
+    const Humanoid h = testing::normalised(humanoid({.subdivisions = 3, .pose = pose}));
+    const std::array<int, 4> tuple = {h.landmark(Landmark::kRightFoot), h.landmark(Landmark::kLeftHand),
+                                      h.landmark(Landmark::kLeftFoot), h.landmark(Landmark::kRightHand)};
+    for (int bins : {6, 8}) {
+      const Eigen::MatrixXd srd = tuple_descriptor(h.mesh, tuple, {bins}).histogram;
+      const double to_mirror = descriptor_distance(srd, mirrored_descriptor(srd), SrdMetric::kL1);
+      std::cout << "[measured] SRD distance to its reflection, " << bins << " bins: " << to_mirror << "\n";
+      EXPECT_GT(to_mirror, 0.45);
+    }
+  }
 }
 
 TEST(Humanoid, DeterministicAcrossThreads) {

@@ -15,17 +15,8 @@
 namespace srd {
 namespace {
 
-// Scaled to total area 1, the way the pipeline sees every mesh (DESIGN §1). The icosphere is
-// centred already, so a scale is all it needs.
-Mesh unit_area(Mesh mesh) {
-  mesh.vertices /= std::sqrt(total_area(mesh));
-  return mesh;
-}
-
-struct Operators {
-  SparseMatrix L, M;
-  explicit Operators(const Mesh& mesh) : L(cotangent_laplacian(mesh)), M(mass_matrix(mesh)) {}
-};
+using testing::Operators;
+using testing::unit_area;
 
 double max_m_orthonormality_error(const Spectrum& s, const SparseMatrix& M) {
   Eigen::MatrixXd gram = s.eigenvectors.transpose() * (M * s.eigenvectors);

@@ -15,6 +15,8 @@
 #include <vector>
 
 #include <benchmark/benchmark.h>
+
+#include "tests/bench_main.hpp"
 #include <tbb/global_control.h>
 
 #include "core/grounded_laplacian.hpp"
@@ -186,14 +188,4 @@ void register_all() {
 }  // namespace
 }  // namespace srd
 
-int main(int argc, char** argv) {
-  // One core unless SRD_THREADS says otherwise: the targets are one-core figures.
-  const char* threads = std::getenv("SRD_THREADS");
-  tbb::global_control parallelism(tbb::global_control::max_allowed_parallelism,
-                                  threads != nullptr ? std::max(1, std::atoi(threads)) : 1);
-  benchmark::Initialize(&argc, argv);
-  srd::register_all();
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}
+int main(int argc, char** argv) { return srd::bench::run(argc, argv, srd::register_all); }

@@ -7,6 +7,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
+#include "core/laplacian.hpp"
 #include "core/mesh_check.hpp"
 #include "core/shapes.hpp"
 
@@ -19,6 +22,18 @@ inline Humanoid normalised(Humanoid h) {
   h.mesh = normalised(h.mesh);
   return h;
 }
+
+// Scaled to total area 1, the way the pipeline sees every mesh (DESIGN §1); for meshes centred
+// already (the icosphere), a scale is all it needs.
+inline Mesh unit_area(Mesh mesh) {
+  mesh.vertices /= std::sqrt(total_area(mesh));
+  return mesh;
+}
+
+struct Operators {
+  SparseMatrix L, M;
+  explicit Operators(const Mesh& mesh) : L(cotangent_laplacian(mesh)), M(mass_matrix(mesh)) {}
+};
 
 inline std::string shrec_mesh(int id) {
   return std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(id) + ".off";
