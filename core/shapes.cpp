@@ -145,17 +145,48 @@ Tube extrude_tube(Cage& cage, int face, const Eigen::Vector3d& u, const Eigen::V
 // Cage dimensions. Height ~1.8 from the soles (z ≈ 0.03 after subdivision) to the head top. Ring spacing along a limb
 // is kept close to the limb's cross-section side so that cage quads are near-square: Catmull-Clark
 // keeps a cage quad's aspect ratio in its 4^n children, which sets the triangle quality.
+//
+// Front/back asymmetry, INTRINSIC on purpose. The SRD is intrinsic, and a body that is
+// intrinsically front/back symmetric (an orientation-reversing self-isometry fixing the hand and
+// foot tips) has SRD ≈ its own reflection, so the descriptor could not tell left from right on
+// it (bending limbs does not help: it is near-isometric). A person is not such a body, and
+// neither is this one: the back is deep (buttocks, shoulder blades: the torso's back wall bulges
+// 0.13-0.17 behind its back corners) while the front is flat and a little narrower, the
+// shoulders are rolled forward (the arms hang from the front half of the side walls, y = −0.10),
+// the hip joints sit in front of the buttocks (legs at y = −0.07), and the neck rises from
+// behind the torso's middle (y = +0.02). Why these: the harmonic fields of the paper's tuple are conformal
+// invariants and the four limb roots of a left/right symmetric body always admit an
+// anti-conformal involution fixing them (their cross-ratio is real), so the SRD's distance to
+// its reflection is, up to binning, twice the kept area on the far side of that involution's
+// fixed circle minus the area on the near side; the circle runs through the limb roots, so
+// roots forward and bulk (torso back, head) behind is what moves area to one side. The limbs
+// themselves are neutral (each root straddles the circle), so slimmer limbs (arms ×0.8, legs
+// ×0.88 of the first version) and a larger neck and head (×1.2, ×1.12) add to it. Measured
+// (level 3, area 1, k = 6, default threshold) for the tuple [right foot, left hand, left foot,
+// right hand]: L1 to its reflection 0.0006 (first version) → 0.632 in the zero pose, 0.626 bent
+// (srd_test's pose); what each change gave alone: arms forward 0.31-0.37, back bulge 0.10-0.20
+// deep 0.32-0.41, both 0.45-0.50, plus slimmer limbs and the larger head 0.55-0.63. The price is
+// triangle quality: the min angle went from 25.4° to 19.8° (zero pose, the crotch cap stretched
+// by the buttocks). The real SHREC'07 humans give 0.22-0.72 (model 8: 0.70).
 struct TorsoLevel {
-  double z, half_width, inner_x, half_depth;
+  double z;
+  double front_half_width, front_inner_x, front_y;  // the front wall: corners and inner columns
+  double back_half_width, back_inner_x;
+  double side_back_y;  // the back corners (the side walls run from front_y to here)
+  double back_y;       // the back wall's inner columns (its bulge)
 };
 constexpr std::array<TorsoLevel, 5> kTorsoLevels = {{
-    {0.90, 0.165, 0.050, 0.085},  // crotch / hip line: the legs hang from the outer bottom cells
-    {1.04, 0.155, 0.051, 0.086},
-    {1.18, 0.150, 0.053, 0.092},  // waist
-    {1.31, 0.170, 0.055, 0.098},
-    {1.45, 0.178, 0.055, 0.095},  // shoulder line: the top row's side cells carry the arms
+    // crotch / hip line: the legs hang from the outer bottom cells, the buttocks behind them
+    {0.90, 0.149, 0.040, -0.065, 0.165, 0.080, 0.115, 0.285},
+    {1.04, 0.140, 0.041, -0.066, 0.155, 0.081, 0.116, 0.286},
+    {1.18, 0.135, 0.042, -0.072, 0.150, 0.083, 0.122, 0.252},  // waist
+    {1.31, 0.153, 0.044, -0.078, 0.170, 0.085, 0.128, 0.298},  // shoulder blades
+    {1.45, 0.160, 0.044, -0.075, 0.178, 0.085, 0.125, 0.125},  // shoulder line: the top row's side cells carry the arms
 }};
 constexpr double kArmAxisZ = 1.38;          // centre of the top row's side cells
+constexpr double kArmAxisY = -0.10;         // shoulders rolled forward
+constexpr double kLegAxisY = -0.07;         // hip joints in front of the buttocks
+constexpr double kNeckAxisY = 0.02;         // the neck rises from behind the torso's middle
 // The shoulder pivot lies between the torso wall and the shoulder ring, so that lowering the arm
 // swings that ring out and down instead of folding the armpit's quads flat against the torso.
 constexpr double kShoulderPivotX = 0.21;
@@ -172,10 +203,10 @@ Cage build_cage() {
   std::array<std::array<int, 8>, kTorsoLevels.size()> ring{};
   for (std::size_t l = 0; l < kTorsoLevels.size(); ++l) {
     const TorsoLevel& t = kTorsoLevels[l];
-    const double xs[8] = {-t.half_width, -t.inner_x, t.inner_x, t.half_width,
-                          t.half_width,  t.inner_x,  -t.inner_x, -t.half_width};
-    const double ys[8] = {-t.half_depth, -t.half_depth, -t.half_depth, -t.half_depth,
-                          t.half_depth,  t.half_depth,  t.half_depth,  t.half_depth};
+    const double xs[8] = {-t.front_half_width, -t.front_inner_x, t.front_inner_x, t.front_half_width,
+                          t.back_half_width,   t.back_inner_x,   -t.back_inner_x, -t.back_half_width};
+    const double ys[8] = {t.front_y,     t.front_y,     t.front_y,     t.front_y,
+                          t.side_back_y, t.back_y,      t.back_y,      t.side_back_y};
     for (int k = 0; k < 8; ++k)
       ring[l][k] = cage.add_vertex(Eigen::Vector3d(xs[k], ys[k], t.z), Rig{kTorso, kRigid});
   }
@@ -200,14 +231,14 @@ Cage build_cage() {
 
   // Neck and head along +z; the neck joint ring (pivot) sits between neck and head.
   {
-    auto at = [](double z) { return Eigen::Vector3d(0, 0, z); };
+    auto at = [](double z) { return Eigen::Vector3d(0, kNeckAxisY, z); };
     const Tube head = extrude_tube(cage, neck_base, ex, ey, kNeck,
-                                   {{at(1.515), 0.050, 0.056, kRigid},
-                                    {at(1.570), 0.052, 0.058, kHalfFirst},
-                                    {at(1.630), 0.085, 0.100, kFirst},
-                                    {at(1.705), 0.092, 0.106, kFirst},
-                                    {at(1.775), 0.072, 0.082, kFirst},
-                                    {at(1.830), 0.038, 0.046, kFirst}});
+                                   {{at(1.515), 0.060, 0.067, kRigid},
+                                    {at(1.570), 0.062, 0.070, kHalfFirst},
+                                    {at(1.630), 0.095, 0.112, kFirst},
+                                    {at(1.705), 0.103, 0.119, kFirst},
+                                    {at(1.775), 0.081, 0.092, kFirst},
+                                    {at(1.830), 0.043, 0.052, kFirst}});
     cage.tip_faces[static_cast<int>(Landmark::kHeadTop)] = head.cap;
     cage.joints[kNeck][0] = {at(1.570), ey};  // tilt towards +x (axis = direction × motion)
   }
@@ -218,27 +249,27 @@ Cage build_cage() {
     int level;
   };
   constexpr std::array<ArmRing, 9> kArm = {{
-      {0.290, 0.075, 0.064, kHalfFirst},  // shoulder joint ring
-      {0.370, 0.062, 0.057, kFirst},
-      {0.450, 0.056, 0.052, kFirst},
-      {0.530, 0.050, 0.047, kFirstHalfSecond},  // elbow joint ring
-      {0.610, 0.047, 0.044, kFirstSecond},
-      {0.690, 0.042, 0.040, kFirstSecond},
-      {0.765, 0.032, 0.040, kFirstSecond},  // wrist
-      {0.845, 0.030, 0.048, kFirstSecond},  // palm
-      {0.925, 0.024, 0.036, kFirstSecond},  // finger tips (the hand's end cap)
+      {0.290, 0.060, 0.051, kHalfFirst},  // shoulder joint ring
+      {0.370, 0.050, 0.046, kFirst},
+      {0.450, 0.045, 0.042, kFirst},
+      {0.530, 0.040, 0.038, kFirstHalfSecond},  // elbow joint ring
+      {0.610, 0.038, 0.035, kFirstSecond},
+      {0.690, 0.034, 0.032, kFirstSecond},
+      {0.765, 0.026, 0.032, kFirstSecond},  // wrist
+      {0.845, 0.024, 0.038, kFirstSecond},  // palm
+      {0.925, 0.019, 0.029, kFirstSecond},  // finger tips (the hand's end cap)
   }};
   for (int side = 0; side < 2; ++side) {
     const double s = side == 0 ? 1.0 : -1.0;  // +x: left arm
     const int chain = side == 0 ? kLeftArm : kRightArm;
     std::vector<Ring> rings;
     for (const ArmRing& r : kArm)
-      rings.push_back({Eigen::Vector3d(s * r.x, 0, kArmAxisZ), r.hy, r.hz, r.level});
+      rings.push_back({Eigen::Vector3d(s * r.x, kArmAxisY, kArmAxisZ), r.hy, r.hz, r.level});
     const Tube arm = extrude_tube(cage, top_row[side == 0 ? 3 : 7], ey, ez, chain, rings);
     cage.tip_faces[static_cast<int>(side == 0 ? Landmark::kLeftHand : Landmark::kRightHand)] = arm.cap;
     // Axis = limb direction × motion direction: raise towards +z, bend the elbow towards −y.
-    cage.joints[chain][0] = {Eigen::Vector3d(s * kShoulderPivotX, 0, kArmAxisZ), (s * ex).cross(ez)};
-    cage.joints[chain][1] = {Eigen::Vector3d(s * kArm[3].x, 0, kArmAxisZ), (s * ex).cross(-ey)};
+    cage.joints[chain][0] = {Eigen::Vector3d(s * kShoulderPivotX, kArmAxisY, kArmAxisZ), (s * ex).cross(ez)};
+    cage.joints[chain][1] = {Eigen::Vector3d(s * kArm[3].x, kArmAxisY, kArmAxisZ), (s * ex).cross(-ey)};
     if (side == 0) {
       // DESIGN §1 chirality: a thumb on the left hand only, on the palm segment's +z side (a
       // T-pose palm faces forward, so the thumb points up), leaning towards the finger tips.
@@ -260,26 +291,26 @@ Cage build_cage() {
   };
   constexpr double kLegAxisX = 0.1075;
   constexpr std::array<LegRing, 8> kLeg = {{
-      {0.815, 0.066, 0.084, kHalfFirst},  // hip joint ring
-      {0.705, 0.066, 0.076, kFirst},
-      {0.600, 0.058, 0.066, kFirst},
-      {0.500, 0.052, 0.056, kFirstHalfSecond},  // knee joint ring
-      {0.390, 0.050, 0.056, kFirstSecond},
-      {0.270, 0.043, 0.048, kFirstSecond},
-      {0.140, 0.038, 0.042, kFirstSecond},  // ankle
-      {0.030, 0.044, 0.050, kFirstSecond},  // sole (heel) cap
+      {0.815, 0.058, 0.074, kHalfFirst},  // hip joint ring
+      {0.705, 0.058, 0.067, kFirst},
+      {0.600, 0.051, 0.058, kFirst},
+      {0.500, 0.046, 0.049, kFirstHalfSecond},  // knee joint ring
+      {0.390, 0.044, 0.049, kFirstSecond},
+      {0.270, 0.038, 0.042, kFirstSecond},
+      {0.140, 0.033, 0.037, kFirstSecond},  // ankle
+      {0.030, 0.039, 0.044, kFirstSecond},  // sole (heel) cap
   }};
   for (int side = 0; side < 2; ++side) {
     const double s = side == 0 ? 1.0 : -1.0;
     const int chain = side == 0 ? kLeftLeg : kRightLeg;
     std::vector<Ring> rings;
-    for (const LegRing& r : kLeg) rings.push_back({Eigen::Vector3d(s * kLegAxisX, 0, r.z), r.hx, r.hy, r.level});
+    for (const LegRing& r : kLeg) rings.push_back({Eigen::Vector3d(s * kLegAxisX, kLegAxisY, r.z), r.hx, r.hy, r.level});
     const Tube leg = extrude_tube(cage, side == 0 ? left_leg_base : right_leg_base, ex, ey, chain, rings);
     // Axis = (−z) × motion: swing the hip forward (−y), bend the knee back (+y).
-    cage.joints[chain][0] = {Eigen::Vector3d(s * kLegAxisX, 0, kLeg[0].z), (-ez).cross(-ey)};
-    cage.joints[chain][1] = {Eigen::Vector3d(s * kLegAxisX, 0, kLeg[3].z), (-ez).cross(ey)};
+    cage.joints[chain][0] = {Eigen::Vector3d(s * kLegAxisX, kLegAxisY, kLeg[0].z), (-ez).cross(-ey)};
+    cage.joints[chain][1] = {Eigen::Vector3d(s * kLegAxisX, kLegAxisY, kLeg[3].z), (-ez).cross(ey)};
     const int foot_base = leg.side(static_cast<int>(kLeg.size()) - 1, /*along_w=*/true, -1.0);
-    auto at = [&](double y, double z) { return Eigen::Vector3d(s * kLegAxisX, y, z); };
+    auto at = [&](double y, double z) { return Eigen::Vector3d(s * kLegAxisX, kLegAxisY + y, z); };
     const Tube foot = extrude_tube(cage, foot_base, ex, ez, chain,
                                    {{at(-0.125, 0.078), 0.046, 0.040, kFirstSecond},
                                     {at(-0.205, 0.060), 0.044, 0.032, kFirstSecond},

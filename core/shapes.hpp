@@ -21,18 +21,22 @@ Mesh plane_patch(int n, double size = 1.0);
 // The articulated humanoid: torso, head, two arms, two legs as ONE closed manifold genus-0
 // mesh, with labelled landmark vertices. Its own left is +x (it faces −y, up is +z).
 // It is chiral on purpose (DESIGN §1): a thumb-like bump on the left hand only, so its mirror
-// is not merely another pose of it.
+// is not merely another pose of it. And it is intrinsically front/back asymmetric, as a person
+// is (deep back and buttocks, shoulders rolled forward, hip joints in front of the buttocks, the
+// neck set back): the SRD is intrinsic, so a front/back symmetric body would give an SRD equal
+// to its own reflection and left could not be told from right (shapes.cpp, kTorsoLevels).
 //
 // Construction: an all-quad control cage of 226 quads (228 vertices) box-modelled from a torso
 // block — neck and head extruded from the top, arms (shoulder ring, upper arm, elbow ring,
 // forearm, hand) from the top row's sides, legs (hip ring, thigh, knee ring, shin) from the
 // bottom, feet extruded forward from the ankles, the thumb from the left palm — posed, then
 // Catmull-Clark subdivided and each quad split along its shorter diagonal in the zero pose.
-// Height ~1.83 (soles at z ≈ 0.03), hand tips at x ≈ ±0.71, toes at y ≈ −0.27.
+// Height ~1.83 (soles at z ≈ 0.03), hand tips at x ≈ ±0.71 (y = −0.10), toes at y ≈ −0.34, the
+// back at y ≈ +0.28.
 // Vertex counts V = 226·4^n + 2 (triangles 2·(V − 2)):
 //   subdivisions 1: 906   2: 3,618   3: 14,466   4: 57,858   5: 231,426
-// Min triangle angle ~25° in the zero pose (none below 25° at levels 2-4), ~20° with 40-60°
-// bends. Landmarks are face points of the end-cap quads, so their ids are the same at every
+// Min triangle angle ~19.7° in the zero pose (levels 2-4), ~18.4° with 40-60° bends, ~17.8° with
+// 70° bends (level 3); 4.4% of the zero pose's triangles have an angle below 25°. Landmarks are face points of the end-cap quads, so their ids are the same at every
 // level (levels keep the coarser vertices' ids first).
 // Generation: the stencils and triangles of a level are built once per process (~20-40 ms at
 // level 3, ~100 ms at level 4) and cached; each further pose costs ~0.2 ms (level 3). Thread-safe
@@ -69,7 +73,7 @@ struct Humanoid {
 
 // Every pose has the same connectivity and landmark ids: vertex i of one pose corresponds to
 // vertex i of every other pose. Re-posing is near-isometric: bending all nine joints by 20-60°
-// changes the total area by 1.5% and edge lengths by 0.05% (median) / 16% (95th percentile, at
+// changes the total area by 1.2% and edge lengths by 0.05% (median) / 15% (95th percentile, at
 // the joints). Throws kInvalidArgument for subdivisions outside [1, 5] or a non-finite angle.
 Humanoid humanoid(const HumanoidOptions& options = {});
 

@@ -383,7 +383,9 @@ TEST(Humanoid, LandmarksAreTheFiveTipsInTheZeroPose) {
     EXPECT_GE(id, 0);
     EXPECT_LT(id, m.num_vertices());
   }
-  // Proportions of a person 1.8 tall: measured bbox x ±0.722, y −0.270..0.097, z 0.028..1.826.
+  // Proportions of a person 1.8 tall: measured bbox x ±0.719, y −0.340..0.276, z 0.028..1.826
+  // (the deep back reaches y = 0.276). The hop, thumb and volume figures below were measured on
+  // the first, front/back symmetric version; the present body passes the same bounds.
   const Eigen::RowVector3d lo = m.vertices.colwise().minCoeff(), hi = m.vertices.colwise().maxCoeff();
   EXPECT_NEAR(hi.z() - lo.z(), 1.8, 0.05);
   EXPECT_NEAR(lo.z(), 0.0, 0.05);
@@ -477,9 +479,10 @@ TEST(Humanoid, JointDirectionsFollowThePoseFields) {
 }
 
 // Near-isometry between the zero pose and bent_pose() (all nine joints bent 20-60°). Measured:
-//   level 2: area 1.47%, edge median 0.02%, p95 16.3%, max 43%
-//   level 3: area 1.51%, edge median 0.05%, p95 16.0%, max 43%
-//   level 4: area 1.52%, edge median 0.06%, p95 15.9%, max 43%
+//   level 2: area 1.18%, edge median 0.02%, p95 15.0%, max 47%
+//   level 3: area 1.21%, edge median 0.05%, p95 14.8%, max 47%
+//   level 4: area 1.22%, edge median 0.06%, p95 14.8%, max 47%
+// (the first, front/back symmetric version: area 1.5%, p95 16%, max 43%).
 // The change sits at the joints (inner side compressed, outer stretched, ~30% of the surface is
 // next to a joint ring); a single joint at 70° moves area by < 0.8% and the p95 by < 1%.
 TEST(Humanoid, ReposingIsNearIsometric) {
@@ -506,10 +509,13 @@ TEST(Humanoid, ReposingIsNearIsometric) {
 }
 
 // Minimum triangle angle, zero pose / bent_pose() / extreme_pose(), measured:
-//   level 2: 25.28° / 19.91° / 19.31°
-//   level 3: 25.40° / 19.76° / 20.28°
-//   level 4: 25.38° / 19.60° / 20.36°
-// The bent pose's worst triangle is in the right armpit (that arm lowered to hang straight down).
+//   level 2: 20.20° / 19.58° / 18.90°
+//   level 3: 19.77° / 18.44° / 17.75°
+//   level 4: 19.66° / 18.67° / 17.91°
+// The zero pose's worst triangles are in the crotch cap and at the hip rings: the deep back
+// (buttocks) stretches the bottom cells front to back. The first, front/back symmetric version
+// measured 25.4° / 19.8° / 20.3° at level 3; the intrinsic asymmetry the SRD needs
+// (IntrinsicallyFrontBackAsymmetric) costs ~5° in the zero pose.
 TEST(Humanoid, TriangleQuality) {
   for (int n = 2; n <= 4; ++n) {
     const double zero = min_angle_degrees(humanoid({.subdivisions = n, .pose = {}}).mesh);
@@ -517,16 +523,17 @@ TEST(Humanoid, TriangleQuality) {
     const double extreme = min_angle_degrees(humanoid({.subdivisions = n, .pose = extreme_pose()}).mesh);
     std::cout << "[measured] level " << n << " min angle: zero " << zero << "°, bent " << bent << "°, extreme "
               << extreme << "°\n";
-    EXPECT_GT(zero, 24.5);
-    EXPECT_GT(bent, 18.5);
-    EXPECT_GT(extreme, 18.0);
+    EXPECT_GT(zero, 19.0);
+    EXPECT_GT(bent, 17.5);
+    EXPECT_GT(extreme, 17.0);
   }
-  // Distribution at level 3, zero pose: none below 25°, 8.6% below 30°, 22.8% below 35°;
-  // bent_pose(): 0.20% below 25°.
+  // Distribution at level 3, zero pose: none below 19°, 4.4% below 25°, 17.9% below 30°;
+  // bent_pose(): 4.9% below 25°.
   const Mesh zero = humanoid().mesh;
-  EXPECT_EQ(fraction_below(zero, 25.0), 0.0);
-  EXPECT_LT(fraction_below(zero, 30.0), 0.10);
-  EXPECT_LT(fraction_below(humanoid({.subdivisions = 3, .pose = bent_pose()}).mesh, 25.0), 0.005);
+  EXPECT_EQ(fraction_below(zero, 19.0), 0.0);
+  EXPECT_LT(fraction_below(zero, 25.0), 0.06);
+  EXPECT_LT(fraction_below(zero, 30.0), 0.20);
+  EXPECT_LT(fraction_below(humanoid({.subdivisions = 3, .pose = bent_pose()}).mesh, 25.0), 0.06);
 }
 
 // Rings at the joints are spaced so that bends up to ~70° do not make the surface cross itself.
@@ -602,8 +609,8 @@ TEST(Humanoid, MirrorSwapsLabelsAndIsNotAPose) {
 // the descriptor cannot tell left from right on it; the first version of the humanoid measured
 // 0.0006 (L1, k = 6, default threshold). The deep back, the forward shoulders and hips and the
 // neck set back (core/shapes.cpp, kTorsoLevels) make it asymmetric the way a person is. Measured
-// (level 3, area 1): zero pose MEASURED_REST, bent MEASURED_BENT (k = 6), MEASURED_BENT8 (k = 8);
-// SHREC'07 humans 0.22-0.72.
+// (level 3, area 1), L1 to the reflection: zero pose 0.632 (k = 6) / 0.646 (k = 8), bent_pose()
+// 0.647 / 0.655; SHREC'07 humans with their labelled tips 0.22-0.72 (model 8: 0.70).
 TEST(Humanoid, IntrinsicallyFrontBackAsymmetric) {
   for (const HumanoidPose& pose : {HumanoidPose{}, bent_pose()}) {
     const Humanoid h = testing::normalised(humanoid({.subdivisions = 3, .pose = pose}));
@@ -613,7 +620,7 @@ TEST(Humanoid, IntrinsicallyFrontBackAsymmetric) {
       const Eigen::MatrixXd srd = tuple_descriptor(h.mesh, tuple, {bins}).histogram;
       const double to_mirror = descriptor_distance(srd, mirrored_descriptor(srd), SrdMetric::kL1);
       std::cout << "[measured] SRD distance to its reflection, " << bins << " bins: " << to_mirror << "\n";
-      EXPECT_GT(to_mirror, 0.45);
+      EXPECT_GT(to_mirror, 0.55);
     }
   }
 }
