@@ -88,19 +88,47 @@ TEST(Matcher, MapsLeftToLeftOnTheMirrorWhereASymmetryBlindScoreIsAmbiguous) {
   for (const auto& [from, to] : landmark_map(rest(), mirror, r))
     EXPECT_EQ(from, to) << landmark_name(static_cast<Landmark>(from)) << " went to "
                         << landmark_name(static_cast<Landmark>(to));
-  // Jain-Zhang's criterion (summed embedding distance) cannot tell the candidate SRD chose from
-  // its left/right flip: the best candidate's embedding cost and the best among those whose
-  // extreme assignment is the flip are about equal, while their SRD costs are far apart.
-  const MatchCandidate& chosen = r.chosen_candidate();
-  double flipped_embedding = 1e300, flipped_srd = 0;
-  for (const MatchCandidate& c : r.candidates) {
-    if (c.extreme_target == chosen.extreme_target) continue;
-    if (c.embedding_cost < flipped_embedding) flipped_embedding = c.embedding_cost, flipped_srd = c.srd_cost;
+  // A symmetry-blind score cannot tell this assignment from its left/right flip. GDD over the
+  // extreme points (summed differences of pairwise geodesic distances) of the chosen assignment
+  // and of the same assignment with left and right swapped are about equal; the SRD costs of the
+  // two are far apart.
+  const ShapeFeatures& fs = rest().features;
+  const ShapeFeatures& ft = mirror.features;
+  std::map<int, int> target_extreme_of_landmark;  // landmark → target extreme position
+  for (int j = 0; j < ft.num_extreme(); ++j) target_extreme_of_landmark[nearest_landmark(mirror, ft.extreme_vertex(j))] = j;
+  const auto swap_side = [](int l) {
+    switch (static_cast<Landmark>(l)) {
+      case Landmark::kLeftHand: return static_cast<int>(Landmark::kRightHand);
+      case Landmark::kRightHand: return static_cast<int>(Landmark::kLeftHand);
+      case Landmark::kLeftFoot: return static_cast<int>(Landmark::kRightFoot);
+      case Landmark::kRightFoot: return static_cast<int>(Landmark::kLeftFoot);
+      default: return l;
+    }
+  };
+  std::vector<int> chosen(fs.num_extreme()), flipped(fs.num_extreme());
+  for (int i = 0; i < fs.num_extreme(); ++i) {
+    const int l = nearest_landmark(rest(), fs.extreme_vertex(i));
+    chosen[i] = target_extreme_of_landmark.at(l);
+    flipped[i] = target_extreme_of_landmark.at(swap_side(l));
   }
-  std::printf("embedding cost: chosen %.4f, best other %.4f; SRD cost: chosen %.4f, that other %.4f\n",
-              chosen.embedding_cost, flipped_embedding, chosen.srd_cost, flipped_srd);
-  EXPECT_LT(std::abs(chosen.embedding_cost - flipped_embedding), 0.05 * chosen.embedding_cost);
-  EXPECT_GT(flipped_srd, 1.5 * chosen.srd_cost);
+  const auto gdd = [&](const std::vector<int>& pi) {
+    double sum = 0;
+    for (int i = 0; i < fs.num_extreme(); ++i)
+      for (int j = i + 1; j < fs.num_extreme(); ++j)
+        sum += std::abs(fs.sparse_distances(fs.extreme[i], fs.extreme[j]) -
+                        ft.sparse_distances(ft.extreme[pi[i]], ft.extreme[pi[j]]));
+    return sum;
+  };
+  const double srd_chosen = srd_assignment_cost(fs.tuple_srds, ft.tuple_srds, chosen, SrdMetric::kL1, Chirality::kSame);
+  const double srd_flipped = srd_assignment_cost(fs.tuple_srds, ft.tuple_srds, flipped, SrdMetric::kL1, Chirality::kSame);
+  std::printf("GDD: left-to-left %.4f, flipped %.4f; SRD: left-to-left %.4f, flipped %.4f; "
+              "Jain-Zhang's own choice agrees with SRD's: %s\n",
+              gdd(chosen), gdd(flipped), srd_chosen, srd_flipped, r.jain_zhang_choice == r.chosen ? "yes" : "no");
+  EXPECT_NEAR(srd_chosen, r.cost, 1e-12);  // the match's extreme assignment is the left-to-left one
+  // Measured: GDD 0.111 and 0.113 (1.8% apart); SRD 0.30 and 2.41. Jain-Zhang's own criterion
+  // (summed embedding distance) picked another candidate than SRD on this pair.
+  EXPECT_LT(std::abs(gdd(chosen) - gdd(flipped)), 0.05 * gdd(chosen));
+  EXPECT_GT(srd_flipped, 3.0 * srd_chosen);
 }
 
 TEST(Matcher, SameAnswerWithOneAndTwoThreads) {
