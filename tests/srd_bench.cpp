@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
@@ -38,13 +39,21 @@ struct BenchMesh {
   double floor_ms = 0;
 };
 
+// Process CPU time, like Google Benchmark's CPU column that x_floor divides: robust to the
+// machine's other load.
+double cpu_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 double bare_factorization_ms(const SparseMatrix& L, CholeskyMethod method) {
   std::vector<double> times;
   for (int i = 0; i < 5; ++i) {
-    const auto start = std::chrono::steady_clock::now();
+    const double start = cpu_ms();
     const GroundedLaplacian factor(L, 0, {method});
     benchmark::DoNotOptimize(&factor);
-    times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+    times.push_back(cpu_ms() - start);
   }
   std::nth_element(times.begin(), times.begin() + 2, times.end());
   return times[2];
