@@ -1,5 +1,7 @@
 #include "core/geodesic.hpp"
 
+#include "core/gradient.hpp"
+
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -59,7 +61,7 @@ HeatMethodDistance::HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L,
                                        std::shared_ptr<const GroundedLaplacian> poisson,
                                        double t_factor)
     : num_vertices_(mesh.num_vertices()),
-      faces_(mesh.faces),
+      gradient_(gradient_operator(mesh)),
       t_(heat_time(mesh, t_factor)),
       heat_(heat_operator(checked_operators(mesh, L, M), M, t_)),
       poisson_(poisson ? std::move(poisson) : std::make_shared<const GroundedLaplacian>(L)) {
@@ -67,70 +69,41 @@ HeatMethodDistance::HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L,
     throw invalid_argument("HeatMethodDistance: the grounded Laplacian has " +
                            std::to_string(poisson_->num_vertices()) + " vertices, the mesh " +
                            std::to_string(num_vertices_));
-  const int F = mesh.num_faces();
-  gradient_basis_.resize(static_cast<size_t>(F));
-  edges_.resize(static_cast<size_t>(F));
-  half_cot_.resize(static_cast<size_t>(F));
-  for (int f = 0; f < F; ++f) {
-    Eigen::Matrix3d p;
-    for (int i = 0; i < 3; ++i) p.col(i) = mesh.vertices.row(faces_(f, i)).transpose();
-    Eigen::Matrix3d& e = edges_[static_cast<size_t>(f)];
-    for (int i = 0; i < 3; ++i) e.col(i) = p.col((i + 1) % 3) - p.col(i);
-    const Eigen::Vector3d area_normal = e.col(0).cross(e.col(1));  // 2A · n
-    const double twice_area = area_normal.norm();
-    if (!(twice_area > 0.0))
+  const Eigen::VectorXd areas = face_areas(mesh);
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    if (!(areas[f] > 0.0))
       throw invalid_argument("HeatMethodDistance: face " + std::to_string(f) +
                              " has zero area; repair the mesh first (DESIGN §1)");
-    const Eigen::Vector3d n = area_normal / twice_area;
-    for (int i = 0; i < 3; ++i) {
-      // The edge opposite corner i, counter-clockwise, is e_{i+1} = p_{i+2} − p_{i+1}.
-      gradient_basis_[static_cast<size_t>(f)].col(i) = n.cross(e.col((i + 1) % 3)) / twice_area;
-      // Corner i lies between e_i (leaving it) and −e_{i+2} (the edge arriving at it).
-      const Eigen::Vector3d a = e.col(i), b = -e.col((i + 2) % 3);
-      half_cot_[static_cast<size_t>(f)][i] = 0.5 * a.dot(b) / a.cross(b).norm();
-    }
-  }
+  // −Gᵀ·diag(A)·X is the integrated divergence of a face field X (Crane et al.'s
+  // ½ Σ cot θ₁ (e₁·X) + cot θ₂ (e₂·X)), since Gᵀ·diag(A)·G = L; keep Gᵀ·diag(A) once.
+  Eigen::VectorXd weights(3 * mesh.num_faces());
+  for (int f = 0; f < mesh.num_faces(); ++f) weights.segment<3>(3 * f).setConstant(areas[f]);
+  divergence_ = SparseMatrix(gradient_.transpose()) * weights.asDiagonal();
 }
 
 Eigen::MatrixXd HeatMethodDistance::distances(const std::vector<int>& sources) const {
   check_sources(sources, num_vertices_, "HeatMethodDistance::distances");
   const Eigen::Index S = static_cast<Eigen::Index>(sources.size());
-  const int F = static_cast<int>(faces_.rows());
 
   // Step 1, one multi-column solve: (M + tL) u = δ_s.
   Eigen::MatrixXd delta = Eigen::MatrixXd::Zero(num_vertices_, S);
   for (Eigen::Index c = 0; c < S; ++c) delta(sources[static_cast<size_t>(c)], c) = 1.0;
   const Eigen::MatrixXd u = heat_.solve(delta);
 
-  // Steps 2-3: normalised negative gradient per face, integrated divergence per vertex.
-  // Columns are independent and each writes only its own: parallel and deterministic.
-  Eigen::MatrixXd divergence = Eigen::MatrixXd::Zero(num_vertices_, S);
+  // Steps 2-4: X = −∇u/|∇u| per face (one sparse product for all columns), then with this
+  // project's PSD L, L φ = −(integrated divergence of X) = Gᵀ·diag(A)·X, solved with the grounded
+  // factor (sign checked in tests/geodesic_test.cpp: distances grow away from the source).
+  Eigen::MatrixXd X = gradient_ * u;  // 3F × S
   tbb::parallel_for(Eigen::Index{0}, S, [&](Eigen::Index c) {
-    const auto uc = u.col(c);
-    auto bc = divergence.col(c);
-    for (int f = 0; f < F; ++f) {
-      const size_t fi = static_cast<size_t>(f);
-      const Eigen::Vector3d face_u(uc[faces_(f, 0)], uc[faces_(f, 1)], uc[faces_(f, 2)]);
-      const Eigen::Vector3d gradient = gradient_basis_[fi] * face_u;
-      const double norm = gradient.norm();
-      // u underflows to exactly 0 only far beyond the heat's reach; such a face has no direction
-      // and contributes nothing rather than NaN.
-      if (!(norm > 0.0)) continue;
-      const Eigen::Vector3d X = -gradient / norm;
-      const Eigen::Matrix3d& e = edges_[fi];
-      const Eigen::Vector3d& half_cot = half_cot_[fi];
-      const Eigen::Vector3d edge_dot_X = e.transpose() * X;  // e_i · X
-      for (int i = 0; i < 3; ++i) {
-        const int j = (i + 1) % 3, k = (i + 2) % 3;
-        // Edges leaving corner i: e₁ = e_i (opposite angle at k), e₂ = −e_k (opposite angle at j).
-        bc[faces_(f, i)] += half_cot[k] * edge_dot_X[i] - half_cot[j] * edge_dot_X[k];
-      }
+    for (Eigen::Index f = 0; f < X.rows(); f += 3) {
+      auto g = X.col(c).segment<3>(f);
+      const double norm = g.norm();
+      // u underflows to exactly 0 only far beyond the heat's reach: no direction, no flux.
+      if (norm > 0.0) g /= -norm;
+      else g.setZero();
     }
   });
-
-  // Step 4, one multi-column solve: L φ = −b with the grounded factor (sign checked in
-  // tests/geodesic_test.cpp: distances grow away from the source).
-  Eigen::MatrixXd phi = poisson_->solve(-divergence);
+  Eigen::MatrixXd phi = poisson_->solve(divergence_ * X);
 
   // Step 5: φ(s) = 0; what remains negative is rounding and smoothing near s.
   for (Eigen::Index c = 0; c < S; ++c) {

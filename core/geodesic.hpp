@@ -57,13 +57,8 @@ class HeatMethodDistance {
 
  private:
   int num_vertices_;
-  Faces faces_;
-  // Per face f: column i of gradient_basis_[f] is (n × e_i) / (2A), e_i the edge opposite
-  // corner i, so ∇u = Σ_i u_i · column i (DESIGN §2's formula). edges_[f] column i is
-  // p_{i+1} − p_i, half_cot_[f][i] is ½ cot of the angle at corner i.
-  std::vector<Eigen::Matrix3d> gradient_basis_;
-  std::vector<Eigen::Matrix3d> edges_;
-  std::vector<Eigen::Vector3d> half_cot_;
+  SparseMatrix gradient_;    // G, 3F × V (core/gradient.hpp)
+  SparseMatrix divergence_;  // Gᵀ·diag(A), V × 3F
   double t_;
   Cholesky heat_;
   std::shared_ptr<const GroundedLaplacian> poisson_;

@@ -14,13 +14,13 @@
 
 #include <Eigen/Core>
 
+#include "core/gradient.hpp"
 #include "core/harmonic.hpp"
 #include "core/laplacian.hpp"
 #include "core/mesh.hpp"
 
 namespace srd {
 
-using FaceVectors = Eigen::Matrix<double, Eigen::Dynamic, 3>;  // one 3-vector per face
 
 enum class SrdMetric { kL1, kL2, kChiSquared };
 SrdMetric parse_srd_metric(std::string_view name);  // "l1", "l2", "chi2"; throws otherwise
@@ -36,10 +36,6 @@ struct SrdOptions {
 };
 void validate(const SrdOptions& options);  // throws kInvalidArgument for odd or small k
 
-// The per-face gradient operator G (3F × V): rows 3f..3f+2 hold ∇f on face f,
-// ∇f = (1 / 2A) Σ_i f_i (n × e_i), e_i the edge opposite vertex i, counter-clockwise.
-SparseMatrix gradient_operator(const Mesh& mesh);
-FaceVectors face_gradients(const Mesh& mesh, const Eigen::VectorXd& f);
 
 // θ_i = atan2(dot(cross(a_i, b_i), n_i), dot(a_i, b_i)) ∈ (−π, π]: the paper's eq. 2-3,
 // computed stably. Inputs need not be unit length.
