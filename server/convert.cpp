@@ -1,0 +1,208 @@
+#include "server/convert.hpp"
+
+#include <cmath>
+
+#include "core/error.hpp"
+#include "core/mesh_io.hpp"
+
+namespace srd::server {
+namespace {
+
+template <class Repeated, class Matrix>
+void put_row_major(const Matrix& m, Repeated* out) {
+  out->Reserve(static_cast<int>(m.size()));
+  for (Eigen::Index i = 0; i < m.rows(); ++i)
+    for (Eigen::Index j = 0; j < m.cols(); ++j) out->Add(m(i, j));
+}
+
+template <class Matrix, class Repeated>
+Matrix get_row_major(const Repeated& values, Eigen::Index rows, Eigen::Index cols, const char* what) {
+  if (rows < 0 || cols < 0 || static_cast<Eigen::Index>(values.size()) != rows * cols)
+    throw Error(ErrorKind::kInternal, std::string("stored features: ") + what + " has " +
+                                          std::to_string(values.size()) + " values, expected " +
+                                          std::to_string(rows) + " x " + std::to_string(cols));
+  Matrix m(rows, cols);
+  for (Eigen::Index i = 0; i < rows; ++i)
+    for (Eigen::Index j = 0; j < cols; ++j) m(i, j) = values[static_cast<int>(i * cols + j)];
+  return m;
+}
+
+template <class Repeated>
+Eigen::VectorXd get_vector(const Repeated& values) {
+  Eigen::VectorXd v(values.size());
+  for (int i = 0; i < values.size(); ++i) v[i] = values[i];
+  return v;
+}
+
+void check_ids(const std::vector<int>& ids, int bound, const char* what) {
+  for (int id : ids)
+    if (id < 0 || id >= bound)
+      throw Error(ErrorKind::kInternal, std::string("stored features: ") + what + " id " +
+                                            std::to_string(id) + " out of range " + std::to_string(bound));
+}
+
+}  // namespace
+
+v1::FeatureParameters to_proto(const FeatureParameters& p) {
+  v1::FeatureParameters out;
+  out.set_bins(p.bins);
+  out.set_gradient_threshold(p.gradient_threshold);
+  out.set_hks_time_factor(p.hks_time_factor);
+  out.set_num_eigenpairs(p.num_eigenpairs);
+  out.set_target_sparse_points(p.target_sparse_points);
+  out.set_max_extreme_points(p.max_extreme_points);
+  out.set_embedding_dimensions(p.embedding_dimensions);
+  return out;
+}
+
+FeatureParameters from_proto(const v1::FeatureParameters& p) {
+  return {p.bins(), p.gradient_threshold(), p.hks_time_factor(), p.num_eigenpairs(),
+          p.target_sparse_points(), p.max_extreme_points(), p.embedding_dimensions()};
+}
+
+v1::ShapeFeatures to_proto(const ShapeFeatures& f) {
+  v1::ShapeFeatures out;
+  *out.mutable_parameters() = to_proto(f.parameters);
+  out.set_num_input_vertices(f.num_input_vertices);
+  out.set_num_vertices(f.num_vertices);
+  out.set_num_faces(f.num_faces);
+  for (int i = 0; i < 3; ++i) out.add_centroid(f.centroid[i]);
+  out.set_scale(f.scale);
+  out.mutable_input_vertex()->Add(f.input_vertex.begin(), f.input_vertex.end());
+  out.mutable_eigenvalues()->Add(f.eigenvalues.data(), f.eigenvalues.data() + f.eigenvalues.size());
+  out.set_hks_time(f.hks_time);
+  out.mutable_sparse()->Add(f.sparse.begin(), f.sparse.end());
+  out.mutable_sparse_hks()->Add(f.sparse_hks.data(), f.sparse_hks.data() + f.sparse_hks.size());
+  put_row_major(f.sparse_distances, out.mutable_sparse_distances());
+  out.set_sparse_radius(f.sparse_radius);
+  out.mutable_extreme()->Add(f.extreme.begin(), f.extreme.end());
+  out.set_embedding_dimensions(static_cast<int>(f.embedding.cols()));
+  put_row_major(f.embedding, out.mutable_embedding());
+  out.mutable_embedding_eigenvalues()->Add(f.embedding_eigenvalues.data(),
+                                           f.embedding_eigenvalues.data() + f.embedding_eigenvalues.size());
+  out.set_tuple_srd_points(f.tuple_srds.num_points());
+  out.set_tuple_srd_bins(f.tuple_srds.bins());
+  const auto& h = f.tuple_srds.histograms();
+  out.mutable_tuple_srd_histograms()->Add(h.begin(), h.end());
+  for (const auto& w : f.warnings) out.add_warnings(w);
+  for (const auto& [stage, ms] : f.timings_ms) (*out.mutable_timings_ms())[stage] = ms;
+  return out;
+}
+
+ShapeFeatures from_proto(const v1::ShapeFeatures& p) {
+  ShapeFeatures f;
+  f.parameters = from_proto(p.parameters());
+  f.num_input_vertices = p.num_input_vertices();
+  f.num_vertices = p.num_vertices();
+  f.num_faces = p.num_faces();
+  if (p.centroid_size() != 3) throw Error(ErrorKind::kInternal, "stored features: centroid needs 3 values");
+  f.centroid = Eigen::Vector3d(p.centroid(0), p.centroid(1), p.centroid(2));
+  f.scale = p.scale();
+  f.input_vertex.assign(p.input_vertex().begin(), p.input_vertex().end());
+  if (static_cast<int>(f.input_vertex.size()) != f.num_vertices)
+    throw Error(ErrorKind::kInternal, "stored features: input_vertex size differs from num_vertices");
+  check_ids(f.input_vertex, f.num_input_vertices, "input vertex");
+  f.eigenvalues = get_vector(p.eigenvalues());
+  f.hks_time = p.hks_time();
+  f.sparse.assign(p.sparse().begin(), p.sparse().end());
+  check_ids(f.sparse, f.num_vertices, "sparse point");
+  const auto n = static_cast<Eigen::Index>(f.sparse.size());
+  f.sparse_hks = get_vector(p.sparse_hks());
+  if (f.sparse_hks.size() != n) throw Error(ErrorKind::kInternal, "stored features: sparse_hks size differs");
+  f.sparse_distances = get_row_major<Eigen::MatrixXd>(p.sparse_distances(), n, n, "sparse_distances");
+  f.sparse_radius = p.sparse_radius();
+  f.extreme.assign(p.extreme().begin(), p.extreme().end());
+  check_ids(f.extreme, static_cast<int>(n), "extreme point");
+  f.embedding = get_row_major<Eigen::MatrixXd>(p.embedding(), n, p.embedding_dimensions(), "embedding");
+  f.embedding_eigenvalues = get_vector(p.embedding_eigenvalues());
+  if (p.tuple_srd_bins() != 0)  // 0: fewer than 4 extreme points, no table
+    f.tuple_srds = TupleDescriptors(p.tuple_srd_points(), p.tuple_srd_bins(),
+                                    std::vector<float>(p.tuple_srd_histograms().begin(),
+                                                       p.tuple_srd_histograms().end()));
+  f.warnings.assign(p.warnings().begin(), p.warnings().end());
+  for (const auto& [stage, ms] : p.timings_ms()) f.timings_ms[stage] = ms;
+  return f;
+}
+
+v1::TriangleMesh to_proto(const Mesh& mesh) {
+  v1::TriangleMesh out;
+  put_row_major(mesh.vertices, out.mutable_vertices());
+  put_row_major(mesh.faces, out.mutable_faces());
+  return out;
+}
+
+v1::DenseData dense_to_proto(const ShapeFeatures& f, const Mesh& prepared) {
+  v1::DenseData out;
+  *out.mutable_mesh() = to_proto(prepared);
+  out.set_rows(static_cast<int>(f.vertex_sparse_distances.rows()));
+  out.set_cols(static_cast<int>(f.vertex_sparse_distances.cols()));
+  put_row_major(f.vertex_sparse_distances, out.mutable_vertex_sparse_distances());
+  return out;
+}
+
+void attach_dense(const v1::DenseData& dense, ShapeFeatures& f) {
+  if (dense.rows() == 0) return;  // computed without dense data
+  if (dense.rows() != f.num_vertices || dense.cols() != static_cast<int>(f.sparse.size()))
+    throw Error(ErrorKind::kInternal, "stored dense data: " + std::to_string(dense.rows()) + " x " +
+                                          std::to_string(dense.cols()) + " does not fit the features");
+  f.vertex_sparse_distances =
+      get_row_major<Eigen::MatrixXf>(dense.vertex_sparse_distances(), dense.rows(), dense.cols(),
+                                     "vertex_sparse_distances");
+}
+
+Mesh decode_mesh(const v1::Mesh& mesh, int max_vertices, const std::string& name) {
+  switch (mesh.source_case()) {
+    case v1::Mesh::kTriangles: {
+      const v1::TriangleMesh& t = mesh.triangles();
+      const bool use_float = t.vertices_size() == 0;
+      const int values = use_float ? t.vertices_float_size() : t.vertices_size();
+      if (values % 3 != 0)
+        throw invalid_argument(name + ": " + std::to_string(values) + " vertex coordinates, not a multiple of 3");
+      if (t.faces_size() % 3 != 0)
+        throw invalid_argument(name + ": " + std::to_string(t.faces_size()) + " face indices, not a multiple of 3");
+      const int nv = values / 3, nf = t.faces_size() / 3;
+      if (nv > max_vertices)
+        throw Error(ErrorKind::kResourceExhausted, name + ": " + std::to_string(nv) +
+                                                       " vertices, the server's limit is " + std::to_string(max_vertices));
+      Mesh m;
+      m.vertices.resize(nv, 3);
+      for (int i = 0; i < nv; ++i)
+        for (int j = 0; j < 3; ++j) {
+          const double x = use_float ? t.vertices_float(3 * i + j) : t.vertices(3 * i + j);
+          if (!std::isfinite(x))
+            throw invalid_argument(name + ": vertex " + std::to_string(i) + " has a non-finite coordinate");
+          m.vertices(i, j) = x;
+        }
+      m.faces.resize(nf, 3);
+      for (int i = 0; i < nf; ++i)
+        for (int j = 0; j < 3; ++j) {
+          const int v = t.faces(3 * i + j);
+          if (v < 0 || v >= nv)
+            throw invalid_argument(name + ": face " + std::to_string(i) + " has vertex index " +
+                                   std::to_string(v) + ", mesh has " + std::to_string(nv) + " vertices");
+          m.faces(i, j) = v;
+        }
+      return m;
+    }
+    case v1::Mesh::kFile: {
+      const v1::MeshFile& file = mesh.file();
+      MeshFormat format;
+      switch (file.format()) {
+        case v1::MESH_FORMAT_OFF: format = MeshFormat::kOff; break;
+        case v1::MESH_FORMAT_OBJ: format = MeshFormat::kObj; break;
+        case v1::MESH_FORMAT_PLY: format = MeshFormat::kPly; break;
+        default: throw invalid_argument(name + ": mesh file without a format");
+      }
+      Mesh m = read_mesh_bytes(file.data(), format, file.name().empty() ? name : file.name()).mesh;
+      if (m.num_vertices() > max_vertices)
+        throw Error(ErrorKind::kResourceExhausted, name + ": " + std::to_string(m.num_vertices()) +
+                                                       " vertices, the server's limit is " + std::to_string(max_vertices));
+      return m;
+    }
+    case v1::Mesh::SOURCE_NOT_SET:
+      break;
+  }
+  throw invalid_argument(name + ": no mesh given");
+}
+
+}  // namespace srd::server

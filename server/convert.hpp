@@ -1,0 +1,31 @@
+#pragma once
+// The one place where core values and srd.v1 messages are converted (DESIGN §6: ShapeFeatures is
+// stored as a proto message). Matrices travel row-major. Decoding checks every size and throws
+// srd::Error (kInvalidArgument for what a client sent, kInternal for a stored record that is
+// inconsistent).
+
+#include <string>
+
+#include "core/features.hpp"
+#include "core/mesh.hpp"
+#include "srd/v1/srd.pb.h"
+
+namespace srd::server {
+
+v1::FeatureParameters to_proto(const FeatureParameters& parameters);
+FeatureParameters from_proto(const v1::FeatureParameters& parameters);
+
+// Everything but the dense data (vertex_sparse_distances), which goes to DenseData.
+v1::ShapeFeatures to_proto(const ShapeFeatures& features);
+ShapeFeatures from_proto(const v1::ShapeFeatures& features);
+
+v1::TriangleMesh to_proto(const Mesh& mesh);
+v1::DenseData dense_to_proto(const ShapeFeatures& features, const Mesh& prepared);
+// Sets features.vertex_sparse_distances from `dense` (sizes checked against the features).
+void attach_dense(const v1::DenseData& dense, ShapeFeatures& features);
+
+// A client's mesh: arrays or file bytes. kInvalidArgument for malformed input,
+// kResourceExhausted past `max_vertices`.
+Mesh decode_mesh(const v1::Mesh& mesh, int max_vertices, const std::string& name);
+
+}  // namespace srd::server

@@ -1,0 +1,58 @@
+// srd-server --db DIR --listen ADDR: serves until SIGTERM or SIGINT, then drains and exits 0.
+// The bound address is printed on stdout ("listening HOST:PORT") once it serves, so callers can
+// pass port 0 and read the port.
+
+#include <csignal>
+#include <cstdio>
+#include <exception>
+
+#include <CLI/CLI.hpp>
+#include <pthread.h>
+
+#include "core/error.hpp"
+#include "server/server.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"srd-server: shape store, matching and retrieval over gRPC (health and reflection on)"};
+  srd::server::ServerOptions options;
+  options.listen = "127.0.0.1:50051";
+  app.add_option("--db", options.db_path, "RocksDB directory (created when missing)")->required();
+  app.add_option("--listen", options.listen, "host:port to listen on (port 0: any free port)")->capture_default_str();
+  app.add_option("--workers", options.ingest_workers, "feature-computation threads")->capture_default_str();
+  app.add_option("--max-in-flight", options.max_in_flight, "feature computations running or queued")->capture_default_str();
+  app.add_option("--max-vertices", options.max_vertices, "vertices per mesh")->capture_default_str();
+  app.add_option("--max-k", options.max_k, "Retrieve k limit")->capture_default_str();
+  app.add_option("--sparse-points", options.features.sampling.target_sparse_points, "about this many sparse points")
+      ->capture_default_str();
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "no per-request log lines");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  options.log_requests = !quiet;
+
+  // Block the signals in every thread (gRPC's and TBB's inherit the mask), wait for them here.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  try {
+    srd::server::Server server(options);
+    std::printf("listening %s\n", server.address().c_str());
+    std::fflush(stdout);
+    int signal = 0;
+    sigwait(&signals, &signal);
+    std::fprintf(stderr, "srd-server: %s, draining\n", signal == SIGTERM ? "SIGTERM" : "SIGINT");
+  } catch (const srd::Error& e) {
+    std::fprintf(stderr, "srd-server: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "srd-server: internal error: %s\n", e.what());
+    return 1;
+  }
+  std::fprintf(stderr, "srd-server: stopped\n");
+  return 0;
+}

@@ -1,0 +1,47 @@
+#pragma once
+// srd-server as an RAII object (STYLE: gRPC): construct with options and it serves (the bound
+// port is readable, so tests listen on 127.0.0.1:0); destroy it and it shuts down gracefully —
+// no new calls, running ones get `shutdown_grace` to finish, queued feature computations drain.
+
+#include <chrono>
+#include <memory>
+#include <string>
+
+#include "core/features.hpp"
+
+namespace srd::server {
+
+struct ServerOptions {
+  std::string db_path;                   // RocksDB directory (created when missing)
+  std::string listen = "127.0.0.1:0";    // host:port; port 0 picks a free one
+  FeatureOptions features;               // the server's feature parameters (and dense data)
+  int ingest_workers = 2;                // threads of the feature-computation arena
+  // Back-pressure: feature computations running or queued at most; a unary Ingest beyond it is
+  // answered RESOURCE_EXHAUSTED, an IngestStream reads no further item until a slot is free.
+  int max_in_flight = 8;
+  int stream_window = 4;                 // items of one IngestStream in flight at most
+  int max_message_bytes = 64 << 20;      // received messages (gRPC answers RESOURCE_EXHAUSTED)
+  int max_vertices = 300000;             // per mesh (RESOURCE_EXHAUSTED)
+  int max_k = 100;                       // Retrieve k (INVALID_ARGUMENT beyond)
+  int max_rerank = 256;                  // Retrieve candidates reranked by match cost
+  bool log_requests = true;              // one line per request on stderr
+  std::chrono::milliseconds shutdown_grace{5000};
+};
+
+class Server {
+ public:
+  // Opens the store, loads its index, binds and starts serving. Throws srd::Error.
+  explicit Server(ServerOptions options);
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  int port() const;             // the bound port
+  std::string address() const;  // "host:port" with the bound port
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace srd::server

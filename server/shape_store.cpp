@@ -1,0 +1,132 @@
+#include "server/shape_store.hpp"
+
+#include <rocksdb/db.h>
+#include <rocksdb/options.h>
+#include <rocksdb/write_batch.h>
+
+#include "core/error.hpp"
+#include "server/convert.hpp"
+#include "server/status.hpp"
+
+namespace srd::server {
+namespace {
+
+constexpr const char* kSchemaKey = "schema_version";
+constexpr const char* kParametersKey = "feature_parameters";
+
+rocksdb::WriteOptions synced() {
+  rocksdb::WriteOptions options;
+  options.sync = true;        // acknowledged shapes survive power loss, not only a process crash
+  options.disableWAL = false;
+  return options;
+}
+
+template <class Message>
+Message parse(const std::string& bytes, const std::string& what) {
+  Message m;
+  if (!m.ParseFromString(bytes)) throw Error(ErrorKind::kInternal, "store: cannot parse " + what);
+  return m;
+}
+
+}  // namespace
+
+ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& parameters) {
+  rocksdb::DBOptions options;
+  options.create_if_missing = true;
+  options.create_missing_column_families = true;
+  options.paranoid_checks = true;
+  std::vector<rocksdb::ColumnFamilyDescriptor> families = {
+      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
+  std::vector<rocksdb::ColumnFamilyHandle*> handles;
+  rocksdb::DB* db = nullptr;
+  check(rocksdb::DB::Open(options, path, families, &handles, &db), "open " + path);
+  db_.reset(db);
+  default_ = handles[0], metadata_ = handles[1], features_ = handles[2], meshes_ = handles[3];
+
+  std::string value;
+  const rocksdb::Status schema = db_->Get({}, metadata_, kSchemaKey, &value);
+  if (!schema.IsNotFound()) {
+    check(schema, "read schema version");
+    if (value != std::to_string(kSchemaVersion)) {
+      const std::string found = value;
+      for (auto* h : {default_, metadata_, features_, meshes_}) db_->DestroyColumnFamilyHandle(h);
+      db_.reset();
+      throw Error(ErrorKind::kFailedPrecondition, "store " + path + " has schema version " + found +
+                                                      ", this server writes " + std::to_string(kSchemaVersion));
+    }
+    const rocksdb::Status p = db_->Get({}, metadata_, kParametersKey, &value);
+    check(p, "read feature parameters");
+    previous_parameters_ = from_proto(parse<v1::FeatureParameters>(value, "feature parameters"));
+  }
+  rocksdb::WriteBatch batch;
+  check(batch.Put(metadata_, kSchemaKey, std::to_string(kSchemaVersion)), "batch schema version");
+  check(batch.Put(metadata_, kParametersKey, to_proto(parameters).SerializeAsString()), "batch parameters");
+  check(db_->Write(synced(), &batch), "write metadata");
+}
+
+ShapeStore::~ShapeStore() {
+  if (!db_) return;
+  for (auto* h : {default_, metadata_, features_, meshes_}) db_->DestroyColumnFamilyHandle(h);
+  db_->Close();  // a failed close loses nothing synced; the destructor cannot throw
+}
+
+void ShapeStore::put(const v1::ShapeRecord& record, const v1::DenseData& dense) {
+  const std::string& id = record.summary().id();
+  rocksdb::WriteBatch batch;
+  check(batch.Put(features_, id, record.SerializeAsString()), "batch features of " + id);
+  check(batch.Put(meshes_, id, dense.SerializeAsString()), "batch mesh of " + id);
+  check(db_->Write(synced(), &batch), "write " + id);
+}
+
+std::optional<v1::ShapeRecord> ShapeStore::get(const std::string& id) const {
+  std::string value;
+  const rocksdb::Status s = db_->Get({}, features_, id, &value);
+  if (s.IsNotFound()) return std::nullopt;
+  check(s, "read features of " + id);
+  return parse<v1::ShapeRecord>(value, "features of " + id);
+}
+
+std::optional<v1::DenseData> ShapeStore::get_dense(const std::string& id) const {
+  std::string value;
+  const rocksdb::Status s = db_->Get({}, meshes_, id, &value);
+  if (s.IsNotFound()) return std::nullopt;
+  check(s, "read mesh of " + id);
+  return parse<v1::DenseData>(value, "mesh of " + id);
+}
+
+bool ShapeStore::contains(const std::string& id) const {
+  std::string value;
+  const rocksdb::Status s = db_->Get({}, features_, id, &value);
+  if (s.IsNotFound()) return false;
+  check(s, "read features of " + id);
+  return true;
+}
+
+bool ShapeStore::remove(const std::string& id) {
+  if (!contains(id)) return false;
+  rocksdb::WriteBatch batch;
+  check(batch.Delete(features_, id), "batch delete features of " + id);
+  check(batch.Delete(meshes_, id), "batch delete mesh of " + id);
+  check(db_->Write(synced(), &batch), "delete " + id);
+  return true;
+}
+
+void ShapeStore::for_each(const std::function<void(const v1::ShapeRecord&)>& visit) const {
+  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator({}, features_));
+  for (it->SeekToFirst(); it->Valid(); it->Next())
+    visit(parse<v1::ShapeRecord>(it->value().ToString(), "features of " + it->key().ToString()));
+  check(it->status(), "iterate features");
+}
+
+std::vector<std::string> ShapeStore::keys(rocksdb::ColumnFamilyHandle* family) const {
+  std::vector<std::string> out;
+  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator({}, family));
+  for (it->SeekToFirst(); it->Valid(); it->Next()) out.push_back(it->key().ToString());
+  check(it->status(), "iterate keys");
+  return out;
+}
+
+std::vector<std::string> ShapeStore::feature_ids() const { return keys(features_); }
+std::vector<std::string> ShapeStore::mesh_ids() const { return keys(meshes_); }
+
+}  // namespace srd::server
