@@ -10,6 +10,8 @@
 #include <map>
 #include <mutex>
 #include <shared_mutex>
+#include <thread>
+#include <vector>
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
@@ -76,46 +78,70 @@ class RequestStats {
 };
 
 // The feature computations (DESIGN §6: one shape's pipeline in one task, many shapes in
-// parallel) on their own bounded arena, so ingestion never takes the threads of queries.
+// parallel): `workers` threads, each running its shapes inside its own one-slot task arena, so
+// a shape's TBB loops run on its thread (no oversubscription, and ingestion never takes the
+// threads of queries); a bounded count of computations running or queued (back-pressure).
 class FeaturePool {
  public:
-  FeaturePool(int workers, int limit) : arena_(std::max(1, workers), 0), limit_(limit) {}
-  // False when `limit` computations are already running or queued (back-pressure).
-  bool try_submit(std::function<void()> work) {
-    int current = in_flight_.load();
-    do {
-      if (current >= limit_) return false;
-    } while (!in_flight_.compare_exchange_weak(current, current + 1));
-    enqueue(std::move(work));
-    return true;
+  FeaturePool(int workers, int limit) : limit_(limit) {
+    for (int i = 0; i < std::max(1, workers); ++i)
+      threads_.emplace_back([this] {
+        tbb::task_arena arena(1);
+        for (;;) {
+          std::function<void()> work;
+          {
+            std::unique_lock lock(mutex_);
+            ready_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+            if (queue_.empty()) return;  // stopping, and drained
+            work = std::move(queue_.front());
+            queue_.pop_front();
+          }
+          arena.execute([&] { work(); });
+          std::lock_guard lock(mutex_);
+          if (--in_flight_ == 0) idle_.notify_all();
+        }
+      });
   }
+  ~FeaturePool() {
+    {
+      std::lock_guard lock(mutex_);
+      stopping_ = true;
+    }
+    ready_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+  // False when `limit` computations are already running or queued.
+  bool try_submit(std::function<void()> work) { return push(std::move(work), true); }
   // For streams, which bound themselves by their window.
-  void submit(std::function<void()> work) {
-    ++in_flight_;
-    enqueue(std::move(work));
-  }
+  void submit(std::function<void()> work) { push(std::move(work), false); }
   void wait_idle() {
     std::unique_lock lock(mutex_);
-    idle_.wait(lock, [&] { return in_flight_.load() == 0; });
+    idle_.wait(lock, [&] { return in_flight_ == 0; });
   }
-  int in_flight() const { return in_flight_.load(); }
-  int workers() const { return arena_.max_concurrency(); }
+  int in_flight() const {
+    std::lock_guard lock(mutex_);
+    return in_flight_;
+  }
+  int workers() const { return static_cast<int>(threads_.size()); }
 
  private:
-  void enqueue(std::function<void()> work) {
-    arena_.enqueue([this, work = std::move(work)] {
-      work();
-      if (--in_flight_ == 0) {
-        std::lock_guard lock(mutex_);
-        idle_.notify_all();
-      }
-    });
+  bool push(std::function<void()> work, bool bounded) {
+    {
+      std::lock_guard lock(mutex_);
+      if (bounded && in_flight_ >= limit_) return false;
+      ++in_flight_;
+      queue_.push_back(std::move(work));
+    }
+    ready_.notify_one();
+    return true;
   }
-  tbb::task_arena arena_;
-  int limit_;
-  std::atomic<int> in_flight_{0};
-  std::mutex mutex_;
-  std::condition_variable idle_;
+  const int limit_;
+  mutable std::mutex mutex_;
+  std::condition_variable ready_, idle_;
+  std::deque<std::function<void()>> queue_;
+  int in_flight_ = 0;
+  bool stopping_ = false;
+  std::vector<std::thread> threads_;
 };
 
 // One stored shape in memory: what List, Match and Retrieve read (features without dense data).

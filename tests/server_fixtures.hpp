@@ -1,0 +1,87 @@
+#pragma once
+// Shared by the server tests and the server benchmark: a temporary directory, meshes as proto
+// messages, a client stub with a deadline, and the generated shape set of the retrieval tests.
+
+#include <chrono>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <grpcpp/grpcpp.h>
+
+#include "core/shapes.hpp"
+#include "server/convert.hpp"
+#include "srd/v1/srd.grpc.pb.h"
+
+namespace srd::test {
+
+class TempDir {
+ public:
+  TempDir() {
+    std::string pattern = (std::filesystem::temp_directory_path() / "srd-server-test-XXXXXX").string();
+    if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
+    path_ = pattern;
+  }
+  ~TempDir() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path_, ignored);
+  }
+  std::string path() const { return path_.string(); }
+  std::string sub(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  std::filesystem::path path_;
+};
+
+inline v1::Mesh mesh_message(const Mesh& mesh) {
+  v1::Mesh out;
+  *out.mutable_triangles() = server::to_proto(mesh);
+  return out;
+}
+
+inline std::unique_ptr<v1::Srd::Stub> stub_for(const std::string& address) {
+  return v1::Srd::NewStub(grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
+}
+
+// A context with a deadline, so a hung server fails the test instead of hanging it.
+inline std::unique_ptr<grpc::ClientContext> context(int seconds = 120) {
+  auto ctx = std::make_unique<grpc::ClientContext>();
+  ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(seconds));
+  return ctx;
+}
+
+struct NamedMesh {
+  std::string id;
+  std::string shape_class;  // "humanoid", "mirror", "sphere", "torus"
+  Mesh mesh;
+};
+
+// Poses for the humanoid class: rest and three re-posings (bends of 20-60°, DESIGN §1).
+inline std::vector<HumanoidPose> test_poses() {
+  return {HumanoidPose{},
+          HumanoidPose{0.6, -0.4, 0.8, 0.5, 0.5, -0.3, 0.7, 0.2, 0.2},
+          HumanoidPose{-0.3, 0.5, 0.3, 0.9, -0.4, 0.4, 0.3, 0.6, -0.2},
+          HumanoidPose{0.4, 0.4, 0.6, 0.6, 0.3, 0.3, 0.5, 0.5, 0.0}};
+}
+
+// The generated retrieval set: `poses` humanoids (subdivision level 2), their mirrors, two
+// spheres (icosphere(3), one stretched) and two tori.
+inline std::vector<NamedMesh> generated_set(int poses = 4) {
+  std::vector<NamedMesh> out;
+  const std::vector<HumanoidPose> all = test_poses();
+  for (int i = 0; i < poses; ++i) {
+    const Humanoid h = humanoid({.subdivisions = 2, .pose = all[i]});
+    out.push_back({"humanoid-" + std::to_string(i), "humanoid", h.mesh});
+    out.push_back({"mirror-" + std::to_string(i), "mirror", mirrored(h).mesh});
+  }
+  out.push_back({"sphere-0", "sphere", icosphere(3)});
+  Mesh ellipsoid = icosphere(3);
+  ellipsoid.vertices.col(2) *= 1.6;
+  out.push_back({"sphere-1", "sphere", ellipsoid});
+  out.push_back({"torus-0", "torus", torus(48, 16, 1.0, 0.35)});
+  out.push_back({"torus-1", "torus", torus(48, 16, 1.0, 0.5)});
+  return out;
+}
+
+}  // namespace srd::test
