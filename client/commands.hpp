@@ -2,11 +2,19 @@
 // The srd subcommands. Each registers itself on the CLI11 app; the action it sets runs after
 // parsing and throws srd::Error on bad input (main maps it to an exit code once).
 
+#include <string>
+
 #include <CLI/CLI.hpp>
 
 namespace srd::cli {
 
 void add_offline_commands(CLI::App& app);  // info, descriptor, fields, generate
-void add_match_commands(CLI::App& app);    // features, match
+void add_match_commands(CLI::App& app);    // features, match (offline, or --server with ids)
+void add_service_commands(CLI::App& app);  // ingest, retrieve, list, get, delete, stats, health
+
+// srd match --server: a Match RPC on stored ids (or mesh files sent inline); JSON like the
+// offline match, correspondences in input vertex ids.
+void run_remote_match(const std::string& server, const std::string& source, const std::string& target, bool dense,
+                      const std::string& chirality, bool exhaustive, const std::string& out_path);
 
 }  // namespace srd::cli

@@ -1,4 +1,4 @@
-// srd — the command-line interface: offline commands on mesh files.
+// srd — the command-line interface: offline commands on mesh files, and the client of srd-server.
 
 #include <cstdio>
 #include <exception>
@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   srd::cli::add_offline_commands(app);
   srd::cli::add_match_commands(app);
+  srd::cli::add_service_commands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

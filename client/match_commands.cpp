@@ -135,7 +135,7 @@ void add_feature_options(CLI::App* cmd, FeatureOptions& o) {
 }
 
 struct MatchArgs {
-  std::string source, target, method = "paper", out, ply_out, metric = "l1", chirality = "same";
+  std::string source, target, method = "paper", out, ply_out, metric = "l1", chirality = "same", server;
   bool dense = false, one_to_one = false;
   FeatureOptions features;
 };
@@ -148,6 +148,11 @@ Chirality parse_chirality(const std::string& name) {
 }
 
 void run_match(const MatchArgs& args) {
+  if (!args.server.empty()) {  // SOURCE and TARGET are stored ids (or files sent inline)
+    run_remote_match(args.server, args.source, args.target, args.dense, args.chirality,
+                     args.method == "exhaustive", args.out);
+    return;
+  }
   MatchOptions options;
   options.method = parse_match_method(args.method);
   options.metric = parse_srd_metric(args.metric);
@@ -210,8 +215,9 @@ void add_match_commands(CLI::App& app) {
 
   auto* match = app.add_subcommand("match", "match two shapes: extreme, sparse and dense correspondences (JSON)");
   auto args = std::make_shared<MatchArgs>();
-  match->add_option("SOURCE", args->source, "source mesh")->required();
-  match->add_option("TARGET", args->target, "target mesh")->required();
+  match->add_option("SOURCE", args->source, "source mesh (with --server: a stored id)")->required();
+  match->add_option("TARGET", args->target, "target mesh (with --server: a stored id)")->required();
+  match->add_option("--server", args->server, "ask srd-server at host:port (stored features, no mesh work)");
   match->add_flag("--dense", args->dense, "also map every source vertex");
   match->add_option("--method", args->method, "paper (sign search by SRD) or exhaustive (extremes first)")
       ->check(CLI::IsMember({"paper", "exhaustive"}))->capture_default_str();

@@ -1,0 +1,186 @@
+// srd-server over loopback (issue 5, benchmarks; not in ctest): ingest throughput with 1 and 2
+// feature workers beside its floor (one shape's features time / workers, measured in the same
+// run), Match and Retrieve RPC latency p50/p99 for stored ids beside the floor of an empty RPC
+// (the health check) over the same channel. Run: build/tests/server_bench.
+
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "core/features.hpp"
+#include "core/mesh_check.hpp"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "server/server.hpp"
+#include "tests/bench_main.hpp"
+#include "tests/server_fixtures.hpp"
+
+namespace srd {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+server::ServerOptions bench_options(const std::string& db, int workers) {
+  server::ServerOptions o;
+  o.db_path = db;
+  o.ingest_workers = workers;
+  o.max_in_flight = 64;
+  o.stream_window = 2 * workers;
+  o.log_requests = false;
+  return o;
+}
+
+std::vector<Mesh> ingest_meshes() {  // 8 humanoids of level 2 (3,618 vertices), 4 poses and mirrors
+  std::vector<Mesh> out;
+  for (const auto& s : test::generated_set(4))
+    if (s.shape_class == "humanoid" || s.shape_class == "mirror") out.push_back(s.mesh);
+  return out;
+}
+
+void set_percentiles(benchmark::State& state, std::vector<double> ms) {
+  std::sort(ms.begin(), ms.end());
+  if (ms.empty()) return;
+  state.counters["p50_ms"] = ms[ms.size() / 2];
+  state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+}
+
+// Floor of the ingest figure: one shape's features (prepare + pipeline) on one thread.
+void BM_FeaturesOneShape(benchmark::State& state) {
+  const Mesh mesh = ingest_meshes()[1];
+  for (auto _ : state) {
+    const PreparedMesh p = prepare_mesh(mesh);
+    benchmark::DoNotOptimize(compute_features(p));
+  }
+  state.SetLabel("floor for ingest: this / workers");
+}
+BENCHMARK(BM_FeaturesOneShape)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_IngestStream(benchmark::State& state) {
+  const int workers = static_cast<int>(state.range(0));
+  test::TempDir dir;
+  server::Server server(bench_options(dir.sub("db"), workers));
+  auto stub = test::stub_for(server.address());
+  const std::vector<Mesh> meshes = ingest_meshes();
+  int64_t shapes = 0;
+  for (auto _ : state) {
+    auto ctx = test::context(600);
+    auto stream = stub->IngestStream(ctx.get());
+    for (size_t i = 0; i < meshes.size(); ++i) {
+      v1::IngestRequest r;
+      r.set_id("shape-" + std::to_string(i));
+      r.set_replace(true);  // recompute every iteration
+      *r.mutable_mesh() = test::mesh_message(meshes[i]);
+      stream->Write(r);
+    }
+    stream->WritesDone();
+    v1::IngestStreamResponse a;
+    while (stream->Read(&a))
+      if (a.code() != 0) state.SkipWithError(a.message().c_str());
+    if (!stream->Finish().ok()) state.SkipWithError("stream failed");
+    shapes += static_cast<int64_t>(meshes.size());
+  }
+  state.counters["shapes_per_s"] = benchmark::Counter(static_cast<double>(shapes), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_IngestStream)->Arg(1)->Arg(2)->ArgName("workers")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+
+// A server with `n` stored shapes: the 12 generated ones, then level-1 humanoids in varied poses.
+struct StoredServer {
+  explicit StoredServer(int n) : server(bench_options(dir.sub("db"), 2)) {
+    channel = grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials());
+    stub = v1::Srd::NewStub(channel);
+    auto ctx = test::context(3600);
+    auto stream = stub->IngestStream(ctx.get());
+    const auto set = test::generated_set(4);
+    for (int i = 0; i < n; ++i) {
+      v1::IngestRequest r;
+      if (i < static_cast<int>(set.size())) {
+        r.set_id(set[i].id);
+        *r.mutable_mesh() = test::mesh_message(set[i].mesh);
+      } else {
+        HumanoidPose p;
+        p.left_shoulder = 0.01 * (i % 50), p.right_elbow = 0.013 * (i % 37), p.left_knee = 0.011 * (i % 29);
+        const Humanoid h = humanoid({.subdivisions = 1, .pose = p});
+        r.set_id("extra-" + std::to_string(i));
+        *r.mutable_mesh() = test::mesh_message(i % 2 ? mirrored(h).mesh : h.mesh);
+      }
+      stream->Write(r);
+    }
+    stream->WritesDone();
+    v1::IngestStreamResponse a;
+    while (stream->Read(&a)) stored += a.code() == 0;
+    stream->Finish();
+  }
+  test::TempDir dir;
+  server::Server server;
+  std::shared_ptr<grpc::Channel> channel;
+  std::unique_ptr<v1::Srd::Stub> stub;
+  int stored = 0;
+};
+
+// Servers by stored count, built on first use and shut down in main before static destruction.
+std::map<int, std::unique_ptr<StoredServer>> g_servers;
+StoredServer& stored_server(int n) {
+  auto& s = g_servers[n];
+  if (!s) s = std::make_unique<StoredServer>(n);
+  return *s;
+}
+
+void BM_HealthRpc(benchmark::State& state) {  // the floor: an empty RPC over the same channel
+  StoredServer& s = stored_server(12);
+  auto health = grpc::health::v1::Health::NewStub(s.channel);
+  std::vector<double> ms;
+  for (auto _ : state) {
+    const auto t0 = Clock::now();
+    grpc::health::v1::HealthCheckResponse r;
+    grpc::ClientContext ctx;
+    if (!health->Check(&ctx, {}, &r).ok()) state.SkipWithError("health failed");
+    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  }
+  set_percentiles(state, ms);
+}
+BENCHMARK(BM_HealthRpc)->Unit(benchmark::kMicrosecond)->UseRealTime()->Iterations(2000);
+
+void BM_MatchRpc(benchmark::State& state) {
+  StoredServer& s = stored_server(12);
+  std::vector<double> ms;
+  v1::MatchRequest request;
+  request.mutable_source()->set_id("humanoid-0");
+  request.mutable_target()->set_id("humanoid-1");
+  for (auto _ : state) {
+    const auto t0 = Clock::now();
+    grpc::ClientContext ctx;
+    v1::MatchResponse r;
+    if (!s.stub->Match(&ctx, request, &r).ok()) state.SkipWithError("match failed");
+    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  }
+  set_percentiles(state, ms);
+}
+BENCHMARK(BM_MatchRpc)->Unit(benchmark::kMicrosecond)->UseRealTime()->Iterations(1000);
+
+void BM_RetrieveRpc(benchmark::State& state) {
+  StoredServer* s = &stored_server(static_cast<int>(state.range(0)));
+  std::vector<double> ms;
+  v1::RetrieveRequest request;
+  request.mutable_query()->set_id("humanoid-0");
+  request.set_k(10);
+  for (auto _ : state) {
+    const auto t0 = Clock::now();
+    grpc::ClientContext ctx;
+    v1::RetrieveResponse r;
+    if (!s->stub->Retrieve(&ctx, request, &r).ok()) state.SkipWithError("retrieve failed");
+    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  }
+  state.counters["stored"] = s->stored;
+  set_percentiles(state, ms);
+}
+BENCHMARK(BM_RetrieveRpc)->Arg(12)->Arg(1000)->ArgName("stored")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(100);
+
+}  // namespace
+}  // namespace srd
+
+int main(int argc, char** argv) {
+  const int rc = srd::bench::run(argc, argv, [] {});
+  srd::g_servers.clear();
+  return rc;
+}
