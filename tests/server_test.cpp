@@ -395,6 +395,32 @@ TEST(Service, EightConcurrentClientsIngestAndQuery) {
   EXPECT_EQ(list_all(*stub, 5).size(), 16u);
 }
 
+TEST(Service, IngestBeyondTheInFlightLimitIsResourceExhausted) {
+  test::TempDir dir;
+  server::ServerOptions o = options_for(dir.sub("db"));
+  o.ingest_workers = 1;
+  o.max_in_flight = 1;  // one shape computed or queued at a time
+  server::Server server(o);
+  const Mesh mesh = humanoid({.subdivisions = 2, .pose = {}}).mesh;  // ~0.1 s of features
+  std::atomic<int> ready{0}, ok{0}, exhausted{0}, other{0};
+  std::vector<std::thread> clients;
+  for (int c = 0; c < 6; ++c)
+    clients.emplace_back([&, c] {
+      auto stub = test::stub_for(server.address());
+      ++ready;
+      while (ready.load() < 6) std::this_thread::yield();  // all six at once
+      const grpc::Status s = ingest(*stub, "h" + std::to_string(c), mesh);
+      (s.ok() ? ok : s.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED ? exhausted : other)++;
+    });
+  for (auto& t : clients) t.join();
+  std::printf("6 simultaneous ingests with max_in_flight 1: %d stored, %d RESOURCE_EXHAUSTED\n", ok.load(), exhausted.load());
+  EXPECT_EQ(other.load(), 0);
+  EXPECT_GE(ok.load(), 1);
+  EXPECT_GE(exhausted.load(), 1);
+  auto stub = test::stub_for(server.address());
+  EXPECT_EQ(static_cast<int>(list_all(*stub, 10).size()), ok.load());  // the refused stored nothing
+}
+
 // The generated set (4 humanoid poses, their mirrors, 2 spheres, 2 tori), ingested once per
 // process for the retrieval tests.
 class Retrieval : public ::testing::Test {
