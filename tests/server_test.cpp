@@ -480,11 +480,15 @@ TEST_F(Retrieval, SameClassShapesFirst) {
   }
 }
 
-// Measured on this branch: 36 of 96 (same-handed pose, mirror) pairs have the mirror below,
-// chance level — the level-2 humanoid is bilaterally symmetric but for the thumb bump, and the
-// SRD of its tuples does not yet tell the mirror apart (the left/right-swapped assignment costs
-// the same, e.g. humanoid-0 vs mirror-0 scores 0.0000 with SAME). The humanoid's chirality is
-// being improved in main; enable this test when it lands.
+// Measured: 36 of 96 (same-handed pose, mirror) pairs have the mirror below — chance level —
+// both before and after main's front/back-asymmetric humanoid (23bf296). With SAME, each
+// humanoid's own mirror is its nearest shape (humanoid-0 → mirror-0: 0.0167 per tuple, against
+// 0.0310 for the nearest same-handed pose). The reason is geometric: a bilaterally symmetric
+// body is congruent to its mirror (orientation-preservingly, through the left/right swap), so
+// front/back asymmetry lets the SRD tell left from right within a match but cannot make a
+// mirror differ; only the thumb bump breaks the bilateral symmetry, and it is no extreme point
+// and moves the tuple histograms too little. Enable this test when the humanoid's chirality
+// is strong enough for the SRD to see.
 TEST_F(Retrieval, DISABLED_MirrorRanksBelowSameHandedPosesWithChiralitySame) {
   auto stub = test::stub_for(server_->address());
   int mirror_below = 0, pairs = 0;
