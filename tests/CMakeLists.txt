@@ -9,6 +9,7 @@ foreach(src ${SRD_TEST_SOURCES})
   target_link_libraries(${name} PRIVATE srd_core GTest::gtest_main)
   if(name MATCHES "^server_")  # the service's tests link the server library (gRPC, RocksDB)
     target_link_libraries(${name} PRIVATE srd_server)
+    add_dependencies(${name} srd srd-server)  # and run the real binaries
   endif()
   target_compile_definitions(${name} PRIVATE
     SRD_DATA_DIR="${SRD_DATA_DIR}" SRD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"

@@ -1,0 +1,99 @@
+// The srd client against an in-process srd-server: ingest of a folder (recursive, with a bad
+// file), resumed ingest, health, match, retrieve, list, get, delete and their exit codes.
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "core/mesh_io.hpp"
+#include "core/shapes.hpp"
+#include "server/server.hpp"
+#include "tests/server_fixtures.hpp"
+
+namespace srd {
+namespace {
+
+struct CliRun {
+  int exit_code = -1;
+  std::string out;
+};
+
+CliRun srd_cli(const std::string& args) {
+  const std::string command = std::string(SRD_BINARY_DIR) + "/client/srd " + args + " 2>/dev/null";
+  CliRun r;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (!pipe) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) r.out.append(buf, n);
+  const int status = pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
+  test::TempDir dir;
+  server::ServerOptions o;
+  o.db_path = dir.sub("db");
+  o.log_requests = false;
+  server::Server server(o);
+  const std::string addr = " --server " + server.address();
+
+  const std::filesystem::path meshes = dir.sub("meshes");
+  std::filesystem::create_directories(meshes / "nested");
+  write_ply((meshes / "rest.ply").string(), humanoid({.subdivisions = 2, .pose = {}}).mesh);
+  write_ply((meshes / "nested" / "posed.ply").string(),
+            humanoid({.subdivisions = 2, .pose = test::test_poses()[1]}).mesh);
+  write_ply((meshes / "nested" / "sphere.ply").string(), icosphere(3));
+  std::ofstream((meshes / "broken.off").string()) << "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n";
+  std::ofstream((meshes / "notes.txt").string()) << "not a mesh\n";
+
+  CliRun first = srd_cli("ingest " + meshes.string() + addr + " --json");
+  EXPECT_EQ(first.exit_code, 3);  // one shape failed: bad input
+  nlohmann::json j = nlohmann::json::parse(first.out);
+  EXPECT_EQ(j["files"], 4);
+  EXPECT_EQ(j["stored"], 3);
+  EXPECT_EQ(j["skipped"], 0);
+  ASSERT_EQ(j["failed"].size(), 1u);
+  EXPECT_EQ(j["failed"][0]["id"], "broken");
+  EXPECT_EQ(j["failed"][0]["code"], "INVALID_ARGUMENT");
+
+  CliRun second = srd_cli("ingest " + meshes.string() + addr + " --json");  // resumed: nothing recomputed
+  j = nlohmann::json::parse(second.out);
+  EXPECT_EQ(j["stored"], 0);
+  EXPECT_EQ(j["skipped"], 3);
+
+  CliRun health = srd_cli("health" + addr);
+  EXPECT_EQ(health.exit_code, 0);
+  EXPECT_NE(health.out.find("SERVING"), std::string::npos);
+
+  CliRun match = srd_cli("match rest posed" + addr);
+  ASSERT_EQ(match.exit_code, 0);
+  j = nlohmann::json::parse(match.out);
+  EXPECT_GE(j["extreme"].size(), 4u);
+  EXPECT_TRUE(j["srd_decided"].get<bool>());
+
+  CliRun retrieve = srd_cli("retrieve rest -k 2 --chirality any --json" + addr);
+  ASSERT_EQ(retrieve.exit_code, 0);
+  j = nlohmann::json::parse(retrieve.out);
+  ASSERT_EQ(j["hits"].size(), 2u);
+  EXPECT_EQ(j["hits"][0]["id"], "posed");
+
+  CliRun list = srd_cli("list --json --page-size 2" + addr);
+  ASSERT_EQ(list.exit_code, 0);
+  EXPECT_EQ(nlohmann::json::parse(list.out).size(), 3u);
+
+  EXPECT_EQ(srd_cli("delete rest" + addr).exit_code, 0);
+  EXPECT_EQ(srd_cli("get rest" + addr).exit_code, 3);  // NOT_FOUND: bad input
+  EXPECT_EQ(srd_cli("retrieve posed -k 0" + addr).exit_code, 3);
+  EXPECT_EQ(srd_cli("health --server 127.0.0.1:1 --timeout 2").exit_code, 1);  // nobody there
+}
+
+}  // namespace
+}  // namespace srd
