@@ -1,5 +1,7 @@
 #include "server/shape_store.hpp"
 
+#include <cstdio>
+
 #include <rocksdb/db.h>
 #include <rocksdb/options.h>
 #include <rocksdb/write_batch.h>
@@ -43,32 +45,43 @@ ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& paramet
   db_.reset(db);
   default_ = handles[0], metadata_ = handles[1], features_ = handles[2], meshes_ = handles[3];
 
-  std::string value;
-  const rocksdb::Status schema = db_->Get({}, metadata_, kSchemaKey, &value);
-  if (!schema.IsNotFound()) {
-    check(schema, "read schema version");
-    if (value != std::to_string(kSchemaVersion)) {
-      const std::string found = value;
-      for (auto* h : {default_, metadata_, features_, meshes_}) db_->DestroyColumnFamilyHandle(h);
-      db_.reset();
-      throw Error(ErrorKind::kFailedPrecondition, "store " + path + " has schema version " + found +
-                                                      ", this server writes " + std::to_string(kSchemaVersion));
+  try {  // the metadata: on any failure close what was opened, then report
+    std::string value;
+    const rocksdb::Status schema = db_->Get({}, metadata_, kSchemaKey, &value);
+    if (!schema.IsNotFound()) {
+      check(schema, "read schema version");
+      if (value != std::to_string(kSchemaVersion)) {
+        const std::string found = value;
+        throw Error(ErrorKind::kFailedPrecondition, "store " + path + " has schema version " + found +
+                                                        ", this server writes " + std::to_string(kSchemaVersion));
+      }
+      const rocksdb::Status p = db_->Get({}, metadata_, kParametersKey, &value);
+      check(p, "read feature parameters");
+      previous_parameters_ = from_proto(parse<v1::FeatureParameters>(value, "feature parameters"));
     }
-    const rocksdb::Status p = db_->Get({}, metadata_, kParametersKey, &value);
-    check(p, "read feature parameters");
-    previous_parameters_ = from_proto(parse<v1::FeatureParameters>(value, "feature parameters"));
+    rocksdb::WriteBatch batch;
+    check(batch.Put(metadata_, kSchemaKey, std::to_string(kSchemaVersion)), "batch schema version");
+    check(batch.Put(metadata_, kParametersKey, to_proto(parameters).SerializeAsString()), "batch parameters");
+    check(db_->Write(synced(), &batch), "write metadata");
+  } catch (...) {
+    close();
+    throw;
   }
-  rocksdb::WriteBatch batch;
-  check(batch.Put(metadata_, kSchemaKey, std::to_string(kSchemaVersion)), "batch schema version");
-  check(batch.Put(metadata_, kParametersKey, to_proto(parameters).SerializeAsString()), "batch parameters");
-  check(db_->Write(synced(), &batch), "write metadata");
 }
 
-ShapeStore::~ShapeStore() {
+void ShapeStore::close() noexcept {
   if (!db_) return;
-  for (auto* h : {default_, metadata_, features_, meshes_}) db_->DestroyColumnFamilyHandle(h);
-  db_->Close();  // a failed close loses nothing synced; the destructor cannot throw
+  // A destructor cannot throw: a failed close is reported, and loses nothing already synced.
+  for (auto* h : {default_, metadata_, features_, meshes_}) {
+    const rocksdb::Status s = db_->DestroyColumnFamilyHandle(h);
+    if (!s.ok()) std::fprintf(stderr, "srd store: closing a column family: %s\n", s.ToString().c_str());
+  }
+  const rocksdb::Status s = db_->Close();
+  if (!s.ok()) std::fprintf(stderr, "srd store: close: %s\n", s.ToString().c_str());
+  db_.reset();
 }
+
+ShapeStore::~ShapeStore() { close(); }
 
 void ShapeStore::put(const v1::ShapeRecord& record, const v1::DenseData& dense) {
   const std::string& id = record.summary().id();

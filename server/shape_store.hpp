@@ -53,6 +53,7 @@ class ShapeStore {
 
  private:
   std::vector<std::string> keys(rocksdb::ColumnFamilyHandle* family) const;
+  void close() noexcept;
   std::unique_ptr<rocksdb::DB> db_;
   rocksdb::ColumnFamilyHandle* default_ = nullptr;
   rocksdb::ColumnFamilyHandle* metadata_ = nullptr;

@@ -1,0 +1,64 @@
+// ShapeStore on a temporary directory: records whole in both families, removal of both,
+// reopening, a store held by another opener.
+
+#include <gtest/gtest.h>
+
+#include "core/error.hpp"
+#include "core/features.hpp"
+#include "core/mesh_check.hpp"
+#include "core/shapes.hpp"
+#include "server/convert.hpp"
+#include "server/shape_store.hpp"
+#include "tests/server_fixtures.hpp"
+
+namespace srd {
+namespace {
+
+TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
+  test::TempDir dir;
+  const FeatureParameters parameters = feature_parameters(FeatureOptions{});
+  const PreparedMesh prepared = prepare_mesh(icosphere(2));
+  const ShapeFeatures features = compute_features(prepared);
+  v1::ShapeRecord record;
+  record.mutable_summary()->set_id("s");
+  *record.mutable_features() = server::to_proto(features);
+  {
+    server::ShapeStore store(dir.sub("db"), parameters);
+    EXPECT_FALSE(store.previous_parameters().has_value());  // a new store
+    EXPECT_FALSE(store.get("s").has_value());
+    store.put(record, server::dense_to_proto(features, prepared.mesh));
+    EXPECT_TRUE(store.contains("s"));
+  }
+  server::ShapeStore store(dir.sub("db"), parameters);
+  ASSERT_TRUE(store.previous_parameters().has_value());
+  EXPECT_TRUE(*store.previous_parameters() == parameters);
+  const auto got = store.get("s");
+  const auto dense = store.get_dense("s");
+  ASSERT_TRUE(got && dense);
+  ShapeFeatures back = server::from_proto(got->features());
+  server::attach_dense(*dense, back);
+  EXPECT_EQ(back.sparse, features.sparse);
+  EXPECT_EQ(back.extreme, features.extreme);
+  EXPECT_EQ(back.tuple_srds.histograms(), features.tuple_srds.histograms());
+  EXPECT_EQ((back.embedding - features.embedding).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((back.vertex_sparse_distances - features.vertex_sparse_distances).cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_TRUE(store.remove("s"));
+  EXPECT_FALSE(store.remove("s"));
+  EXPECT_TRUE(store.feature_ids().empty());
+  EXPECT_TRUE(store.mesh_ids().empty());
+}
+
+TEST(ShapeStore, SecondOpenOfAHeldStoreIsFailedPrecondition) {
+  test::TempDir dir;
+  const FeatureParameters parameters = feature_parameters(FeatureOptions{});
+  server::ShapeStore first(dir.sub("db"), parameters);
+  try {
+    server::ShapeStore second(dir.sub("db"), parameters);
+    FAIL() << "a held store opened twice";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kFailedPrecondition) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace srd
