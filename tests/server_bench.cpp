@@ -45,16 +45,21 @@ void set_percentiles(benchmark::State& state, std::vector<double> ms) {
   state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
 }
 
-// Floor of the ingest figure: one shape's features (prepare + pipeline) on one thread.
+// Floor of the ingest figure: the same 8 shapes' features (prepare + pipeline) on one thread,
+// in process; this rate times the workers is the ideal ingest rate.
 void BM_FeaturesOneShape(benchmark::State& state) {
-  const Mesh mesh = ingest_meshes()[1];
-  for (auto _ : state) {
-    const PreparedMesh p = prepare_mesh(mesh);
-    benchmark::DoNotOptimize(compute_features(p));
-  }
-  state.SetLabel("floor for ingest: this / workers");
+  const std::vector<Mesh> meshes = ingest_meshes();
+  int64_t shapes = 0;
+  for (auto _ : state)
+    for (const Mesh& mesh : meshes) {
+      const PreparedMesh p = prepare_mesh(mesh);
+      benchmark::DoNotOptimize(compute_features(p));
+      ++shapes;
+    }
+  state.counters["shapes_per_s"] = benchmark::Counter(static_cast<double>(shapes), benchmark::Counter::kIsRate);
+  state.SetLabel("floor for ingest: this rate x workers");
 }
-BENCHMARK(BM_FeaturesOneShape)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_FeaturesOneShape)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
 void BM_IngestStream(benchmark::State& state) {
   const int workers = static_cast<int>(state.range(0));
