@@ -8,5 +8,7 @@ namespace srd::cli {
 
 void add_offline_commands(CLI::App& app);  // info, descriptor, fields, generate
 void add_match_commands(CLI::App& app);    // features, match
+void add_rank_command(CLI::App& app);      // rank (the permutation test on one pair)
+void add_eval_commands(CLI::App& app);     // eval permutation, eval correspondence (SHREC'07)
 
 }  // namespace srd::cli

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   srd::cli::add_offline_commands(app);
   srd::cli::add_match_commands(app);
+  srd::cli::add_rank_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

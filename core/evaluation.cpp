@@ -1,0 +1,125 @@
+#include "core/evaluation.hpp"
+
+#include <algorithm>
+#include <memory>
+#include <numeric>
+#include <string>
+
+#include "core/error.hpp"
+#include "core/geodesic.hpp"
+#include "core/grounded_laplacian.hpp"
+#include "core/harmonic.hpp"
+#include "core/laplacian.hpp"
+#include "core/matcher.hpp"
+
+namespace srd {
+
+PermutationMethod parse_permutation_method(std::string_view name) {
+  if (name == "srd") return PermutationMethod::kSrd;
+  if (name == "icd") return PermutationMethod::kIcd;
+  if (name == "gdd") return PermutationMethod::kGdd;
+  throw invalid_argument("unknown permutation method '" + std::string(name) + "' (srd, icd, gdd)");
+}
+
+const char* permutation_method_name(PermutationMethod method) {
+  switch (method) {
+    case PermutationMethod::kSrd: return "srd";
+    case PermutationMethod::kIcd: return "icd";
+    case PermutationMethod::kGdd: return "gdd";
+  }
+  return "?";
+}
+
+PointSetData point_set_data(const Mesh& mesh, const std::vector<int>& points,
+                            const PointSetOptions& options) {
+  const int n = static_cast<int>(points.size());
+  if (n < 4) throw invalid_argument("the permutation test needs at least 4 points, got " + std::to_string(n));
+  for (int i = 0; i < n; ++i) {
+    if (points[i] < 0 || points[i] >= mesh.num_vertices())
+      throw invalid_argument("point " + std::to_string(points[i]) + " out of range: mesh has " +
+                             std::to_string(mesh.num_vertices()) + " vertices");
+    for (int j = 0; j < i; ++j)
+      if (points[i] == points[j]) throw invalid_argument("point " + std::to_string(points[i]) + " given twice");
+  }
+  PointSetData out;
+  out.points = points;
+  const SparseMatrix L = cotangent_laplacian(mesh), M = mass_matrix(mesh);
+  // DESIGN §2: one factorization for the harmonic fields and the heat method's Poisson step.
+  auto poisson = std::make_shared<const GroundedLaplacian>(L, points[0]);
+  const HarmonicFields fields(*poisson, points);
+  for (int k : options.bins) {
+    SrdOptions srd_options;
+    srd_options.bins = k;
+    srd_options.gradient_threshold = options.gradient_threshold;
+    const PairGradients gradients(mesh, fields, srd_options);
+    out.srds.emplace(k, TupleDescriptors(gradients));
+  }
+  const HeatMethodDistance heat(mesh, L, M, poisson, options.heat_t_factor);
+  const Eigen::MatrixXd d = heat.distances(points);  // V × n
+  out.distances.resize(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) out.distances(i, j) = 0.5 * (d(points[j], i) + d(points[i], j));
+  out.icd = IntersectionConfiguration(d, M.diagonal(), options.icd);
+  return out;
+}
+
+int rank_with_ties_against(const std::vector<double>& scores, int index) {
+  int rank = 1;
+  for (int i = 0; i < static_cast<int>(scores.size()); ++i)
+    if (i != index && scores[i] <= scores[index]) ++rank;
+  return rank;
+}
+
+namespace {
+
+double gdd_cost(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const std::vector<int>& perm) {
+  double cost = 0;
+  const int n = static_cast<int>(a.rows());
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) cost += std::abs(a(i, j) - b(perm[i], perm[j]));
+  return cost;
+}
+
+}  // namespace
+
+PermutationRanking rank_permutations(const PointSetData& source, const PointSetData& target,
+                                     const RankOptions& options) {
+  const int n = static_cast<int>(source.points.size());
+  if (static_cast<int>(target.points.size()) != n)
+    throw invalid_argument("source has " + std::to_string(n) + " points, target " +
+                           std::to_string(target.points.size()));
+  if (n > 8) throw invalid_argument("at most 8 points (8! permutations)");
+  const TupleDescriptors* s_srd = nullptr;
+  const TupleDescriptors* t_srd = nullptr;
+  if (options.method == PermutationMethod::kSrd) {
+    const auto si = source.srds.find(options.bins), ti = target.srds.find(options.bins);
+    if (si == source.srds.end() || ti == target.srds.end())
+      throw invalid_argument("SRD tables for k = " + std::to_string(options.bins) + " were not computed");
+    s_srd = &si->second;
+    t_srd = &ti->second;
+  }
+  std::vector<int> perm(n);
+  std::iota(perm.begin(), perm.end(), 0);
+  std::vector<PermutationScore> all;
+  do {  // lexicographic order: the identity comes first
+    double score = 0;
+    switch (options.method) {
+      case PermutationMethod::kSrd:
+        score = srd_assignment_cost(*s_srd, *t_srd, perm, options.metric, Chirality::kSame);
+        break;
+      case PermutationMethod::kGdd: score = gdd_cost(source.distances, target.distances, perm); break;
+      case PermutationMethod::kIcd: score = icd_cost(source.icd, target.icd, perm); break;
+    }
+    all.push_back({perm, score});
+  } while (std::next_permutation(perm.begin(), perm.end()));
+  std::vector<double> scores;
+  for (const auto& p : all) scores.push_back(p.score);
+  PermutationRanking out;
+  out.identity_rank = rank_with_ties_against(scores, 0);
+  std::stable_sort(all.begin(), all.end(),
+                   [](const PermutationScore& x, const PermutationScore& y) { return x.score < y.score; });
+  out.permutations = std::move(all);
+  return out;
+}
+
+}  // namespace srd

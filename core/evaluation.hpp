@@ -1,0 +1,78 @@
+#pragma once
+// The permutation test of the paper's §6 (DESIGN §5): how well a score over a labelled point
+// set singles out the label-preserving correspondence among all n! permutations.
+//
+// For source points p_1 … p_n (label order) and target points q_1 … q_n, every permutation π of
+// the target points is scored, lower is better:
+//   SRD: C(π) = Σ over the cyclic tuples T_i of the source points of d(SRD_s(T_i), SRD_t(π(T_i)))
+//        (core/matcher.hpp's srd_assignment_cost, chirality same: orientation-preserving maps);
+//   GDD: Σ_{i<j} |d_A(i, j) − d_B(π(i), π(j))|, area-1 geodesic distances;
+//   ICD: Sun, Chen, Funkhouser 2010 (core/icd.hpp, with its guessed choices).
+// The identity's rank is 1 + the number of OTHER permutations scoring ≤ the identity: ties count
+// against it, so a score that cannot tell two permutations apart never ranks first.
+//
+// Per mesh, everything comes from ONE factorization of the grounded Laplacian (DESIGN §2): the
+// harmonic fields of the n points for the SRDs and the Poisson step of the heat-method
+// geodesics of GDD and ICD.
+
+#include <map>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/icd.hpp"
+#include "core/mesh.hpp"
+#include "core/srd.hpp"
+
+namespace srd {
+
+enum class PermutationMethod { kSrd, kIcd, kGdd };
+PermutationMethod parse_permutation_method(std::string_view name);  // "srd", "icd", "gdd"
+const char* permutation_method_name(PermutationMethod method);
+
+struct PointSetOptions {
+  std::vector<int> bins = {6};  // SRD tables for each of these k (the parameter study)
+  double gradient_threshold = SrdOptions{}.gradient_threshold;
+  IcdOptions icd;
+  double heat_t_factor = 1.0;  // heat-method t = factor · h² (core/geodesic.hpp)
+};
+
+// What the permutation scores of one labelled point set on one mesh need.
+struct PointSetData {
+  std::vector<int> points;                 // vertex ids of the prepared mesh, label order
+  std::map<int, TupleDescriptors> srds;    // per k: the SRD of every ordered 4-tuple
+  Eigen::MatrixXd distances;               // n × n geodesic distances (area-1 mesh), symmetrised
+  IntersectionConfiguration icd;
+};
+
+// The mesh must be prepared (normalised to area 1, outward, connected). Throws
+// kInvalidArgument for fewer than 4 or repeated points.
+PointSetData point_set_data(const Mesh& mesh, const std::vector<int>& points,
+                            const PointSetOptions& options = {});
+
+struct PermutationScore {
+  std::vector<int> perm;  // perm[i]: the target point (position in the target set) of source point i
+  double score = 0;
+};
+
+struct PermutationRanking {
+  std::vector<PermutationScore> permutations;  // best (lowest) first; ties in lexicographic order
+  int identity_rank = 0;
+};
+
+struct RankOptions {
+  PermutationMethod method = PermutationMethod::kSrd;
+  int bins = 6;  // must be one of the PointSetOptions::bins both sides were computed with
+  SrdMetric metric = SrdMetric::kL1;
+};
+
+// Scores all n! permutations (n ≤ 8). Throws kInvalidArgument on sets of different sizes or
+// a missing k.
+PermutationRanking rank_permutations(const PointSetData& source, const PointSetData& target,
+                                     const RankOptions& options = {});
+
+// 1 + the number of entries other than `index` with score ≤ scores[index].
+int rank_with_ties_against(const std::vector<double>& scores, int index);
+
+}  // namespace srd

@@ -1,0 +1,143 @@
+#include "core/evaluation.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/error.hpp"
+#include "core/mesh.hpp"
+#include "core/shapes.hpp"
+#include "tests/test_meshes.hpp"
+
+namespace srd {
+namespace {
+
+using testing::normalised;
+
+// The SHREC'07 human label order {0, 1, 11, 12, 33}: right toe, left toe, right middle finger,
+// left middle finger, top of head.
+std::vector<int> labels(const Humanoid& h) {
+  return {h.landmark(Landmark::kRightFoot), h.landmark(Landmark::kLeftFoot), h.landmark(Landmark::kRightHand),
+          h.landmark(Landmark::kLeftHand), h.landmark(Landmark::kHeadTop)};
+}
+
+// The permutation that swaps left and right in the label order above.
+const std::vector<int> kLeftRightSwap = {1, 0, 3, 2, 4};
+
+// The generated humanoid is, at the time of writing, intrinsically front/back symmetric to SRD's
+// resolution: against its own mirror with vertex ids kept, the label-preserving permutation
+// scores 0.0008 (k = 6, L1; 0.035 for the left/right swap), so SRD cannot tell that map from
+// the orientation-preserving one (DESIGN §1 asks for a chiral humanoid; that work is under way
+// elsewhere). These tests therefore give it a belly: the front of the torso (y < 0, it faces −y;
+// 0.9 < z < 1.5) pushed out to twice its depth, a non-isometric, front/back-asymmetric change
+// that makes the intrinsic geometry chiral. Measured with it (k = 6, L1): mirror with ids kept,
+// identity 1.585 vs swap 0.034; half-scale re-pose, identity 0.338 vs swap 1.564, the swap ranks 3rd.
+Humanoid with_belly(const HumanoidOptions& options) {
+  Humanoid h = humanoid(options);
+  for (int v = 0; v < h.mesh.num_vertices(); ++v) {
+    const double y = h.mesh.vertices(v, 1), z = h.mesh.vertices(v, 2);
+    if (y < 0 && z > 0.9 && z < 1.5) h.mesh.vertices(v, 1) = 2.0 * y;
+  }
+  return normalised(h);
+}
+
+HumanoidOptions posed() {
+  HumanoidOptions o;
+  o.pose = {.left_shoulder = 0.3, .right_shoulder = -0.2, .left_elbow = 0.4, .right_elbow = 0.25,
+            .left_hip = 0.25, .right_hip = -0.15, .left_knee = 0.35, .right_knee = 0.1, .neck = 0.1};
+  return o;
+}
+
+int rank_of(const PermutationRanking& r, const std::vector<int>& perm) {
+  for (size_t i = 0; i < r.permutations.size(); ++i)
+    if (r.permutations[i].perm == perm) return static_cast<int>(i) + 1;
+  return -1;
+}
+
+TEST(Permutation, RankCountsTiesAgainst) {
+  EXPECT_EQ(rank_with_ties_against({1.0, 2.0, 3.0}, 0), 1);
+  EXPECT_EQ(rank_with_ties_against({1.0, 1.0, 3.0}, 0), 2);
+  EXPECT_EQ(rank_with_ties_against({2.0, 1.0, 2.0, 0.5}, 0), 4);
+  EXPECT_EQ(rank_with_ties_against({5.0, 1.0, 2.0}, 2), 2);
+}
+
+TEST(Permutation, AllPermutationsScoredBestFirstAndGddOfAShapeWithItselfIsZero) {
+  const Humanoid h = normalised(humanoid());
+  const PointSetData d = point_set_data(h.mesh, labels(h));
+  for (PermutationMethod m : {PermutationMethod::kSrd, PermutationMethod::kIcd, PermutationMethod::kGdd}) {
+    const PermutationRanking r = rank_permutations(d, d, {.method = m});
+    ASSERT_EQ(r.permutations.size(), 120u);
+    for (size_t i = 1; i < r.permutations.size(); ++i)
+      EXPECT_LE(r.permutations[i - 1].score, r.permutations[i].score);
+    // A set against itself: the identity scores exactly 0 for every method.
+    EXPECT_EQ(r.permutations.front().score, 0.0) << permutation_method_name(m);
+    EXPECT_EQ(r.identity_rank, 1) << permutation_method_name(m);
+  }
+  // Distances are symmetric and positive off the diagonal.
+  EXPECT_TRUE(d.distances.isApprox(d.distances.transpose()));
+  EXPECT_GT(d.distances.minCoeff() + 1.0, 1.0 - 1e-15);
+}
+
+TEST(Permutation, SrdRanksTheIdentityFirstOnAReposedHumanoid) {
+  const Humanoid rest = with_belly({});
+  const Humanoid moved = with_belly(posed());
+  PointSetOptions options;
+  options.bins = {4, 6, 8, 10};
+  const PointSetData a = point_set_data(rest.mesh, labels(rest), options);
+  const PointSetData b = point_set_data(moved.mesh, labels(moved), options);
+  for (int k : options.bins)
+    for (SrdMetric metric : {SrdMetric::kL1, SrdMetric::kL2, SrdMetric::kChiSquared}) {
+      const PermutationRanking r = rank_permutations(a, b, {.method = PermutationMethod::kSrd, .bins = k, .metric = metric});
+      EXPECT_EQ(r.identity_rank, 1) << "k = " << k << " " << srd_metric_name(metric);
+      // The left/right swap is orientation-reversing: far behind (measured k = 6, L1: 1.564
+      // against the identity's 0.338).
+      if (k == 6 && metric == SrdMetric::kL1) {
+        std::printf("[ measured ] reposed SRD identity %.4f, runner-up %.4f, swap rank %d\n",
+                    r.permutations[0].score, r.permutations[1].score, rank_of(r, kLeftRightSwap));
+        EXPECT_GT(rank_of(r, kLeftRightSwap), 2);  // measured 3
+      }
+    }
+}
+
+TEST(Permutation, LabelPreservingMapToTheMirrorIsNotFirstForSrd) {
+  // srd::mirrored(mesh) keeps each vertex id: the label-preserving map from the humanoid to its
+  // mirror is orientation-reversing. SRD (chirality same) must not rank it first; the
+  // orientation-preserving map is the left/right swap, which should.
+  const Humanoid rest = with_belly({});
+  const Humanoid moved = with_belly(posed());
+  const PointSetData a = point_set_data(rest.mesh, labels(rest));
+  for (const Mesh& target : {mirrored(rest.mesh), mirrored(moved.mesh)}) {
+    const PointSetData b = point_set_data(normalised(target), labels(rest));
+    const PermutationRanking srd = rank_permutations(a, b, {.method = PermutationMethod::kSrd});
+    EXPECT_GT(srd.identity_rank, 2);  // measured 3 for both
+    EXPECT_EQ(rank_of(srd, kLeftRightSwap), 1);
+    std::printf("[ measured ] mirror SRD identity rank %d, swap (best) %.4f\n", srd.identity_rank,
+                srd.permutations[0].score);
+  }
+  // GDD and ICD are intrinsic and unsigned: mirroring changes nothing for them, so every
+  // permutation scores as it does against the un-mirrored mesh.
+  const PointSetData plain = point_set_data(moved.mesh, labels(moved));
+  const PointSetData mirror = point_set_data(normalised(mirrored(moved.mesh)), labels(moved));
+  for (PermutationMethod m : {PermutationMethod::kGdd, PermutationMethod::kIcd}) {
+    const PermutationRanking x = rank_permutations(a, mirror, {.method = m});
+    const PermutationRanking y = rank_permutations(a, plain, {.method = m});
+    EXPECT_EQ(x.identity_rank, y.identity_rank) << permutation_method_name(m);
+    for (size_t i = 0; i < x.permutations.size(); ++i)
+      EXPECT_NEAR(x.permutations[i].score, y.permutations[i].score, 1e-6 * (1 + y.permutations[i].score));
+  }
+}
+
+TEST(Permutation, RejectsBadInput) {
+  const Humanoid h = normalised(humanoid(HumanoidOptions{.subdivisions = 1, .pose = {}}));
+  EXPECT_THROW(point_set_data(h.mesh, {1, 2, 3}), Error);
+  EXPECT_THROW(point_set_data(h.mesh, {1, 2, 3, 3}), Error);
+  EXPECT_THROW(point_set_data(h.mesh, {1, 2, 3, h.mesh.num_vertices()}), Error);
+  const PointSetData d = point_set_data(h.mesh, labels(h));
+  EXPECT_THROW(rank_permutations(d, d, {.method = PermutationMethod::kSrd, .bins = 8}), Error);
+  EXPECT_THROW(parse_permutation_method("xyz"), Error);
+}
+
+}  // namespace
+}  // namespace srd
