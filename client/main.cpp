@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   srd::cli::add_offline_commands(app);
   srd::cli::add_match_commands(app);
   srd::cli::add_rank_command(app);
+  srd::cli::add_eval_commands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

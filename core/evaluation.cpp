@@ -5,6 +5,8 @@
 #include <numeric>
 #include <string>
 
+#include <Eigen/Geometry>
+
 #include "core/error.hpp"
 #include "core/geodesic.hpp"
 #include "core/grounded_laplacian.hpp"
@@ -63,6 +65,31 @@ PointSetData point_set_data(const Mesh& mesh, const std::vector<int>& points,
   return out;
 }
 
+double hand_handedness(const Mesh& mesh, int palm, int thumb, int little) {
+  for (int v : {palm, thumb, little})
+    if (v < 0 || v >= mesh.num_vertices()) throw invalid_argument("hand vertex " + std::to_string(v) + " out of range");
+  const Faces& F = mesh.faces;
+  const auto normals = face_normals(mesh);
+  const Eigen::VectorXd areas = face_areas(mesh);
+  // The palm vertex's 2-ring: faces touching it, then faces touching their vertices.
+  std::vector<char> ring(mesh.num_vertices(), 0);
+  ring[palm] = 1;
+  for (int step = 0; step < 2; ++step) {
+    std::vector<char> next = ring;
+    for (Eigen::Index f = 0; f < F.rows(); ++f)
+      if (ring[F(f, 0)] || ring[F(f, 1)] || ring[F(f, 2)])
+        for (int c = 0; c < 3; ++c) next[F(f, c)] = 1;
+    ring = std::move(next);
+  }
+  Eigen::Vector3d n = Eigen::Vector3d::Zero();
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    if (ring[F(f, 0)] && ring[F(f, 1)] && ring[F(f, 2)]) n += areas[f] * normals.row(f).transpose();
+  n.normalize();
+  const Eigen::Vector3d p = mesh.vertices.row(palm).transpose();
+  const Eigen::Vector3d a = mesh.vertices.row(thumb).transpose() - p, b = mesh.vertices.row(little).transpose() - p;
+  return a.cross(b).dot(n) / (a.norm() * b.norm());
+}
+
 int rank_with_ties_against(const std::vector<double>& scores, int index) {
   int rank = 1;
   for (int i = 0; i < static_cast<int>(scores.size()); ++i)
@@ -105,7 +132,7 @@ PermutationRanking rank_permutations(const PointSetData& source, const PointSetD
     double score = 0;
     switch (options.method) {
       case PermutationMethod::kSrd:
-        score = srd_assignment_cost(*s_srd, *t_srd, perm, options.metric, Chirality::kSame);
+        score = srd_assignment_cost(*s_srd, *t_srd, perm, options.metric, options.chirality);
         break;
       case PermutationMethod::kGdd: score = gdd_cost(source.distances, target.distances, perm); break;
       case PermutationMethod::kIcd: score = icd_cost(source.icd, target.icd, perm); break;

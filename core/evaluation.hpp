@@ -22,6 +22,7 @@
 #include <Eigen/Core>
 
 #include "core/icd.hpp"
+#include "core/matcher.hpp"
 #include "core/mesh.hpp"
 #include "core/srd.hpp"
 
@@ -65,12 +66,24 @@ struct RankOptions {
   PermutationMethod method = PermutationMethod::kSrd;
   int bins = 6;  // must be one of the PointSetOptions::bins both sides were computed with
   SrdMetric metric = SrdMetric::kL1;
+  // SRD only: kSame scores orientation-preserving maps (the test's default); kMirror compares
+  // with the target's mirrored SRDs (a left hand against a right one, DESIGN §3).
+  Chirality chirality = Chirality::kSame;
 };
 
 // Scores all n! permutations (n ≤ 8). Throws kInvalidArgument on sets of different sizes or
 // a missing k.
 PermutationRanking rank_permutations(const PointSetData& source, const PointSetData& target,
                                      const RankOptions& options = {});
+
+// Handedness of a hand from three labelled vertices (the permutation test's left/right split):
+// the sign of ((thumb − palm) × (little − palm)) · n, n the outward normal at the palm centre
+// (area-weighted mean of the face normals of the palm vertex's 2-ring on the outward-oriented
+// prepared mesh). Returned normalised by |thumb − palm| |little − palm|, in [−1, 1]. A right
+// hand gives > 0: palm towards the viewer (n = +z, x right, y up), fingers up, its thumb points
+// right (+x) and its little finger left, so (thumb × little)_z > 0; its mirror, a left hand,
+// gives < 0. Values near 0 mean the test cannot decide.
+double hand_handedness(const Mesh& mesh, int palm, int thumb, int little);
 
 // 1 + the number of entries other than `index` with score ≤ scores[index].
 int rank_with_ties_against(const std::vector<double>& scores, int index);
