@@ -50,7 +50,7 @@ std::vector<PermutationClass> permutation_classes() {
           {"armadillo", {16, 22, 24, 26, 27}, armadillos}};
 }
 // Hand labels of the chirality test (corrs/c10.info).
-constexpr int kHandLittle = 3, kHandThumb = 11, kHandPalm = 12;
+constexpr int kHandLittleJunction = 2, kHandMiddleJunction = 6, kHandForeJunction = 8, kHandPalm = 12;
 
 struct RankHistogram {
   int pairs = 0, first = 0, le2 = 0, le5 = 0, le10 = 0;
@@ -119,7 +119,8 @@ void run_permutation(const PermutationArgs& args) {
     for (int l : classes[job.cls].labels) points.push_back(vertex(l));
     job.points = point_set_data(prepared.mesh, points, options);
     if (classes[job.cls].name == "hand")
-      job.handedness = hand_handedness(prepared.mesh, vertex(kHandPalm), vertex(kHandThumb), vertex(kHandLittle));
+      job.handedness = hand_handedness(prepared.mesh, vertex(kHandPalm), vertex(kHandLittleJunction),
+                                       vertex(kHandForeJunction), vertex(kHandMiddleJunction));
     job.seconds = seconds_since(t0);
     std::lock_guard lock(progress);
     std::fprintf(stderr, "[%3d/%zu] mesh %d: %d vertices, %.2f s\n", ++done, jobs.size(), job.mesh,

@@ -65,8 +65,8 @@ PointSetData point_set_data(const Mesh& mesh, const std::vector<int>& points,
   return out;
 }
 
-double hand_handedness(const Mesh& mesh, int palm, int thumb, int little) {
-  for (int v : {palm, thumb, little})
+double hand_handedness(const Mesh& mesh, int palm, int little_junction, int fore_junction, int middle_junction) {
+  for (int v : {palm, little_junction, fore_junction, middle_junction})
     if (v < 0 || v >= mesh.num_vertices()) throw invalid_argument("hand vertex " + std::to_string(v) + " out of range");
   const Faces& F = mesh.faces;
   const auto normals = face_normals(mesh);
@@ -85,9 +85,9 @@ double hand_handedness(const Mesh& mesh, int palm, int thumb, int little) {
   for (Eigen::Index f = 0; f < F.rows(); ++f)
     if (ring[F(f, 0)] && ring[F(f, 1)] && ring[F(f, 2)]) n += areas[f] * normals.row(f).transpose();
   n.normalize();
-  const Eigen::Vector3d p = mesh.vertices.row(palm).transpose();
-  const Eigen::Vector3d a = mesh.vertices.row(thumb).transpose() - p, b = mesh.vertices.row(little).transpose() - p;
-  return a.cross(b).dot(n) / (a.norm() * b.norm());
+  auto x = [&](int v) -> Eigen::Vector3d { return mesh.vertices.row(v).transpose(); };
+  const Eigen::Vector3d across = x(fore_junction) - x(little_junction), along = x(middle_junction) - x(palm);
+  return across.cross(along).dot(n) / (across.norm() * along.norm());
 }
 
 int rank_with_ties_against(const std::vector<double>& scores, int index) {

@@ -76,14 +76,17 @@ struct RankOptions {
 PermutationRanking rank_permutations(const PointSetData& source, const PointSetData& target,
                                      const RankOptions& options = {});
 
-// Handedness of a hand from three labelled vertices (the permutation test's left/right split):
-// the sign of ((thumb − palm) × (little − palm)) · n, n the outward normal at the palm centre
-// (area-weighted mean of the face normals of the palm vertex's 2-ring on the outward-oriented
-// prepared mesh). Returned normalised by |thumb − palm| |little − palm|, in [−1, 1]. A right
-// hand gives > 0: palm towards the viewer (n = +z, x right, y up), fingers up, its thumb points
-// right (+x) and its little finger left, so (thumb × little)_z > 0; its mirror, a left hand,
-// gives < 0. Values near 0 mean the test cannot decide.
-double hand_handedness(const Mesh& mesh, int palm, int thumb, int little);
+// Handedness of a hand from labelled vertices on its body (the permutation test's left/right
+// split): the sign of (across × along) · n, where across = fore − little (the outside junctions of
+// the forefinger and the little finger: the knuckle line, pointing to the thumb side), along =
+// middle − palm (the middle finger's junction minus the centre of the palm: towards the
+// fingers), and n the outward normal at the palm centre (area-weighted mean of the face normals
+// of the palm vertex's 2-ring on the outward-oriented prepared mesh). Junctions rather than
+// finger tips, so that bent or spread fingers do not change the answer. Returned normalised by
+// |across| |along|, in [−1, 1]. A right hand gives > 0: palm towards the viewer (n = +z, x right,
+// y up), fingers up, its thumb side is on the right, so across ≈ +x, along ≈ +y and
+// across × along ≈ +z; its mirror, a left hand, gives < 0. Near 0 the test cannot decide.
+double hand_handedness(const Mesh& mesh, int palm, int little_junction, int fore_junction, int middle_junction);
 
 // 1 + the number of entries other than `index` with score ≤ scores[index].
 int rank_with_ties_against(const std::vector<double>& scores, int index);
