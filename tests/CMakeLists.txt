@@ -6,7 +6,7 @@ file(GLOB SRD_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.
 foreach(src ${SRD_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE srd_core GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE srd_core srd_exact_geodesic GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     SRD_DATA_DIR="${SRD_DATA_DIR}" SRD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     SRD_BINARY_DIR="${CMAKE_BINARY_DIR}")
