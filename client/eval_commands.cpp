@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -15,9 +16,12 @@
 #include <tbb/parallel_for.h>
 
 #include "client/commands.hpp"
+#include "client/exact_geodesic.hpp"
 #include "client/shrec.hpp"
 #include "core/error.hpp"
 #include "core/evaluation.hpp"
+#include "core/features.hpp"
+#include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
 
@@ -248,6 +252,258 @@ void run_permutation(const PermutationArgs& args) {
   }
 }
 
+// ---- The KLF11 correspondence protocol (DESIGN §5) ----
+
+struct CorrespondenceArgs {
+  std::string data = std::string(SRD_DATA_DIR) + "/shrec07";
+  std::string out, table;
+  std::vector<std::string> classes = {"human", "hand", "armadillo"};
+  std::vector<std::string> methods = {"paper", "exhaustive"};
+  int steiner_points = 3;
+  int validate_exact = 3;  // target meshes whose first label is also solved exactly (CGAL)
+  FeatureOptions features;
+};
+
+constexpr double kCurveMax = 0.25, kCurveStep = 0.005;
+
+struct PairOutcome {
+  int source = 0, target = 0;
+  std::vector<double> errors;  // per label
+  double mean_error = 0, mean_symmetric_error = 0;
+  bool flipped = false;
+  double match_seconds = 0;
+};
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t h = v.size() / 2;
+  return v.size() % 2 ? v[h] : 0.5 * (v[h - 1] + v[h]);
+}
+
+json curve_json(const std::vector<double>& errors) {
+  json xs = json::array(), fs = json::array();
+  const int steps = static_cast<int>(std::lround(kCurveMax / kCurveStep));
+  for (int i = 0; i <= steps; ++i) {
+    const double x = i * kCurveStep;
+    const auto within = std::count_if(errors.begin(), errors.end(), [&](double e) { return e <= x + 1e-12; });
+    xs.push_back(x);
+    fs.push_back(errors.empty() ? 0.0 : static_cast<double>(within) / errors.size());
+  }
+  return {{"x", xs}, {"fraction", fs}};
+}
+
+json summary_json(const std::vector<double>& errors, int pairs, int flipped, std::vector<double> seconds) {
+  auto frac = [&](double x) {
+    return errors.empty() ? 0.0
+                          : static_cast<double>(std::count_if(errors.begin(), errors.end(), [&](double e) { return e <= x; })) /
+                                errors.size();
+  };
+  double mean = 0;
+  for (double e : errors) mean += e;
+  mean /= std::max<size_t>(1, errors.size());
+  const double median = median_of(seconds);
+  return {{"pairs", pairs}, {"points", errors.size()}, {"within_0.10", frac(0.10)}, {"within_0.25", frac(0.25)},
+          {"mean_error", mean}, {"flipped_pairs", flipped}, {"median_seconds_per_pair", median},
+          {"curve", curve_json(errors)}};
+}
+
+void run_correspondence(const CorrespondenceArgs& args) {
+  const auto start = Clock::now();
+  const ShrecData data(args.data);
+  std::vector<int> class_ids;
+  for (const auto& name : args.classes) class_ids.push_back(shrec_class(name).id);
+  std::vector<std::pair<int, int>> pairs;
+  for (const auto& p : data.bim_pairs())
+    if (std::find(class_ids.begin(), class_ids.end(), shrec_class_of_mesh(p.first)) != class_ids.end())
+      pairs.push_back(p);
+  std::vector<MatchMethod> methods;
+  for (const auto& m : args.methods) methods.push_back(parse_match_method(m));
+
+  // Per mesh once, in parallel: the prepared mesh, its features (dense data on), and for
+  // targets the evaluation distances from every labelled vertex.
+  struct MeshJob {
+    int mesh = 0;
+    bool is_target = false;
+    PreparedMesh prepared;
+    ShapeFeatures features;
+    std::vector<int> labels;     // prepared vertex per label
+    Eigen::MatrixXd label_distances;  // V × labels, Steiner-graph geodesics (area 1)
+    double features_seconds = 0, geodesic_seconds = 0;
+    double exact_mean = -1, exact_max = -1;  // Steiner vs CGAL on label 0 (validated meshes)
+  };
+  std::map<int, int> index;  // mesh → job
+  std::vector<MeshJob> jobs;
+  for (const auto& [s, t] : pairs)
+    for (int m : {s, t})
+      if (!index.count(m)) {
+        index[m] = static_cast<int>(jobs.size());
+        jobs.push_back({});
+        jobs.back().mesh = m;
+      }
+  for (const auto& p : pairs) jobs[index[p.second]].is_target = true;
+  int validated = 0;
+  std::vector<char> validate(jobs.size(), 0);
+  for (size_t j = 0; j < jobs.size() && validated < args.validate_exact; ++j)
+    if (jobs[j].is_target) validate[j] = 1, ++validated;
+  std::mutex progress;
+  std::atomic<int> done{0};
+  tbb::parallel_for(0, static_cast<int>(jobs.size()), [&](int j) {
+    MeshJob& job = jobs[j];
+    auto t0 = Clock::now();
+    job.prepared = prepare_mesh(read_mesh(data.mesh_path(job.mesh)));
+    for (int id : data.labels(job.mesh)) job.labels.push_back(job.prepared.to_mesh_vertex(id));
+    job.features = compute_features(job.prepared, args.features);
+    job.features_seconds = seconds_since(t0);
+    if (job.is_target) {
+      t0 = Clock::now();
+      job.label_distances = SteinerGeodesicDistance(job.prepared.mesh, args.steiner_points).distances(job.labels);
+      job.geodesic_seconds = seconds_since(t0);
+      if (validate[j]) {
+        const Eigen::MatrixXd exact = exact_geodesic_distances(job.prepared.mesh, {job.labels[0]});
+        double sum = 0, mx = 0;
+        int n = 0;
+        for (Eigen::Index v = 0; v < exact.rows(); ++v)
+          if (exact(v, 0) > 0.05) {
+            const double r = job.label_distances(v, 0) / exact(v, 0) - 1;
+            sum += std::abs(r);
+            mx = std::max(mx, std::abs(r));
+            ++n;
+          }
+        job.exact_mean = sum / std::max(1, n);
+        job.exact_max = mx;
+      }
+    }
+    std::lock_guard lock(progress);
+    std::fprintf(stderr, "[%3d/%zu] mesh %d: features %.2f s, %d extreme points, geodesics %.2f s\n", ++done,
+                 jobs.size(), job.mesh, job.features_seconds, job.features.num_extreme(), job.geodesic_seconds);
+  });
+
+  // Every pair and method; matches are independent (read-only features): in parallel.
+  struct Task {
+    int pair;
+    int method;
+    PairOutcome outcome;
+  };
+  std::vector<Task> tasks;
+  for (int p = 0; p < static_cast<int>(pairs.size()); ++p)
+    for (int m = 0; m < static_cast<int>(methods.size()); ++m) tasks.push_back({p, m, {}});
+  std::vector<std::vector<int>> symmetric(21);
+  for (int k : class_ids) symmetric[k] = data.symmetric_label(k);
+  tbb::parallel_for(0, static_cast<int>(tasks.size()), [&](int i) {
+    Task& task = tasks[i];
+    const auto [s, t] = pairs[task.pair];
+    const MeshJob& a = jobs[index.at(s)];
+    const MeshJob& b = jobs[index.at(t)];
+    MatchOptions options;
+    options.method = methods[task.method];
+    options.dense = true;
+    const auto t0 = Clock::now();
+    const MatchResult r = Matcher(options).match(a.features, b.features);
+    PairOutcome& o = task.outcome;
+    o.source = s;
+    o.target = t;
+    o.match_seconds = seconds_since(t0);
+    const auto& sym = symmetric[shrec_class_of_mesh(s)];
+    const int n = static_cast<int>(std::min(a.labels.size(), b.labels.size()));
+    for (int l = 0; l < n; ++l) {
+      const int image = r.dense[a.labels[l]];
+      o.errors.push_back(b.label_distances(image, l));
+      o.mean_error += b.label_distances(image, l);
+      o.mean_symmetric_error += b.label_distances(image, sym.at(l));
+    }
+    o.mean_error /= n;
+    o.mean_symmetric_error /= n;
+    o.flipped = o.mean_symmetric_error < o.mean_error;
+  });
+
+  json out = {{"data", args.data}, {"steiner_points_per_edge", args.steiner_points}, {"classes", json::object()}};
+  std::string table =
+      "| class | method | pairs | points | ≤ 0.10 | ≤ 0.25 | mean error | flipped pairs | median s per pair |\n"
+      "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  char line[320];
+  auto add_row = [&](const std::string& cls, const std::string& method, const json& j) {
+    std::snprintf(line, sizeof line, "| %s | %s | %d | %d | %.3f | %.3f | %.3f | %d | %.2f |\n", cls.c_str(),
+                  method.c_str(), j["pairs"].get<int>(), j["points"].get<int>(), j["within_0.10"].get<double>(),
+                  j["within_0.25"].get<double>(), j["mean_error"].get<double>(), j["flipped_pairs"].get<int>(),
+                  j["median_seconds_per_pair"].get<double>());
+    table += line;
+  };
+  for (size_t c = 0; c < class_ids.size(); ++c) {
+    const int k = class_ids[c];
+    json cls = json::object();
+    for (int m = 0; m < static_cast<int>(methods.size()); ++m) {
+      std::vector<double> errors, seconds;
+      int flipped = 0, count = 0;
+      json per_pair = json::array();
+      for (const auto& task : tasks) {
+        const auto& o = task.outcome;
+        if (task.method != m || shrec_class_of_mesh(o.source) != k) continue;
+        errors.insert(errors.end(), o.errors.begin(), o.errors.end());
+        // Time per pair as if both shapes were new: both feature computations plus the match.
+        seconds.push_back(jobs[index.at(o.source)].features_seconds + jobs[index.at(o.target)].features_seconds +
+                          o.match_seconds);
+        flipped += o.flipped;
+        ++count;
+        per_pair.push_back({{"source", o.source}, {"target", o.target}, {"mean_error", o.mean_error},
+                            {"mean_symmetric_error", o.mean_symmetric_error}, {"flipped", o.flipped},
+                            {"match_seconds", o.match_seconds}, {"errors", o.errors}});
+      }
+      json summary = summary_json(errors, count, flipped, seconds);
+      std::vector<double> match_seconds;
+      for (const auto& p : per_pair) match_seconds.push_back(p["match_seconds"].get<double>());
+      summary["median_match_seconds"] = median_of(match_seconds);
+      summary["pairs_detail"] = per_pair;
+      add_row(args.classes[c], args.methods[m], summary);
+      cls[args.methods[m]] = summary;
+    }
+    // BIM on the same pairs, from its own files (Stats section).
+    std::vector<double> errors, seconds;
+    int count = 0, flipped = 0;
+    for (const auto& [s, t] : pairs) {
+      if (shrec_class_of_mesh(s) != k) continue;
+      const auto [e, time] = data.bim_result(s, t);
+      errors.insert(errors.end(), e.begin(), e.end());
+      seconds.push_back(time);
+      ++count;
+      // BIM's flips: its own StatsWithFlip verdict (the results hold errors, not its map).
+      flipped += data.bim_flipped(s, t);
+    }
+    json bim = summary_json(errors, count, flipped, seconds);
+    add_row(args.classes[c], "BIM (its files)", bim);
+    cls["bim"] = bim;
+    out["classes"][args.classes[c]] = cls;
+  }
+  json validation = json::array();
+  for (const auto& job : jobs)
+    if (job.exact_mean >= 0)
+      validation.push_back({{"mesh", job.mesh}, {"label", 0}, {"mean_relative_error", job.exact_mean},
+                            {"max_relative_error", job.exact_max}});
+  out["steiner_vs_exact"] = validation;
+  out["seconds"] = seconds_since(start);
+  table += "\nEvaluation geodesics (Steiner graph, m = " + std::to_string(args.steiner_points) +
+           ") against CGAL's exact ones, from label 0, vertices farther than 0.05:\n\n| mesh | mean rel. error | max rel. error |\n| --- | --- | --- |\n";
+  for (const auto& v : validation) {
+    std::snprintf(line, sizeof line, "| %d | %.4f | %.4f |\n", v["mesh"].get<int>(), v["mean_relative_error"].get<double>(),
+                  v["max_relative_error"].get<double>());
+    table += line;
+  }
+  std::fprintf(stderr, "correspondence: %.1f s\n", out["seconds"].get<double>());
+  if (!args.table.empty()) {
+    std::ofstream file(args.table);
+    if (!(file << table)) throw invalid_argument("cannot write " + args.table);
+  } else {
+    std::fprintf(stderr, "%s", table.c_str());
+  }
+  const std::string text = out.dump(1);
+  if (!args.out.empty()) {
+    std::ofstream file(args.out);
+    if (!(file << text << "\n")) throw invalid_argument("cannot write " + args.out);
+  } else {
+    std::printf("%s\n", text.c_str());
+  }
+}
+
 }  // namespace
 
 void add_eval_commands(CLI::App& app) {
@@ -267,6 +523,24 @@ void add_eval_commands(CLI::App& app) {
   perm->add_option("--classes", args->classes, "human, hand, armadillo")->delimiter(',')
       ->check(CLI::IsMember({"human", "hand", "armadillo"}))->capture_default_str();
   perm->callback([args] { run_permutation(*args); });
+
+  auto* corr = eval->add_subcommand("correspondence", "the KLF11 protocol on the BIM pairs, against BIM's own results");
+  auto c_args = std::make_shared<CorrespondenceArgs>();
+  corr->add_option("--data", c_args->data, "the shrec07 folder")->capture_default_str();
+  corr->add_option("--out", c_args->out, "write the JSON here instead of stdout");
+  corr->add_option("--table", c_args->table, "write the markdown tables here instead of stderr");
+  std::vector<std::string> names;
+  for (const auto& c : shrec_classes()) names.push_back(c.name);
+  corr->add_option("--classes", c_args->classes, "BIM classes")->delimiter(',')
+      ->check(CLI::IsMember(names))->capture_default_str();
+  corr->add_option("--methods", c_args->methods, "paper, exhaustive")->delimiter(',')
+      ->check(CLI::IsMember({"paper", "exhaustive"}))->capture_default_str();
+  corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")
+      ->capture_default_str();
+  corr->add_option("--validate-exact", c_args->validate_exact,
+                   "target meshes whose label-0 distances are also computed exactly (CGAL) and compared")
+      ->capture_default_str();
+  corr->callback([c_args] { run_correspondence(*c_args); });
 }
 
 }  // namespace srd::cli

@@ -134,4 +134,20 @@ std::pair<std::vector<double>, double> ShrecData::bim_result(int source, int tar
   return {errors, time};
 }
 
+bool ShrecData::bim_flipped(int source, int target) const {
+  const std::string path = root_ + "/bim/results/BenchResult_BlendedMap_" + std::to_string(source) + "_to_" +
+                           std::to_string(target) + ".txt";
+  auto in = open_or_throw(path);
+  std::string line;
+  bool in_section = false;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line[0] != '\t' && line[0] != ' ') {
+      in_section = line.rfind("StatsWithFlip:", 0) == 0;
+      continue;
+    }
+    if (in_section && line.find("Flipped") != std::string::npos) return line.find("true") != std::string::npos;
+  }
+  throw invalid_argument(path + ": no StatsWithFlip Flipped");
+}
+
 }  // namespace srd::cli

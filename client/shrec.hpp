@@ -27,6 +27,8 @@ class ShrecData {
   std::vector<std::pair<int, int>> bim_pairs() const;    // bim/Corr_SHREC.query, (source, target)
   // bim/results/BenchResult_BlendedMap_S_to_T.txt, section Stats: PerSampleErrors and Time (s).
   std::pair<std::vector<double>, double> bim_result(int source, int target) const;
+  // The same file's StatsWithFlip section: Flipped (BIM's own verdict).
+  bool bim_flipped(int source, int target) const;
   const std::string& root() const { return root_; }
 
  private:
