@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Regenerates docs/results.md and its plots from real runs: builds srd if needed, runs
+# `srd eval permutation` and `srd eval correspondence` on the SHREC'07 data (read in place from
+# $SRD_DATA, default ../shared/data/shrec07), writes the JSON and tables to docs/results/, plots
+# the KLF11 curves with gnuplot (SVG) and assembles docs/results.md (targets checked from the
+# JSON, the analysis from docs/results_notes.md).
+#   bash docs/make_results.sh            # human, hand, armadillo (about 4 minutes on 2 cores)
+#   EXTRA=1 bash docs/make_results.sh    # also the other 8 BIM classes as extra rows
+set -euo pipefail
+cd "$(dirname "$0")/.."
+data="${SRD_DATA:-$(cd .. && pwd)/shared/data/shrec07}"
+out=docs/results
+mkdir -p "$out"
+if [ ! -x build/client/srd ]; then
+  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+fi
+cmake --build build -j"$(nproc)" --target srd
+srd=build/client/srd
+
+classes=human,hand,armadillo
+[ "${EXTRA:-0}" = 1 ] && classes=human,hand,armadillo,glasses,airplane,ant,teddy,plier,fish,bird,fourleg
+
+echo "== srd eval permutation" >&2
+/usr/bin/time -f "%e s wall" -o "$out/permutation.time" \
+  $srd eval permutation --data "$data" --out "$out/permutation.json" --table "$out/permutation.md"
+echo "== srd eval correspondence ($classes)" >&2
+/usr/bin/time -f "%e s wall" -o "$out/correspondence.time" \
+  $srd eval correspondence --data "$data" --classes "$classes" --out "$out/correspondence.json" \
+  --table "$out/correspondence.md"
+
+/usr/bin/python3 docs/results_report.py "$out" > docs/results.md
+for plot in "$out"/klf11_*.gp; do gnuplot "$plot"; done
+echo "wrote docs/results.md" >&2
