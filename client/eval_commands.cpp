@@ -317,8 +317,17 @@ void run_correspondence(const CorrespondenceArgs& args) {
   for (const auto& p : data.bim_pairs())
     if (std::find(class_ids.begin(), class_ids.end(), shrec_class_of_mesh(p.first)) != class_ids.end())
       pairs.push_back(p);
-  std::vector<MatchMethod> methods;
-  for (const auto& m : args.methods) methods.push_back(parse_match_method(m));
+  // "method[:chirality]": paper, exhaustive, paper:any, ... (chirality same by default).
+  std::vector<std::pair<MatchMethod, Chirality>> methods;
+  for (const auto& m : args.methods) {
+    const auto colon = m.find(':');
+    const std::string chirality = colon == std::string::npos ? "same" : m.substr(colon + 1);
+    Chirality c = Chirality::kSame;
+    if (chirality == "mirror") c = Chirality::kMirror;
+    else if (chirality == "any") c = Chirality::kAny;
+    else if (chirality != "same") throw invalid_argument("unknown chirality in --methods '" + m + "' (same, mirror, any)");
+    methods.emplace_back(parse_match_method(m.substr(0, colon)), c);
+  }
 
   // Per mesh once, in parallel: the prepared mesh, its features (dense data on), and for
   // targets the evaluation distances from every labelled vertex.
@@ -396,7 +405,8 @@ void run_correspondence(const CorrespondenceArgs& args) {
     const MeshJob& a = jobs[index.at(s)];
     const MeshJob& b = jobs[index.at(t)];
     MatchOptions options;
-    options.method = methods[task.method];
+    options.method = methods[task.method].first;
+    options.chirality = methods[task.method].second;
     options.dense = true;
     const auto t0 = Clock::now();
     const MatchResult r = Matcher(options).match(a.features, b.features);
@@ -533,8 +543,9 @@ void add_eval_commands(CLI::App& app) {
   for (const auto& c : shrec_classes()) names.push_back(c.name);
   corr->add_option("--classes", c_args->classes, "BIM classes")->delimiter(',')
       ->check(CLI::IsMember(names))->capture_default_str();
-  corr->add_option("--methods", c_args->methods, "paper, exhaustive")->delimiter(',')
-      ->check(CLI::IsMember({"paper", "exhaustive"}))->capture_default_str();
+  corr->add_option("--methods", c_args->methods,
+                   "paper, exhaustive, each optionally :same, :mirror or :any (the matcher's chirality; default same)")
+      ->delimiter(',')->capture_default_str();
   corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")
       ->capture_default_str();
   corr->add_option("--validate-exact", c_args->validate_exact,

@@ -2,12 +2,17 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
 #include "core/error.hpp"
 #include "core/mesh.hpp"
+#include "core/mesh_check.hpp"
+#include "core/mesh_io.hpp"
 #include "core/shapes.hpp"
 #include "tests/test_meshes.hpp"
 
@@ -127,6 +132,38 @@ TEST(Permutation, LabelPreservingMapToTheMirrorIsNotFirstForSrd) {
     for (size_t i = 0; i < x.permutations.size(); ++i)
       EXPECT_NEAR(x.permutations[i].score, y.permutations[i].score, 1e-6 * (1 + y.permutations[i].score));
   }
+}
+
+// SHREC'07 humans 1 and 2 with their labels {0, 1, 11, 12, 33} (corrs/N.vts).
+std::vector<int> shrec_points(const PreparedMesh& mesh, int id, const std::vector<int>& labels) {
+  std::ifstream in(std::string(SRD_DATA_DIR) + "/shrec07/corrs/" + std::to_string(id) + ".vts");
+  std::vector<int> all;
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream s(line);
+    int v;
+    if (s >> v) all.push_back(v);
+  }
+  std::vector<int> out;
+  for (int l : labels) out.push_back(mesh.to_mesh_vertex(all.at(l)));
+  return out;
+}
+
+TEST(Permutation, ShrecHumansOneAndTwo) {
+  SRD_REQUIRE_SHREC();
+  const std::vector<int> labels = {0, 1, 11, 12, 33};
+  const PreparedMesh a = prepare_mesh(read_mesh(testing::shrec_mesh(1)));
+  const PreparedMesh b = prepare_mesh(read_mesh(testing::shrec_mesh(2)));
+  const PointSetData da = point_set_data(a.mesh, shrec_points(a, 1, labels));
+  const PointSetData db = point_set_data(b.mesh, shrec_points(b, 2, labels));
+  const PermutationRanking srd = rank_permutations(da, db, {.method = PermutationMethod::kSrd});
+  // Measured: identity 0.830, then the left/right swap 1.834 (k = 6, L1).
+  EXPECT_EQ(srd.identity_rank, 1);
+  EXPECT_EQ(rank_of(srd, kLeftRightSwap), 2);
+  EXPECT_NEAR(srd.permutations[0].score, 0.830, 0.01);
+  // GDD does not rank the identity first here: it ties exactly with the hands-swapped
+  // permutation (both 1.19865; measured identity rank 4, ties counting against it).
+  EXPECT_GT(rank_permutations(da, db, {.method = PermutationMethod::kGdd}).identity_rank, 1);
 }
 
 TEST(Permutation, RejectsBadInput) {
