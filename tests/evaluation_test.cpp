@@ -31,22 +31,11 @@ std::vector<int> labels(const Humanoid& h) {
 // The permutation that swaps left and right in the label order above.
 const std::vector<int> kLeftRightSwap = {1, 0, 3, 2, 4};
 
-// The generated humanoid is, at the time of writing, intrinsically front/back symmetric to SRD's
-// resolution: against its own mirror with vertex ids kept, the label-preserving permutation
-// scores 0.0008 (k = 6, L1; 0.035 for the left/right swap), so SRD cannot tell that map from
-// the orientation-preserving one (DESIGN §1 asks for a chiral humanoid; that work is under way
-// elsewhere). These tests therefore give it a belly: the front of the torso (y < 0, it faces −y;
-// 0.9 < z < 1.5) pushed out to twice its depth, a non-isometric, front/back-asymmetric change
-// that makes the intrinsic geometry chiral. Measured with it (k = 6, L1): mirror with ids kept,
-// identity 1.585 vs swap 0.034; half-scale re-pose, identity 0.338 vs swap 1.564, the swap ranks 3rd.
-Humanoid with_belly(const HumanoidOptions& options) {
-  Humanoid h = humanoid(options);
-  for (int v = 0; v < h.mesh.num_vertices(); ++v) {
-    const double y = h.mesh.vertices(v, 1), z = h.mesh.vertices(v, 2);
-    if (y < 0 && z > 0.9 && z < 1.5) h.mesh.vertices(v, 1) = 2.0 * y;
-  }
-  return normalised(h);
-}
+// The generated humanoid is intrinsically front/back asymmetric (core/shapes.hpp), so its SRD
+// differs from its reflection and the label-preserving map to its mirror (ids kept) is told
+// from the orientation-preserving one. (Before that change the SRD of the symmetric body against
+// its mirror scored 0.0008 for the label-preserving map, k = 6, L1: these tests could not pass.)
+Humanoid generated(const HumanoidOptions& options) { return normalised(humanoid(options)); }
 
 HumanoidOptions posed() {
   HumanoidOptions o;
@@ -86,8 +75,8 @@ TEST(Permutation, AllPermutationsScoredBestFirstAndGddOfAShapeWithItselfIsZero) 
 }
 
 TEST(Permutation, SrdRanksTheIdentityFirstOnAReposedHumanoid) {
-  const Humanoid rest = with_belly({});
-  const Humanoid moved = with_belly(posed());
+  const Humanoid rest = generated({});
+  const Humanoid moved = generated(posed());
   PointSetOptions options;
   options.bins = {4, 6, 8, 10};
   const PointSetData a = point_set_data(rest.mesh, labels(rest), options);
@@ -96,12 +85,12 @@ TEST(Permutation, SrdRanksTheIdentityFirstOnAReposedHumanoid) {
     for (SrdMetric metric : {SrdMetric::kL1, SrdMetric::kL2, SrdMetric::kChiSquared}) {
       const PermutationRanking r = rank_permutations(a, b, {.method = PermutationMethod::kSrd, .bins = k, .metric = metric});
       EXPECT_EQ(r.identity_rank, 1) << "k = " << k << " " << srd_metric_name(metric);
-      // The left/right swap is orientation-reversing: far behind (measured k = 6, L1: 1.564
-      // against the identity's 0.338).
+      // The left/right swap is orientation-reversing: far behind (measured k = 6, L1: identity
+      // 0.202, runner-up 2.038, the swap 4th).
       if (k == 6 && metric == SrdMetric::kL1) {
         std::printf("[ measured ] reposed SRD identity %.4f, runner-up %.4f, swap rank %d\n",
                     r.permutations[0].score, r.permutations[1].score, rank_of(r, kLeftRightSwap));
-        EXPECT_GT(rank_of(r, kLeftRightSwap), 2);  // measured 3
+        EXPECT_GT(rank_of(r, kLeftRightSwap), 2);  // measured 4
       }
     }
 }
@@ -110,13 +99,13 @@ TEST(Permutation, LabelPreservingMapToTheMirrorIsNotFirstForSrd) {
   // srd::mirrored(mesh) keeps each vertex id: the label-preserving map from the humanoid to its
   // mirror is orientation-reversing. SRD (chirality same) must not rank it first; the
   // orientation-preserving map is the left/right swap, which should.
-  const Humanoid rest = with_belly({});
-  const Humanoid moved = with_belly(posed());
+  const Humanoid rest = generated({});
+  const Humanoid moved = generated(posed());
   const PointSetData a = point_set_data(rest.mesh, labels(rest));
   for (const Mesh& target : {mirrored(rest.mesh), mirrored(moved.mesh)}) {
     const PointSetData b = point_set_data(normalised(target), labels(rest));
     const PermutationRanking srd = rank_permutations(a, b, {.method = PermutationMethod::kSrd});
-    EXPECT_GT(srd.identity_rank, 2);  // measured 3 for both
+    EXPECT_GT(srd.identity_rank, 2);  // measured 3 for both; the swap scores 0.047 and 0.225
     EXPECT_EQ(rank_of(srd, kLeftRightSwap), 1);
     std::printf("[ measured ] mirror SRD identity rank %d, swap (best) %.4f\n", srd.identity_rank,
                 srd.permutations[0].score);
