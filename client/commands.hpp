@@ -10,6 +10,8 @@ namespace srd::cli {
 
 void add_offline_commands(CLI::App& app);  // info, descriptor, fields, generate
 void add_match_commands(CLI::App& app);    // features, match (offline, or --server with ids)
+void add_rank_command(CLI::App& app);      // rank (the permutation test on one pair)
+void add_eval_commands(CLI::App& app);     // eval permutation, eval correspondence (SHREC'07)
 void add_service_commands(CLI::App& app);  // ingest, retrieve, list, get, delete, stats, health
 
 // srd match --server: a Match RPC on stored ids (or mesh files sent inline); JSON like the

@@ -1,0 +1,169 @@
+#include "core/evaluation.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/error.hpp"
+#include "core/mesh.hpp"
+#include "core/mesh_check.hpp"
+#include "core/mesh_io.hpp"
+#include "core/shapes.hpp"
+#include "tests/test_meshes.hpp"
+
+namespace srd {
+namespace {
+
+using testing::normalised;
+
+// The SHREC'07 human label order {0, 1, 11, 12, 33}: right toe, left toe, right middle finger,
+// left middle finger, top of head.
+std::vector<int> labels(const Humanoid& h) {
+  return {h.landmark(Landmark::kRightFoot), h.landmark(Landmark::kLeftFoot), h.landmark(Landmark::kRightHand),
+          h.landmark(Landmark::kLeftHand), h.landmark(Landmark::kHeadTop)};
+}
+
+// The permutation that swaps left and right in the label order above.
+const std::vector<int> kLeftRightSwap = {1, 0, 3, 2, 4};
+
+// The generated humanoid is intrinsically front/back asymmetric (core/shapes.hpp), so its SRD
+// differs from its reflection and the label-preserving map to its mirror (ids kept) is told
+// from the orientation-preserving one. (Before that change the SRD of the symmetric body against
+// its mirror scored 0.0008 for the label-preserving map, k = 6, L1: these tests could not pass.)
+Humanoid generated(const HumanoidOptions& options) { return normalised(humanoid(options)); }
+
+HumanoidOptions posed() {
+  HumanoidOptions o;
+  o.pose = {.left_shoulder = 0.3, .right_shoulder = -0.2, .left_elbow = 0.4, .right_elbow = 0.25,
+            .left_hip = 0.25, .right_hip = -0.15, .left_knee = 0.35, .right_knee = 0.1, .neck = 0.1};
+  return o;
+}
+
+int rank_of(const PermutationRanking& r, const std::vector<int>& perm) {
+  for (size_t i = 0; i < r.permutations.size(); ++i)
+    if (r.permutations[i].perm == perm) return static_cast<int>(i) + 1;
+  return -1;
+}
+
+TEST(Permutation, RankCountsTiesAgainst) {
+  EXPECT_EQ(rank_with_ties_against({1.0, 2.0, 3.0}, 0), 1);
+  EXPECT_EQ(rank_with_ties_against({1.0, 1.0, 3.0}, 0), 2);
+  EXPECT_EQ(rank_with_ties_against({2.0, 1.0, 2.0, 0.5}, 0), 4);
+  EXPECT_EQ(rank_with_ties_against({5.0, 1.0, 2.0}, 2), 2);
+}
+
+TEST(Permutation, AllPermutationsScoredBestFirstAndGddOfAShapeWithItselfIsZero) {
+  const Humanoid h = normalised(humanoid());
+  const PointSetData d = point_set_data(h.mesh, labels(h));
+  for (PermutationMethod m : {PermutationMethod::kSrd, PermutationMethod::kIcd, PermutationMethod::kGdd}) {
+    const PermutationRanking r = rank_permutations(d, d, {.method = m});
+    ASSERT_EQ(r.permutations.size(), 120u);
+    for (size_t i = 1; i < r.permutations.size(); ++i)
+      EXPECT_LE(r.permutations[i - 1].score, r.permutations[i].score);
+    // A set against itself: the identity scores exactly 0 for every method.
+    EXPECT_EQ(r.permutations.front().score, 0.0) << permutation_method_name(m);
+    EXPECT_EQ(r.identity_rank, 1) << permutation_method_name(m);
+  }
+  // Distances are symmetric and positive off the diagonal.
+  EXPECT_TRUE(d.distances.isApprox(d.distances.transpose()));
+  EXPECT_GT(d.distances.minCoeff() + 1.0, 1.0 - 1e-15);
+}
+
+TEST(Permutation, SrdRanksTheIdentityFirstOnAReposedHumanoid) {
+  const Humanoid rest = generated({});
+  const Humanoid moved = generated(posed());
+  PointSetOptions options;
+  options.bins = {4, 6, 8, 10};
+  const PointSetData a = point_set_data(rest.mesh, labels(rest), options);
+  const PointSetData b = point_set_data(moved.mesh, labels(moved), options);
+  for (int k : options.bins)
+    for (SrdMetric metric : {SrdMetric::kL1, SrdMetric::kL2, SrdMetric::kChiSquared}) {
+      const PermutationRanking r = rank_permutations(a, b, {.method = PermutationMethod::kSrd, .bins = k, .metric = metric});
+      EXPECT_EQ(r.identity_rank, 1) << "k = " << k << " " << srd_metric_name(metric);
+      // The left/right swap is orientation-reversing: far behind (measured k = 6, L1: identity
+      // 0.202, runner-up 2.038, the swap 4th).
+      if (k == 6 && metric == SrdMetric::kL1) {
+        std::printf("[ measured ] reposed SRD identity %.4f, runner-up %.4f, swap rank %d\n",
+                    r.permutations[0].score, r.permutations[1].score, rank_of(r, kLeftRightSwap));
+        EXPECT_GT(rank_of(r, kLeftRightSwap), 2);  // measured 4
+      }
+    }
+}
+
+TEST(Permutation, LabelPreservingMapToTheMirrorIsNotFirstForSrd) {
+  // srd::mirrored(mesh) keeps each vertex id: the label-preserving map from the humanoid to its
+  // mirror is orientation-reversing. SRD (chirality same) must not rank it first; the
+  // orientation-preserving map is the left/right swap, which should.
+  const Humanoid rest = generated({});
+  const Humanoid moved = generated(posed());
+  const PointSetData a = point_set_data(rest.mesh, labels(rest));
+  for (const Mesh& target : {mirrored(rest.mesh), mirrored(moved.mesh)}) {
+    const PointSetData b = point_set_data(normalised(target), labels(rest));
+    const PermutationRanking srd = rank_permutations(a, b, {.method = PermutationMethod::kSrd});
+    EXPECT_GT(srd.identity_rank, 2);  // measured 3 for both; the swap scores 0.047 and 0.225
+    EXPECT_EQ(rank_of(srd, kLeftRightSwap), 1);
+    std::printf("[ measured ] mirror SRD identity rank %d, swap (best) %.4f\n", srd.identity_rank,
+                srd.permutations[0].score);
+  }
+  // GDD and ICD are intrinsic and unsigned: mirroring changes nothing for them, so every
+  // permutation scores as it does against the un-mirrored mesh.
+  const PointSetData plain = point_set_data(moved.mesh, labels(moved));
+  const PointSetData mirror = point_set_data(normalised(mirrored(moved.mesh)), labels(moved));
+  for (PermutationMethod m : {PermutationMethod::kGdd, PermutationMethod::kIcd}) {
+    const PermutationRanking x = rank_permutations(a, mirror, {.method = m});
+    const PermutationRanking y = rank_permutations(a, plain, {.method = m});
+    EXPECT_EQ(x.identity_rank, y.identity_rank) << permutation_method_name(m);
+    for (size_t i = 0; i < x.permutations.size(); ++i)
+      EXPECT_NEAR(x.permutations[i].score, y.permutations[i].score, 1e-6 * (1 + y.permutations[i].score));
+  }
+}
+
+// SHREC'07 humans 1 and 2 with their labels {0, 1, 11, 12, 33} (corrs/N.vts).
+std::vector<int> shrec_points(const PreparedMesh& mesh, int id, const std::vector<int>& labels) {
+  std::ifstream in(std::string(SRD_DATA_DIR) + "/shrec07/corrs/" + std::to_string(id) + ".vts");
+  std::vector<int> all;
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream s(line);
+    int v;
+    if (s >> v) all.push_back(v);
+  }
+  std::vector<int> out;
+  for (int l : labels) out.push_back(mesh.to_mesh_vertex(all.at(l)));
+  return out;
+}
+
+TEST(Permutation, ShrecHumansOneAndTwo) {
+  SRD_REQUIRE_SHREC();
+  const std::vector<int> labels = {0, 1, 11, 12, 33};
+  const PreparedMesh a = prepare_mesh(read_mesh(testing::shrec_mesh(1)));
+  const PreparedMesh b = prepare_mesh(read_mesh(testing::shrec_mesh(2)));
+  const PointSetData da = point_set_data(a.mesh, shrec_points(a, 1, labels));
+  const PointSetData db = point_set_data(b.mesh, shrec_points(b, 2, labels));
+  const PermutationRanking srd = rank_permutations(da, db, {.method = PermutationMethod::kSrd});
+  // Measured: identity 0.830, then the left/right swap 1.834 (k = 6, L1).
+  EXPECT_EQ(srd.identity_rank, 1);
+  EXPECT_EQ(rank_of(srd, kLeftRightSwap), 2);
+  EXPECT_NEAR(srd.permutations[0].score, 0.830, 0.01);
+  // GDD does not rank the identity first here: it ties exactly with the hands-swapped
+  // permutation (both 1.19865; measured identity rank 4, ties counting against it).
+  EXPECT_GT(rank_permutations(da, db, {.method = PermutationMethod::kGdd}).identity_rank, 1);
+}
+
+TEST(Permutation, RejectsBadInput) {
+  const Humanoid h = normalised(humanoid(HumanoidOptions{.subdivisions = 1, .pose = {}}));
+  EXPECT_THROW(point_set_data(h.mesh, {1, 2, 3}), Error);
+  EXPECT_THROW(point_set_data(h.mesh, {1, 2, 3, 3}), Error);
+  EXPECT_THROW(point_set_data(h.mesh, {1, 2, 3, h.mesh.num_vertices()}), Error);
+  const PointSetData d = point_set_data(h.mesh, labels(h));
+  EXPECT_THROW(rank_permutations(d, d, {.method = PermutationMethod::kSrd, .bins = 8}), Error);
+  EXPECT_THROW(parse_permutation_method("xyz"), Error);
+}
+
+}  // namespace
+}  // namespace srd
