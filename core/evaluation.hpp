@@ -11,9 +11,9 @@
 // The identity's rank is 1 + the number of OTHER permutations scoring ≤ the identity: ties count
 // against it, so a score that cannot tell two permutations apart never ranks first.
 //
-// Per mesh, everything comes from ONE factorization of the grounded Laplacian (DESIGN §2): the
-// harmonic fields of the n points for the SRDs and the Poisson step of the heat-method
-// geodesics of GDD and ICD.
+// Per mesh, ONE factorization of the grounded Laplacian (DESIGN §2) serves the harmonic fields of
+// the n points (SRDs) and the Poisson step of the heat-method geodesics (GDD, ICD); the heat step
+// factors M + tL once. Multi-column solves: n columns each.
 
 #include <map>
 #include <string_view>

@@ -25,7 +25,7 @@ echo "== srd eval permutation" >&2
   $srd eval permutation --data "$data" --out "$out/permutation.json" --table "$out/permutation.md"
 echo "== srd eval correspondence ($classes)" >&2
 /usr/bin/time -f "%e s wall" -o "$out/correspondence.time" \
-  $srd eval correspondence --data "$data" --classes "$classes" --out "$out/correspondence.json" \
+  $srd eval correspondence --data "$data" --classes "$classes" --methods paper,exhaustive,paper:any,exhaustive:any --out "$out/correspondence.json" \
   --table "$out/correspondence.md"
 
 /usr/bin/python3 docs/results_report.py "$out" > docs/results.md

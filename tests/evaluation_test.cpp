@@ -150,8 +150,8 @@ TEST(Permutation, ShrecHumansOneAndTwo) {
   EXPECT_EQ(srd.identity_rank, 1);
   EXPECT_EQ(rank_of(srd, kLeftRightSwap), 2);
   EXPECT_NEAR(srd.permutations[0].score, 0.830, 0.01);
-  // GDD does not rank the identity first here: it ties exactly with the hands-swapped
-  // permutation (both 1.19865; measured identity rank 4, ties counting against it).
+  // GDD does not rank the identity first here: it ties exactly with the hands-swapped, the
+  // feet-swapped and the both-swapped permutations (all 1.19865; identity rank 4, ties against).
   EXPECT_GT(rank_permutations(da, db, {.method = PermutationMethod::kGdd}).identity_rank, 1);
 }
 

@@ -1,0 +1,14 @@
+set terminal svg size 560,400 dynamic
+set output 'docs/results/klf11_airplane.svg'
+set title 'KLF11 on the BIM pairs: airplane'
+set xlabel 'geodesic error (area-1 units)'
+set ylabel 'fraction of labelled points'
+set xrange [0:0.25]
+set yrange [0:1]
+set key bottom right
+set grid
+plot 'docs/results/klf11_airplane_paper.dat' using 1:2 with lines lw 2 title 'SRD paper', \
+     'docs/results/klf11_airplane_exhaustive.dat' using 1:2 with lines lw 2 title 'SRD exhaustive', \
+     'docs/results/klf11_airplane_paper:any.dat' using 1:2 with lines lw 2 title 'SRD paper:any', \
+     'docs/results/klf11_airplane_exhaustive:any.dat' using 1:2 with lines lw 2 title 'SRD exhaustive:any', \
+     'docs/results/klf11_airplane_bim.dat' using 1:2 with lines lw 2 title 'BIM (its files)'
