@@ -155,6 +155,22 @@ TEST(Permutation, ShrecHumansOneAndTwo) {
   EXPECT_GT(rank_permutations(da, db, {.method = PermutationMethod::kGdd}).identity_rank, 1);
 }
 
+TEST(Handedness, RightHandPositiveItsMirrorNegative) {
+  // A flat "palm": the plane patch [0, 2]² facing +z (counter-clockwise from above). Seen from
+  // +z with x right and y up, a right hand's thumb side is on the right: fore junction at +x,
+  // little junction at −x, middle junction above the palm centre.
+  const Mesh palm = plane_patch(20, 2.0);  // vertex (i, j) at index j·21 + i, spacing 0.1
+  auto at = [](int i, int j) { return j * 21 + i; };
+  const int centre = at(10, 8), little = at(5, 12), fore = at(15, 12), middle = at(10, 13);
+  const double right = hand_handedness(palm, centre, little, fore, middle);
+  EXPECT_NEAR(right, 1.0, 1e-12);  // across ⟂ along, both in the plane: |h| = 1
+  // The mirror (x → −x, faces reversed, ids kept) is a left hand.
+  EXPECT_NEAR(hand_handedness(mirrored(palm), centre, little, fore, middle), -1.0, 1e-12);
+  // Swapping which junction is the little finger's flips the answer too.
+  EXPECT_NEAR(hand_handedness(palm, centre, fore, little, middle), -1.0, 1e-12);
+  EXPECT_THROW(hand_handedness(palm, centre, little, fore, palm.num_vertices()), Error);
+}
+
 TEST(Permutation, RejectsBadInput) {
   const Humanoid h = normalised(humanoid(HumanoidOptions{.subdivisions = 1, .pose = {}}));
   EXPECT_THROW(point_set_data(h.mesh, {1, 2, 3}), Error);
