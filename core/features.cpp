@@ -87,7 +87,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
     for (int i = 0; i < out.num_extreme(); ++i) sources[i] = out.extreme_vertex(i);
     const HarmonicFields fields(*poisson, sources);
     timer.stage("harmonic_fields");
-    const PairGradients gradients(mesh, fields, options.srd);
+    const PairGradients gradients(mesh, geodesics.gradient(), fields, options.srd);
     out.tuple_srds = TupleDescriptors(gradients);
     timer.stage("srds");
   } else {

@@ -54,6 +54,7 @@ class HeatMethodDistance {
   double time() const { return t_; }
   int num_vertices() const { return num_vertices_; }
   const GroundedLaplacian& poisson() const { return *poisson_; }
+  const SparseMatrix& gradient() const { return gradient_; }  // G of core/gradient.hpp
 
  private:
   int num_vertices_;

@@ -82,13 +82,20 @@ double descriptor_distance(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, S
 
 PairGradients::PairGradients(const Mesh& mesh, const HarmonicFields& fields,
                              const SrdOptions& options)
+    : PairGradients(mesh, gradient_operator(mesh), fields, options) {}
+
+PairGradients::PairGradients(const Mesh& mesh, const SparseMatrix& gradient,
+                             const HarmonicFields& fields, const SrdOptions& options)
     : num_sources_(fields.num_sources()),
       options_(options),
       areas_(face_areas(mesh)),
       normals_(face_normals(mesh)) {
   validate(options_);
   const int F = mesh.num_faces(), n = num_sources_;
-  const Eigen::MatrixXd source_gradients = gradient_operator(mesh) * fields.green();  // 3F × n
+  if (gradient.rows() != 3 * mesh.num_faces() || gradient.cols() != mesh.num_vertices())
+    throw invalid_argument("gradient operator is " + std::to_string(gradient.rows()) + " x " +
+                           std::to_string(gradient.cols()) + ", the mesh needs 3F x V");
+  const Eigen::MatrixXd source_gradients = gradient * fields.green();  // 3F × n
   const int pairs = n * (n - 1) / 2;
   unit_.resize(pairs);
   keep_.resize(pairs);

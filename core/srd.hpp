@@ -62,6 +62,9 @@ double descriptor_distance(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, S
 class PairGradients {
  public:
   PairGradients(const Mesh& mesh, const HarmonicFields& fields, const SrdOptions& options = {});
+  // The same with the mesh's gradient operator already built (the heat method has one).
+  PairGradients(const Mesh& mesh, const SparseMatrix& gradient, const HarmonicFields& fields,
+                const SrdOptions& options = {});
 
   // Signed angle between ∇f_ab and ∇f_cd per face (a, b, c, d: positions in the source set);
   // NaN where the face is left out.
