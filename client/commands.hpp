@@ -4,9 +4,20 @@
 
 #include <string>
 
+#include <string>
+
 #include <CLI/CLI.hpp>
 
+#include "core/mesh_check.hpp"
+
 namespace srd::cli {
+
+// A mesh file read and prepared (DESIGN §1), with the time each step took.
+struct LoadedMesh {
+  PreparedMesh prepared;
+  double load_ms = 0, prepare_ms = 0;
+};
+LoadedMesh load_mesh_file(const std::string& path);
 
 void add_offline_commands(CLI::App& app);  // info, descriptor, fields, generate
 void add_match_commands(CLI::App& app);    // features, match (offline, or --server with ids)

@@ -33,9 +33,9 @@ struct FileFeatures {
 FileFeatures file_features(const std::string& path, const FeatureOptions& options) {
   FileFeatures out;
   out.path = path;
-  const auto start = std::chrono::steady_clock::now();
-  out.prepared = prepare_mesh(read_mesh(path));
-  out.load_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  LoadedMesh loaded = load_mesh_file(path);
+  out.prepared = std::move(loaded.prepared);
+  out.load_ms = loaded.load_ms + loaded.prepare_ms;
   out.features = compute_features(out.prepared, options);
   return out;
 }

@@ -52,23 +52,6 @@ json report_json(const MeshReport& r) {
               {"warnings", r.warnings}};
 }
 
-// A mesh read and prepared, with the time each took.
-struct LoadedMesh {
-  PreparedMesh prepared;
-  double load_ms = 0, prepare_ms = 0;
-};
-
-LoadedMesh load(const std::string& path) {
-  LoadedMesh out;
-  auto start = Clock::now();
-  const Mesh input = read_mesh(path);
-  out.load_ms = ms_since(start);
-  start = Clock::now();
-  out.prepared = prepare_mesh(input);
-  out.prepare_ms = ms_since(start);
-  return out;
-}
-
 // The prepared-mesh ids of a tuple of input vertex ids.
 std::array<int, 4> mesh_tuple(const PreparedMesh& prepared, const std::vector<int>& tuple) {
   if (tuple.size() != 4)
@@ -158,7 +141,7 @@ void add_tuple_options(CLI::App* cmd, TupleArgs& args) {
 }
 
 void run_info(const std::string& path) {
-  const LoadedMesh loaded = load(path);
+  const LoadedMesh loaded = load_mesh_file(path);
   json out = {{"mesh", path}};
   out.update(report_json(loaded.prepared.report));
   out["timings_ms"] = {{"load", loaded.load_ms}, {"prepare", loaded.prepare_ms}};
@@ -169,7 +152,7 @@ void run_descriptor(const TupleArgs& args, const std::string& metric_name) {
   const SrdMetric metric = parse_srd_metric(metric_name);
   const SrdOptions options{args.bins, args.threshold};
   validate(options);
-  const LoadedMesh loaded = load(args.mesh);
+  const LoadedMesh loaded = load_mesh_file(args.mesh);
   const std::array<int, 4> tuple = mesh_tuple(loaded.prepared, args.tuple);
   TupleFields fields = tuple_fields(loaded.prepared.mesh, tuple, options);
   auto start = Clock::now();
@@ -196,7 +179,7 @@ void run_descriptor(const TupleArgs& args, const std::string& metric_name) {
 void run_fields(const TupleArgs& args, const std::string& out_path) {
   const SrdOptions options{args.bins, args.threshold};
   validate(options);
-  const LoadedMesh loaded = load(args.mesh);
+  const LoadedMesh loaded = load_mesh_file(args.mesh);
   const std::array<int, 4> tuple = mesh_tuple(loaded.prepared, args.tuple);
   const TupleFields fields = tuple_fields(loaded.prepared.mesh, tuple, options);
   // Field 1: A[(a,b),(c,d)]; field 2: A[(a,c),(b,d)] (DESIGN §3).
@@ -270,6 +253,17 @@ void run_generate(const GenerateArgs& args) {
 }
 
 }  // namespace
+
+LoadedMesh load_mesh_file(const std::string& path) {
+  LoadedMesh out;
+  auto start = Clock::now();
+  const Mesh input = read_mesh(path);
+  out.load_ms = ms_since(start);
+  start = Clock::now();
+  out.prepared = prepare_mesh(input);
+  out.prepare_ms = ms_since(start);
+  return out;
+}
 
 void add_offline_commands(CLI::App& app) {
   auto* info = app.add_subcommand("info", "validate a mesh and print what was found and repaired (JSON)");
