@@ -29,6 +29,18 @@ find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(RocksDB CONFIG REQUIRED)
 
+# The executables' allocator (core, a library, leaves that to its users): glibc's malloc gives
+# large freed blocks back to the kernel and every fresh page then costs a fault, and faults of
+# two threads serialise on the address space. gperftools' tcmalloc keeps them: measured in
+# server_bench, features of a 3.6k-vertex shape 3x faster, and ingest 1 -> 2 workers 1.86x
+# instead of 1.56x (docs/results_notes.md).
+option(SRD_USE_TCMALLOC "Link the executables with gperftools' tcmalloc_minimal" ON)
+add_library(srd_allocator INTERFACE)
+if(SRD_USE_TCMALLOC)
+  find_library(TCMALLOC_MINIMAL_LIBRARY NAMES tcmalloc_minimal REQUIRED)
+  target_link_libraries(srd_allocator INTERFACE ${TCMALLOC_MINIMAL_LIBRARY})
+endif()
+
 add_subdirectory(core)
 add_subdirectory(proto)
 add_subdirectory(server)

@@ -4,4 +4,4 @@ target_include_directories(srd_server PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_server PUBLIC srd_core srd_proto gRPC::grpc++ gRPC::grpc++_reflection
                       RocksDB::rocksdb-shared TBB::tbb)
 add_executable(srd-server main.cpp)
-target_link_libraries(srd-server PRIVATE srd_server)
+target_link_libraries(srd-server PRIVATE srd_server srd_allocator)

@@ -4,14 +4,17 @@
 // (the health check) over the same channel. Run: build/tests/server_bench.
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <map>
 #include <memory>
+#include <thread>
 #include <vector>
 
 #include "core/features.hpp"
 #include "core/mesh_check.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "tbb/task_arena.h"
 #include "server/server.hpp"
 #include "tests/bench_main.hpp"
 #include "tests/server_fixtures.hpp"
@@ -45,21 +48,31 @@ void set_percentiles(benchmark::State& state, std::vector<double> ms) {
   state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
 }
 
-// Floor of the ingest figure: the same 8 shapes' features (prepare + pipeline) on one thread,
-// in process; this rate times the workers is the ideal ingest rate.
-void BM_FeaturesOneShape(benchmark::State& state) {
+// Floors of the ingest figure, in process, no RPC and no store: the same 8 shapes' features
+// (prepare + pipeline) on `threads` threads, each in its own one-slot task arena like the
+// server's workers. threads:1 is the one-core rate; threads:2 is what two cores give this
+// machine for the same work, the ceiling of the 2-worker ingest.
+void BM_FeaturesFloor(benchmark::State& state) {
+  const int threads = static_cast<int>(state.range(0));
   const std::vector<Mesh> meshes = ingest_meshes();
   int64_t shapes = 0;
-  for (auto _ : state)
-    for (const Mesh& mesh : meshes) {
-      const PreparedMesh p = prepare_mesh(mesh);
-      benchmark::DoNotOptimize(compute_features(p));
-      ++shapes;
-    }
+  for (auto _ : state) {
+    std::atomic<size_t> next{0};
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t)
+      pool.emplace_back([&] {
+        tbb::task_arena(1).execute([&] {
+          for (size_t i; (i = next++) < meshes.size();)
+            benchmark::DoNotOptimize(compute_features(prepare_mesh(meshes[i])));
+        });
+      });
+    for (auto& t : pool) t.join();
+    shapes += static_cast<int64_t>(meshes.size());
+  }
   state.counters["shapes_per_s"] = benchmark::Counter(static_cast<double>(shapes), benchmark::Counter::kIsRate);
-  state.SetLabel("floor for ingest: this rate x workers");
+  state.SetLabel("floor for ingest with as many workers");
 }
-BENCHMARK(BM_FeaturesOneShape)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+BENCHMARK(BM_FeaturesFloor)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
 void BM_IngestStream(benchmark::State& state) {
   const int workers = static_cast<int>(state.range(0));
