@@ -182,6 +182,7 @@ void run_match(const MatchArgs& args) {
   out["signs"] = chosen.signs;
   out["order"] = chosen.order;
   out["cost"] = r.cost;
+  out["distortion"] = r.distortion;
   out["srd_decided"] = r.srd_decided;
   out["candidates"] = r.candidates.size();
   out["jain_zhang_choice_agrees"] = r.jain_zhang_choice == r.chosen;

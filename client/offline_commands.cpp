@@ -211,6 +211,7 @@ struct GenerateArgs {
   int subdivisions = 3;
   std::vector<double> pose;  // shoulders, elbows, hips, knees (left, right each), neck
   bool mirror = false;
+  double left_arm_scale = 1.0;
 };
 
 // The project's ground truth as files: a shape, and for the humanoid its landmark vertex ids.
@@ -220,6 +221,7 @@ void run_generate(const GenerateArgs& args) {
   if (args.shape == "humanoid") {
     HumanoidOptions options;
     options.subdivisions = args.subdivisions;
+    options.left_arm_scale = args.left_arm_scale;
     if (!args.pose.empty()) {
       if (args.pose.size() != 9)
         throw invalid_argument("--pose needs 9 angles (radians): left/right shoulder, left/right "
@@ -295,6 +297,9 @@ void add_offline_commands(CLI::App& app) {
   generate->add_option("--pose", g_args->pose,
                        "humanoid joint angles in radians: ls,rs,le,re,lh,rh,lk,rk,neck")->delimiter(',');
   generate->add_flag("--mirror", g_args->mirror, "mirror it (x -> -x); the humanoid's labels swap sides");
+  generate->add_option("--left-arm-scale", g_args->left_arm_scale,
+                       "humanoid: left arm length / right arm length, in [0.5, 2] (not 1: a chiral body)")
+      ->capture_default_str();
   generate->callback([g_args] { run_generate(*g_args); });
 }
 

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -244,6 +245,7 @@ struct RetrieveArgs {
   int k = 10;
   int rerank = 0;
   std::string chirality = "same";
+  std::optional<double> distortion_weight;  // unset: the server's default
 };
 
 void run_retrieve(const RetrieveArgs& args) {
@@ -253,13 +255,16 @@ void run_retrieve(const RetrieveArgs& args) {
   request.set_k(args.k);
   request.set_rerank(args.rerank);
   request.set_chirality(proto_chirality(args.chirality));
+  if (args.distortion_weight) request.set_distortion_weight(*args.distortion_weight);
   v1::RetrieveResponse response;
   check(stub->Retrieve(context(args.c).get(), request, &response), args.c, "retrieve " + args.query);
   if (args.c.json_out) {
     json hits = json::array();
     for (const auto& h : response.hits())
       hits.push_back({{"id", h.id()}, {"score", std::isinf(h.score()) ? json(nullptr) : json(h.score())},
-                      {"prefilter_distance", h.prefilter_distance()}, {"mirrored", h.mirrored()}});
+                      {"srd_cost", std::isinf(h.srd_cost()) ? json(nullptr) : json(h.srd_cost())},
+                      {"distortion", h.distortion()}, {"prefilter_distance", h.prefilter_distance()},
+                      {"mirrored", h.mirrored()}});
     std::printf("%s\n", json{{"query", args.query}, {"chirality", args.chirality}, {"hits", hits},
                              {"considered", response.considered()}, {"reranked", response.reranked()},
                              {"incompatible", response.incompatible()}}.dump(2).c_str());
@@ -267,10 +272,11 @@ void run_retrieve(const RetrieveArgs& args) {
   }
   std::printf("retrieve %s (chirality %s): %d considered, %d reranked\n", args.query.c_str(), args.chirality.c_str(),
               response.considered(), response.reranked());
-  std::printf("%4s  %-28s %10s %10s\n", "rank", "id", "score", "prefilter");
+  std::printf("%4s  %-28s %10s %10s %10s %10s\n", "rank", "id", "score", "srd", "distortion", "prefilter");
   for (int i = 0; i < response.hits_size(); ++i) {
     const auto& h = response.hits(i);
-    std::printf("%4d  %-28s %10s %10s%s\n", i + 1, h.id().c_str(), fixed(h.score(), 4).c_str(),
+    std::printf("%4d  %-28s %10s %10s %10s %10s%s\n", i + 1, h.id().c_str(), fixed(h.score(), 4).c_str(),
+                fixed(h.srd_cost(), 4).c_str(), fixed(h.distortion(), 4).c_str(),
                 fixed(h.prefilter_distance(), 4).c_str(), h.mirrored() ? "  (mirrored)" : "");
   }
 }
@@ -421,6 +427,7 @@ void run_remote_match(const std::string& server, const std::string& source, cons
   json out = {{"source", source}, {"target", target}, {"server", server}, {"extreme", extreme}, {"sparse", sparse}};
   if (dense) out["dense"] = std::vector<int>(r.dense().begin(), r.dense().end());
   out["cost"] = r.cost();
+  out["distortion"] = r.distortion();
   out["srd_decided"] = r.srd_decided();
   out["mirrored"] = r.mirrored();
   out["warnings"] = std::vector<std::string>(r.warnings().begin(), r.warnings().end());
@@ -448,6 +455,9 @@ void add_service_commands(CLI::App& app) {
   retrieve->add_option("QUERY", ra->query, "stored shape id, or a mesh file")->required();
   retrieve->add_option("-k", ra->k, "answers")->capture_default_str();
   retrieve->add_option("--rerank", ra->rerank, "candidates reranked by match cost (0: max(4k, 32))");
+  retrieve->add_option("--distortion-weight", ra->distortion_weight,
+                       "w in the score SRD cost + w * extreme distortion (default: the server's)")
+      ->check(CLI::NonNegativeNumber);
   retrieve->add_option("--chirality", ra->chirality, "same, mirror or any (DESIGN §3)")
       ->check(CLI::IsMember({"same", "mirror", "any"}))->capture_default_str();
   add_connection_options(retrieve, ra->c);

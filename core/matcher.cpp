@@ -313,6 +313,8 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
     result.timings_ms["exhaustive"] = ms_since(t0);
   }
 
+  result.distortion = extreme_distortion(source, target, extreme_assignment);
+
   // Sparse correspondence in the chosen embedding; the extreme points keep their assignment.
   const auto t1 = Clock::now();
   const Eigen::MatrixXd yt = transformed(target.embedding, result.chosen_candidate());
@@ -342,6 +344,18 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   }
   result.timings_ms["total"] = ms_since(start);
   return result;
+}
+
+double extreme_distortion(const ShapeFeatures& source, const ShapeFeatures& target,
+                          const std::vector<int>& assignment) {
+  double difference = 0, length = 0;
+  for (size_t i = 0; i < assignment.size(); ++i)
+    for (size_t j = i + 1; j < assignment.size(); ++j) {
+      const double ds = source.sparse_distances(source.extreme[i], source.extreme[j]);
+      difference += std::abs(ds - target.sparse_distances(target.extreme[assignment[i]], target.extreme[assignment[j]]));
+      length += ds;
+    }
+  return length > 0 ? difference / length : 0;
 }
 
 }  // namespace srd

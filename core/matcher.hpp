@@ -63,6 +63,7 @@ struct MatchResult {
   int chosen = -1;                          // index into candidates
   std::vector<MatchCandidate> candidates;
   double cost = 0;                          // the chosen candidate's SRD cost (or exhaustive winner's)
+  double distortion = 0;                    // extreme_distortion of the final extreme assignment
   bool srd_decided = true;                  // false when fewer than 4 extreme points on a side
   int jain_zhang_choice = -1;               // the candidate Jain-Zhang's own criterion picks
   std::vector<std::string> warnings;
@@ -91,5 +92,12 @@ std::vector<std::array<int, 4>> cyclic_tuples(int m);
 double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptors& target,
                            const std::vector<int>& assignment, SrdMetric metric,
                            Chirality chirality, bool* mirrored = nullptr);
+
+// How far the extreme assignment is from an isometry: Σ |d_s(e_i, e_j) − d_t(π(e_i), π(e_j))|
+// over pairs of assigned source extremes, divided by Σ d_s(e_i, e_j) (geodesics from the sparse
+// matrices, area-1 units); 0 when fewer than 2 are assigned. The SRD sees the orientation of a
+// map but hardly the lengths of limbs; this sees the lengths but not the orientation.
+double extreme_distortion(const ShapeFeatures& source, const ShapeFeatures& target,
+                          const std::vector<int>& assignment);
 
 }  // namespace srd

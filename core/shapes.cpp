@@ -190,6 +190,7 @@ constexpr double kNeckAxisY = 0.02;         // the neck rises from behind the to
 // The shoulder pivot lies between the torso wall and the shoulder ring, so that lowering the arm
 // swings that ring out and down instead of folding the armpit's quads flat against the torso.
 constexpr double kShoulderPivotX = 0.21;
+constexpr double kArmShoulderRingX = 0.290;  // the arm tube's first ring (kArm[0].x)
 constexpr double kShoulderRestAngle = -kPi / 4;  // the zero pose lowers the T-pose arms 45°
 
 Cage build_cage() {
@@ -249,7 +250,7 @@ Cage build_cage() {
     int level;
   };
   constexpr std::array<ArmRing, 9> kArm = {{
-      {0.290, 0.060, 0.051, kHalfFirst},  // shoulder joint ring
+      {kArmShoulderRingX, 0.060, 0.051, kHalfFirst},  // shoulder joint ring
       {0.370, 0.050, 0.046, kFirst},
       {0.450, 0.045, 0.042, kFirst},
       {0.530, 0.040, 0.038, kFirstHalfSecond},  // elbow joint ring
@@ -322,6 +323,17 @@ Cage build_cage() {
 
 const Cage& humanoid_cage() {
   static const Cage cage = build_cage();  // magic static: built once, thread-safe
+  return cage;
+}
+
+// The cage with its left arm stretched along x by `scale` from the shoulder ring out (its
+// vertices and elbow pivot; the connectivity, and so the subdivision plan, are the same).
+Cage scaled_left_arm(double scale) {
+  Cage cage = humanoid_cage();
+  auto stretch = [&](Eigen::Vector3d& p) { p.x() = kArmShoulderRingX + (p.x() - kArmShoulderRingX) * scale; };
+  for (std::size_t i = 0; i < cage.rest.size(); ++i)
+    if (cage.rig[i].chain == kLeftArm) stretch(cage.rest[i]);
+  stretch(cage.joints[kLeftArm][1].pivot);
   return cage;
 }
 
@@ -640,15 +652,17 @@ Humanoid humanoid(const HumanoidOptions& options) {
   for (double angle : {p.left_shoulder, p.right_shoulder, p.left_elbow, p.right_elbow, p.left_hip,
                        p.right_hip, p.left_knee, p.right_knee, p.neck})
     if (!std::isfinite(angle)) throw invalid_argument("humanoid: pose angles must be finite");
-  const Cage& cage = humanoid_cage();
+  if (!(options.left_arm_scale >= 0.5 && options.left_arm_scale <= 2))
+    throw invalid_argument("humanoid: left_arm_scale must be in [0.5, 2]");
+  const Cage scaled = scaled_left_arm(options.left_arm_scale);
   const SubdivisionPlan& plan = subdivision_plan(options.subdivisions);
   Humanoid out;
-  out.mesh.vertices = subdivided(plan, posed_cage(cage, p));
+  out.mesh.vertices = subdivided(plan, posed_cage(scaled, p));
   out.mesh.faces = plan.faces;
   // The face point of cage quad f is born at level 1 with id V0 + f and keeps it.
-  const int cage_vertices = static_cast<int>(cage.rest.size());
-  for (int l = 0; l < kNumLandmarks; ++l) out.landmarks[l] = cage_vertices + cage.tip_faces[l];
-  out.thumb_tip = cage_vertices + cage.thumb_face;
+  const int cage_vertices = static_cast<int>(scaled.rest.size());
+  for (int l = 0; l < kNumLandmarks; ++l) out.landmarks[l] = cage_vertices + scaled.tip_faces[l];
+  out.thumb_tip = cage_vertices + scaled.thumb_face;
   return out;
 }
 

@@ -60,6 +60,11 @@ struct HumanoidPose {
 struct HumanoidOptions {
   int subdivisions = 3;  // in [1, 5]; each level multiplies the face count by 4
   HumanoidPose pose;
+  // Length of the left arm beyond its shoulder ring, relative to the right arm's, in [0.5, 2].
+  // At 1 the body is bilaterally symmetric but for the thumb bump, so its mirror is congruent to
+  // a pose of itself (left/right swapped, DESIGN §1) and no descriptor can tell them apart;
+  // other values make the body intrinsically chiral. Connectivity and ids do not change.
+  double left_arm_scale = 1.0;
 };
 
 struct Humanoid {

@@ -1,6 +1,7 @@
 #include "server/server.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <condition_variable>
 #include <cstdio>
@@ -292,6 +293,7 @@ class ShapeService {
       response.mutable_dense()->Add(dense.begin(), dense.end());
     }
     response.set_cost(result.cost);
+    response.set_distortion(result.distortion);
     response.set_srd_decided(result.srd_decided);
     response.set_mirrored(result.chosen_candidate().mirrored);
     for (const auto& w : result.warnings) response.add_warnings(w);
@@ -300,11 +302,16 @@ class ShapeService {
   // DESIGN §3 retrieval: prefilter by the global descriptor (sorted extreme-point HKS, padded to
   // max_extreme_points, plus the mean tuple SRD, L1 each, the SRD part reflected for MIRROR and
   // the smaller of both for ANY), then rerank the best candidates by the matcher's SRD cost per
-  // cyclic tuple, in parallel into their own slots; ties by prefilter distance, then id.
+  // cyclic tuple plus w times its extreme distortion, in parallel into their own slots; ties by
+  // prefilter distance, then id. The SRD alone decides orientation but hardly sees limb
+  // lengths, so with it alone an orientation-preserving but non-isometric map (a chiral body's
+  // mirror with its left and right limbs swapped) can score like a pose (ServerOptions).
   void retrieve(const v1::RetrieveRequest& request, v1::RetrieveResponse& response) const {
     if (request.k() < 1 || request.k() > options_.max_k)
       throw invalid_argument("k must be in [1, " + std::to_string(options_.max_k) + "], got " + std::to_string(request.k()));
     if (request.rerank() < 0) throw invalid_argument("rerank must not be negative");
+    const double weight = request.has_distortion_weight() ? request.distortion_weight() : options_.distortion_weight;
+    if (!(weight >= 0 && std::isfinite(weight))) throw invalid_argument("distortion_weight must be finite and not negative");
     const Chirality chirality = chirality_from_proto(request.chirality());
     std::shared_ptr<const ShapeFeatures> query = resolve(request.query(), "query", false);
     const std::string query_id = request.query().has_mesh() ? std::string() : request.query().id();
@@ -314,6 +321,8 @@ class ShapeService {
       EntryPtr entry;
       double prefilter = 0;
       double score = std::numeric_limits<double>::infinity();
+      double srd_cost = std::numeric_limits<double>::infinity();
+      double distortion = 0;
       bool mirrored = false;
     };
     std::vector<Candidate> candidates;
@@ -342,7 +351,9 @@ class ShapeService {
       Candidate& c = candidates[i];
       const MatchResult r = matcher.match(*query, c.entry->features);
       const int tuples = std::min(query->num_extreme(), c.entry->features.num_extreme());
-      if (r.srd_decided) c.score = r.cost / tuples;
+      if (r.srd_decided) c.srd_cost = r.cost / tuples;
+      c.distortion = r.distortion;
+      c.score = c.srd_cost + weight * c.distortion;
       c.mirrored = r.chosen_candidate().mirrored;
     });
     std::sort(candidates.begin(), candidates.end(), [&](const Candidate& a, const Candidate& b) {
@@ -355,6 +366,8 @@ class ShapeService {
       hit->set_score(candidates[i].score);
       hit->set_prefilter_distance(candidates[i].prefilter);
       hit->set_mirrored(candidates[i].mirrored);
+      hit->set_srd_cost(candidates[i].srd_cost);
+      hit->set_distortion(candidates[i].distortion);
     }
   }
 

@@ -24,6 +24,12 @@ struct ServerOptions {
   int max_vertices = 300000;             // per mesh (RESOURCE_EXHAUSTED)
   int max_k = 100;                       // Retrieve k (INVALID_ARGUMENT beyond)
   int max_rerank = 256;                  // Retrieve candidates reranked by match cost
+  // Retrieve's default w in  SRD cost per tuple + w · extreme distortion. Measured on the
+  // generated set (4 poses and mirrors of a humanoid with a 1.3× left arm, chirality SAME):
+  // same-handed poses rank above mirrors in 42 of 96 pairs at w = 0, 92 at 2, 96 at 4; on the
+  // 20 SHREC'07 hands and their mirrors the SRD alone separates hands by chirality in 60% of
+  // pairs, 55% at w = 2 (docs/results_notes.md).
+  double distortion_weight = 2.0;
   bool log_requests = true;              // one line per request on stderr
   std::chrono::milliseconds shutdown_grace{5000};
 };

@@ -131,6 +131,24 @@ TEST(Matcher, MapsLeftToLeftOnTheMirrorWhereASymmetryBlindScoreIsAmbiguous) {
   EXPECT_GT(srd_flipped, 3.0 * srd_chosen);
 }
 
+// The SRD sees a map's orientation, the extreme distortion its lengths. On a chiral body (left
+// arm 1.3× the right), an orientation-preserving map to the mirror must send the long arm to the
+// short one: distorted; the mirror comparison (orientation-reversing) is not.
+TEST(Matcher, ExtremeDistortionSeesTheChiralMirrorsArmLengths) {
+  const Shape a = shape(humanoid({.subdivisions = 2, .pose = {}, .left_arm_scale = 1.3}));
+  const Shape posed = shape(humanoid({.subdivisions = 2, .pose = bent(), .left_arm_scale = 1.3}));
+  const Shape mirror = shape(mirrored(humanoid({.subdivisions = 2, .pose = bent(), .left_arm_scale = 1.3})));
+  const double to_pose = Matcher().match(a.features, posed.features).distortion;
+  const MatchResult same = Matcher().match(a.features, mirror.features);
+  const MatchResult reflected = Matcher({.chirality = Chirality::kMirror}).match(a.features, mirror.features);
+  std::printf("distortion: pose %.4f, mirror (same) %.4f, mirror (mirror) %.4f\n", to_pose, same.distortion,
+              reflected.distortion);
+  EXPECT_NEAR(extreme_distortion(a.features, a.features, {0, 1, 2, 3, 4}), 0, 1e-15);
+  EXPECT_LT(to_pose, 0.02);               // measured 0.0072
+  EXPECT_LT(reflected.distortion, 0.02);  // measured 0.0072
+  EXPECT_GT(same.distortion, 4 * std::max(to_pose, reflected.distortion));  // measured 0.059
+}
+
 TEST(Matcher, SameAnswerWithOneAndTwoThreads) {
   const Shape posed = shape(humanoid({3, bent()}));
   MatchResult one, two;

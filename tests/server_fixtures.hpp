@@ -65,13 +65,15 @@ inline std::vector<HumanoidPose> test_poses() {
           HumanoidPose{0.4, 0.4, 0.6, 0.6, 0.3, 0.3, 0.5, 0.5, 0.0}};
 }
 
-// The generated retrieval set: `poses` humanoids (subdivision level 2), their mirrors, two
-// spheres (icosphere(3), one stretched) and two tori.
+// The generated retrieval set: `poses` humanoids (subdivision level 2, a chiral body: the left
+// arm 1.3× the right, DESIGN §1), their mirrors, two spheres (icosphere(3), one stretched) and
+// two tori.
+inline constexpr double kChiralLeftArm = 1.3;
 inline std::vector<NamedMesh> generated_set(int poses = 4) {
   std::vector<NamedMesh> out;
   const std::vector<HumanoidPose> all = test_poses();
   for (int i = 0; i < poses; ++i) {
-    const Humanoid h = humanoid({.subdivisions = 2, .pose = all[i]});
+    const Humanoid h = humanoid({.subdivisions = 2, .pose = all[i], .left_arm_scale = kChiralLeftArm});
     out.push_back({"humanoid-" + std::to_string(i), "humanoid", h.mesh});
     out.push_back({"mirror-" + std::to_string(i), "mirror", mirrored(h).mesh});
   }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <optional>
 #include <set>
 #include <thread>
 
@@ -57,11 +58,13 @@ v1::MatchResponse match(v1::Srd::Stub& stub, const std::string& a, const std::st
 }
 
 v1::RetrieveResponse retrieve(v1::Srd::Stub& stub, const std::string& id, int k, v1::Chirality chirality,
-                              grpc::Status* status_out = nullptr) {
+                              grpc::Status* status_out = nullptr,
+                              std::optional<double> distortion_weight = std::nullopt) {
   v1::RetrieveRequest request;
   request.mutable_query()->set_id(id);
   request.set_k(k);
   request.set_chirality(chirality);
+  if (distortion_weight) request.set_distortion_weight(*distortion_weight);
   v1::RetrieveResponse response;
   const grpc::Status status = stub.Retrieve(context().get(), request, &response);
   if (status_out) *status_out = status;
@@ -480,39 +483,39 @@ TEST_F(Retrieval, SameClassShapesFirst) {
   }
 }
 
-// Measured: 36 of 96 (same-handed pose, mirror) pairs have the mirror below — chance level —
-// both before and after main's front/back-asymmetric humanoid (23bf296). With SAME, each
-// humanoid's own mirror is its nearest shape (humanoid-0 → mirror-0: 0.0167 per tuple, against
-// 0.0310 for the nearest same-handed pose). The reason is geometric: a bilaterally symmetric
-// body is congruent to its mirror (orientation-preservingly, through the left/right swap), so
-// front/back asymmetry lets the SRD tell left from right within a match but cannot make a
-// mirror differ; only the thumb bump breaks the bilateral symmetry, and it is no extreme point
-// and moves the tuple histograms too little. Enable this test when the humanoid's chirality
-// is strong enough for the SRD to see.
-TEST_F(Retrieval, DISABLED_MirrorRanksBelowSameHandedPosesWithChiralitySame) {
+// DESIGN §1: a bilaterally symmetric body is congruent to its mirror through the left/right
+// swap, so no descriptor can rank a mirror below the poses; the generated humanoid is chiral
+// (left arm 1.3× the right, test::kChiralLeftArm). With the SRD cost alone the mirrors still
+// scored like poses (42 of 96 pairs, chance: the swap maps the long arm to the short one
+// orientation-preservingly and the SRD hardly sees limb length); the extreme distortion term of
+// the score (ServerOptions::distortion_weight = 2) sees it. Measured: 92 of 96 with w = 2.
+// With MIRROR the roles swap: the mirrors lead. Both tested, and w = 0 as the control.
+TEST_F(Retrieval, MirrorRanksBelowSameHandedPosesWithChiralitySame) {
   auto stub = test::stub_for(server_->address());
-  int mirror_below = 0, pairs = 0;
-  for (const auto& [q, qc] : class_) {
-    if (!is_human(q)) continue;
-    const v1::RetrieveResponse same = retrieve(*stub, q, 11, v1::CHIRALITY_SAME);
-    std::map<std::string, int> rank;
-    std::string line;
-    for (int i = 0; i < same.hits_size(); ++i) {
-      rank[same.hits(i).id()] = i;
-      char buf[96];
-      std::snprintf(buf, sizeof buf, " %s:%.4f", same.hits(i).id().c_str(), same.hits(i).score());
-      line += buf;
+  // Of the (same-handed pose, mirror) pairs of each humanoid query, how many the wanted side
+  // wins: the same-handed pose for SAME, the mirror for MIRROR.
+  auto wanted_first = [&](v1::Chirality chirality, std::optional<double> weight) {
+    int wins = 0, pairs = 0;
+    for (const auto& [q, qc] : class_) {
+      if (!is_human(q)) continue;
+      const v1::RetrieveResponse r = retrieve(*stub, q, 11, chirality, nullptr, weight);
+      std::map<std::string, int> rank;
+      for (int i = 0; i < r.hits_size(); ++i) rank[r.hits(i).id()] = i;
+      for (const auto& [a, ac] : class_)
+        for (const auto& [b, bc] : class_) {
+          if (a == q || b == q || !is_human(a) || !is_human(b) || ac != qc || bc == qc) continue;
+          ++pairs;  // a same-handed as the query, b opposite
+          wins += chirality == v1::CHIRALITY_SAME ? rank.at(a) < rank.at(b) : rank.at(b) < rank.at(a);
+        }
     }
-    std::printf("%s SAME:%s\n", q.c_str(), line.c_str());
-    for (const auto& [a, ac] : class_)
-      for (const auto& [b, bc] : class_) {
-        if (a == q || b == q || !is_human(a) || !is_human(b) || ac != qc || bc == qc) continue;
-        ++pairs;  // a same-handed as the query, b opposite
-        mirror_below += rank.at(a) < rank.at(b);
-      }
-  }
-  std::printf("SAME: %d of %d (same-handed, mirror) pairs rank the mirror below\n", mirror_below, pairs);
-  EXPECT_GE(mirror_below, pairs * 3 / 4);
+    std::printf("chirality %d, distortion weight %s: %d of %d pairs rank the wanted side first\n",
+                static_cast<int>(chirality), weight ? std::to_string(*weight).c_str() : "default", wins, pairs);
+    EXPECT_EQ(pairs, 96);
+    return wins;
+  };
+  EXPECT_GE(wanted_first(v1::CHIRALITY_SAME, std::nullopt), 86);    // measured 92 of 96
+  EXPECT_GE(wanted_first(v1::CHIRALITY_MIRROR, std::nullopt), 86);  // measured 92
+  EXPECT_LE(wanted_first(v1::CHIRALITY_SAME, 0.0), 60);             // SRD alone: measured 42
 }
 
 }  // namespace

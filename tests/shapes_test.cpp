@@ -336,6 +336,8 @@ TEST(Shapes, InvalidArgumentsThrowTyped) {
   HumanoidOptions nan_pose;
   nan_pose.pose.left_knee = std::nan("");
   EXPECT_EQ(kind_of([&] { humanoid(nan_pose); }), ErrorKind::kInvalidArgument);
+  EXPECT_EQ(kind_of([] { humanoid({.subdivisions = 2, .pose = {}, .left_arm_scale = 0.4}); }),
+            ErrorKind::kInvalidArgument);
 }
 
 TEST(Shapes, LandmarkNames) {
@@ -455,6 +457,23 @@ TEST(Humanoid, PosesKeepConnectivityLandmarksAndRigidSegments) {
   EXPECT_GT((position(tilted, Landmark::kHeadTop) - position(zero, Landmark::kHeadTop)).norm(), 0.05);
   // Positive neck tilt leans the head towards its own left (+x).
   EXPECT_GT(position(tilted, Landmark::kHeadTop).x(), 0.05);
+}
+
+// DESIGN §1's deliberate chirality: a longer left arm, same ids, no self-intersection.
+TEST(Humanoid, LongerLeftArmKeepsIdsAndStretchesOnlyThatArm) {
+  const Humanoid base = humanoid({.subdivisions = 2, .pose = bent_pose()});
+  const Humanoid chiral = humanoid({.subdivisions = 2, .pose = bent_pose(), .left_arm_scale = 1.3});
+  ASSERT_EQ(chiral.mesh.num_vertices(), base.mesh.num_vertices());
+  EXPECT_TRUE((chiral.mesh.faces.array() == base.mesh.faces.array()).all());
+  EXPECT_EQ(chiral.landmarks, base.landmarks);
+  auto reach = [](const Humanoid& h, Landmark hand) {  // head top to hand tip
+    return (position(h, hand) - position(h, Landmark::kHeadTop)).norm();
+  };
+  EXPECT_NEAR(reach(chiral, Landmark::kRightHand), reach(base, Landmark::kRightHand), 1e-12);
+  EXPECT_NEAR(reach(chiral, Landmark::kLeftFoot), reach(base, Landmark::kLeftFoot), 1e-12);
+  EXPECT_GT(reach(chiral, Landmark::kLeftHand), reach(base, Landmark::kLeftHand) + 0.12);
+  EXPECT_EQ(self_intersections(chiral.mesh), 0);
+  EXPECT_EQ(self_intersections(humanoid({.subdivisions = 2, .pose = extreme_pose(), .left_arm_scale = 1.3}).mesh), 0);
 }
 
 TEST(Humanoid, JointDirectionsFollowThePoseFields) {
