@@ -33,7 +33,7 @@ find_package(RocksDB CONFIG REQUIRED)
 # large freed blocks back to the kernel and every fresh page then costs a fault, and faults of
 # two threads serialise on the address space. gperftools' tcmalloc keeps them: measured in
 # server_bench, features of a 3.6k-vertex shape 3x faster, and ingest 1 -> 2 workers 1.86x
-# instead of 1.56x (docs/results_notes.md).
+# instead of 1.56x (README.md, the service).
 option(SRD_USE_TCMALLOC "Link the executables with gperftools' tcmalloc_minimal" ON)
 add_library(srd_allocator INTERFACE)
 if(SRD_USE_TCMALLOC)

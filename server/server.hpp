@@ -28,7 +28,7 @@ struct ServerOptions {
   // generated set (4 poses and mirrors of a humanoid with a 1.3× left arm, chirality SAME):
   // same-handed poses rank above mirrors in 42 of 96 pairs at w = 0, 92 at 2, 96 at 4; on the
   // 20 SHREC'07 hands and their mirrors the SRD alone separates hands by chirality in 60% of
-  // pairs, 55% at w = 2 (docs/results_notes.md).
+  // pairs, 55% at w = 2 (README.md, the service).
   double distortion_weight = 2.0;
   bool log_requests = true;              // one line per request on stderr
   std::chrono::milliseconds shutdown_grace{5000};
