@@ -79,6 +79,7 @@ struct PermutationArgs {
   std::vector<std::string> metrics = {"l1", "l2", "chi2"};
   int primary_bins = 6;
   std::string primary_metric = "l1";
+  std::string binning = SrdOptions{}.soft_bins ? "soft" : "hard";
   std::vector<std::string> classes = {"human", "hand", "armadillo"};
 };
 
@@ -107,6 +108,7 @@ void run_permutation(const PermutationArgs& args) {
     for (int m : classes[c].meshes) jobs.push_back({m, c, {}, 0, 0});
   PointSetOptions options;
   options.bins = args.bins;
+  options.soft_bins = args.binning == "soft";
   std::mutex progress;
   std::atomic<int> done{0};
   tbb::parallel_for(0, static_cast<int>(jobs.size()), [&](int j) {
@@ -530,6 +532,8 @@ void add_eval_commands(CLI::App& app) {
   perm->add_option("--primary-bins", args->primary_bins, "the SRD k reported beside ICD and GDD")->capture_default_str();
   perm->add_option("--primary-metric", args->primary_metric, "the SRD metric reported beside ICD and GDD")
       ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
+  perm->add_option("--binning", args->binning, "SRD histogram binning: soft (bilinear, circular) or hard")
+      ->check(CLI::IsMember({"soft", "hard"}))->capture_default_str();
   perm->add_option("--classes", args->classes, "human, hand, armadillo")->delimiter(',')
       ->check(CLI::IsMember({"human", "hand", "armadillo"}))->capture_default_str();
   perm->callback([args] { run_permutation(*args); });
@@ -546,6 +550,8 @@ void add_eval_commands(CLI::App& app) {
   corr->add_option("--methods", c_args->methods,
                    "paper, exhaustive, each optionally :same, :mirror or :any (the matcher's chirality; default same)")
       ->delimiter(',')->capture_default_str();
+  corr->add_flag("--soft-bins,!--hard-bins", c_args->features.srd.soft_bins,
+                 "SRD binning of the features: bilinear and circular, or hard")->capture_default_str();
   corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")
       ->capture_default_str();
   corr->add_option("--validate-exact", c_args->validate_exact,

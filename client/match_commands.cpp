@@ -127,6 +127,8 @@ void write_correspondence_plys(const std::string& prefix, const FileFeatures& a,
 // The feature options a user may set; both shapes of a match get the same.
 void add_feature_options(CLI::App* cmd, FeatureOptions& o) {
   cmd->add_option("--bins", o.srd.bins, "SRD bins k per angle (even)")->capture_default_str();
+  cmd->add_flag("--soft-bins,!--hard-bins", o.srd.soft_bins,
+                "SRD binning: bilinear and circular across +-pi, or hard bins")->capture_default_str();
   cmd->add_option("--gradient-threshold", o.srd.gradient_threshold,
                   "leave out faces whose gradient is below this fraction of the field's median")->capture_default_str();
   cmd->add_option("--eigenpairs", o.spectrum.num_eigenpairs, "Laplace-Beltrami eigenpairs for the HKS")->capture_default_str();

@@ -35,6 +35,7 @@ const char* permutation_method_name(PermutationMethod method);
 struct PointSetOptions {
   std::vector<int> bins = {6};  // SRD tables for each of these k (the parameter study)
   double gradient_threshold = SrdOptions{}.gradient_threshold;
+  bool soft_bins = SrdOptions{}.soft_bins;
   IcdOptions icd;
   double heat_t_factor = 1.0;  // heat-method t = factor · h² (core/geodesic.hpp)
 };

@@ -14,7 +14,7 @@ namespace srd {
 FeatureParameters feature_parameters(const FeatureOptions& o) {
   return {o.srd.bins,         o.srd.gradient_threshold,         o.hks_time_factor,
           o.spectrum.num_eigenpairs, o.sampling.target_sparse_points, o.sampling.max_extreme_points,
-          o.embedding.dimensions};
+          o.embedding.dimensions, o.srd.soft_bins};
 }
 
 namespace {

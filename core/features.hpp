@@ -46,6 +46,7 @@ struct FeatureParameters {
   int target_sparse_points = 0;
   int max_extreme_points = 0;
   int embedding_dimensions = 0;
+  bool soft_bins = false;
   bool operator==(const FeatureParameters&) const = default;
 };
 FeatureParameters feature_parameters(const FeatureOptions& options);

@@ -51,6 +51,31 @@ Eigen::VectorXd signed_angle_field(const FaceVectors& a, const FaceVectors& b,
 
 int n_choose_4(int n) { return n < 4 ? 0 : n * (n - 1) * (n - 2) * (n - 3) / 24; }
 
+void add_to_histogram(Eigen::MatrixXd& h, double theta1, double theta2, double weight, bool soft) {
+  const int k = static_cast<int>(h.rows());
+  if (!soft) {
+    h(angle_bin(theta1, k), angle_bin(theta2, k)) += weight;
+    return;
+  }
+  // Position in bin-centre units: centre i at u = i, so u = (θ + π)/w − ½; neighbours mod k.
+  const double width = 2 * std::numbers::pi / k;
+  auto split = [&](double theta, int& lo, int& hi, double& t) {
+    const double u = (theta + std::numbers::pi) / width - 0.5;
+    const double fl = std::floor(u);
+    t = u - fl;
+    lo = ((static_cast<int>(fl) % k) + k) % k;
+    hi = (lo + 1) % k;
+  };
+  int i0, i1, j0, j1;
+  double s, t;
+  split(theta1, i0, i1, s);
+  split(theta2, j0, j1, t);
+  h(i0, j0) += weight * (1 - s) * (1 - t);
+  h(i1, j0) += weight * s * (1 - t);
+  h(i0, j1) += weight * (1 - s) * t;
+  h(i1, j1) += weight * s * t;
+}
+
 int angle_bin(double theta, int bins) {
   const double width = 2.0 * std::numbers::pi / bins;
   const int bin = static_cast<int>(std::floor((theta + std::numbers::pi) / width));
@@ -170,7 +195,7 @@ Descriptor PairGradients::descriptor(int a, int b, int c, int d) const {
       ++out.faces_left_out;
       continue;
     }
-    out.histogram(angle_bin(theta1[f], k), angle_bin(theta2[f], k)) += areas_[f];
+    add_to_histogram(out.histogram, theta1[f], theta2[f], areas_[f], options_.soft_bins);
   }
   const double total = out.histogram.sum();
   if (total > 0) out.histogram /= total;
@@ -258,6 +283,7 @@ TupleDescriptors::TupleDescriptors(const PairGradients& gradients)
       for (int p1 = 1; p1 < p2; ++p1)
         for (int p0 = 0; p0 < p1; ++p0) subsets.push_back({p0, p1, p2, p3});
   const Eigen::VectorXd& areas = gradients.areas();
+  const bool soft = gradients.options().soft_bins;
   tbb::parallel_for(0, static_cast<int>(subsets.size()), [&](int s) {
     const auto& p = subsets[s];
     const int index = subset_index(p);
@@ -269,7 +295,7 @@ TupleDescriptors::TupleDescriptors(const PairGradients& gradients)
         Eigen::MatrixXd h = Eigen::MatrixXd::Zero(k, k);
         for (Eigen::Index f = 0; f < areas.size(); ++f)
           if (!std::isnan(theta[x][f]) && !std::isnan(theta[y][f]))
-            h(angle_bin(theta[x][f], k), angle_bin(theta[y][f], k)) += areas[f];
+            add_to_histogram(h, theta[x][f], theta[y][f], areas[f], soft);
         const double total = h.sum();
         if (total > 0) h /= total;
         float* out = histograms_.data() + (static_cast<size_t>(index) * 3 + base_index(x, y)) * k * k;

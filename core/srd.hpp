@@ -33,6 +33,12 @@ struct SrdOptions {
   // limbs without a source and at saddles, where their direction is noise. Measured in
   // tests/srd_test.cpp (SignedAngle.ThresholdEffect).
   double gradient_threshold = 1e-3;
+  // Soft binning: a face's weight is split bilinearly between the bins whose centres bracket
+  // its (θ1, θ2), circularly (bin k−1 and bin 0 are neighbours across ±π). Hard binning puts a
+  // face with θ = π − ε and one with −π + ε in opposite corner bins, so anti-parallel gradients
+  // (θ ≈ ±π, common) fall on either side by noise. Centres are symmetric about 0, so the mirror
+  // and π-shift rules stay exact.
+  bool soft_bins = false;
 };
 void validate(const SrdOptions& options);  // throws kInvalidArgument for odd or small k
 
@@ -45,6 +51,9 @@ Eigen::VectorXd signed_angle_field(const FaceVectors& a, const FaceVectors& b,
 
 // bin(θ) = min(k − 1, floor((θ + π) / (2π / k))), clamped to [0, k − 1].
 int angle_bin(double theta, int bins);
+// Adds `weight` at (θ1, θ2) to the k × k histogram h (column-major Eigen or row-major storage
+// through `at`): hard binning (angle_bin) or soft (SrdOptions::soft_bins).
+void add_to_histogram(Eigen::MatrixXd& h, double theta1, double theta2, double weight, bool soft);
 int n_choose_4(int n);
 
 struct Descriptor {

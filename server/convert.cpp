@@ -52,12 +52,13 @@ v1::FeatureParameters to_proto(const FeatureParameters& p) {
   out.set_target_sparse_points(p.target_sparse_points);
   out.set_max_extreme_points(p.max_extreme_points);
   out.set_embedding_dimensions(p.embedding_dimensions);
+  out.set_soft_bins(p.soft_bins);
   return out;
 }
 
 FeatureParameters from_proto(const v1::FeatureParameters& p) {
   return {p.bins(), p.gradient_threshold(), p.hks_time_factor(), p.num_eigenpairs(),
-          p.target_sparse_points(), p.max_extreme_points(), p.embedding_dimensions()};
+          p.target_sparse_points(), p.max_extreme_points(), p.embedding_dimensions(), p.soft_bins()};
 }
 
 v1::ShapeFeatures to_proto(const ShapeFeatures& f) {

@@ -61,6 +61,38 @@ TEST(SignedAngle, BinsFollowTheDesignRule) {
   for (double t = -3.1; t < 3.1; t += 0.0137) EXPECT_EQ(angle_bin(-t, 8), 7 - angle_bin(t, 8));
 }
 
+// Soft bins: weights at the bin centres bracketing θ, circular across ±π, so π − ε and −π + ε
+// land alike (hard bins: opposite corners); a θ at a centre fills one bin.
+TEST(SignedAngle, SoftBinsAreBilinearAndCircular) {
+  const int k = 6;
+  const double w = 2 * kPi / k;
+  auto soft = [&](double t1, double t2) {
+    Eigen::MatrixXd h = Eigen::MatrixXd::Zero(k, k);
+    add_to_histogram(h, t1, t2, 1.0, true);
+    return h;
+  };
+  Eigen::MatrixXd just_below = soft(kPi - 1e-9, 0.3), just_above = soft(-kPi + 1e-9, 0.3);
+  EXPECT_LT((just_below - just_above).cwiseAbs().maxCoeff(), 1e-8);
+  EXPECT_NEAR(just_below.row(0).sum(), 0.5, 1e-8);  // half to bin 0, half to bin 5
+  EXPECT_NEAR(just_below.row(5).sum(), 0.5, 1e-8);
+  EXPECT_NEAR(just_below.sum(), 1.0, 1e-15);
+  Eigen::MatrixXd hard_below = Eigen::MatrixXd::Zero(k, k), hard_above = hard_below;
+  add_to_histogram(hard_below, kPi - 1e-9, 0.3, 1.0, false);
+  add_to_histogram(hard_above, -kPi + 1e-9, 0.3, 1.0, false);
+  EXPECT_EQ(hard_below(5, 3), 1.0);
+  EXPECT_EQ(hard_above(0, 3), 1.0);
+  const Eigen::MatrixXd centre = soft(-kPi + 2.5 * w, -kPi + 0.5 * w);  // centres of bins 2 and 0
+  EXPECT_NEAR(centre(2, 0), 1.0, 1e-12);
+  const Eigen::MatrixXd quarter = soft(-kPi + 2.75 * w, -kPi + 0.5 * w);
+  EXPECT_NEAR(quarter(2, 0), 0.75, 1e-12);
+  EXPECT_NEAR(quarter(3, 0), 0.25, 1e-12);
+  // Mirror rule: (−θ1, −θ2) lands at the reflected bins H[k−1−i][k−1−j].
+  for (double t = -3.1; t < 3.1; t += 0.0731) {
+    const Eigen::MatrixXd a = soft(t, 0.7 * t + 0.2), b = soft(-t, -(0.7 * t + 0.2));
+    EXPECT_LT((mirrored_descriptor(a) - b).cwiseAbs().maxCoeff(), 1e-12) << t;
+  }
+}
+
 TEST(SrdDistance, MetricsOnHandMadeHistograms) {
   Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2, 2), b = Eigen::MatrixXd::Zero(2, 2);
   a << 0.5, 0.5, 0, 0;
@@ -118,9 +150,9 @@ TEST_F(SrdOnHumanoid, SumsToOne) {
 TEST_F(SrdOnHumanoid, MirroredMeshGivesTheReflectedHistogram) {
   const Humanoid h = posed(bent());
   const Mesh mirror = mirrored(h.mesh);  // same vertex ids, labels kept on their vertices
-  for (int bins : {6, 8}) {
-    const Descriptor d = tuple_descriptor(h.mesh, Tips(h).paper(), {bins});
-    const Descriptor m = tuple_descriptor(mirror, Tips(h).paper(), {bins});
+  for (const SrdOptions options : {SrdOptions{6}, SrdOptions{8}, SrdOptions{.bins = 6, .soft_bins = true}}) {
+    const Descriptor d = tuple_descriptor(h.mesh, Tips(h).paper(), options);
+    const Descriptor m = tuple_descriptor(mirror, Tips(h).paper(), options);
     EXPECT_LT((m.histogram - mirrored_descriptor(d.histogram)).cwiseAbs().maxCoeff(), 1e-9);
     // ... and the humanoid's tuple is chiral: its SRD is far from its own reflection.
     EXPECT_GT(descriptor_distance(d.histogram, m.histogram, SrdMetric::kL1), 0.5);
@@ -174,8 +206,9 @@ TEST_F(SrdOnHumanoid, TupleTableEqualsDirectComputationForEveryOrdering) {
   points.push_back(h.thumb_tip);  // six points: 15 subsets, 360 ordered tuples
   const GroundedLaplacian poisson(cotangent_laplacian(h.mesh), points[0]);
   const HarmonicFields fields(poisson, points);
-  for (int bins : {6, 8}) {
-    const PairGradients gradients(h.mesh, fields, {bins});
+  for (const SrdOptions options : {SrdOptions{6}, SrdOptions{8}, SrdOptions{.bins = 6, .soft_bins = true}}) {
+    const int bins = options.bins;
+    const PairGradients gradients(h.mesh, fields, options);
     const TupleDescriptors table(gradients);
     ASSERT_EQ(table.histograms().size(), 15u * 3 * bins * bins);
     double worst = 0;
