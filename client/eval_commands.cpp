@@ -80,6 +80,7 @@ struct PermutationArgs {
   int primary_bins = 6;
   std::string primary_metric = "l1";
   std::string binning = SrdOptions{}.soft_bins ? "soft" : "hard";
+  std::string tuples = tuple_set_name(RankOptions{}.tuples);
   std::vector<std::string> classes = {"human", "hand", "armadillo"};
 };
 
@@ -147,6 +148,7 @@ void run_permutation(const PermutationArgs& args) {
   methods.push_back({"gdd", {PermutationMethod::kGdd, args.primary_bins, SrdMetric::kL1, Chirality::kSame}});
   methods.push_back({"srd_mirror", {PermutationMethod::kSrd, args.primary_bins,
                                     parse_srd_metric(args.primary_metric), Chirality::kMirror}});
+  for (Method& m : methods) m.options.tuples = parse_tuple_set(args.tuples);
   const std::string primary = method_key(args.primary_bins, args.primary_metric);
 
   json out = {{"data", args.data}, {"primary_srd", primary}, {"classes", json::object()}};
@@ -264,6 +266,7 @@ struct CorrespondenceArgs {
   int steiner_points = 3;
   int validate_exact = 3;  // target meshes whose first label is also solved exactly (CGAL)
   FeatureOptions features;
+  std::string tuples = tuple_set_name(MatchOptions{}.tuples);
 };
 
 constexpr double kCurveMax = 0.25, kCurveStep = 0.005;
@@ -409,6 +412,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
     MatchOptions options;
     options.method = methods[task.method].first;
     options.chirality = methods[task.method].second;
+    options.tuples = parse_tuple_set(args.tuples);
     options.dense = true;
     const auto t0 = Clock::now();
     const MatchResult r = Matcher(options).match(a.features, b.features);
@@ -532,6 +536,8 @@ void add_eval_commands(CLI::App& app) {
   perm->add_option("--primary-bins", args->primary_bins, "the SRD k reported beside ICD and GDD")->capture_default_str();
   perm->add_option("--primary-metric", args->primary_metric, "the SRD metric reported beside ICD and GDD")
       ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
+  perm->add_option("--tuples", args->tuples, "tuples of the SRD cost: cyclic (the paper's) or all")
+      ->check(CLI::IsMember({"cyclic", "all"}))->capture_default_str();
   perm->add_option("--binning", args->binning, "SRD histogram binning: soft (bilinear, circular) or hard")
       ->check(CLI::IsMember({"soft", "hard"}))->capture_default_str();
   perm->add_option("--classes", args->classes, "human, hand, armadillo")->delimiter(',')
@@ -552,6 +558,10 @@ void add_eval_commands(CLI::App& app) {
       ->delimiter(',')->capture_default_str();
   corr->add_flag("--soft-bins,!--hard-bins", c_args->features.srd.soft_bins,
                  "SRD binning of the features: bilinear and circular, or hard")->capture_default_str();
+  corr->add_option("--max-extreme-points", c_args->features.sampling.max_extreme_points,
+                   "at most this many extreme points per shape (highest HKS first)")->capture_default_str();
+  corr->add_option("--tuples", c_args->tuples, "tuples of the matcher's SRD cost: cyclic (the paper's) or all")
+      ->check(CLI::IsMember({"cyclic", "all"}))->capture_default_str();
   corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")
       ->capture_default_str();
   corr->add_option("--validate-exact", c_args->validate_exact,

@@ -133,7 +133,8 @@ PermutationRanking rank_permutations(const PointSetData& source, const PointSetD
     double score = 0;
     switch (options.method) {
       case PermutationMethod::kSrd:
-        score = srd_assignment_cost(*s_srd, *t_srd, perm, options.metric, options.chirality);
+        score = srd_assignment_cost(*s_srd, *t_srd, perm, options.metric, options.chirality, nullptr,
+                                    options.tuples);
         break;
       case PermutationMethod::kGdd: score = gdd_cost(source.distances, target.distances, perm); break;
       case PermutationMethod::kIcd: score = icd_cost(source.icd, target.icd, perm); break;

@@ -70,6 +70,7 @@ struct RankOptions {
   // SRD only: kSame scores orientation-preserving maps (the test's default); kMirror compares
   // with the target's mirrored SRDs (a left hand against a right one, DESIGN §3).
   Chirality chirality = Chirality::kSame;
+  TupleSet tuples = TupleSet::kCyclic;  // SRD only: the tuples of C(π) (core/matcher.hpp)
 };
 
 // Scores all n! permutations (n ≤ 8). Throws kInvalidArgument on sets of different sizes or

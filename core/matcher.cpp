@@ -31,6 +31,28 @@ std::vector<std::array<int, 4>> cyclic_tuples(int m) {
   return tuples;
 }
 
+std::vector<std::array<int, 4>> tuple_set(int m, TupleSet set) {
+  if (set == TupleSet::kCyclic) return cyclic_tuples(m);
+  std::vector<std::array<int, 4>> tuples;
+  for (int a = 0; a < m; ++a)
+    for (int b = a + 1; b < m; ++b)
+      for (int c = b + 1; c < m; ++c)
+        for (int d = c + 1; d < m; ++d) {
+          tuples.push_back({a, b, c, d});
+          tuples.push_back({a, b, d, c});
+          tuples.push_back({a, c, d, b});
+        }
+  return tuples;
+}
+
+TupleSet parse_tuple_set(const std::string& name) {
+  if (name == "cyclic") return TupleSet::kCyclic;
+  if (name == "all") return TupleSet::kAll;
+  throw invalid_argument("unknown tuple set '" + name + "' (cyclic, all)");
+}
+
+const char* tuple_set_name(TupleSet set) { return set == TupleSet::kAll ? "all" : "cyclic"; }
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -38,13 +60,13 @@ double ms_since(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
-// The source side of C(π), computed once per match: its cyclic tuples and their SRDs.
+// The source side of C(π), computed once per match: its tuples and their SRDs.
 struct SourceTuples {
   std::vector<std::array<int, 4>> tuples;
   std::vector<Eigen::MatrixXd> histograms;
   std::vector<Eigen::MatrixXd> mirrored;
 
-  SourceTuples(const TupleDescriptors& source, int m) : tuples(cyclic_tuples(m)) {
+  SourceTuples(const TupleDescriptors& source, int m, TupleSet set) : tuples(tuple_set(m, set)) {
     for (const auto& t : tuples) {
       histograms.push_back(source.descriptor(t[0], t[1], t[2], t[3]));
       mirrored.push_back(mirrored_descriptor(histograms.back()));
@@ -224,8 +246,8 @@ std::vector<int> dense_map(const ShapeFeatures& source, const ShapeFeatures& tar
 
 double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptors& target,
                            const std::vector<int>& assignment, SrdMetric metric,
-                           Chirality chirality, bool* mirrored) {
-  const SourceTuples tuples(source, static_cast<int>(assignment.size()));
+                           Chirality chirality, bool* mirrored, TupleSet set) {
+  const SourceTuples tuples(source, static_cast<int>(assignment.size()), set);
   return tuple_cost(tuples, target, assignment, metric, chirality, mirrored);
 }
 
@@ -244,7 +266,7 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
                               std::to_string(nt) + "): SRD cannot decide; Jain-Zhang's criterion used");
   if (ns > nt)
     result.warnings.push_back(std::to_string(ns - nt) + " lowest-HKS source extreme points left out");
-  const SourceTuples tuples(source.tuple_srds, result.srd_decided ? m : 0);
+  const SourceTuples tuples(source.tuple_srds, result.srd_decided ? m : 0, options_.tuples);
 
   const int d = static_cast<int>(target.embedding.cols());
   for (const auto& order : candidate_orders(source.embedding_eigenvalues, target.embedding_eigenvalues,

@@ -32,10 +32,20 @@ enum class Chirality {
   kAny,     // the smaller of the two, per candidate
 };
 
+// Which ordered 4-tuples of the source's points C(π) sums over (DESIGN §3).
+enum class TupleSet {
+  kCyclic,  // the paper's n cyclic tuples (e_i, e_i+1, e_i+2, e_i+3) in canonical order
+  kAll,     // every 4-subset a < b < c < d with its three pair partitions: the tuples
+            // (a,b,c,d), (a,b,d,c), (a,c,d,b) — every histogram TupleDescriptors stores
+};
+TupleSet parse_tuple_set(const std::string& name);  // "cyclic", "all"
+const char* tuple_set_name(TupleSet set);
+
 struct MatchOptions {
   MatchMethod method = MatchMethod::kPaper;
   SrdMetric metric = SrdMetric::kL1;
   Chirality chirality = Chirality::kSame;
+  TupleSet tuples = TupleSet::kCyclic;
   // Adjacent embedding eigenvectors whose eigenvalues are within this relative gap may come in
   // either order: their swap is searched too (DESIGN §4).
   double degenerate_gap = 0.05;
@@ -86,12 +96,14 @@ class Matcher {
 
 // DESIGN §3: the cyclic tuples T_i = (e_i, e_{i+1}, e_{i+2}, e_{i+3}) of m ≥ 4 points.
 std::vector<std::array<int, 4>> cyclic_tuples(int m);
+std::vector<std::array<int, 4>> tuple_set(int m, TupleSet set);  // empty for m < 4
 
 // C(π) = Σ_i d(SRD_source(T_i), SRD_target(π(T_i))) over the cyclic tuples of the first
 // `assignment.size()` source extremes; `assignment[i]` is the target extreme of source extreme i.
 double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptors& target,
                            const std::vector<int>& assignment, SrdMetric metric,
-                           Chirality chirality, bool* mirrored = nullptr);
+                           Chirality chirality, bool* mirrored = nullptr,
+                           TupleSet tuples = TupleSet::kCyclic);
 
 // How far the extreme assignment is from an isometry: Σ |d_s(e_i, e_j) − d_t(π(e_i), π(e_j))|
 // over pairs of assigned source extremes, divided by Σ d_s(e_i, e_j) (geodesics from the sparse

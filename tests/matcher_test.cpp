@@ -200,5 +200,37 @@ TEST(Matcher, CyclicTuplesFollowTheCanonicalOrder) {
   EXPECT_TRUE(cyclic_tuples(3).empty());
 }
 
+// TupleSet::kAll: every 4-subset with its three pair partitions, each histogram once.
+TEST(Matcher, AllTuplesCoverEverySubsetAndPartitionOnce) {
+  const auto all = tuple_set(5, TupleSet::kAll);
+  ASSERT_EQ(all.size(), 15u);  // C(5, 4) · 3
+  // A field is a partition of the subset into two pairs, named by the partner of its lowest
+  // point; a tuple's histogram is a pair of distinct partitions (field 1, field 2).
+  std::set<std::array<int, 4>> histograms;  // (subset's missing point, lowest, partner 1, partner 2)
+  for (const auto& t : all) {
+    auto partner_of_lowest = [](int a, int b, int c, int d) {
+      const int low = std::min({a, b, c, d});
+      return low == a ? b : low == b ? a : low == c ? d : c;
+    };
+    const int p1 = partner_of_lowest(t[0], t[1], t[2], t[3]), p2 = partner_of_lowest(t[0], t[2], t[1], t[3]);
+    EXPECT_NE(p1, p2);
+    const int missing = 10 - (t[0] + t[1] + t[2] + t[3]);
+    histograms.insert({missing, std::min({t[0], t[1], t[2], t[3]}), std::min(p1, p2), std::max(p1, p2)});
+  }
+  EXPECT_EQ(histograms.size(), 15u);  // each (subset, partition pair) once
+  EXPECT_EQ(tuple_set(5, TupleSet::kCyclic), cyclic_tuples(5));
+  EXPECT_TRUE(tuple_set(3, TupleSet::kAll).empty());
+  EXPECT_EQ(parse_tuple_set("all"), TupleSet::kAll);
+  EXPECT_THROW(parse_tuple_set("some"), Error);
+  // On a re-posed copy the identity of the tips still scores below their left/right flip.
+  const Shape posed = shape(humanoid({3, bent()}));
+  MatchOptions options;
+  options.tuples = TupleSet::kAll;
+  const MatchResult r = Matcher(options).match(rest().features, posed.features);
+  for (const auto& [from, to] : landmark_map(rest(), posed, r)) EXPECT_EQ(from, to);
+  EXPECT_NEAR(srd_assignment_cost(rest().features.tuple_srds, rest().features.tuple_srds, {0, 1, 2, 3, 4},
+                                  SrdMetric::kL1, Chirality::kSame, nullptr, TupleSet::kAll), 0, 1e-12);
+}
+
 }  // namespace
 }  // namespace srd
