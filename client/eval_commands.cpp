@@ -24,6 +24,8 @@
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
+#include "core/spectrum.hpp"
+#include "core/zoomout.hpp"
 
 namespace srd::cli {
 namespace {
@@ -267,6 +269,7 @@ struct CorrespondenceArgs {
   int validate_exact = 3;  // target meshes whose first label is also solved exactly (CGAL)
   FeatureOptions features;
   std::string tuples = tuple_set_name(MatchOptions{}.tuples);
+  int zoomout = 40;  // ZoomOut's last basis size for the methods with "+zoomout"
 };
 
 constexpr double kCurveMax = 0.25, kCurveStep = 0.005;
@@ -322,9 +325,19 @@ void run_correspondence(const CorrespondenceArgs& args) {
   for (const auto& p : data.bim_pairs())
     if (std::find(class_ids.begin(), class_ids.end(), shrec_class_of_mesh(p.first)) != class_ids.end())
       pairs.push_back(p);
-  // "method[:chirality]": paper, exhaustive, paper:any, ... (chirality same by default).
+  // "method[:chirality][+zoomout]": paper, exhaustive, paper:any, paper+zoomout, ... (chirality
+  // same by default; +zoomout refines the dense map, core/zoomout.hpp).
   std::vector<std::pair<MatchMethod, Chirality>> methods;
-  for (const auto& m : args.methods) {
+  std::vector<char> refine;
+  bool any_refine = false;
+  for (std::string m : args.methods) {
+    const auto plus = m.find("+zoomout");
+    refine.push_back(plus != std::string::npos);
+    any_refine |= refine.back();
+    if (plus != std::string::npos) {
+      if (plus + 8 != m.size()) throw invalid_argument("--methods: '+zoomout' must end the method ('" + m + "')");
+      m = m.substr(0, plus);
+    }
     const auto colon = m.find(':');
     const std::string chirality = colon == std::string::npos ? "same" : m.substr(colon + 1);
     Chirality c = Chirality::kSame;
@@ -343,6 +356,8 @@ void run_correspondence(const CorrespondenceArgs& args) {
     ShapeFeatures features;
     std::vector<int> labels;     // prepared vertex per label
     Eigen::MatrixXd label_distances;  // V × labels, Steiner-graph geodesics (area 1)
+    Eigen::MatrixXd basis;            // ZoomOut: V × zoomout Laplace-Beltrami eigenvectors
+    Eigen::VectorXd mass;             // ZoomOut: the lumped mass
     double features_seconds = 0, geodesic_seconds = 0;
     double exact_mean = -1, exact_max = -1;  // Steiner vs CGAL on label 0 (validated meshes)
   };
@@ -368,6 +383,13 @@ void run_correspondence(const CorrespondenceArgs& args) {
     job.prepared = prepare_mesh(read_mesh(data.mesh_path(job.mesh)));
     for (int id : data.labels(job.mesh)) job.labels.push_back(job.prepared.to_mesh_vertex(id));
     job.features = compute_features(job.prepared, args.features);
+    if (any_refine) {
+      const SparseMatrix L = cotangent_laplacian(job.prepared.mesh), M = mass_matrix(job.prepared.mesh);
+      SpectrumOptions spectrum;
+      spectrum.num_eigenpairs = args.zoomout;
+      job.basis = laplacian_spectrum(L, M, spectrum).eigenvectors;
+      job.mass = M.diagonal();
+    }
     job.features_seconds = seconds_since(t0);
     if (job.is_target) {
       t0 = Clock::now();
@@ -415,7 +437,8 @@ void run_correspondence(const CorrespondenceArgs& args) {
     options.tuples = parse_tuple_set(args.tuples);
     options.dense = true;
     const auto t0 = Clock::now();
-    const MatchResult r = Matcher(options).match(a.features, b.features);
+    MatchResult r = Matcher(options).match(a.features, b.features);
+    if (refine[task.method]) r.dense = zoomout_refine(a.basis, a.mass, b.basis, std::move(r.dense), {.k_end = args.zoomout});
     PairOutcome& o = task.outcome;
     o.source = s;
     o.target = t;
@@ -554,12 +577,15 @@ void add_eval_commands(CLI::App& app) {
   corr->add_option("--classes", c_args->classes, "BIM classes")->delimiter(',')
       ->check(CLI::IsMember(names))->capture_default_str();
   corr->add_option("--methods", c_args->methods,
-                   "paper, exhaustive, each optionally :same, :mirror or :any (the matcher's chirality; default same)")
+                   "paper, exhaustive, each optionally :same, :mirror or :any (the matcher's chirality; "
+                   "default same), then optionally +zoomout (ZoomOut refinement of the dense map)")
       ->delimiter(',')->capture_default_str();
   corr->add_flag("--soft-bins,!--hard-bins", c_args->features.srd.soft_bins,
                  "SRD binning of the features: bilinear and circular, or hard")->capture_default_str();
   corr->add_option("--max-extreme-points", c_args->features.sampling.max_extreme_points,
                    "at most this many extreme points per shape (highest HKS first)")->capture_default_str();
+  corr->add_option("--zoomout", c_args->zoomout,
+                   "ZoomOut's last basis size for the methods with +zoomout")->check(CLI::Range(4, 200))->capture_default_str();
   corr->add_option("--tuples", c_args->tuples, "tuples of the matcher's SRD cost: cyclic (the paper's) or all")
       ->check(CLI::IsMember({"cyclic", "all"}))->capture_default_str();
   corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")

@@ -23,9 +23,13 @@ classes=human,hand,armadillo
 echo "== srd eval permutation" >&2
 /usr/bin/time -f "%e s wall" -o "$out/permutation.time" \
   $srd eval permutation --data "$data" --out "$out/permutation.json" --table "$out/permutation.md"
+echo "== srd eval permutation --binning soft (the binning study)" >&2
+/usr/bin/time -f "%e s wall" -o "$out/permutation_soft.time" \
+  $srd eval permutation --data "$data" --binning soft --metrics l1,chi2 --out "$out/permutation_soft.json" \
+  --table "$out/permutation_soft.md"
 echo "== srd eval correspondence ($classes)" >&2
 /usr/bin/time -f "%e s wall" -o "$out/correspondence.time" \
-  $srd eval correspondence --data "$data" --classes "$classes" --methods paper,exhaustive,paper:any,exhaustive:any --out "$out/correspondence.json" \
+  $srd eval correspondence --data "$data" --classes "$classes" --methods paper,exhaustive,paper+zoomout,exhaustive+zoomout,paper:any,exhaustive:any --out "$out/correspondence.json" \
   --table "$out/correspondence.md"
 
 /usr/bin/python3 docs/results_report.py "$out" > docs/results.md

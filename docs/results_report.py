@@ -46,7 +46,9 @@ for cls in perm["classes"]:
                "SRD > ICD, GDD", s > i and s > d)
 for cls in ("human", "armadillo"):
     if cls in corr["classes"]:
-        for method in ("paper", "exhaustive"):
+        for method in ("paper", "exhaustive", "paper+zoomout", "exhaustive+zoomout"):
+            if method not in corr["classes"][cls]:
+                continue
             v = corr["classes"][cls][method]["within_0.25"]
             target(f"KLF11: {cls} within 0.25, {method}", f"{v:.3f}", "≥ 0.95 (BIM "
                    f"{corr['classes'][cls]['bim']['within_0.25']:.3f})", v >= 0.95)
@@ -77,6 +79,13 @@ metric), chirality same; `srd_mirror` compares with the target's mirrored SRDs (
 Hands are split by the handedness test of `core/evaluation.hpp` (`hand_handedness`).
 
 {read('permutation.md')}
+
+### Binning study: the same test with soft bins (`SrdOptions::soft_bins`, `--binning soft`)
+
+Each face's area split bilinearly between the bins whose centres bracket its (θ1, θ2), circularly
+across ±π; hard binning (above, the default) puts θ = π − ε and −π + ε in opposite corners.
+
+{read('permutation_soft.md').split('Parameter study')[-1].split(chr(10), 1)[-1].strip() if os.path.exists(os.path.join(out, 'permutation_soft.md')) else '(not run)'}
 
 ## KLF11 correspondence on the BIM pairs (the paper's Figure 7)
 

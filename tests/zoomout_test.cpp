@@ -1,0 +1,101 @@
+// ZoomOut refinement of a dense map (core/zoomout.hpp) on the generated humanoid, whose poses
+// share vertex ids, so the true map is the identity.
+#include <algorithm>
+#include <cstdio>
+#include <numeric>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/error.hpp"
+#include "core/features.hpp"
+#include "core/laplacian.hpp"
+#include "core/matcher.hpp"
+#include "core/mesh_check.hpp"
+#include "core/shapes.hpp"
+#include "core/spectrum.hpp"
+#include "core/zoomout.hpp"
+
+namespace srd {
+namespace {
+
+struct Basis {
+  PreparedMesh prepared;
+  Eigen::MatrixXd phi;
+  Eigen::VectorXd mass;
+};
+
+Basis basis_of(const Mesh& mesh, int k) {
+  Basis b{prepare_mesh(mesh), {}, {}};
+  const SparseMatrix L = cotangent_laplacian(b.prepared.mesh), M = mass_matrix(b.prepared.mesh);
+  SpectrumOptions options;
+  options.num_eigenpairs = k;
+  b.phi = laplacian_spectrum(L, M, options).eigenvectors;
+  b.mass = M.diagonal();
+  return b;
+}
+
+// Median and mean Euclidean distance on the target between each vertex's image and itself.
+std::pair<double, double> errors(const Basis& target, const std::vector<int>& map) {
+  std::vector<double> e;
+  for (int v = 0; v < static_cast<int>(map.size()); ++v)
+    e.push_back((target.prepared.mesh.vertices.row(map[v]) - target.prepared.mesh.vertices.row(v)).norm());
+  const double mean = std::accumulate(e.begin(), e.end(), 0.0) / e.size();
+  std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
+  return {e[e.size() / 2], mean};
+}
+
+HumanoidPose bent() {
+  HumanoidPose p;
+  p.left_shoulder = 0.5, p.right_shoulder = -0.3, p.left_elbow = 0.7, p.right_elbow = 0.4;
+  p.left_hip = 0.4, p.right_hip = -0.3, p.left_knee = 0.6, p.right_knee = 0.3, p.neck = 0.2;
+  return p;
+}
+
+TEST(ZoomOut, RefinesTheMatchersDenseMapOfAReposedCopy) {
+  const Mesh rest = humanoid({.subdivisions = 2, .pose = {}}).mesh;
+  const Mesh posed = humanoid({.subdivisions = 2, .pose = bent()}).mesh;
+  const Basis a = basis_of(rest, 40), b = basis_of(posed, 40);
+  const MatchResult r = Matcher(MatchOptions{.dense = true})
+                            .match(compute_features(a.prepared), compute_features(b.prepared));
+  const auto [median0, mean0] = errors(b, r.dense);
+  const std::vector<int> refined = zoomout_refine(a.phi, a.mass, b.phi, r.dense);
+  const auto [median1, mean1] = errors(b, refined);
+  const std::vector<int> all = zoomout_refine(a.phi, a.mass, b.phi, r.dense, {.samples = 0});
+  const auto [median2, mean2] = errors(b, all);
+  std::printf("dense map error median / mean: matcher %.4f / %.4f, ZoomOut %.4f / %.4f, "
+              "ZoomOut on every vertex %.4f / %.4f\n", median0, mean0, median1, mean1, median2, mean2);
+  EXPECT_LT(median1, 0.6 * median0);  // measured: 0.0232 / 0.0252 -> 0.0000 / 0.0137
+  EXPECT_LT(mean1, 0.8 * mean0);
+  EXPECT_LT(median2, 0.6 * median0);
+}
+
+TEST(ZoomOut, KeepsTheIdentityOfAShapeWithItself) {
+  const Basis a = basis_of(humanoid({.subdivisions = 2, .pose = bent()}).mesh, 30);
+  std::vector<int> identity(a.phi.rows());
+  std::iota(identity.begin(), identity.end(), 0);
+  // Every vertex: C_k = ΦᵀMΦ = I exactly, so the identity is a fixed point.
+  const std::vector<int> out = zoomout_refine(a.phi, a.mass, a.phi, identity, {.k_end = 30, .samples = 0});
+  int fixed = 0;
+  for (size_t v = 0; v < out.size(); ++v) fixed += out[v] == static_cast<int>(v);
+  EXPECT_GT(fixed, static_cast<int>(0.99 * out.size()));
+  // Sampled (the default), C_k is a quadrature of ΦᵀMΦ over 2,000 of 3,581 vertices: near I,
+  // so vertices move to near neighbours at most.
+  const auto [median, mean] = errors(a, zoomout_refine(a.phi, a.mass, a.phi, identity, {.k_end = 30}));
+  std::printf("identity through sampled ZoomOut: median %.4f, mean %.4f\n", median, mean);
+  EXPECT_EQ(median, 0.0);  // measured: median 0, mean 0.0116 (area-1 units)
+  EXPECT_LT(mean, 0.02);
+}
+
+TEST(ZoomOut, RefusesBadSizes) {
+  const Basis a = basis_of(icosphere(2), 20);
+  std::vector<int> identity(a.phi.rows());
+  std::iota(identity.begin(), identity.end(), 0);
+  EXPECT_THROW(zoomout_refine(a.phi, a.mass, a.phi, identity, {.k_end = 40}), Error);  // 20 columns
+  EXPECT_THROW(zoomout_refine(a.phi, a.mass.head(3), a.phi, identity, {.k_end = 20}), Error);
+  identity[0] = static_cast<int>(a.phi.rows());
+  EXPECT_THROW(zoomout_refine(a.phi, a.mass, a.phi, identity, {.k_end = 20}), Error);
+}
+
+}  // namespace
+}  // namespace srd
