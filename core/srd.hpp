@@ -51,8 +51,8 @@ Eigen::VectorXd signed_angle_field(const FaceVectors& a, const FaceVectors& b,
 
 // bin(θ) = min(k − 1, floor((θ + π) / (2π / k))), clamped to [0, k − 1].
 int angle_bin(double theta, int bins);
-// Adds `weight` at (θ1, θ2) to the k × k histogram h (column-major Eigen or row-major storage
-// through `at`): hard binning (angle_bin) or soft (SrdOptions::soft_bins).
+// Adds `weight` at (θ1, θ2) to the k × k histogram h (row = θ1's bin): into one bin
+// (angle_bin), or soft, split over the four bins around it (SrdOptions::soft_bins).
 void add_to_histogram(Eigen::MatrixXd& h, double theta1, double theta2, double weight, bool soft);
 int n_choose_4(int n);
 
