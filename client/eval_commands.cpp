@@ -582,6 +582,8 @@ void add_eval_commands(CLI::App& app) {
       ->delimiter(',')->capture_default_str();
   corr->add_flag("--soft-bins,!--hard-bins", c_args->features.srd.soft_bins,
                  "SRD binning of the features: bilinear and circular, or hard")->capture_default_str();
+  corr->add_option("--hks-time", c_args->features.hks_time_factor,
+                   "HKS time of the extreme points, in units of 1/lambda_1")->capture_default_str();
   corr->add_option("--max-extreme-points", c_args->features.sampling.max_extreme_points,
                    "at most this many extreme points per shape (highest HKS first)")->capture_default_str();
   corr->add_option("--zoomout", c_args->zoomout,
