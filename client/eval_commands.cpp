@@ -24,8 +24,6 @@
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
-#include "core/spectrum.hpp"
-#include "core/zoomout.hpp"
 
 namespace srd::cli {
 namespace {
@@ -346,6 +344,8 @@ void run_correspondence(const CorrespondenceArgs& args) {
     else if (chirality != "same") throw invalid_argument("unknown chirality in --methods '" + m + "' (same, mirror, any)");
     methods.emplace_back(parse_match_method(m.substr(0, colon)), c);
   }
+  FeatureOptions feature_options = args.features;  // with ZoomOut's basis when a method refines
+  if (any_refine) feature_options.dense_basis = args.zoomout;
 
   // Per mesh once, in parallel: the prepared mesh, its features (dense data on), and for
   // targets the evaluation distances from every labelled vertex.
@@ -356,8 +356,6 @@ void run_correspondence(const CorrespondenceArgs& args) {
     ShapeFeatures features;
     std::vector<int> labels;     // prepared vertex per label
     Eigen::MatrixXd label_distances;  // V × labels, Steiner-graph geodesics (area 1)
-    Eigen::MatrixXd basis;            // ZoomOut: V × zoomout Laplace-Beltrami eigenvectors
-    Eigen::VectorXd mass;             // ZoomOut: the lumped mass
     double features_seconds = 0, geodesic_seconds = 0;
     double exact_mean = -1, exact_max = -1;  // Steiner vs CGAL on label 0 (validated meshes)
   };
@@ -382,14 +380,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
     auto t0 = Clock::now();
     job.prepared = prepare_mesh(read_mesh(data.mesh_path(job.mesh)));
     for (int id : data.labels(job.mesh)) job.labels.push_back(job.prepared.to_mesh_vertex(id));
-    job.features = compute_features(job.prepared, args.features);
-    if (any_refine) {
-      const SparseMatrix L = cotangent_laplacian(job.prepared.mesh), M = mass_matrix(job.prepared.mesh);
-      SpectrumOptions spectrum;
-      spectrum.num_eigenpairs = args.zoomout;
-      job.basis = laplacian_spectrum(L, M, spectrum).eigenvectors;
-      job.mass = M.diagonal();
-    }
+    job.features = compute_features(job.prepared, feature_options);
     job.features_seconds = seconds_since(t0);
     if (job.is_target) {
       t0 = Clock::now();
@@ -437,8 +428,8 @@ void run_correspondence(const CorrespondenceArgs& args) {
     options.tuples = parse_tuple_set(args.tuples);
     options.dense = true;
     const auto t0 = Clock::now();
-    MatchResult r = Matcher(options).match(a.features, b.features);
-    if (refine[task.method]) r.dense = zoomout_refine(a.basis, a.mass, b.basis, std::move(r.dense), {.k_end = args.zoomout});
+    options.zoomout = refine[task.method];  // the basis is in the features when any method refines
+    const MatchResult r = Matcher(options).match(a.features, b.features);
     PairOutcome& o = task.outcome;
     o.source = s;
     o.target = t;

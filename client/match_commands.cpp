@@ -134,11 +134,13 @@ void add_feature_options(CLI::App* cmd, FeatureOptions& o) {
   cmd->add_option("--eigenpairs", o.spectrum.num_eigenpairs, "Laplace-Beltrami eigenpairs for the HKS")->capture_default_str();
   cmd->add_option("--hks-time", o.hks_time_factor, "HKS time in units of 1/lambda_1")->capture_default_str();
   cmd->add_option("--sparse-points", o.sampling.target_sparse_points, "about this many sparse points")->capture_default_str();
+  cmd->add_option("--dense-basis", o.dense_basis,
+                  "keep this many eigenvectors for the ZoomOut refinement of dense maps (0: none)")->capture_default_str();
 }
 
 struct MatchArgs {
   std::string source, target, method = "paper", out, ply_out, metric = "l1", chirality = "same", server;
-  bool dense = false, one_to_one = false;
+  bool dense = false, one_to_one = false, zoomout = true;
   FeatureOptions features;
 };
 
@@ -161,6 +163,7 @@ void run_match(const MatchArgs& args) {
   options.chirality = parse_chirality(args.chirality);
   options.dense = args.dense;
   options.one_to_one_sparse = args.one_to_one;
+  options.zoomout = args.zoomout;
   const FeatureOptions& feature_options = args.features;
   FileFeatures a, b;
   // The two shapes' pipelines are independent: one task each (DESIGN §6).
@@ -230,6 +233,8 @@ void add_match_commands(CLI::App& app) {
       ->check(CLI::IsMember({"same", "mirror", "any"}))->capture_default_str();
   add_feature_options(match, args->features);
   match->add_flag("--one-to-one", args->one_to_one, "one-to-one sparse matching (Hungarian)");
+  match->add_flag("!--no-zoomout", args->zoomout,
+                  "do not refine the dense map by ZoomOut (it is refined when both features carry --dense-basis)");
   match->add_option("--out", args->out, "write the JSON here instead of stdout");
   match->add_option("--ply-out", args->ply_out, "write PREFIXsource.ply and PREFIXtarget.ply coloured by correspondence");
   match->callback([args] { run_match(*args); });

@@ -1,5 +1,6 @@
 #include "core/features.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <memory>
 
@@ -14,7 +15,7 @@ namespace srd {
 FeatureParameters feature_parameters(const FeatureOptions& o) {
   return {o.srd.bins,         o.srd.gradient_threshold,         o.hks_time_factor,
           o.spectrum.num_eigenpairs, o.sampling.target_sparse_points, o.sampling.max_extreme_points,
-          o.embedding.dimensions, o.srd.soft_bins};
+          o.embedding.dimensions, o.srd.soft_bins, o.dense_data ? o.dense_basis : 0};
 }
 
 namespace {
@@ -39,6 +40,8 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   validate(options.srd);
   if (!(options.hks_time_factor > 0))
     throw invalid_argument("HKS time factor must be positive");
+  if (options.dense_basis != 0 && (options.dense_basis < 8 || options.dense_basis > 200))
+    throw invalid_argument("dense_basis must be 0 or in [8, 200], got " + std::to_string(options.dense_basis));
   const Mesh& mesh = prepared.mesh;
   ShapeFeatures out;
   out.parameters = feature_parameters(options);
@@ -56,7 +59,17 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   const SparseMatrix M = mass_matrix(mesh);
   timer.stage("operators");
 
-  const Spectrum spectrum = laplacian_spectrum(L, M, options.spectrum);
+  const int basis = options.dense_data ? options.dense_basis : 0;
+  SpectrumOptions spectrum_options = options.spectrum;
+  spectrum_options.num_eigenpairs = std::max(spectrum_options.num_eigenpairs, basis);
+  Spectrum spectrum = laplacian_spectrum(L, M, spectrum_options);
+  if (basis > 0) {
+    out.dense_basis = spectrum.eigenvectors.leftCols(basis).cast<float>();
+    out.vertex_mass = M.diagonal().cast<float>();
+  }
+  const int k = options.spectrum.num_eigenpairs;  // the HKS's pairs, whatever the basis
+  spectrum.eigenvalues.conservativeResize(k);
+  spectrum.eigenvectors.conservativeResize(Eigen::NoChange, k);
   out.eigenvalues = spectrum.eigenvalues;
   timer.stage("spectrum");
   out.hks_time = options.hks_time_factor / spectrum.eigenvalues[1];

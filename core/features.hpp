@@ -35,6 +35,12 @@ struct FeatureOptions {
   SrdOptions srd;
   // Keep each vertex's geodesic distances to the sparse points (float), for the dense map.
   bool dense_data = true;
+  // With dense data: also keep this many Laplace-Beltrami eigenvectors (float) and the lumped
+  // mass, so the matcher can refine its dense map by ZoomOut (core/zoomout.hpp); 0: none. The
+  // spectrum is then computed with max(spectrum.num_eigenpairs, dense_basis) pairs (the HKS and
+  // `eigenvalues` still use the first num_eigenpairs, so the other features do not change).
+  // Off by default: 40 pairs roughly double the eigensolve (docs/results_notes.md, ZoomOut).
+  int dense_basis = 0;
 };
 
 // The parameters that make two shapes' features comparable (the service refuses to mix others).
@@ -47,6 +53,7 @@ struct FeatureParameters {
   int max_extreme_points = 0;
   int embedding_dimensions = 0;
   bool soft_bins = false;
+  int dense_basis = 0;
   bool operator==(const FeatureParameters&) const = default;
 };
 FeatureParameters feature_parameters(const FeatureOptions& options);
@@ -84,6 +91,10 @@ struct ShapeFeatures {
   // For the dense map: V × n geodesic distances from every prepared vertex to each sparse
   // point; empty when FeatureOptions::dense_data is false.
   Eigen::MatrixXf vertex_sparse_distances;
+  // For ZoomOut (FeatureOptions::dense_basis): V × b M-orthonormal eigenvectors, ascending, and
+  // the lumped mass per vertex; empty when not asked.
+  Eigen::MatrixXf dense_basis;
+  Eigen::VectorXf vertex_mass;
 
   std::vector<std::string> warnings;           // from the mesh checks and the pipeline
   std::map<std::string, double> timings_ms;    // per stage

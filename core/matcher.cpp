@@ -7,6 +7,8 @@
 #include <numeric>
 
 #include <nanoflann.hpp>
+
+#include "core/zoomout.hpp"
 #include <tbb/parallel_for.h>
 
 #include "core/assignment.hpp"
@@ -363,6 +365,15 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
     const auto t2 = Clock::now();
     result.dense = dense_map(source, target, sparse_positions, options_.dense_landmarks);
     result.timings_ms["dense_map"] = ms_since(t2);
+    const int basis = static_cast<int>(std::min(source.dense_basis.cols(), target.dense_basis.cols()));
+    if (options_.zoomout && basis >= 8) {
+      const auto t3 = Clock::now();
+      ZoomOutOptions zoomout;
+      zoomout.k_end = basis;
+      result.dense = zoomout_refine(source.dense_basis.cast<double>(), source.vertex_mass.cast<double>(),
+                                    target.dense_basis.cast<double>(), std::move(result.dense), zoomout);
+      result.timings_ms["zoomout"] = ms_since(t3);
+    }
   }
   result.timings_ms["total"] = ms_since(start);
   return result;

@@ -52,6 +52,9 @@ struct MatchOptions {
   bool one_to_one_sparse = false;  // Hungarian instead of nearest neighbour for the sparse map
   bool dense = false;
   int dense_landmarks = 24;        // landmark geodesic coordinates of the dense map
+  // Refine the dense map by ZoomOut (core/zoomout.hpp) up to the smaller of the two features'
+  // dense_basis sizes, when both carry one (FeatureOptions::dense_basis).
+  bool zoomout = true;
   int max_exhaustive_points = 8;
 };
 

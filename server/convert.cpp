@@ -53,12 +53,14 @@ v1::FeatureParameters to_proto(const FeatureParameters& p) {
   out.set_max_extreme_points(p.max_extreme_points);
   out.set_embedding_dimensions(p.embedding_dimensions);
   out.set_soft_bins(p.soft_bins);
+  out.set_dense_basis(p.dense_basis);
   return out;
 }
 
 FeatureParameters from_proto(const v1::FeatureParameters& p) {
   return {p.bins(), p.gradient_threshold(), p.hks_time_factor(), p.num_eigenpairs(),
-          p.target_sparse_points(), p.max_extreme_points(), p.embedding_dimensions(), p.soft_bins()};
+          p.target_sparse_points(), p.max_extreme_points(), p.embedding_dimensions(), p.soft_bins(),
+          p.dense_basis()};
 }
 
 v1::ShapeFeatures to_proto(const ShapeFeatures& f) {
@@ -138,6 +140,9 @@ v1::DenseData dense_to_proto(const ShapeFeatures& f, const Mesh& prepared) {
   out.set_rows(static_cast<int>(f.vertex_sparse_distances.rows()));
   out.set_cols(static_cast<int>(f.vertex_sparse_distances.cols()));
   put_row_major(f.vertex_sparse_distances, out.mutable_vertex_sparse_distances());
+  out.set_basis_cols(static_cast<int>(f.dense_basis.cols()));
+  put_row_major(f.dense_basis, out.mutable_dense_basis());
+  for (Eigen::Index i = 0; i < f.vertex_mass.size(); ++i) out.add_vertex_mass(f.vertex_mass[i]);
   return out;
 }
 
@@ -149,6 +154,12 @@ void attach_dense(const v1::DenseData& dense, ShapeFeatures& f) {
   f.vertex_sparse_distances =
       get_row_major<Eigen::MatrixXf>(dense.vertex_sparse_distances(), dense.rows(), dense.cols(),
                                      "vertex_sparse_distances");
+  if (dense.basis_cols() == 0) return;
+  if (dense.vertex_mass_size() != dense.rows())
+    throw Error(ErrorKind::kInternal, "stored dense data: " + std::to_string(dense.vertex_mass_size()) +
+                                          " vertex masses for " + std::to_string(dense.rows()) + " vertices");
+  f.dense_basis = get_row_major<Eigen::MatrixXf>(dense.dense_basis(), dense.rows(), dense.basis_cols(), "dense_basis");
+  f.vertex_mass = Eigen::Map<const Eigen::VectorXf>(dense.vertex_mass().data(), dense.vertex_mass_size());
 }
 
 Mesh decode_mesh(const v1::Mesh& mesh, int max_vertices, const std::string& name) {

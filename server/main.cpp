@@ -25,6 +25,8 @@ int main(int argc, char** argv) {
   app.add_option("--distortion-weight", options.distortion_weight,
                  "Retrieve's default weight of the extreme distortion beside the SRD cost")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--dense-basis", options.features.dense_basis,
+                 "eigenvectors kept per shape for the ZoomOut refinement of dense maps (0: none)")->capture_default_str();
   app.add_flag("--soft-bins,!--hard-bins", options.features.srd.soft_bins,
                "SRD binning: bilinear and circular across +-pi, or hard bins")->capture_default_str();
   app.add_option("--sparse-points", options.features.sampling.target_sparse_points, "about this many sparse points")

@@ -228,6 +228,8 @@ class ShapeService {
     store_.put(record, dense_to_proto(features, prepared.mesh));
     for (const auto& w : features.warnings) response.add_warnings(w);
     features.vertex_sparse_distances.resize(0, 0);  // the index keeps no dense data
+    features.dense_basis.resize(0, 0);
+    features.vertex_mass.resize(0);
     EntryPtr entry = make_entry(s, std::move(features));
     *response.mutable_summary() = entry->summary;
     std::unique_lock lock(mutex_);

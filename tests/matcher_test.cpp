@@ -185,6 +185,36 @@ TEST(Matcher, DenseMapOfAReposedCopyLandsNearTheSameVertex) {
   EXPECT_LT(median, 0.05);
 }
 
+// FeatureOptions::dense_basis: the features carry a ZoomOut basis, nothing else changes, and
+// the matcher's dense map of a re-posed copy gets closer to the identity.
+TEST(Matcher, DenseBasisRefinesTheDenseMapByZoomOut) {
+  FeatureOptions with_basis;
+  with_basis.dense_basis = 40;
+  const PreparedMesh a = prepare_mesh(humanoid({.subdivisions = 2, .pose = {}}).mesh);
+  const PreparedMesh b = prepare_mesh(humanoid({.subdivisions = 2, .pose = bent()}).mesh);
+  const ShapeFeatures fa = compute_features(a, with_basis), fb = compute_features(b, with_basis);
+  const ShapeFeatures plain = compute_features(a);
+  ASSERT_EQ(fa.dense_basis.cols(), 40);
+  EXPECT_EQ(fa.vertex_mass.size(), fa.num_vertices);
+  EXPECT_EQ(fa.extreme, plain.extreme);
+  EXPECT_EQ(fa.sparse, plain.sparse);
+  EXPECT_EQ(fa.eigenvalues.size(), plain.eigenvalues.size());
+  EXPECT_LT((fa.eigenvalues - plain.eigenvalues).cwiseAbs().maxCoeff(), 1e-6 * plain.eigenvalues.maxCoeff());
+  auto mean_error = [&](const std::vector<int>& map) {
+    double sum = 0;
+    for (int v = 0; v < static_cast<int>(map.size()); ++v)
+      sum += (b.mesh.vertices.row(map[v]) - b.mesh.vertices.row(v)).norm();
+    return sum / static_cast<double>(map.size());
+  };
+  const MatchResult refined = Matcher(MatchOptions{.dense = true}).match(fa, fb);
+  const MatchResult raw = Matcher(MatchOptions{.dense = true, .zoomout = false}).match(fa, fb);
+  EXPECT_TRUE(refined.timings_ms.count("zoomout"));
+  EXPECT_FALSE(raw.timings_ms.count("zoomout"));
+  std::printf("dense map mean error: %.4f, with ZoomOut %.4f\n", mean_error(raw.dense), mean_error(refined.dense));
+  EXPECT_LT(mean_error(refined.dense), 0.8 * mean_error(raw.dense));
+  EXPECT_THROW(compute_features(a, {.dense_basis = 3}), Error);
+}
+
 TEST(Matcher, RefusesFeaturesOfDifferentParameters) {
   FeatureOptions other;
   other.srd.bins = 8;

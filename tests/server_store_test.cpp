@@ -16,9 +16,12 @@ namespace {
 
 TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   test::TempDir dir;
-  const FeatureParameters parameters = feature_parameters(FeatureOptions{});
+  FeatureOptions options;
+  options.dense_basis = 12;  // the ZoomOut basis travels with the dense data
+  const FeatureParameters parameters = feature_parameters(options);
   const PreparedMesh prepared = prepare_mesh(icosphere(2));
-  const ShapeFeatures features = compute_features(prepared);
+  const ShapeFeatures features = compute_features(prepared, options);
+  ASSERT_EQ(features.dense_basis.cols(), 12);
   v1::ShapeRecord record;
   record.mutable_summary()->set_id("s");
   *record.mutable_features() = server::to_proto(features);
@@ -42,6 +45,9 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   EXPECT_EQ(back.tuple_srds.histograms(), features.tuple_srds.histograms());
   EXPECT_EQ((back.embedding - features.embedding).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((back.vertex_sparse_distances - features.vertex_sparse_distances).cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_EQ(back.dense_basis, features.dense_basis);
+  EXPECT_EQ(back.vertex_mass, features.vertex_mass);
+  EXPECT_EQ(back.parameters.dense_basis, 12);
   EXPECT_TRUE(store.remove("s"));
   EXPECT_FALSE(store.remove("s"));
   EXPECT_TRUE(store.feature_ids().empty());
