@@ -212,7 +212,9 @@ TEST(Matcher, DenseBasisRefinesTheDenseMapByZoomOut) {
   EXPECT_FALSE(raw.timings_ms.count("zoomout"));
   std::printf("dense map mean error: %.4f, with ZoomOut %.4f\n", mean_error(raw.dense), mean_error(refined.dense));
   EXPECT_LT(mean_error(refined.dense), 0.8 * mean_error(raw.dense));
-  EXPECT_THROW(compute_features(a, {.dense_basis = 3}), Error);
+  FeatureOptions too_small;
+  too_small.dense_basis = 3;
+  EXPECT_THROW(compute_features(a, too_small), Error);
 }
 
 TEST(Matcher, RefusesFeaturesOfDifferentParameters) {
