@@ -2,8 +2,7 @@
 // The srd subcommands. Each registers itself on the CLI11 app; the action it sets runs after
 // parsing and throws srd::Error on bad input (main maps it to an exit code once).
 
-#include <string>
-
+#include <cstdio>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -18,6 +17,10 @@ struct LoadedMesh {
   double load_ms = 0, prepare_ms = 0;
 };
 LoadedMesh load_mesh_file(const std::string& path);
+
+// `text` into the file `path`, or onto `otherwise` when path is empty; throws
+// kInvalidArgument when the file cannot be written.
+void write_text(const std::string& path, const std::string& text, std::FILE* otherwise);
 
 void add_offline_commands(CLI::App& app);  // info, descriptor, fields, generate
 void add_match_commands(CLI::App& app);    // features, match (offline, or --server with ids)

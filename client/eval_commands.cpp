@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -241,19 +240,8 @@ void run_permutation(const PermutationArgs& args) {
       table += "\n";
     }
   std::fprintf(stderr, "permutation test: %.1f s\n", out["seconds"].get<double>());
-  if (!args.table.empty()) {
-    std::ofstream file(args.table);
-    if (!(file << table)) throw invalid_argument("cannot write " + args.table);
-  } else {
-    std::fprintf(stderr, "%s", table.c_str());
-  }
-  const std::string text = out.dump(2);
-  if (!args.out.empty()) {
-    std::ofstream file(args.out);
-    if (!(file << text << "\n")) throw invalid_argument("cannot write " + args.out);
-  } else {
-    std::printf("%s\n", text.c_str());
-  }
+  write_text(args.table, table, stderr);
+  write_text(args.out, out.dump(2) + "\n", stdout);
 }
 
 // ---- The KLF11 correspondence protocol (DESIGN §5) ----
@@ -519,19 +507,8 @@ void run_correspondence(const CorrespondenceArgs& args) {
     table += line;
   }
   std::fprintf(stderr, "correspondence: %.1f s\n", out["seconds"].get<double>());
-  if (!args.table.empty()) {
-    std::ofstream file(args.table);
-    if (!(file << table)) throw invalid_argument("cannot write " + args.table);
-  } else {
-    std::fprintf(stderr, "%s", table.c_str());
-  }
-  const std::string text = out.dump(1);
-  if (!args.out.empty()) {
-    std::ofstream file(args.out);
-    if (!(file << text << "\n")) throw invalid_argument("cannot write " + args.out);
-  } else {
-    std::printf("%s\n", text.c_str());
-  }
+  write_text(args.table, table, stderr);
+  write_text(args.out, out.dump(1) + "\n", stdout);
 }
 
 }  // namespace

@@ -3,7 +3,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <memory>
 #include <string>
 #include <vector>
@@ -198,13 +197,8 @@ void run_match(const MatchArgs& args) {
   out["timings_ms"] = {{"source_features", timings_json(a.features.timings_ms)},
                        {"target_features", timings_json(b.features.timings_ms)},
                        {"match", timings_json(r.timings_ms)}};
-  const std::string text = out.dump(args.out.empty() ? 2 : -1);
-  if (!args.out.empty()) {
-    std::ofstream file(args.out);
-    if (!(file << text << "\n")) throw invalid_argument("cannot write " + args.out);
-  }
   if (!args.ply_out.empty()) write_correspondence_plys(args.ply_out, a, b, r);
-  if (args.out.empty()) std::printf("%s\n", text.c_str());
+  write_text(args.out, out.dump(args.out.empty() ? 2 : -1) + "\n", stdout);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <numbers>
 #include <string>
@@ -265,6 +266,15 @@ LoadedMesh load_mesh_file(const std::string& path) {
   out.prepared = prepare_mesh(input);
   out.prepare_ms = ms_since(start);
   return out;
+}
+
+void write_text(const std::string& path, const std::string& text, std::FILE* otherwise) {
+  if (path.empty()) {
+    std::fputs(text.c_str(), otherwise);
+    return;
+  }
+  std::ofstream file(path);
+  if (!(file << text)) throw invalid_argument("cannot write " + path);
 }
 
 void add_offline_commands(CLI::App& app) {

@@ -9,7 +9,6 @@
 #include <optional>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <memory>
 #include <set>
@@ -432,13 +431,7 @@ void run_remote_match(const std::string& server, const std::string& source, cons
   out["mirrored"] = r.mirrored();
   out["warnings"] = std::vector<std::string>(r.warnings().begin(), r.warnings().end());
   out["match_ms"] = r.match_ms();
-  const std::string text = out.dump(out_path.empty() ? 2 : -1);
-  if (!out_path.empty()) {
-    std::ofstream file(out_path);
-    if (!(file << text << "\n")) throw invalid_argument("cannot write " + out_path);
-  } else {
-    std::printf("%s\n", text.c_str());
-  }
+  write_text(out_path, out.dump(out_path.empty() ? 2 : -1) + "\n", stdout);
 }
 
 void add_service_commands(CLI::App& app) {
