@@ -30,6 +30,17 @@ Message parse(const std::string& bytes, const std::string& what) {
   return m;
 }
 
+// The message stored under `id` in `family`, or nothing when absent.
+template <class Message>
+std::optional<Message> read(rocksdb::DB& db, rocksdb::ColumnFamilyHandle* family, const std::string& id,
+                            const std::string& what) {
+  std::string value;
+  const rocksdb::Status s = db.Get({}, family, id, &value);
+  if (s.IsNotFound()) return std::nullopt;
+  check(s, "read " + what);
+  return parse<Message>(value, what);
+}
+
 }  // namespace
 
 ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& parameters) {
@@ -92,19 +103,11 @@ void ShapeStore::put(const v1::ShapeRecord& record, const v1::DenseData& dense) 
 }
 
 std::optional<v1::ShapeRecord> ShapeStore::get(const std::string& id) const {
-  std::string value;
-  const rocksdb::Status s = db_->Get({}, features_, id, &value);
-  if (s.IsNotFound()) return std::nullopt;
-  check(s, "read features of " + id);
-  return parse<v1::ShapeRecord>(value, "features of " + id);
+  return read<v1::ShapeRecord>(*db_, features_, id, "features of " + id);
 }
 
 std::optional<v1::DenseData> ShapeStore::get_dense(const std::string& id) const {
-  std::string value;
-  const rocksdb::Status s = db_->Get({}, meshes_, id, &value);
-  if (s.IsNotFound()) return std::nullopt;
-  check(s, "read mesh of " + id);
-  return parse<v1::DenseData>(value, "mesh of " + id);
+  return read<v1::DenseData>(*db_, meshes_, id, "mesh of " + id);
 }
 
 bool ShapeStore::contains(const std::string& id) const {
