@@ -25,12 +25,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 server::ServerOptions bench_options(const std::string& db, int workers) {
-  server::ServerOptions o;
-  o.db_path = db;
+  server::ServerOptions o = test::quiet_options(db);
   o.ingest_workers = workers;
   o.max_in_flight = 64;
   o.stream_window = 2 * workers;
-  o.log_requests = false;
   return o;
 }
 

@@ -39,10 +39,7 @@ CliRun srd_cli(const std::string& args) {
 
 TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   test::TempDir dir;
-  server::ServerOptions o;
-  o.db_path = dir.sub("db");
-  o.log_requests = false;
-  server::Server server(o);
+  server::Server server(test::quiet_options(dir.sub("db")));
   const std::string addr = " --server " + server.address();
 
   const std::filesystem::path meshes = dir.sub("meshes");

@@ -12,6 +12,7 @@
 
 #include "core/shapes.hpp"
 #include "server/convert.hpp"
+#include "server/server.hpp"
 #include "srd/v1/srd.grpc.pb.h"
 
 namespace srd::test {
@@ -38,6 +39,14 @@ inline v1::Mesh mesh_message(const Mesh& mesh) {
   v1::Mesh out;
   *out.mutable_triangles() = server::to_proto(mesh);
   return out;
+}
+
+// A test server's options: a store at `db`, 127.0.0.1:0, no per-request log lines.
+inline server::ServerOptions quiet_options(const std::string& db) {
+  server::ServerOptions o;
+  o.db_path = db;
+  o.log_requests = false;
+  return o;
 }
 
 inline std::unique_ptr<v1::Srd::Stub> stub_for(const std::string& address) {

@@ -15,10 +15,7 @@ using test::context;
 
 TEST(InlineQueries, MatchAndRetrieveAnInlineMeshLikeItsStoredCopy) {
   test::TempDir dir;
-  server::ServerOptions o;
-  o.db_path = dir.sub("db");
-  o.log_requests = false;
-  server::Server server(o);
+  server::Server server(test::quiet_options(dir.sub("db")));
   auto stub = test::stub_for(server.address());
   const Mesh rest = humanoid({.subdivisions = 2, .pose = {}}).mesh;
   const Mesh posed = humanoid({.subdivisions = 2, .pose = test::test_poses()[1]}).mesh;
