@@ -59,7 +59,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   const SparseMatrix M = mass_matrix(mesh);
   timer.stage("operators");
 
-  const int basis = options.dense_data ? options.dense_basis : 0;
+  const int basis = out.parameters.dense_basis;  // 0 without dense data
   SpectrumOptions spectrum_options = options.spectrum;
   spectrum_options.num_eigenpairs = std::max(spectrum_options.num_eigenpairs, basis);
   Spectrum spectrum = laplacian_spectrum(L, M, spectrum_options);

@@ -100,6 +100,13 @@ struct ShapeFeatures {
   std::map<std::string, double> timings_ms;    // per stage
 
   int num_extreme() const { return static_cast<int>(extreme.size()); }
+  // The dense data: vertex_sparse_distances, and the ZoomOut basis with its masses.
+  bool has_dense_data() const { return vertex_sparse_distances.size() > 0; }
+  void drop_dense_data() {
+    vertex_sparse_distances.resize(0, 0);
+    dense_basis.resize(0, 0);
+    vertex_mass.resize(0);
+  }
   int extreme_vertex(int i) const { return sparse[extreme[i]]; }
 };
 

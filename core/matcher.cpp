@@ -256,7 +256,7 @@ double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptor
 MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& target) const {
   if (!(source.parameters == target.parameters))
     throw invalid_argument("the two shapes' features were computed with different parameters");
-  if (options_.dense && (source.vertex_sparse_distances.size() == 0 || target.vertex_sparse_distances.size() == 0))
+  if (options_.dense && (!source.has_dense_data() || !target.has_dense_data()))
     throw invalid_argument("a dense map needs features computed with dense data");
   const auto start = Clock::now();
   MatchResult result;

@@ -219,7 +219,7 @@ class ShapeService {
     s.set_num_faces(features.num_faces);
     s.set_num_sparse(static_cast<int>(features.sparse.size()));
     s.set_num_extreme(features.num_extreme());
-    s.set_has_dense_data(features.vertex_sparse_distances.size() > 0);
+    s.set_has_dense_data(features.has_dense_data());
     s.set_ingested_unix_ms(std::chrono::duration_cast<std::chrono::milliseconds>(
                                std::chrono::system_clock::now().time_since_epoch()).count());
     s.set_features_ms(ms_since(start));
@@ -227,9 +227,7 @@ class ShapeService {
     *record.mutable_features() = to_proto(features);
     store_.put(record, dense_to_proto(features, prepared.mesh));
     for (const auto& w : features.warnings) response.add_warnings(w);
-    features.vertex_sparse_distances.resize(0, 0);  // the index keeps no dense data
-    features.dense_basis.resize(0, 0);
-    features.vertex_mass.resize(0);
+    features.drop_dense_data();  // the index keeps no dense data
     EntryPtr entry = make_entry(s, std::move(features));
     *response.mutable_summary() = entry->summary;
     std::unique_lock lock(mutex_);
