@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "core/features.hpp"
 #include "core/mesh_check.hpp"
 
 namespace srd::cli {
@@ -21,6 +22,10 @@ LoadedMesh load_mesh_file(const std::string& path);
 // `text` into the file `path`, or onto `otherwise` when path is empty; throws
 // kInvalidArgument when the file cannot be written.
 void write_text(const std::string& path, const std::string& text, std::FILE* otherwise);
+
+// The feature options a user may set (--bins, --soft-bins, --hks-time, ...): srd features, srd
+// match and srd eval correspondence, where both shapes of a match get the same.
+void add_feature_options(CLI::App* cmd, FeatureOptions& options);
 
 void add_offline_commands(CLI::App& app);  // info, descriptor, fields, generate
 void add_match_commands(CLI::App& app);    // features, match (offline, or --server with ids)

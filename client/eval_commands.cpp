@@ -548,14 +548,11 @@ void add_eval_commands(CLI::App& app) {
                    "paper, exhaustive, each optionally :same, :mirror or :any (the matcher's chirality; "
                    "default same), then optionally +zoomout (ZoomOut refinement of the dense map)")
       ->delimiter(',')->capture_default_str();
-  corr->add_flag("--soft-bins,!--hard-bins", c_args->features.srd.soft_bins,
-                 "SRD binning of the features: bilinear and circular, or hard")->capture_default_str();
-  corr->add_option("--hks-time", c_args->features.hks_time_factor,
-                   "HKS time of the extreme points, in units of 1/lambda_1")->capture_default_str();
+  add_feature_options(corr, c_args->features);
   corr->add_option("--max-extreme-points", c_args->features.sampling.max_extreme_points,
                    "at most this many extreme points per shape (highest HKS first)")->capture_default_str();
   corr->add_option("--zoomout", c_args->zoomout,
-                   "ZoomOut's last basis size for the methods with +zoomout")->check(CLI::Range(4, 200))->capture_default_str();
+                   "ZoomOut's last basis size for the methods with +zoomout")->check(CLI::Range(8, 200))->capture_default_str();
   corr->add_option("--tuples", c_args->tuples, "tuples of the matcher's SRD cost: cyclic (the paper's) or all")
       ->check(CLI::IsMember({"cyclic", "all"}))->capture_default_str();
   corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")

@@ -123,20 +123,6 @@ void write_correspondence_plys(const std::string& prefix, const FileFeatures& a,
   write_ply(prefix + "target.ply", b.prepared.mesh, pb);
 }
 
-// The feature options a user may set; both shapes of a match get the same.
-void add_feature_options(CLI::App* cmd, FeatureOptions& o) {
-  cmd->add_option("--bins", o.srd.bins, "SRD bins k per angle (even)")->capture_default_str();
-  cmd->add_flag("--soft-bins,!--hard-bins", o.srd.soft_bins,
-                "SRD binning: bilinear and circular across +-pi, or hard bins")->capture_default_str();
-  cmd->add_option("--gradient-threshold", o.srd.gradient_threshold,
-                  "leave out faces whose gradient is below this fraction of the field's median")->capture_default_str();
-  cmd->add_option("--eigenpairs", o.spectrum.num_eigenpairs, "Laplace-Beltrami eigenpairs for the HKS")->capture_default_str();
-  cmd->add_option("--hks-time", o.hks_time_factor, "HKS time in units of 1/lambda_1")->capture_default_str();
-  cmd->add_option("--sparse-points", o.sampling.target_sparse_points, "about this many sparse points")->capture_default_str();
-  cmd->add_option("--dense-basis", o.dense_basis,
-                  "keep this many eigenvectors for the ZoomOut refinement of dense maps (0: none)")->capture_default_str();
-}
-
 struct MatchArgs {
   std::string source, target, method = "paper", out, ply_out, metric = "l1", chirality = "same", server;
   bool dense = false, one_to_one = false, zoomout = true;
@@ -202,6 +188,19 @@ void run_match(const MatchArgs& args) {
 }
 
 }  // namespace
+
+void add_feature_options(CLI::App* cmd, FeatureOptions& o) {
+  cmd->add_option("--bins", o.srd.bins, "SRD bins k per angle (even)")->capture_default_str();
+  cmd->add_flag("--soft-bins,!--hard-bins", o.srd.soft_bins,
+                "SRD binning: bilinear and circular across +-pi, or hard bins")->capture_default_str();
+  cmd->add_option("--gradient-threshold", o.srd.gradient_threshold,
+                  "leave out faces whose gradient is below this fraction of the field's median")->capture_default_str();
+  cmd->add_option("--eigenpairs", o.spectrum.num_eigenpairs, "Laplace-Beltrami eigenpairs for the HKS")->capture_default_str();
+  cmd->add_option("--hks-time", o.hks_time_factor, "HKS time in units of 1/lambda_1")->capture_default_str();
+  cmd->add_option("--sparse-points", o.sampling.target_sparse_points, "about this many sparse points")->capture_default_str();
+  cmd->add_option("--dense-basis", o.dense_basis,
+                  "keep this many eigenvectors for the ZoomOut refinement of dense maps (0: none)")->capture_default_str();
+}
 
 void add_match_commands(CLI::App& app) {
   auto* features = app.add_subcommand("features", "the per-shape features a match needs (JSON)");
