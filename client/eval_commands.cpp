@@ -77,8 +77,9 @@ struct PermutationArgs {
   std::vector<int> bins = {4, 6, 8, 10};
   std::vector<std::string> metrics = {"l1", "l2", "chi2"};
   int primary_bins = 6;
-  std::string primary_metric = "l1";
+  std::string primary_metric = srd_metric_name(RankOptions{}.metric);
   std::string binning = SrdOptions{}.soft_bins ? "soft" : "hard";
+  double gradient_weight = SrdOptions{}.gradient_weight;
   std::string tuples = tuple_set_name(RankOptions{}.tuples);
   std::vector<std::string> classes = {"human", "hand", "armadillo"};
 };
@@ -109,6 +110,7 @@ void run_permutation(const PermutationArgs& args) {
   PointSetOptions options;
   options.bins = args.bins;
   options.soft_bins = args.binning == "soft";
+  options.gradient_weight = args.gradient_weight;
   std::mutex progress;
   std::atomic<int> done{0};
   tbb::parallel_for(0, static_cast<int>(jobs.size()), [&](int j) {
@@ -150,7 +152,8 @@ void run_permutation(const PermutationArgs& args) {
   for (Method& m : methods) m.options.tuples = parse_tuple_set(args.tuples);
   const std::string primary = method_key(args.primary_bins, args.primary_metric);
 
-  json out = {{"data", args.data}, {"primary_srd", primary}, {"classes", json::object()}};
+  json out = {{"data", args.data},       {"primary_srd", primary}, {"binning", args.binning},
+              {"gradient_weight", args.gradient_weight}, {"tuples", args.tuples}, {"classes", json::object()}};
   for (int c = 0; c < static_cast<int>(classes.size()); ++c) {
     std::vector<const MeshJob*> members;
     for (const auto& job : jobs)
@@ -255,6 +258,7 @@ struct CorrespondenceArgs {
   int validate_exact = 3;  // target meshes whose first label is also solved exactly (CGAL)
   FeatureOptions features;
   std::string tuples = tuple_set_name(MatchOptions{}.tuples);
+  std::string metric = srd_metric_name(MatchOptions{}.metric);
   int zoomout = 40;  // ZoomOut's last basis size for the methods with "+zoomout"
 };
 
@@ -414,6 +418,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
     options.method = methods[task.method].first;
     options.chirality = methods[task.method].second;
     options.tuples = parse_tuple_set(args.tuples);
+    options.metric = parse_srd_metric(args.metric);
     options.dense = true;
     const auto t0 = Clock::now();
     options.zoomout = refine[task.method];  // the basis is in the features when any method refines
@@ -435,7 +440,12 @@ void run_correspondence(const CorrespondenceArgs& args) {
     o.flipped = o.mean_symmetric_error < o.mean_error;
   });
 
-  json out = {{"data", args.data}, {"steiner_points_per_edge", args.steiner_points}, {"classes", json::object()}};
+  const SrdOptions& srd = args.features.srd;
+  json out = {{"data", args.data},
+              {"steiner_points_per_edge", args.steiner_points},
+              {"matcher", {{"metric", args.metric}, {"tuples", args.tuples}, {"bins", srd.bins},
+                           {"binning", srd.soft_bins ? "soft" : "hard"}, {"gradient_weight", srd.gradient_weight}}},
+              {"classes", json::object()}};
   std::string table =
       "| class | method | pairs | points | ≤ 0.10 | ≤ 0.25 | mean error | flipped pairs | median s per pair |\n"
       "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
@@ -531,6 +541,9 @@ void add_eval_commands(CLI::App& app) {
       ->check(CLI::IsMember({"cyclic", "all"}))->capture_default_str();
   perm->add_option("--binning", args->binning, "SRD histogram binning: soft (bilinear, circular) or hard")
       ->check(CLI::IsMember({"soft", "hard"}))->capture_default_str();
+  perm->add_option("--gradient-weight", args->gradient_weight,
+                   "SRD: exponent of the faces' gradient-confidence weight (0: area only, the paper's)")
+      ->check(CLI::Range(0.0, 4.0))->capture_default_str();
   perm->add_option("--classes", args->classes, "human, hand, armadillo")->delimiter(',')
       ->check(CLI::IsMember({"human", "hand", "armadillo"}))->capture_default_str();
   perm->callback([args] { run_permutation(*args); });
@@ -555,6 +568,8 @@ void add_eval_commands(CLI::App& app) {
                    "ZoomOut's last basis size for the methods with +zoomout")->check(CLI::Range(8, 200))->capture_default_str();
   corr->add_option("--tuples", c_args->tuples, "tuples of the matcher's SRD cost: cyclic (the paper's) or all")
       ->check(CLI::IsMember({"cyclic", "all"}))->capture_default_str();
+  corr->add_option("--metric", c_args->metric, "the matcher's SRD distance: l1, l2, chi2")
+      ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
   corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")
       ->capture_default_str();
   corr->add_option("--validate-exact", c_args->validate_exact,

@@ -124,7 +124,7 @@ void write_correspondence_plys(const std::string& prefix, const FileFeatures& a,
 }
 
 struct MatchArgs {
-  std::string source, target, method = "paper", out, ply_out, metric = "l1", chirality = "same", server;
+  std::string source, target, method = "paper", out, ply_out, metric = srd_metric_name(MatchOptions{}.metric), chirality = "same", server;
   bool dense = false, one_to_one = false, zoomout = true;
   FeatureOptions features;
 };
@@ -195,6 +195,9 @@ void add_feature_options(CLI::App* cmd, FeatureOptions& o) {
                 "SRD binning: bilinear and circular across +-pi, or hard bins")->capture_default_str();
   cmd->add_option("--gradient-threshold", o.srd.gradient_threshold,
                   "leave out faces whose gradient is below this fraction of the field's median")->capture_default_str();
+  cmd->add_option("--gradient-weight", o.srd.gradient_weight,
+                  "SRD: weight faces by min(|grad f| / median, 1)^this over their four gradients (0: area only)")
+      ->capture_default_str();
   cmd->add_option("--eigenpairs", o.spectrum.num_eigenpairs, "Laplace-Beltrami eigenpairs for the HKS")->capture_default_str();
   cmd->add_option("--hks-time", o.hks_time_factor, "HKS time in units of 1/lambda_1")->capture_default_str();
   cmd->add_option("--sparse-points", o.sampling.target_sparse_points, "about this many sparse points")->capture_default_str();

@@ -20,6 +20,7 @@
 #include "core/laplacian.hpp"
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
+#include "core/matcher.hpp"
 #include "core/shapes.hpp"
 #include "core/srd.hpp"
 
@@ -129,6 +130,7 @@ struct TupleArgs {
   std::vector<int> tuple;
   int bins = SrdOptions{}.bins;
   double threshold = SrdOptions{}.gradient_threshold;
+  double weight = SrdOptions{}.gradient_weight;
 };
 
 void add_tuple_options(CLI::App* cmd, TupleArgs& args) {
@@ -138,6 +140,9 @@ void add_tuple_options(CLI::App* cmd, TupleArgs& args) {
   cmd->add_option("--bins", args.bins, "histogram bins k per angle (even)")->capture_default_str();
   cmd->add_option("--gradient-threshold", args.threshold,
                   "leave out faces whose gradient is below this fraction of the field's median")
+      ->capture_default_str();
+  cmd->add_option("--gradient-weight", args.weight,
+                  "weight faces by min(|grad f| / median, 1)^this over their four gradients (0: area only)")
       ->capture_default_str();
 }
 
@@ -151,7 +156,7 @@ void run_info(const std::string& path) {
 
 void run_descriptor(const TupleArgs& args, const std::string& metric_name) {
   const SrdMetric metric = parse_srd_metric(metric_name);
-  const SrdOptions options{args.bins, args.threshold};
+  const SrdOptions options{.bins = args.bins, .gradient_threshold = args.threshold, .gradient_weight = args.weight};
   validate(options);
   const LoadedMesh loaded = load_mesh_file(args.mesh);
   const std::array<int, 4> tuple = mesh_tuple(loaded.prepared, args.tuple);
@@ -178,7 +183,7 @@ void run_descriptor(const TupleArgs& args, const std::string& metric_name) {
 }
 
 void run_fields(const TupleArgs& args, const std::string& out_path) {
-  const SrdOptions options{args.bins, args.threshold};
+  const SrdOptions options{.bins = args.bins, .gradient_threshold = args.threshold, .gradient_weight = args.weight};
   validate(options);
   const LoadedMesh loaded = load_mesh_file(args.mesh);
   const std::array<int, 4> tuple = mesh_tuple(loaded.prepared, args.tuple);
@@ -285,7 +290,7 @@ void add_offline_commands(CLI::App& app) {
 
   auto* descriptor = app.add_subcommand("descriptor", "the SRD of one 4-tuple of vertices (JSON)");
   auto d_args = std::make_shared<TupleArgs>();
-  auto metric = std::make_shared<std::string>("l1");
+  auto metric = std::make_shared<std::string>(srd_metric_name(MatchOptions{}.metric));
   add_tuple_options(descriptor, *d_args);
   descriptor->add_option("--metric", *metric, "distance for distance_to_mirror: l1, l2, chi2")
       ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();

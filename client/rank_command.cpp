@@ -20,7 +20,7 @@ namespace {
 using json = nlohmann::ordered_json;
 
 struct RankArgs {
-  std::string source, target, method = "srd", metric = "l1";
+  std::string source, target, method = "srd", metric = srd_metric_name(RankOptions{}.metric);
   std::vector<int> source_points, target_points;
   int bins = 6;
 };

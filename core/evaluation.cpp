@@ -54,6 +54,7 @@ PointSetData point_set_data(const Mesh& mesh, const std::vector<int>& points,
     srd_options.bins = k;
     srd_options.gradient_threshold = options.gradient_threshold;
     srd_options.soft_bins = options.soft_bins;
+    srd_options.gradient_weight = options.gradient_weight;
     const PairGradients gradients(mesh, fields, srd_options);
     out.srds.emplace(k, TupleDescriptors(gradients));
   }

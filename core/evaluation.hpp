@@ -36,6 +36,7 @@ struct PointSetOptions {
   std::vector<int> bins = {6};  // SRD tables for each of these k (the parameter study)
   double gradient_threshold = SrdOptions{}.gradient_threshold;
   bool soft_bins = SrdOptions{}.soft_bins;
+  double gradient_weight = SrdOptions{}.gradient_weight;
   IcdOptions icd;
   double heat_t_factor = 1.0;  // heat-method t = factor · h² (core/geodesic.hpp)
 };
@@ -66,7 +67,7 @@ struct PermutationRanking {
 struct RankOptions {
   PermutationMethod method = PermutationMethod::kSrd;
   int bins = 6;  // must be one of the PointSetOptions::bins both sides were computed with
-  SrdMetric metric = SrdMetric::kL1;
+  SrdMetric metric = SrdMetric::kChiSquared;
   // SRD only: kSame scores orientation-preserving maps (the test's default); kMirror compares
   // with the target's mirrored SRDs (a left hand against a right one, DESIGN §3).
   Chirality chirality = Chirality::kSame;

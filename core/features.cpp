@@ -15,7 +15,8 @@ namespace srd {
 FeatureParameters feature_parameters(const FeatureOptions& o) {
   return {o.srd.bins,         o.srd.gradient_threshold,         o.hks_time_factor,
           o.spectrum.num_eigenpairs, o.sampling.target_sparse_points, o.sampling.max_extreme_points,
-          o.embedding.dimensions, o.srd.soft_bins, o.dense_data ? o.dense_basis : 0};
+          o.embedding.dimensions, o.srd.soft_bins, o.dense_data ? o.dense_basis : 0,
+          o.srd.gradient_weight};
 }
 
 namespace {

@@ -54,6 +54,7 @@ struct FeatureParameters {
   int embedding_dimensions = 0;
   bool soft_bins = false;
   int dense_basis = 0;
+  double gradient_weight = 0;
   bool operator==(const FeatureParameters&) const = default;
 };
 FeatureParameters feature_parameters(const FeatureOptions& options);

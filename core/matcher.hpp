@@ -43,7 +43,7 @@ const char* tuple_set_name(TupleSet set);
 
 struct MatchOptions {
   MatchMethod method = MatchMethod::kPaper;
-  SrdMetric metric = SrdMetric::kL1;
+  SrdMetric metric = SrdMetric::kChiSquared;
   Chirality chirality = Chirality::kSame;
   TupleSet tuples = TupleSet::kCyclic;
   // Adjacent embedding eigenvectors whose eigenvalues are within this relative gap may come in

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <utility>
 #include <string>
 
 #include <Eigen/Geometry>
@@ -35,6 +36,8 @@ void validate(const SrdOptions& options) {
   if (!(options.gradient_threshold >= 0 && options.gradient_threshold < 1))
     throw invalid_argument("gradient threshold must be in [0, 1), got " +
                            std::to_string(options.gradient_threshold));
+  if (!(options.gradient_weight >= 0 && options.gradient_weight <= 4))
+    throw invalid_argument("gradient weight must be in [0, 4], got " + std::to_string(options.gradient_weight));
 }
 
 double signed_angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& n) {
@@ -124,6 +127,7 @@ PairGradients::PairGradients(const Mesh& mesh, const SparseMatrix& gradient,
   const int pairs = n * (n - 1) / 2;
   unit_.resize(pairs);
   keep_.resize(pairs);
+  if (options_.gradient_weight > 0) confidence_.resize(pairs);
   tbb::parallel_for(0, pairs, [&](int index) {
     int a = 0, rest = index;
     while (rest >= n - 1 - a) rest -= n - 1 - a++;
@@ -143,6 +147,14 @@ PairGradients::PairGradients(const Mesh& mesh, const SparseMatrix& gradient,
     std::vector<char>& keep = keep_[index];
     keep.resize(F);
     for (int f = 0; f < F; ++f) keep[f] = norms[f] > cut;
+    if (confidence_.empty()) return;
+    const double median = sorted[F / 2];
+    std::vector<float>& confidence = confidence_[index];
+    confidence.resize(F);
+    for (int f = 0; f < F; ++f)
+      confidence[f] = median > 0 ? static_cast<float>(std::pow(std::min(norms[f] / median, 1.0),
+                                                               options_.gradient_weight))
+                                 : 1.0f;
   });
 }
 
@@ -184,9 +196,21 @@ Eigen::VectorXd PairGradients::angle_field(int a, int b, int c, int d) const {
   return theta;
 }
 
+Eigen::VectorXd PairGradients::face_weights(int a, int b, int c, int d) const {
+  for (const auto& [p, q] : {std::pair{a, b}, {c, d}, {a, c}, {b, d}}) check_pair(p, q);
+  Eigen::VectorXd w = areas_;
+  if (confidence_.empty()) return w;
+  for (const auto& [p, q] : {std::pair{a, b}, {c, d}, {a, c}, {b, d}}) {
+    const std::vector<float>& confidence = confidence_[p < q ? pair_index(p, q) : pair_index(q, p)];
+    for (Eigen::Index f = 0; f < w.size(); ++f) w[f] *= confidence[f];
+  }
+  return w;
+}
+
 Descriptor PairGradients::descriptor(int a, int b, int c, int d) const {
   const Eigen::VectorXd theta1 = angle_field(a, b, c, d);
   const Eigen::VectorXd theta2 = angle_field(a, c, b, d);
+  const Eigen::VectorXd weights = face_weights(a, b, c, d);
   const int k = options_.bins;
   Descriptor out;
   out.histogram = Eigen::MatrixXd::Zero(k, k);
@@ -195,7 +219,7 @@ Descriptor PairGradients::descriptor(int a, int b, int c, int d) const {
       ++out.faces_left_out;
       continue;
     }
-    add_to_histogram(out.histogram, theta1[f], theta2[f], areas_[f], options_.soft_bins);
+    add_to_histogram(out.histogram, theta1[f], theta2[f], weights[f], options_.soft_bins);
   }
   const double total = out.histogram.sum();
   if (total > 0) out.histogram /= total;
@@ -282,7 +306,6 @@ TupleDescriptors::TupleDescriptors(const PairGradients& gradients)
     for (int p2 = 2; p2 < p3; ++p2)
       for (int p1 = 1; p1 < p2; ++p1)
         for (int p0 = 0; p0 < p1; ++p0) subsets.push_back({p0, p1, p2, p3});
-  const Eigen::VectorXd& areas = gradients.areas();
   const bool soft = gradients.options().soft_bins;
   tbb::parallel_for(0, static_cast<int>(subsets.size()), [&](int s) {
     const auto& p = subsets[s];
@@ -290,12 +313,18 @@ TupleDescriptors::TupleDescriptors(const PairGradients& gradients)
     const Eigen::VectorXd theta[3] = {gradients.angle_field(p[0], p[1], p[2], p[3]),
                                       gradients.angle_field(p[0], p[2], p[1], p[3]),
                                       gradients.angle_field(p[0], p[3], p[1], p[2])};
+    // The tuples whose field 1 is partition x and field 2 partition y: (A, B) = (p0, p1, p2, p3),
+    // (A, C) = (p0, p1, p3, p2), (B, C) = (p0, p2, p3, p1); their weights use those four pairs.
+    const std::array<std::array<int, 4>, 3> tuple_of_base = {
+        {{p[0], p[1], p[2], p[3]}, {p[0], p[1], p[3], p[2]}, {p[0], p[2], p[3], p[1]}}};
     for (int x = 0; x < 3; ++x)
       for (int y = x + 1; y < 3; ++y) {
+        const auto& t = tuple_of_base[base_index(x, y)];
+        const Eigen::VectorXd weights = gradients.face_weights(t[0], t[1], t[2], t[3]);
         Eigen::MatrixXd h = Eigen::MatrixXd::Zero(k, k);
-        for (Eigen::Index f = 0; f < areas.size(); ++f)
+        for (Eigen::Index f = 0; f < weights.size(); ++f)
           if (!std::isnan(theta[x][f]) && !std::isnan(theta[y][f]))
-            add_to_histogram(h, theta[x][f], theta[y][f], areas[f], soft);
+            add_to_histogram(h, theta[x][f], theta[y][f], weights[f], soft);
         const double total = h.sum();
         if (total > 0) h /= total;
         float* out = histograms_.data() + (static_cast<size_t>(index) * 3 + base_index(x, y)) * k * k;

@@ -39,6 +39,14 @@ struct SrdOptions {
   // (θ ≈ ±π, common) fall on either side by noise. Centres are symmetric about 0, so the mirror
   // and π-shift rules stay exact.
   bool soft_bins = false;
+  // Confidence weighting: a face's area is multiplied by Π over the four gradients its two angles
+  // use of min(|∇f| / median |∇f|, 1)^gradient_weight (the median over that pair field's faces).
+  // A weak gradient's direction is decided by small variations of a nearly constant field — on a
+  // limb that holds neither source, in the fold of a sitting body's hip — so these faces move
+  // with pose and mesh; the threshold above only drops the vanishing ones. 0 weights by area
+  // alone (the paper's). The weight depends only on the four pairs, not their order, so the
+  // mirror and π-shift rules stay exact. Chosen by the permutation study (docs/results.md).
+  double gradient_weight = 0.25;
 };
 void validate(const SrdOptions& options);  // throws kInvalidArgument for odd or small k
 
@@ -81,6 +89,9 @@ class PairGradients {
 
   // The SRD of the tuple (a, b, c, d) of source positions.
   Descriptor descriptor(int a, int b, int c, int d) const;
+  // Per face, the histogram weight of the tuple (a, b, c, d): the area times the confidence of
+  // ∇f_ab, ∇f_cd, ∇f_ac and ∇f_bd (SrdOptions::gradient_weight).
+  Eigen::VectorXd face_weights(int a, int b, int c, int d) const;
 
   // Unit gradient of f_ab on every face (zero rows where |∇f| is 0).
   FaceVectors unit_gradient(int a, int b) const;
@@ -100,6 +111,7 @@ class PairGradients {
   FaceVectors normals_;
   std::vector<FaceVectors> unit_;          // per pair a < b: unit ∇f_ab
   std::vector<std::vector<char>> keep_;    // per pair a < b: gradient above threshold
+  std::vector<std::vector<float>> confidence_;  // per pair a < b: min(|∇f| / median, 1)^weight; empty if weight 0
 };
 
 }  // namespace srd

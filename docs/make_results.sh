@@ -27,6 +27,10 @@ echo "== srd eval permutation --binning soft (the binning study)" >&2
 /usr/bin/time -f "%e s wall" -o "$out/permutation_soft.time" \
   $srd eval permutation --data "$data" --binning soft --metrics l1,chi2 --out "$out/permutation_soft.json" \
   --table "$out/permutation_soft.md"
+echo "== srd eval permutation --gradient-weight 0 (the weighting study: area only, the paper's)" >&2
+/usr/bin/time -f "%e s wall" -o "$out/permutation_area.time" \
+  $srd eval permutation --data "$data" --gradient-weight 0 --out "$out/permutation_area.json" \
+  --table "$out/permutation_area.md"
 echo "== srd eval correspondence ($classes)" >&2
 /usr/bin/time -f "%e s wall" -o "$out/correspondence.time" \
   $srd eval correspondence --data "$data" --classes "$classes" --methods paper,exhaustive,paper+zoomout,exhaustive+zoomout,paper:any,exhaustive:any --out "$out/correspondence.json" \

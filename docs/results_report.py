@@ -87,6 +87,13 @@ across ±π; hard binning (above, the default) puts θ = π − ε and −π + �
 
 {read('permutation_soft.md').split('Parameter study')[-1].split(chr(10), 1)[-1].strip() if os.path.exists(os.path.join(out, 'permutation_soft.md')) else '(not run)'}
 
+### Weighting study: the same test with area weights only (`--gradient-weight 0`, the paper's)
+
+Faces weighted by area alone instead of area × Π min(|∇f| / median, 1)^0.25 over the four
+gradients (`SrdOptions::gradient_weight`, the default above).
+
+{read('permutation_area.md').split('Parameter study')[-1].split(chr(10), 1)[-1].strip() if os.path.exists(os.path.join(out, 'permutation_area.md')) else '(not run)'}
+
 ## KLF11 correspondence on the BIM pairs (the paper's Figure 7)
 
 Every labelled vertex of the source mapped through `Matcher` (dense map), error = geodesic

@@ -54,13 +54,14 @@ v1::FeatureParameters to_proto(const FeatureParameters& p) {
   out.set_embedding_dimensions(p.embedding_dimensions);
   out.set_soft_bins(p.soft_bins);
   out.set_dense_basis(p.dense_basis);
+  out.set_gradient_weight(p.gradient_weight);
   return out;
 }
 
 FeatureParameters from_proto(const v1::FeatureParameters& p) {
   return {p.bins(), p.gradient_threshold(), p.hks_time_factor(), p.num_eigenpairs(),
           p.target_sparse_points(), p.max_extreme_points(), p.embedding_dimensions(), p.soft_bins(),
-          p.dense_basis()};
+          p.dense_basis(), p.gradient_weight()};
 }
 
 v1::ShapeFeatures to_proto(const ShapeFeatures& f) {

@@ -29,6 +29,8 @@ int main(int argc, char** argv) {
                  "eigenvectors kept per shape for the ZoomOut refinement of dense maps (0: none)")->capture_default_str();
   app.add_flag("--soft-bins,!--hard-bins", options.features.srd.soft_bins,
                "SRD binning: bilinear and circular across +-pi, or hard bins")->capture_default_str();
+  app.add_option("--gradient-weight", options.features.srd.gradient_weight,
+                 "SRD: exponent of the faces' gradient-confidence weight (0: area only)")->capture_default_str();
   app.add_option("--sparse-points", options.features.sampling.target_sparse_points, "about this many sparse points")
       ->capture_default_str();
   bool quiet = false;

@@ -49,6 +49,9 @@ int rank_of(const PermutationRanking& r, const std::vector<int>& perm) {
     if (r.permutations[i].perm == perm) return static_cast<int>(i) + 1;
   return -1;
 }
+double score_of(const PermutationRanking& r, const std::vector<int>& perm) {
+  return r.permutations.at(rank_of(r, perm) - 1).score;
+}
 
 TEST(Permutation, RankCountsTiesAgainst) {
   EXPECT_EQ(rank_with_ties_against({1.0, 2.0, 3.0}, 0), 1);
@@ -85,12 +88,13 @@ TEST(Permutation, SrdRanksTheIdentityFirstOnAReposedHumanoid) {
     for (SrdMetric metric : {SrdMetric::kL1, SrdMetric::kL2, SrdMetric::kChiSquared}) {
       const PermutationRanking r = rank_permutations(a, b, {.method = PermutationMethod::kSrd, .bins = k, .metric = metric});
       EXPECT_EQ(r.identity_rank, 1) << "k = " << k << " " << srd_metric_name(metric);
-      // The left/right swap is orientation-reversing: far behind (measured k = 6, L1: identity
-      // 0.202, runner-up 2.038, the swap 4th).
-      if (k == 6 && metric == SrdMetric::kL1) {
-        std::printf("[ measured ] reposed SRD identity %.4f, runner-up %.4f, swap rank %d\n",
-                    r.permutations[0].score, r.permutations[1].score, rank_of(r, kLeftRightSwap));
-        EXPECT_GT(rank_of(r, kLeftRightSwap), 2);  // measured 4
+      // The left/right swap is orientation-reversing: far behind (measured k = 6, chi-squared,
+      // gradient weight 0.25: identity 0.0017, the swap 0.424 and runner-up).
+      if (k == 6 && metric == RankOptions{}.metric) {
+        std::printf("[ measured ] reposed SRD identity %.4f, runner-up %.4f, swap rank %d score %.4f\n",
+                    r.permutations[0].score, r.permutations[1].score, rank_of(r, kLeftRightSwap),
+                    score_of(r, kLeftRightSwap));
+        EXPECT_GT(score_of(r, kLeftRightSwap), 5 * r.permutations[0].score);
       }
     }
 }
@@ -105,10 +109,12 @@ TEST(Permutation, LabelPreservingMapToTheMirrorIsNotFirstForSrd) {
   for (const Mesh& target : {mirrored(rest.mesh), mirrored(moved.mesh)}) {
     const PointSetData b = point_set_data(normalised(target), labels(rest));
     const PermutationRanking srd = rank_permutations(a, b, {.method = PermutationMethod::kSrd});
-    EXPECT_GT(srd.identity_rank, 2);  // measured 3 for both; the swap scores 0.047 and 0.225
+    EXPECT_GT(srd.identity_rank, 1);  // measured 2 for both
     EXPECT_EQ(rank_of(srd, kLeftRightSwap), 1);
-    std::printf("[ measured ] mirror SRD identity rank %d, swap (best) %.4f\n", srd.identity_rank,
-                srd.permutations[0].score);
+    const double identity = score_of(srd, {0, 1, 2, 3, 4});
+    std::printf("[ measured ] mirror SRD identity rank %d score %.4f, swap (best) %.4f\n", srd.identity_rank,
+                identity, srd.permutations[0].score);
+    EXPECT_GT(identity, 5 * srd.permutations[0].score);  // measured 0.424 vs 0.0015, 0.420 vs 0.0031
   }
   // GDD and ICD are intrinsic and unsigned: mirroring changes nothing for them, so every
   // permutation scores as it does against the un-mirrored mesh.
@@ -146,10 +152,13 @@ TEST(Permutation, ShrecHumansOneAndTwo) {
   const PointSetData da = point_set_data(a.mesh, shrec_points(a, 1, labels));
   const PointSetData db = point_set_data(b.mesh, shrec_points(b, 2, labels));
   const PermutationRanking srd = rank_permutations(da, db, {.method = PermutationMethod::kSrd});
-  // Measured: identity 0.830, then the left/right swap 1.834 (k = 6, L1).
+  // Measured (k = 6, chi-squared, gradient weight 0.25): identity 0.0490, then the left/right
+  // swap 0.1485 (with weight 0 and L1: 0.830 and 1.834).
+  std::printf("[ measured ] SHREC 1 -> 2: identity %.4f, swap %.4f (rank %d)\n", srd.permutations[0].score,
+              score_of(srd, kLeftRightSwap), rank_of(srd, kLeftRightSwap));
   EXPECT_EQ(srd.identity_rank, 1);
   EXPECT_EQ(rank_of(srd, kLeftRightSwap), 2);
-  EXPECT_NEAR(srd.permutations[0].score, 0.830, 0.01);
+  EXPECT_NEAR(srd.permutations[0].score, 0.0490, 0.001);
   // GDD does not rank the identity first here: it ties exactly with the hands-swapped, the
   // feet-swapped and the both-swapped permutations (all 1.19865; identity rank 4, ties against).
   EXPECT_GT(rank_permutations(da, db, {.method = PermutationMethod::kGdd}).identity_rank, 1);

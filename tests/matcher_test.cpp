@@ -119,13 +119,13 @@ TEST(Matcher, MapsLeftToLeftOnTheMirrorWhereASymmetryBlindScoreIsAmbiguous) {
                         ft.sparse_distances(ft.extreme[pi[i]], ft.extreme[pi[j]]));
     return sum;
   };
-  const double srd_chosen = srd_assignment_cost(fs.tuple_srds, ft.tuple_srds, chosen, SrdMetric::kL1, Chirality::kSame);
-  const double srd_flipped = srd_assignment_cost(fs.tuple_srds, ft.tuple_srds, flipped, SrdMetric::kL1, Chirality::kSame);
+  const double srd_chosen = srd_assignment_cost(fs.tuple_srds, ft.tuple_srds, chosen, MatchOptions{}.metric, Chirality::kSame);
+  const double srd_flipped = srd_assignment_cost(fs.tuple_srds, ft.tuple_srds, flipped, MatchOptions{}.metric, Chirality::kSame);
   std::printf("GDD: left-to-left %.4f, flipped %.4f; SRD: left-to-left %.4f, flipped %.4f; "
               "Jain-Zhang's own choice agrees with SRD's: %s\n",
               gdd(chosen), gdd(flipped), srd_chosen, srd_flipped, r.jain_zhang_choice == r.chosen ? "yes" : "no");
   EXPECT_NEAR(srd_chosen, r.cost, 1e-12);  // the match's extreme assignment is the left-to-left one
-  // Measured: GDD 0.111 and 0.113 (1.8% apart); SRD 0.30 and 2.41. Jain-Zhang's own criterion
+  // Measured: GDD 0.111 and 0.113 (1.8% apart); SRD (chi-squared) 0.0047 and 0.48. Jain-Zhang's own criterion
   // (summed embedding distance) picked another candidate than SRD on this pair.
   EXPECT_LT(std::abs(gdd(chosen) - gdd(flipped)), 0.05 * gdd(chosen));
   EXPECT_GT(srd_flipped, 3.0 * srd_chosen);

@@ -513,9 +513,9 @@ TEST_F(Retrieval, MirrorRanksBelowSameHandedPosesWithChiralitySame) {
     EXPECT_EQ(pairs, 96);
     return wins;
   };
-  EXPECT_GE(wanted_first(v1::CHIRALITY_SAME, std::nullopt), 86);    // measured 92 of 96
-  EXPECT_GE(wanted_first(v1::CHIRALITY_MIRROR, std::nullopt), 86);  // measured 92
-  EXPECT_LE(wanted_first(v1::CHIRALITY_SAME, 0.0), 60);             // SRD alone: measured 42
+  EXPECT_GE(wanted_first(v1::CHIRALITY_SAME, std::nullopt), 86);    // measured 96 of 96
+  EXPECT_GE(wanted_first(v1::CHIRALITY_MIRROR, std::nullopt), 86);  // measured 96
+  EXPECT_LE(wanted_first(v1::CHIRALITY_SAME, 0.0), 60);             // SRD alone: measured 38
 }
 
 }  // namespace

@@ -150,7 +150,8 @@ TEST_F(SrdOnHumanoid, SumsToOne) {
 TEST_F(SrdOnHumanoid, MirroredMeshGivesTheReflectedHistogram) {
   const Humanoid h = posed(bent());
   const Mesh mirror = mirrored(h.mesh);  // same vertex ids, labels kept on their vertices
-  for (const SrdOptions options : {SrdOptions{6}, SrdOptions{8}, SrdOptions{.bins = 6, .soft_bins = true}}) {
+  for (const SrdOptions options : {SrdOptions{6}, SrdOptions{8}, SrdOptions{.bins = 6, .soft_bins = true},
+                                    SrdOptions{.bins = 6, .gradient_weight = 0}}) {
     const Descriptor d = tuple_descriptor(h.mesh, Tips(h).paper(), options);
     const Descriptor m = tuple_descriptor(mirror, Tips(h).paper(), options);
     EXPECT_LT((m.histogram - mirrored_descriptor(d.histogram)).cwiseAbs().maxCoeff(), 1e-9);
@@ -200,13 +201,46 @@ TEST_F(SrdOnHumanoid, ThresholdLeavesOutMoreFacesAsItGrows) {
   }
 }
 
+TEST_F(SrdOnHumanoid, GradientWeightTrustsOnlyStrongGradientsAndIgnoresOrder) {
+  const Humanoid h = posed(bent());
+  const std::array<int, 4> tips = Tips(h).paper();
+  const GroundedLaplacian poisson(cotangent_laplacian(h.mesh), tips[0]);
+  const HarmonicFields fields(poisson, {tips.begin(), tips.end()});
+  const PairGradients area_only(h.mesh, fields, {.bins = 6, .gradient_weight = 0});
+  const PairGradients weighted(h.mesh, fields, {.bins = 6, .gradient_weight = 0.25});
+  const PairGradients heavy(h.mesh, fields, {.bins = 6, .gradient_weight = 1});
+  EXPECT_EQ(area_only.face_weights(0, 1, 2, 3), area_only.areas());  // weight 0: the area exactly
+  const Eigen::VectorXd w = weighted.face_weights(0, 1, 2, 3), w1 = heavy.face_weights(0, 1, 2, 3);
+  const Eigen::VectorXd& area = weighted.areas();
+  int full = 0;
+  for (Eigen::Index f = 0; f < w.size(); ++f) {
+    ASSERT_GE(w[f], 0.0);
+    ASSERT_LE(w[f], area[f] * (1 + 1e-6));
+    ASSERT_LE(w1[f], w[f] * (1 + 1e-6));  // confidences ≤ 1: a larger exponent only lowers them
+    full += w[f] >= area[f] * (1 - 1e-6);
+  }
+  // The four pairs, not their order, decide: the pair swap and both reversals give the same weights.
+  EXPECT_TRUE(weighted.face_weights(2, 3, 0, 1).isApprox(w, 1e-12));
+  EXPECT_TRUE(weighted.face_weights(1, 0, 3, 2).isApprox(w, 1e-12));
+  // Faces where all four gradients reach their medians keep their whole area; measured on the
+  // bent humanoid: 0.425 of the area kept at 0.25, 0.287 at 1, 6.9% of the faces at full weight.
+  const double kept = w.sum() / area.sum(), kept1 = w1.sum() / area.sum();
+  std::printf("weight kept: %.3f at 0.25, %.3f at 1; faces at full weight %.3f\n", kept, kept1,
+              static_cast<double>(full) / w.size());
+  EXPECT_GT(full, 0);
+  EXPECT_GT(kept, kept1);
+  EXPECT_LT(kept, 0.95);
+  EXPECT_THROW(validate(SrdOptions{.bins = 6, .gradient_weight = -1}), Error);
+}
+
 TEST_F(SrdOnHumanoid, TupleTableEqualsDirectComputationForEveryOrdering) {
   const Humanoid h = posed(bent());
   std::vector<int> points(h.landmarks.begin(), h.landmarks.end());
   points.push_back(h.thumb_tip);  // six points: 15 subsets, 360 ordered tuples
   const GroundedLaplacian poisson(cotangent_laplacian(h.mesh), points[0]);
   const HarmonicFields fields(poisson, points);
-  for (const SrdOptions options : {SrdOptions{6}, SrdOptions{8}, SrdOptions{.bins = 6, .soft_bins = true}}) {
+  for (const SrdOptions options : {SrdOptions{6}, SrdOptions{8}, SrdOptions{.bins = 6, .soft_bins = true},
+                                    SrdOptions{.bins = 6, .gradient_weight = 0}}) {
     const int bins = options.bins;
     const PairGradients gradients(h.mesh, fields, options);
     const TupleDescriptors table(gradients);
