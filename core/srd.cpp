@@ -151,10 +151,14 @@ PairGradients::PairGradients(const Mesh& mesh, const SparseMatrix& gradient,
     const double median = sorted[F / 2];
     std::vector<float>& confidence = confidence_[index];
     confidence.resize(F);
-    for (int f = 0; f < F; ++f)
-      confidence[f] = median > 0 ? static_cast<float>(std::pow(std::min(norms[f] / median, 1.0),
-                                                               options_.gradient_weight))
-                                 : 1.0f;
+    const double power = options_.gradient_weight;
+    const double scale = median > 0 ? 1 / median : 0;  // a zero median: every face at full weight
+    auto ratio = [&](int f) { return median > 0 ? std::min(static_cast<float>(norms[f] * scale), 1.0f) : 1.0f; };
+    // The default 1/4 power as two square roots, branch-free (half the faces are at or above the median).
+    if (power == 0.25)
+      for (int f = 0; f < F; ++f) confidence[f] = std::sqrt(std::sqrt(ratio(f)));
+    else
+      for (int f = 0; f < F; ++f) confidence[f] = static_cast<float>(std::pow(ratio(f), power));
   });
 }
 
