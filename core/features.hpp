@@ -23,13 +23,19 @@
 namespace srd {
 
 struct FeatureOptions {
-  // 20 eigenpairs: at t = 1/λ₁ the HKS terms past λ₂₀ weigh exp(−λ₂₀/λ₁), negligible, and the
+  // 20 eigenpairs: at t = 1/λ₁ the HKS terms past λ₂₀ weigh exp(−λ₂₀/λ₁), negligible (at the
+  // default 0.35/λ₁, core/spectrum.hpp measures the truncation at 0.3/λ₁: 7.7e-7 relative on human
+  // 8, 7.3e-4 on armadillo 292, against 200 pairs), and the
   // extreme points of SHREC'07 models 1, 5, 8, 15 and 292 were identical with 15, 20, 30 and 50
   // pairs, while the eigensolve's time grows with the count (README, features_bench).
   SpectrumOptions spectrum = {.num_eigenpairs = 20};
-  // HKS time t = hks_time_factor / λ₁ (DESIGN §4: t = 1/λ₁ put the extreme points at the five
-  // tips of the SHREC'07 humans tried).
-  double hks_time_factor = 1.0;
+  // HKS time t = hks_time_factor / λ₁. DESIGN §4's t = 1/λ₁ puts the extreme points at the five
+  // tips of the SHREC'07 humans, but smooths away smaller extremities: hands got 4-6 extreme points
+  // (5 fingers), armadillos a different 5-6 of their 8 (feet, hands, ears, snout, tail) per mesh.
+  // At 0.35/λ₁ hands get 6-7, armadillos 5-9, humans still their 5 tips, and KLF11 within 0.25
+  // (paper method) rose on 8 of the 11 BIM classes by +0.01 to +0.18 and fell by 0.004 on humans,
+  // fish and four-legs (docs/results_notes.md, change 8).
+  double hks_time_factor = 0.35;
   SamplingOptions sampling;
   EmbeddingOptions embedding;
   SrdOptions srd;

@@ -79,7 +79,7 @@ class EdgeDijkstra {
 double covering_radius(const Mesh& mesh, const std::vector<int>& centres);
 
 // DESIGN §4's sparse points. `hks` holds one value per vertex (the paper sorts by the HKS at one
-// large time; on area-1 meshes t = 1/λ₁), `geodesics` must belong to `mesh`. The radius is found
+// large time; FeatureOptions uses t = 0.35/λ₁), `geodesics` must belong to `mesh`. The radius is found
 // by a bracketing search on r (start from the area that many discs of a measured packing density
 // fill, then secant steps in log r against log count, which is about linear with slope −2); it
 // stops at a count within 1% of the target, else when the bracket is exhausted or after 16
