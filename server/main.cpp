@@ -31,6 +31,8 @@ int main(int argc, char** argv) {
                "SRD binning: bilinear and circular across +-pi, or hard bins")->capture_default_str();
   app.add_option("--gradient-weight", options.features.srd.gradient_weight,
                  "SRD: exponent of the faces' gradient-confidence weight (0: area only)")->capture_default_str();
+  app.add_option("--hks-time", options.features.hks_time_factor, "HKS time of the sparse and extreme points, in units of 1/lambda_1")
+      ->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--sparse-points", options.features.sampling.target_sparse_points, "about this many sparse points")
       ->capture_default_str();
   bool quiet = false;
