@@ -18,9 +18,9 @@
 #include "core/grounded_laplacian.hpp"
 #include "core/harmonic.hpp"
 #include "core/laplacian.hpp"
+#include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
-#include "core/matcher.hpp"
 #include "core/shapes.hpp"
 #include "core/srd.hpp"
 

@@ -7,12 +7,11 @@
 #include <numeric>
 
 #include <nanoflann.hpp>
-
-#include "core/zoomout.hpp"
 #include <tbb/parallel_for.h>
 
 #include "core/assignment.hpp"
 #include "core/error.hpp"
+#include "core/zoomout.hpp"
 
 namespace srd {
 

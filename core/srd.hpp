@@ -103,7 +103,7 @@ class PairGradients {
   const FaceVectors& normals() const { return normals_; }
 
  private:
-  int pair_index(int a, int b) const;  // a < b
+  int pair_index(int a, int b) const;  // of the unordered pair {a, b}, a ≠ b
   void check_pair(int a, int b) const;
   int num_sources_;
   SrdOptions options_;
