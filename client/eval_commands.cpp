@@ -259,6 +259,7 @@ struct CorrespondenceArgs {
   FeatureOptions features;
   std::string tuples = tuple_set_name(MatchOptions{}.tuples);
   std::string metric = srd_metric_name(MatchOptions{}.metric);
+  bool orient_embedding = MatchOptions{}.orient_embedding;
   int zoomout = 40;  // ZoomOut's last basis size for the methods with "+zoomout"
 };
 
@@ -419,6 +420,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
     options.chirality = methods[task.method].second;
     options.tuples = parse_tuple_set(args.tuples);
     options.metric = parse_srd_metric(args.metric);
+    options.orient_embedding = args.orient_embedding;
     options.dense = true;
     const auto t0 = Clock::now();
     options.zoomout = refine[task.method];  // the basis is in the features when any method refines
@@ -443,7 +445,8 @@ void run_correspondence(const CorrespondenceArgs& args) {
   const SrdOptions& srd = args.features.srd;
   json out = {{"data", args.data},
               {"steiner_points_per_edge", args.steiner_points},
-              {"matcher", {{"metric", args.metric}, {"tuples", args.tuples}, {"bins", srd.bins},
+              {"matcher", {{"metric", args.metric}, {"tuples", args.tuples}, {"orient_embedding", args.orient_embedding},
+                           {"bins", srd.bins},
                            {"binning", srd.soft_bins ? "soft" : "hard"}, {"gradient_weight", srd.gradient_weight}}},
               {"classes", json::object()}};
   std::string table =
@@ -570,6 +573,9 @@ void add_eval_commands(CLI::App& app) {
       ->check(CLI::IsMember({"cyclic", "all"}))->capture_default_str();
   corr->add_option("--metric", c_args->metric, "the matcher's SRD distance: l1, l2, chi2")
       ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
+  corr->add_flag("--orient-embedding,!--no-orient-embedding", c_args->orient_embedding,
+                 "the matcher: among the embeddings of the winning extreme assignment, the one whose sparse map "
+                 "carries the angle fields best (off: the lowest candidate index)")->capture_default_str();
   corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")
       ->capture_default_str();
   corr->add_option("--validate-exact", c_args->validate_exact,

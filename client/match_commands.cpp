@@ -125,7 +125,7 @@ void write_correspondence_plys(const std::string& prefix, const FileFeatures& a,
 
 struct MatchArgs {
   std::string source, target, method = "paper", out, ply_out, metric = srd_metric_name(MatchOptions{}.metric), chirality = "same", server;
-  bool dense = false, one_to_one = false, zoomout = true;
+  bool dense = false, one_to_one = false, zoomout = true, orient_embedding = MatchOptions{}.orient_embedding;
   FeatureOptions features;
 };
 
@@ -148,6 +148,7 @@ void run_match(const MatchArgs& args) {
   options.chirality = parse_chirality(args.chirality);
   options.dense = args.dense;
   options.one_to_one_sparse = args.one_to_one;
+  options.orient_embedding = args.orient_embedding;
   options.zoomout = args.zoomout;
   const FeatureOptions& feature_options = args.features;
   FileFeatures a, b;
@@ -229,6 +230,9 @@ void add_match_commands(CLI::App& app) {
       ->check(CLI::IsMember({"same", "mirror", "any"}))->capture_default_str();
   add_feature_options(match, args->features);
   match->add_flag("--one-to-one", args->one_to_one, "one-to-one sparse matching (Hungarian)");
+  match->add_flag("--orient-embedding,!--no-orient-embedding", args->orient_embedding,
+                  "among the embeddings of the winning extreme assignment, the one whose sparse map carries the "
+                  "angle fields best (off: the lowest candidate index)")->capture_default_str();
   match->add_flag("!--no-zoomout", args->zoomout,
                   "do not refine the dense map by ZoomOut (it is refined when both features carry --dense-basis)");
   match->add_option("--out", args->out, "write the JSON here instead of stdout");

@@ -103,6 +103,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
     timer.stage("harmonic_fields");
     const PairGradients gradients(mesh, geodesics.gradient(), fields, options.srd);
     out.tuple_srds = TupleDescriptors(gradients);
+    out.sparse_gradients = point_gradients(mesh, gradients, out.sparse);
     timer.stage("srds");
   } else {
     out.warnings.push_back("only " + std::to_string(out.num_extreme()) +

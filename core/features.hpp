@@ -94,6 +94,10 @@ struct ShapeFeatures {
 
   // The SRD of every ordered 4-tuple of distinct extreme points (empty when fewer than 4).
   TupleDescriptors tuple_srds;
+  // The extreme points' pair gradients at every sparse point (empty when fewer than 4 extremes):
+  // the matcher compares angle fields point by point across a candidate's sparse map
+  // (MatchOptions::orient_embedding).
+  PointGradients sparse_gradients;
 
   // For the dense map: V × n geodesic distances from every prepared vertex to each sparse
   // point; empty when FeatureOptions::dense_data is false.

@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <complex>
 #include <limits>
 #include <numeric>
 
+#include <Eigen/Geometry>
 #include <nanoflann.hpp>
 #include <tbb/parallel_for.h>
 
@@ -142,6 +144,57 @@ std::vector<int> nearest_rows(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y
   if (total != nullptr) *total = sum;
   return nearest;
 }
+
+// A candidate's sparse map: each source sparse point to its nearest target row in the candidate's
+// embedding (or one to one, by Hungarian), the extreme points keeping their assignment.
+std::vector<int> sparse_map(const ShapeFeatures& source, const ShapeFeatures& target, const MatchCandidate& c,
+                            const std::vector<int>& assignment, bool one_to_one) {
+  const Eigen::MatrixXd& xs = source.embedding;
+  const Eigen::MatrixXd yt = transformed(target.embedding, c);
+  std::vector<int> image;
+  if (one_to_one && xs.rows() <= yt.rows()) {
+    Eigen::MatrixXd cost(xs.rows(), yt.rows());
+    for (Eigen::Index i = 0; i < xs.rows(); ++i)
+      for (Eigen::Index j = 0; j < yt.rows(); ++j) cost(i, j) = row_distance(xs, i, yt, j);
+    image = min_cost_assignment(cost);
+  } else {
+    image = nearest_rows(xs, yt, nullptr);
+  }
+  for (size_t i = 0; i < assignment.size(); ++i) image[source.extreme[i]] = target.extreme[assignment[i]];
+  return image;
+}
+
+// Both angle fields of each tuple at every point, as z = (u·v, n·(u × v)) of the field's two
+// gradients (orientation_agreement): the source's tuples, or their images under an assignment.
+// Built once per side, so each candidate's agreement is a sum over its sparse map.
+struct AngleFields {
+  Eigen::MatrixXcd z;  // points × 2·tuples
+
+  AngleFields(const PointGradients& g, const std::vector<std::array<int, 4>>& tuples, const std::vector<int>* assignment)
+      : z(g.normals.rows(), 2 * static_cast<Eigen::Index>(tuples.size())) {
+    auto at = [&](int p) { return assignment != nullptr ? (*assignment)[p] : p; };
+    for (Eigen::Index i = 0; i < z.rows(); ++i)
+      for (size_t t = 0; t < tuples.size(); ++t) {
+        const int a = at(tuples[t][0]), b = at(tuples[t][1]), c = at(tuples[t][2]), d = at(tuples[t][3]);
+        z(i, 2 * t) = field(g, static_cast<int>(i), a, b, c, d);
+        z(i, 2 * t + 1) = field(g, static_cast<int>(i), a, c, b, d);
+      }
+  }
+  static std::complex<double> field(const PointGradients& g, int i, int a, int b, int c, int d) {
+    const Eigen::Vector3f u = g.gradient(i, a, b), v = g.gradient(i, c, d);
+    return {u.dot(v), g.normals.row(i).dot(u.cross(v))};
+  }
+  // Σ Re(z_s z̄_t) / Σ |z_s| |z_t| over the source points and their images.
+  double agreement(const AngleFields& target, const std::vector<int>& image) const {
+    double num = 0, den = 0;
+    for (Eigen::Index i = 0; i < z.rows(); ++i) {
+      const auto s = z.row(i).array(), t = target.z.row(image[i]).array();
+      num += (s * t.conjugate()).real().sum();
+      den += (s.abs() * t.abs()).sum();
+    }
+    return den > 0 ? num / den : 0;
+  }
+};
 
 // Jain-Zhang's criterion for every candidate: Σ_i min_j |x_i − S P y_j|. With
 // |x − S y|² = |x|² + |y|² − 2 Σ_d s_d x_d y_d, one order's 2^d sign vectors are visited in Gray-code
@@ -305,6 +358,7 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   result.cost = result.chosen_candidate().srd_cost;
   result.timings_ms["sign_search"] = ms_since(start);
 
+  std::vector<int> winners;  // the candidates that give the winning assignment (exhaustive: agree most)
   if (options_.method == MatchMethod::kExhaustive) {
     const auto t0 = Clock::now();
     if (!result.srd_decided || std::max(ns, nt) > options_.max_exhaustive_points) {
@@ -332,25 +386,37 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
         score[index] = {-agree, dist};
       });
       result.chosen = static_cast<int>(std::min_element(score.begin(), score.end()) - score.begin());
+      for (size_t i = 0; i < score.size(); ++i)  // the ties orient_embedding chooses among
+        if (score[i].first == score[result.chosen].first) winners.push_back(static_cast<int>(i));
     }
     result.timings_ms["exhaustive"] = ms_since(t0);
   }
 
   result.distortion = extreme_distortion(source, target, extreme_assignment);
 
+  if (winners.empty())
+    for (size_t i = 0; i < result.candidates.size(); ++i)
+      if (result.candidates[i].extreme_target == extreme_assignment) winners.push_back(static_cast<int>(i));
+  if (options_.orient_embedding && result.srd_decided && winners.size() > 1 &&
+      !source.sparse_gradients.empty() && !target.sparse_gradients.empty()) {
+    const auto t0 = Clock::now();
+    const std::vector<std::array<int, 4>> agreement_tuples = tuple_set(m, options_.tuples);
+    const AngleFields fields_s(source.sparse_gradients, agreement_tuples, nullptr);
+    const AngleFields fields_t(target.sparse_gradients, agreement_tuples, &extreme_assignment);
+    tbb::parallel_for(0, static_cast<int>(winners.size()), [&](int w) {
+      MatchCandidate& c = result.candidates[winners[w]];
+      c.orientation = fields_s.agreement(fields_t, sparse_map(source, target, c, extreme_assignment, options_.one_to_one_sparse));
+    });
+    result.chosen = *std::max_element(winners.begin(), winners.end(), [&](int a, int b) {
+      return result.candidates[a].orientation < result.candidates[b].orientation;  // ties: lower index
+    });
+    result.timings_ms["orient_embedding"] = ms_since(t0);
+  }
+
   // Sparse correspondence in the chosen embedding; the extreme points keep their assignment.
   const auto t1 = Clock::now();
-  const Eigen::MatrixXd yt = transformed(target.embedding, result.chosen_candidate());
-  std::vector<int> sparse_target;
-  if (options_.one_to_one_sparse && xs.rows() <= yt.rows()) {
-    Eigen::MatrixXd cost(xs.rows(), yt.rows());
-    for (Eigen::Index i = 0; i < xs.rows(); ++i)
-      for (Eigen::Index j = 0; j < yt.rows(); ++j) cost(i, j) = row_distance(xs, i, yt, j);
-    sparse_target = min_cost_assignment(cost);
-  } else {
-    sparse_target = nearest_rows(xs, yt, nullptr);
-  }
-  for (int i = 0; i < m; ++i) sparse_target[source.extreme[i]] = target.extreme[extreme_assignment[i]];
+  const std::vector<int> sparse_target =
+      sparse_map(source, target, result.chosen_candidate(), extreme_assignment, options_.one_to_one_sparse);
   std::vector<std::pair<int, int>> sparse_positions;
   for (size_t i = 0; i < sparse_target.size(); ++i) {
     sparse_positions.emplace_back(static_cast<int>(i), sparse_target[i]);
@@ -376,6 +442,14 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   }
   result.timings_ms["total"] = ms_since(start);
   return result;
+}
+
+double orientation_agreement(const ShapeFeatures& source, const ShapeFeatures& target,
+                             const std::vector<std::array<int, 4>>& tuples,
+                             const std::vector<int>& assignment, const std::vector<int>& sparse_target) {
+  if (source.sparse_gradients.empty() || target.sparse_gradients.empty()) return 0;
+  return AngleFields(source.sparse_gradients, tuples, nullptr)
+      .agreement(AngleFields(target.sparse_gradients, tuples, &assignment), sparse_target);
 }
 
 double extreme_distortion(const ShapeFeatures& source, const ShapeFeatures& target,

@@ -8,6 +8,7 @@
 // threads give the same answer.
 
 #include <array>
+#include <limits>
 #include <map>
 #include <string>
 #include <utility>
@@ -56,6 +57,13 @@ struct MatchOptions {
   // dense_basis sizes, when both carry one (FeatureOptions::dense_basis).
   bool zoomout = true;
   int max_exhaustive_points = 8;
+  // The candidates that give the winning extreme assignment differ in the embedding's other signs
+  // (and near-degenerate orders): C(π) cannot see them, yet they decide where the other sparse
+  // points go — a human torso's front or back, say. Choose among them the one whose sparse map
+  // carries the tuples' angle fields best, point by point (MatchCandidate::orientation), when
+  // both features have their sparse gradients; false: the lowest candidate index (the paper's
+  // sign search has no rule here).
+  bool orient_embedding = true;
 };
 
 // One embedding candidate: the target's columns permuted by `order`, then multiplied by `signs`.
@@ -66,6 +74,10 @@ struct MatchCandidate {
   double srd_cost = 0;               // C(π), DESIGN §3
   double embedding_cost = 0;         // Jain-Zhang's criterion: summed nearest-neighbour distance
   bool mirrored = false;             // chirality any: the mirror comparison was the smaller
+  // With orient_embedding, for the candidates that give the winning assignment: the weighted mean
+  // of cos(θ_s − θ_t) of the tuples' angle fields over the sparse points and their images, in
+  // [−1, 1] (orientation_agreement); NaN where not computed.
+  double orientation = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct MatchResult {
@@ -107,6 +119,16 @@ double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptor
                            const std::vector<int>& assignment, SrdMetric metric,
                            Chirality chirality, bool* mirrored = nullptr,
                            TupleSet tuples = TupleSet::kCyclic);
+
+// How well the angle fields of an extreme assignment's tuples agree point by point across a sparse
+// map (`sparse_target[i]`: the target sparse position of source sparse point i), in [−1, 1]. With
+// z = (u·v, n·(u × v)) for the two gradients u, v of an angle field at a point — its angle,
+// weighted by the gradients' confidence — Σ Re(z_s z̄_t) / Σ |z_s| |z_t| over the sparse points
+// and both fields of every tuple: the weighted mean of cos(θ_s − θ_t). A map that sends a body's
+// front to its back negates θ there, which a histogram cannot see. 0 without sparse gradients.
+double orientation_agreement(const ShapeFeatures& source, const ShapeFeatures& target,
+                             const std::vector<std::array<int, 4>>& tuples,
+                             const std::vector<int>& assignment, const std::vector<int>& sparse_target);
 
 // How far the extreme assignment is from an isometry: Σ |d_s(e_i, e_j) − d_t(π(e_i), π(e_j))|
 // over pairs of assigned source extremes, divided by Σ d_s(e_i, e_j) (geodesics from the sparse

@@ -108,6 +108,16 @@ double descriptor_distance(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, S
   return 0;
 }
 
+namespace {
+
+// Row-major index of the unordered pair {a, b}, a ≠ b, in the strict upper triangle of n × n.
+int unordered_pair_index(int a, int b, int n) {
+  if (a > b) std::swap(a, b);
+  return a * (2 * n - a - 1) / 2 + (b - a - 1);
+}
+
+}  // namespace
+
 PairGradients::PairGradients(const Mesh& mesh, const HarmonicFields& fields,
                              const SrdOptions& options)
     : PairGradients(mesh, gradient_operator(mesh), fields, options) {}
@@ -164,11 +174,7 @@ PairGradients::PairGradients(const Mesh& mesh, const SparseMatrix& gradient,
   });
 }
 
-int PairGradients::pair_index(int a, int b) const {
-  if (a > b) std::swap(a, b);
-  // Row-major index of (a, b), a < b, in the strict upper triangle of an n × n matrix.
-  return a * (2 * num_sources_ - a - 1) / 2 + (b - a - 1);
-}
+int PairGradients::pair_index(int a, int b) const { return unordered_pair_index(a, b, num_sources_); }
 
 void PairGradients::check_pair(int a, int b) const {
   if (a == b || a < 0 || b < 0 || a >= num_sources_ || b >= num_sources_)
@@ -215,6 +221,10 @@ Eigen::VectorXd PairGradients::face_weights(int a, int b, int c, int d) const {
   return w;
 }
 
+float PairGradients::confidence(int a, int b, int face) const {
+  return confidence_.empty() ? 1.0f : confidence_[pair_index(a, b)][face];
+}
+
 Descriptor PairGradients::descriptor(int a, int b, int c, int d) const {
   const Eigen::VectorXd theta1 = angle_field(a, b, c, d);
   const Eigen::VectorXd theta2 = angle_field(a, c, b, d);
@@ -231,6 +241,55 @@ Descriptor PairGradients::descriptor(int a, int b, int c, int d) const {
   }
   const double total = out.histogram.sum();
   if (total > 0) out.histogram /= total;
+  return out;
+}
+
+int PointGradients::pair_index(int a, int b) const { return unordered_pair_index(a, b, num_sources); }
+
+Eigen::Vector3f PointGradients::gradient(int i, int a, int b) const {
+  const Eigen::Vector3f g = gradients.block<1, 3>(i, 3 * pair_index(a, b)).transpose();
+  return a < b ? g : Eigen::Vector3f(-g);
+}
+
+PointGradients point_gradients(const Mesh& mesh, const PairGradients& gradients,
+                               const std::vector<int>& vertices) {
+  const int n = static_cast<int>(vertices.size()), sources = gradients.num_sources();
+  const int pairs = sources * (sources - 1) / 2;
+  std::vector<int> row(mesh.num_vertices(), -1);
+  for (int i = 0; i < n; ++i) {
+    if (vertices[i] < 0 || vertices[i] >= mesh.num_vertices())
+      throw invalid_argument("vertex " + std::to_string(vertices[i]) + " is not a vertex of the mesh");
+    row[vertices[i]] = i;
+  }
+  Eigen::MatrixXd normals = Eigen::MatrixXd::Zero(n, 3), sum = Eigen::MatrixXd::Zero(n, 3 * pairs);
+  Eigen::VectorXd area = Eigen::VectorXd::Zero(n);  // of each vertex's faces
+  std::vector<FaceVectors> unit(pairs);
+  for (int a = 0, p = 0; a < sources; ++a)
+    for (int b = a + 1; b < sources; ++b, ++p) unit[p] = gradients.unit_gradient(a, b);
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    for (int corner = 0; corner < 3; ++corner) {
+      const int i = row[mesh.faces(f, corner)];
+      if (i < 0) continue;
+      const double w = gradients.areas()[f];
+      area[i] += w;
+      normals.row(i) += w * gradients.normals().row(f);
+      for (int a = 0, p = 0; a < sources; ++a)
+        for (int b = a + 1; b < sources; ++b, ++p)
+          if (gradients.kept(a, b, f)) sum.block<1, 3>(i, 3 * p) += w * gradients.confidence(a, b, f) * unit[p].row(f);
+    }
+  PointGradients out;
+  out.num_sources = sources;
+  out.normals.resize(n, 3);
+  out.gradients.resize(n, 3 * pairs);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d normal = normals.row(i).normalized();
+    out.normals.row(i) = normal.cast<float>().transpose();
+    for (int p = 0; p < pairs; ++p) {
+      Eigen::Vector3d g = sum.block<1, 3>(i, 3 * p).transpose() / (area[i] > 0 ? area[i] : 1.0);
+      g -= g.dot(normal) * normal;
+      out.gradients.block<1, 3>(i, 3 * p) = g.cast<float>().transpose();
+    }
+  }
   return out;
 }
 

@@ -92,6 +92,8 @@ class PairGradients {
   // Per face, the histogram weight of the tuple (a, b, c, d): the area times the confidence of
   // ∇f_ab, ∇f_cd, ∇f_ac and ∇f_bd (SrdOptions::gradient_weight).
   Eigen::VectorXd face_weights(int a, int b, int c, int d) const;
+  // The confidence of ∇f_ab on one face (1 when SrdOptions::gradient_weight is 0).
+  float confidence(int a, int b, int face) const;
 
   // Unit gradient of f_ab on every face (zero rows where |∇f| is 0).
   FaceVectors unit_gradient(int a, int b) const;
@@ -113,6 +115,25 @@ class PairGradients {
   std::vector<std::vector<char>> keep_;    // per pair a < b: gradient above threshold
   std::vector<std::vector<float>> confidence_;  // per pair a < b: min(|∇f| / median, 1)^weight; empty if weight 0
 };
+
+// The pair gradients at chosen vertices, for comparing angle fields point by point across a map
+// (the matcher's choice of embedding signs, MatchOptions::orient_embedding). Per vertex the unit normal
+// (area-weighted over its faces) and, per pair a < b of sources (PairGradients' order), the
+// area-weighted mean over its faces of the unit ∇f_ab times its confidence (0 where the face is
+// left out), projected into the tangent plane: its direction is the field's, its length ≤ 1 how
+// far it can be trusted (short where the faces disagree, as at a source, or the field is weak).
+struct PointGradients {
+  Eigen::MatrixXf normals;    // n × 3
+  Eigen::MatrixXf gradients;  // n × 3P, pair p in columns 3p..3p+2
+  int num_sources = 0;
+  bool empty() const { return normals.rows() == 0; }
+  // Row-major index of the unordered pair {a, b}, a ≠ b, as PairGradients stores it.
+  int pair_index(int a, int b) const;
+  // ∇f_ab at point i (−∇f_ba when a > b).
+  Eigen::Vector3f gradient(int i, int a, int b) const;
+};
+PointGradients point_gradients(const Mesh& mesh, const PairGradients& gradients,
+                               const std::vector<int>& vertices);
 
 }  // namespace srd
 

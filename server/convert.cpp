@@ -88,6 +88,8 @@ v1::ShapeFeatures to_proto(const ShapeFeatures& f) {
   out.set_tuple_srd_bins(f.tuple_srds.bins());
   const auto& h = f.tuple_srds.histograms();
   out.mutable_tuple_srd_histograms()->Add(h.begin(), h.end());
+  put_row_major(f.sparse_gradients.normals, out.mutable_sparse_normals());
+  put_row_major(f.sparse_gradients.gradients, out.mutable_sparse_gradients());
   for (const auto& w : f.warnings) out.add_warnings(w);
   for (const auto& [stage, ms] : f.timings_ms) (*out.mutable_timings_ms())[stage] = ms;
   return out;
@@ -123,6 +125,13 @@ ShapeFeatures from_proto(const v1::ShapeFeatures& p) {
     f.tuple_srds = TupleDescriptors(p.tuple_srd_points(), p.tuple_srd_bins(),
                                     std::vector<float>(p.tuple_srd_histograms().begin(),
                                                        p.tuple_srd_histograms().end()));
+  if (p.sparse_normals_size() > 0) {
+    const int m = f.tuple_srds.num_points();
+    f.sparse_gradients.num_sources = m;
+    f.sparse_gradients.normals = get_row_major<Eigen::MatrixXf>(p.sparse_normals(), n, 3, "sparse_normals");
+    f.sparse_gradients.gradients =
+        get_row_major<Eigen::MatrixXf>(p.sparse_gradients(), n, 3 * (m * (m - 1) / 2), "sparse_gradients");
+  }
   f.warnings.assign(p.warnings().begin(), p.warnings().end());
   for (const auto& [stage, ms] : p.timings_ms()) f.timings_ms[stage] = ms;
   return f;

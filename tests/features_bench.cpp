@@ -121,10 +121,12 @@ void BM_FeaturesWithoutDenseData(benchmark::State& state, const BenchShape* s) {
 
 // A match of two precomputed ShapeFeatures: wall-clock p50/p99 over the iterations. Its target
 // is absolute (≤ 1 ms median); the per-shape floor does not apply to it.
-void BM_Match(benchmark::State& state, const BenchShape* a, const BenchShape* b, MatchMethod method, bool dense) {
+void BM_Match(benchmark::State& state, const BenchShape* a, const BenchShape* b, MatchMethod method, bool dense,
+              bool orient_embedding) {
   MatchOptions options;
   options.method = method;
   options.dense = dense;
+  options.orient_embedding = orient_embedding;
   const Matcher matcher(options);
   std::vector<double> times;
   for (auto _ : state) {
@@ -151,11 +153,14 @@ void register_all() {
     const BenchShape *a = find(x), *b = find(y);
     if (a == nullptr || b == nullptr) continue;
     const std::string label = std::string(x) + "_" + y;
-    benchmark::RegisterBenchmark(("Match_paper/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false)
+    benchmark::RegisterBenchmark(("Match_paper/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, true)
         ->Unit(benchmark::kMicrosecond)->Iterations(200);
-    benchmark::RegisterBenchmark(("Match_exhaustive/" + label).c_str(), BM_Match, a, b, MatchMethod::kExhaustive, false)
+    // MatchOptions::orient_embedding's cost: the same match keeping the lowest candidate index.
+    benchmark::RegisterBenchmark(("Match_paper_unoriented/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, false)
+        ->Unit(benchmark::kMicrosecond)->Iterations(200);
+    benchmark::RegisterBenchmark(("Match_exhaustive/" + label).c_str(), BM_Match, a, b, MatchMethod::kExhaustive, false, true)
         ->Unit(benchmark::kMicrosecond)->Iterations(50);
-    benchmark::RegisterBenchmark(("Match_paper_dense/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, true)
+    benchmark::RegisterBenchmark(("Match_paper_dense/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, true, true)
         ->Unit(benchmark::kMillisecond)->Iterations(5);
   }
 }

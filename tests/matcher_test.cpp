@@ -1,6 +1,7 @@
 #include "core/matcher.hpp"
 
 #include <map>
+#include <numeric>
 #include <set>
 
 #include <gtest/gtest.h>
@@ -183,6 +184,61 @@ TEST(Matcher, DenseMapOfAReposedCopyLandsNearTheSameVertex) {
   const double median = errors[errors.size() / 2];
   std::printf("dense map median error %.4f (area-1 units)\n", median);
   EXPECT_LT(median, 0.05);
+}
+
+// MatchOptions::orient_embedding: the candidates of the winning extreme assignment differ in the
+// embedding's other signs, which decide where the other sparse points go. Same connectivity, so
+// a sparse point's right image is the same vertex id: measure the sparse map's error both ways.
+TEST(Matcher, OrientEmbeddingChoosesTheSignsWhoseSparseMapCarriesTheAngleFields) {
+  const Shape posed = shape(humanoid({3, bent()}));
+  const ShapeFeatures& fs = rest().features;
+  const ShapeFeatures& ft = posed.features;
+  ASSERT_EQ(fs.sparse_gradients.gradients.rows(), static_cast<Eigen::Index>(fs.sparse.size()));
+  ASSERT_EQ(fs.sparse_gradients.gradients.cols(), 3 * 10);  // 5 extremes: 10 pairs
+  const PreparedMesh target = prepare_mesh(posed.humanoid.mesh);
+  auto median_error = [&](const MatchResult& r) {
+    std::vector<double> e;
+    for (const auto& [s, t] : r.sparse) e.push_back((target.mesh.vertices.row(t) - target.mesh.vertices.row(s)).norm());
+    std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
+    return e[e.size() / 2];
+  };
+  const MatchResult on = Matcher().match(fs, ft);
+  const MatchResult off = Matcher(MatchOptions{.orient_embedding = false}).match(fs, ft);
+  std::vector<int> winners;
+  for (size_t i = 0; i < on.candidates.size(); ++i)
+    if (on.candidates[i].extreme_target == on.chosen_candidate().extreme_target) winners.push_back(static_cast<int>(i));
+  ASSERT_GT(winners.size(), 1u);
+  for (int w : winners) {
+    ASSERT_FALSE(std::isnan(on.candidates[w].orientation));
+    EXPECT_LE(on.candidates[w].orientation, on.chosen_candidate().orientation);
+  }
+  EXPECT_EQ(on.chosen_candidate().extreme_target, off.chosen_candidate().extreme_target);
+  EXPECT_TRUE(std::isnan(off.chosen_candidate().orientation));
+  std::printf("%zu candidates give the winning assignment; orientation agreement %.3f (chosen) vs %.3f (lowest "
+              "index); sparse map median error %.4f vs %.4f\n",
+              winners.size(), on.chosen_candidate().orientation, on.candidates[winners[0]].orientation,
+              median_error(on), median_error(off));
+  EXPECT_LT(median_error(on), 0.03);
+  // The eigensolver's sign of each embedding eigenvector is arbitrary. Negate one target column at
+  // a time: with orient_embedding the sparse map stays the same; the lowest index follows the sign.
+  int off_changed = 0;
+  for (Eigen::Index d = 0; d < ft.embedding.cols(); ++d) {
+    ShapeFeatures negated = ft;
+    negated.embedding.col(d) *= -1;
+    EXPECT_EQ(Matcher().match(fs, negated).sparse, on.sparse) << "column " << d;
+    const MatchResult r = Matcher(MatchOptions{.orient_embedding = false}).match(fs, negated);
+    if (r.sparse != off.sparse) {
+      ++off_changed;
+      std::printf("column %td negated: lowest index's sparse map median error %.4f\n", d, median_error(r));
+    }
+  }
+  EXPECT_GT(off_changed, 0);
+  // A shape against itself under the identity agrees exactly; its left/right swap does not.
+  std::vector<int> identity(fs.sparse.size());
+  std::iota(identity.begin(), identity.end(), 0);
+  const std::vector<int> extremes = {0, 1, 2, 3, 4};
+  const auto tuples = tuple_set(5, TupleSet::kCyclic);
+  EXPECT_NEAR(orientation_agreement(fs, fs, tuples, extremes, identity), 1.0, 1e-6);
 }
 
 // FeatureOptions::dense_basis: the features carry a ZoomOut basis, nothing else changes, and

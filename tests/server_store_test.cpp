@@ -43,6 +43,10 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   EXPECT_EQ(back.sparse, features.sparse);
   EXPECT_EQ(back.extreme, features.extreme);
   EXPECT_EQ(back.tuple_srds.histograms(), features.tuple_srds.histograms());
+  ASSERT_FALSE(features.sparse_gradients.empty());
+  EXPECT_EQ(back.sparse_gradients.num_sources, features.sparse_gradients.num_sources);
+  EXPECT_EQ(back.sparse_gradients.normals, features.sparse_gradients.normals);
+  EXPECT_EQ(back.sparse_gradients.gradients, features.sparse_gradients.gradients);
   EXPECT_EQ((back.embedding - features.embedding).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((back.vertex_sparse_distances - features.vertex_sparse_distances).cwiseAbs().maxCoeff(), 0.0f);
   EXPECT_EQ(back.dense_basis, features.dense_basis);
