@@ -394,6 +394,7 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
 
   result.distortion = extreme_distortion(source, target, extreme_assignment);
 
+  std::vector<int> sparse_target;  // the chosen candidate's sparse map
   if (winners.empty())
     for (size_t i = 0; i < result.candidates.size(); ++i)
       if (result.candidates[i].extreme_target == extreme_assignment) winners.push_back(static_cast<int>(i));
@@ -403,20 +404,25 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
     const std::vector<std::array<int, 4>> agreement_tuples = tuple_set(m, options_.tuples);
     const AngleFields fields_s(source.sparse_gradients, agreement_tuples, nullptr);
     const AngleFields fields_t(target.sparse_gradients, agreement_tuples, &extreme_assignment);
+    std::vector<std::vector<int>> maps(winners.size());
     tbb::parallel_for(0, static_cast<int>(winners.size()), [&](int w) {
       MatchCandidate& c = result.candidates[winners[w]];
-      c.orientation = fields_s.agreement(fields_t, sparse_map(source, target, c, extreme_assignment, options_.one_to_one_sparse));
+      maps[w] = sparse_map(source, target, c, extreme_assignment, options_.one_to_one_sparse);
+      c.orientation = fields_s.agreement(fields_t, maps[w]);
     });
-    result.chosen = *std::max_element(winners.begin(), winners.end(), [&](int a, int b) {
+    const auto best = std::max_element(winners.begin(), winners.end(), [&](int a, int b) {
       return result.candidates[a].orientation < result.candidates[b].orientation;  // ties: lower index
     });
+    result.chosen = *best;
+    sparse_target = std::move(maps[best - winners.begin()]);
     result.timings_ms["orient_embedding"] = ms_since(t0);
   }
 
-  // Sparse correspondence in the chosen embedding; the extreme points keep their assignment.
+  // Sparse correspondence in the chosen embedding (already made when orient_embedding chose it);
+  // the extreme points keep their assignment.
   const auto t1 = Clock::now();
-  const std::vector<int> sparse_target =
-      sparse_map(source, target, result.chosen_candidate(), extreme_assignment, options_.one_to_one_sparse);
+  if (sparse_target.empty())
+    sparse_target = sparse_map(source, target, result.chosen_candidate(), extreme_assignment, options_.one_to_one_sparse);
   std::vector<std::pair<int, int>> sparse_positions;
   for (size_t i = 0; i < sparse_target.size(); ++i) {
     sparse_positions.emplace_back(static_cast<int>(i), sparse_target[i]);

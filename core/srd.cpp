@@ -188,6 +188,11 @@ FaceVectors PairGradients::unit_gradient(int a, int b) const {
   return a < b ? unit : FaceVectors(-unit);
 }
 
+Eigen::Vector3d PairGradients::unit_gradient(int a, int b, int face) const {
+  const Eigen::Vector3d g = unit_[pair_index(a, b)].row(face).transpose();
+  return a < b ? g : Eigen::Vector3d(-g);
+}
+
 bool PairGradients::kept(int a, int b, int face) const {
   return keep_[pair_index(a, b)][face] != 0;
 }
@@ -263,9 +268,6 @@ PointGradients point_gradients(const Mesh& mesh, const PairGradients& gradients,
   }
   Eigen::MatrixXd normals = Eigen::MatrixXd::Zero(n, 3), sum = Eigen::MatrixXd::Zero(n, 3 * pairs);
   Eigen::VectorXd area = Eigen::VectorXd::Zero(n);  // of each vertex's faces
-  std::vector<FaceVectors> unit(pairs);
-  for (int a = 0, p = 0; a < sources; ++a)
-    for (int b = a + 1; b < sources; ++b, ++p) unit[p] = gradients.unit_gradient(a, b);
   for (int f = 0; f < mesh.num_faces(); ++f)
     for (int corner = 0; corner < 3; ++corner) {
       const int i = row[mesh.faces(f, corner)];
@@ -275,7 +277,8 @@ PointGradients point_gradients(const Mesh& mesh, const PairGradients& gradients,
       normals.row(i) += w * gradients.normals().row(f);
       for (int a = 0, p = 0; a < sources; ++a)
         for (int b = a + 1; b < sources; ++b, ++p)
-          if (gradients.kept(a, b, f)) sum.block<1, 3>(i, 3 * p) += w * gradients.confidence(a, b, f) * unit[p].row(f);
+          if (gradients.kept(a, b, f))
+            sum.block<1, 3>(i, 3 * p) += w * gradients.confidence(a, b, f) * gradients.unit_gradient(a, b, f).transpose();
     }
   PointGradients out;
   out.num_sources = sources;

@@ -97,6 +97,8 @@ class PairGradients {
 
   // Unit gradient of f_ab on every face (zero rows where |∇f| is 0).
   FaceVectors unit_gradient(int a, int b) const;
+  // The same on one face, read in place (−∇f_ba when a > b).
+  Eigen::Vector3d unit_gradient(int a, int b, int face) const;
   bool kept(int a, int b, int face) const;
 
   int num_sources() const { return num_sources_; }
