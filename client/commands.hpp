@@ -27,6 +27,11 @@ void write_text(const std::string& path, const std::string& text, std::FILE* oth
 // match and srd eval correspondence, where both shapes of a match get the same.
 void add_feature_options(CLI::App* cmd, FeatureOptions& options);
 
+// The help of --orient-zoomout (srd match, srd eval correspondence).
+inline constexpr const char* kOrientZoomOutHelp =
+    "ZoomOut from 4, k/4 and k/2 basis pairs, keeping the refined map whose sparse points carry the angle "
+    "fields best (off: from 4 only)";
+
 void add_offline_commands(CLI::App& app);  // info, descriptor, fields, generate
 void add_match_commands(CLI::App& app);    // features, match (offline, or --server with ids)
 void add_rank_command(CLI::App& app);      // rank (the permutation test on one pair)

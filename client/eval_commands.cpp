@@ -260,6 +260,7 @@ struct CorrespondenceArgs {
   std::string tuples = tuple_set_name(MatchOptions{}.tuples);
   std::string metric = srd_metric_name(MatchOptions{}.metric);
   bool orient_embedding = MatchOptions{}.orient_embedding;
+  bool orient_zoomout = MatchOptions{}.orient_zoomout;
   int zoomout = 40;  // ZoomOut's last basis size for the methods with "+zoomout"
 };
 
@@ -421,6 +422,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
     options.tuples = parse_tuple_set(args.tuples);
     options.metric = parse_srd_metric(args.metric);
     options.orient_embedding = args.orient_embedding;
+    options.orient_zoomout = args.orient_zoomout;
     options.dense = true;
     const auto t0 = Clock::now();
     options.zoomout = refine[task.method];  // the basis is in the features when any method refines
@@ -446,6 +448,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
   json out = {{"data", args.data},
               {"steiner_points_per_edge", args.steiner_points},
               {"matcher", {{"metric", args.metric}, {"tuples", args.tuples}, {"orient_embedding", args.orient_embedding},
+                           {"orient_zoomout", args.orient_zoomout},
                            {"bins", srd.bins},
                            {"binning", srd.soft_bins ? "soft" : "hard"}, {"gradient_weight", srd.gradient_weight}}},
               {"classes", json::object()}};
@@ -576,6 +579,7 @@ void add_eval_commands(CLI::App& app) {
   corr->add_flag("--orient-embedding,!--no-orient-embedding", c_args->orient_embedding,
                  "the matcher: among the embeddings of the winning extreme assignment, the one whose sparse map "
                  "carries the angle fields best (off: the lowest candidate index)")->capture_default_str();
+  corr->add_flag("--orient-zoomout,!--no-orient-zoomout", c_args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
   corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")
       ->capture_default_str();
   corr->add_option("--validate-exact", c_args->validate_exact,

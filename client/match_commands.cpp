@@ -125,7 +125,8 @@ void write_correspondence_plys(const std::string& prefix, const FileFeatures& a,
 
 struct MatchArgs {
   std::string source, target, method = "paper", out, ply_out, metric = srd_metric_name(MatchOptions{}.metric), chirality = "same", server;
-  bool dense = false, one_to_one = false, zoomout = true, orient_embedding = MatchOptions{}.orient_embedding;
+  bool dense = false, one_to_one = false, zoomout = true, orient_embedding = MatchOptions{}.orient_embedding,
+       orient_zoomout = MatchOptions{}.orient_zoomout;
   FeatureOptions features;
 };
 
@@ -150,6 +151,7 @@ void run_match(const MatchArgs& args) {
   options.one_to_one_sparse = args.one_to_one;
   options.orient_embedding = args.orient_embedding;
   options.zoomout = args.zoomout;
+  options.orient_zoomout = args.orient_zoomout;
   const FeatureOptions& feature_options = args.features;
   FileFeatures a, b;
   // The two shapes' pipelines are independent: one task each (DESIGN §6).
@@ -177,6 +179,7 @@ void run_match(const MatchArgs& args) {
   out["srd_decided"] = r.srd_decided;
   out["candidates"] = r.candidates.size();
   out["jain_zhang_choice_agrees"] = r.jain_zhang_choice == r.chosen;
+  if (r.zoomout_start > 0) out["zoomout_start"] = r.zoomout_start;
   json warnings = r.warnings;
   for (const auto& w : a.features.warnings) warnings.push_back("source: " + w);
   for (const auto& w : b.features.warnings) warnings.push_back("target: " + w);
@@ -235,6 +238,7 @@ void add_match_commands(CLI::App& app) {
                   "angle fields best (off: the lowest candidate index)")->capture_default_str();
   match->add_flag("!--no-zoomout", args->zoomout,
                   "do not refine the dense map by ZoomOut (it is refined when both features carry --dense-basis)");
+  match->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
   match->add_option("--out", args->out, "write the JSON here instead of stdout");
   match->add_option("--ply-out", args->ply_out, "write PREFIXsource.ply and PREFIXtarget.ply coloured by correspondence");
   match->callback([args] { run_match(*args); });

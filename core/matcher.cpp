@@ -6,6 +6,7 @@
 #include <complex>
 #include <limits>
 #include <numeric>
+#include <optional>
 
 #include <Eigen/Geometry>
 #include <nanoflann.hpp>
@@ -195,6 +196,19 @@ struct AngleFields {
     return den > 0 ? num / den : 0;
   }
 };
+
+// A dense map seen at the sparse points: for each source sparse point, the target sparse point
+// geodesically nearest its image (the features' vertex-to-sparse distances), so that the angle
+// fields, known at the sparse points, can judge a dense map.
+std::vector<int> nearest_sparse(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>& dense) {
+  std::vector<int> out(source.sparse.size());
+  for (size_t i = 0; i < out.size(); ++i) {
+    Eigen::Index j = 0;
+    target.vertex_sparse_distances.row(dense[source.sparse[i]]).minCoeff(&j);
+    out[i] = static_cast<int>(j);
+  }
+  return out;
+}
 
 // Jain-Zhang's criterion for every candidate: Σ_i min_j |x_i − S P y_j|. With
 // |x − S y|² = |x|² + |y|² − 2 Σ_d s_d x_d y_d, one order's 2^d sign vectors are visited in Gray-code
@@ -398,17 +412,21 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   if (winners.empty())
     for (size_t i = 0; i < result.candidates.size(); ++i)
       if (result.candidates[i].extreme_target == extreme_assignment) winners.push_back(static_cast<int>(i));
-  if (options_.orient_embedding && result.srd_decided && winners.size() > 1 &&
-      !source.sparse_gradients.empty() && !target.sparse_gradients.empty()) {
-    const auto t0 = Clock::now();
+  // The tuples' angle fields on both sides, for orient_embedding and orient_zoomout.
+  std::optional<AngleFields> fields_s, fields_t;
+  if (result.srd_decided && !source.sparse_gradients.empty() && !target.sparse_gradients.empty() &&
+      (options_.orient_embedding || (options_.dense && options_.zoomout && options_.orient_zoomout))) {
     const std::vector<std::array<int, 4>> agreement_tuples = tuple_set(m, options_.tuples);
-    const AngleFields fields_s(source.sparse_gradients, agreement_tuples, nullptr);
-    const AngleFields fields_t(target.sparse_gradients, agreement_tuples, &extreme_assignment);
+    fields_s.emplace(source.sparse_gradients, agreement_tuples, nullptr);
+    fields_t.emplace(target.sparse_gradients, agreement_tuples, &extreme_assignment);
+  }
+  if (options_.orient_embedding && fields_s && winners.size() > 1) {
+    const auto t0 = Clock::now();
     std::vector<std::vector<int>> maps(winners.size());
     tbb::parallel_for(0, static_cast<int>(winners.size()), [&](int w) {
       MatchCandidate& c = result.candidates[winners[w]];
       maps[w] = sparse_map(source, target, c, extreme_assignment, options_.one_to_one_sparse);
-      c.orientation = fields_s.agreement(fields_t, maps[w]);
+      c.orientation = fields_s->agreement(*fields_t, maps[w]);
     });
     const auto best = std::max_element(winners.begin(), winners.end(), [&](int a, int b) {
       return result.candidates[a].orientation < result.candidates[b].orientation;  // ties: lower index
@@ -439,10 +457,26 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
     const int basis = static_cast<int>(std::min(source.dense_basis.cols(), target.dense_basis.cols()));
     if (options_.zoomout && basis >= 8) {
       const auto t3 = Clock::now();
-      ZoomOutOptions zoomout;
-      zoomout.k_end = basis;
-      result.dense = zoomout_refine(source.dense_basis.cast<double>(), source.vertex_mass.cast<double>(),
-                                    target.dense_basis.cast<double>(), std::move(result.dense), zoomout);
+      const Eigen::MatrixXd source_basis = source.dense_basis.cast<double>(), target_basis = target.dense_basis.cast<double>();
+      const Eigen::VectorXd source_mass = source.vertex_mass.cast<double>();
+      // From 4 pairs; with orient_zoomout also from k/4 and k/2, keeping the most orientation-
+      // preserving result (ties: the smaller start).
+      std::vector<int> starts = {4};
+      if (options_.orient_zoomout && fields_s)
+        for (int k : {basis / 4, basis / 2})
+          if (k > starts.back()) starts.push_back(k);
+      std::vector<std::vector<int>> refined(starts.size());
+      std::vector<double> agreement(starts.size(), 0);
+      tbb::parallel_for(0, static_cast<int>(starts.size()), [&](int i) {
+        ZoomOutOptions zoomout;
+        zoomout.k_start = starts[i];
+        zoomout.k_end = basis;
+        refined[i] = zoomout_refine(source_basis, source_mass, target_basis, result.dense, zoomout);
+        if (starts.size() > 1) agreement[i] = fields_s->agreement(*fields_t, nearest_sparse(source, target, refined[i]));
+      });
+      const auto best = std::max_element(agreement.begin(), agreement.end()) - agreement.begin();
+      result.dense = std::move(refined[best]);
+      result.zoomout_start = starts[best];
       result.timings_ms["zoomout"] = ms_since(t3);
     }
   }
@@ -456,6 +490,13 @@ double orientation_agreement(const ShapeFeatures& source, const ShapeFeatures& t
   if (source.sparse_gradients.empty() || target.sparse_gradients.empty()) return 0;
   return AngleFields(source.sparse_gradients, tuples, nullptr)
       .agreement(AngleFields(target.sparse_gradients, tuples, &assignment), sparse_target);
+}
+
+double dense_orientation_agreement(const ShapeFeatures& source, const ShapeFeatures& target,
+                                   const std::vector<std::array<int, 4>>& tuples,
+                                   const std::vector<int>& assignment, const std::vector<int>& dense) {
+  if (target.vertex_sparse_distances.rows() == 0) return 0;
+  return orientation_agreement(source, target, tuples, assignment, nearest_sparse(source, target, dense));
 }
 
 double extreme_distortion(const ShapeFeatures& source, const ShapeFeatures& target,

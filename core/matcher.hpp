@@ -56,6 +56,13 @@ struct MatchOptions {
   // Refine the dense map by ZoomOut (core/zoomout.hpp) up to the smaller of the two features'
   // dense_basis sizes, when both carry one (FeatureOptions::dense_basis).
   bool zoomout = true;
+  // ZoomOut is intrinsic, so it can trade an orientation-preserving map for an
+  // orientation-reversing near-isometry — on a human, the map composed with the body's front/back
+  // near-symmetry — when its first small bases cannot tell front from back. With this on (and
+  // both features carrying sparse gradients) it starts from 4, k_end/4 and k_end/2 pairs and keeps
+  // the refined map whose images of the sparse points carry the tuples' angle fields best
+  // (orientation_agreement at the target sparse point nearest each image); false: from 4 only.
+  bool orient_zoomout = true;
   int max_exhaustive_points = 8;
   // The candidates that give the winning extreme assignment differ in the embedding's other signs
   // (and near-degenerate orders): C(π) cannot see them, yet they decide where the other sparse
@@ -91,6 +98,7 @@ struct MatchResult {
   double distortion = 0;                    // extreme_distortion of the final extreme assignment
   bool srd_decided = true;                  // false when fewer than 4 extreme points on a side
   int jain_zhang_choice = -1;               // the candidate Jain-Zhang's own criterion picks
+  int zoomout_start = 0;                    // the basis size the kept ZoomOut run started from (0: none)
   std::vector<std::string> warnings;
   std::map<std::string, double> timings_ms;
 
@@ -129,6 +137,13 @@ double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptor
 double orientation_agreement(const ShapeFeatures& source, const ShapeFeatures& target,
                              const std::vector<std::array<int, 4>>& tuples,
                              const std::vector<int>& assignment, const std::vector<int>& sparse_target);
+
+// orientation_agreement of a dense map (`dense[v]`: the target vertex of source vertex v), seen at
+// the source's sparse points: each image stands for the target sparse point geodesically nearest
+// it (ShapeFeatures::vertex_sparse_distances). 0 without dense data or sparse gradients.
+double dense_orientation_agreement(const ShapeFeatures& source, const ShapeFeatures& target,
+                                   const std::vector<std::array<int, 4>>& tuples,
+                                   const std::vector<int>& assignment, const std::vector<int>& dense);
 
 // How far the extreme assignment is from an isometry: Σ |d_s(e_i, e_j) − d_t(π(e_i), π(e_j))|
 // over pairs of assigned source extremes, divided by Σ d_s(e_i, e_j) (geodesics from the sparse

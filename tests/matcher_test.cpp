@@ -1,14 +1,17 @@
 #include "core/matcher.hpp"
 
+#include <fstream>
 #include <map>
 #include <numeric>
 #include <set>
+#include <sstream>
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
 #include "core/error.hpp"
 #include "core/features.hpp"
+#include "core/mesh_io.hpp"
 #include "core/shapes.hpp"
 #include "tests/test_meshes.hpp"
 
@@ -271,6 +274,62 @@ TEST(Matcher, DenseBasisRefinesTheDenseMapByZoomOut) {
   FeatureOptions too_small;
   too_small.dense_basis = 3;
   EXPECT_THROW(compute_features(a, too_small), Error);
+}
+
+// MatchOptions::orient_zoomout on SHREC'07 humans 10 → 2. ZoomOut from 4 pairs, whose first
+// bases cannot tell a body's front from its back, trades the matcher's dense map for the
+// orientation-reversing near-isometry "the same map composed with the front/back flip": the
+// angle fields' agreement falls, and the labels' error grows. Started also from 10 and 20 pairs,
+// the matcher keeps the run that preserves orientation.
+TEST(Matcher, OrientZoomOutKeepsTheRefinedMapThatCarriesTheAngleFields) {
+  SRD_REQUIRE_SHREC();
+  FeatureOptions with_basis;
+  with_basis.dense_basis = 40;
+  struct Human {
+    PreparedMesh prepared;
+    ShapeFeatures features;
+    std::vector<int> labels;  // prepared vertex per SHREC label
+  };
+  auto load = [&](int id) {
+    Human h{prepare_mesh(read_mesh(testing::shrec_mesh(id))), {}, {}};
+    h.features = compute_features(h.prepared, with_basis);
+    std::ifstream in(std::string(SRD_DATA_DIR) + "/shrec07/corrs/" + std::to_string(id) + ".vts");
+    for (std::string line; std::getline(in, line);) {
+      std::istringstream fields(line);
+      int v = 0;
+      if (fields >> v) h.labels.push_back(h.prepared.to_mesh_vertex(v));
+    }
+    return h;
+  };
+  const Human a = load(10), b = load(2);
+  ASSERT_EQ(a.labels.size(), 36u);
+  ASSERT_EQ(b.labels.size(), 36u);
+  auto label_error = [&](const std::vector<int>& dense) {  // mean Euclidean, area-1 units
+    double sum = 0;
+    for (size_t l = 0; l < a.labels.size(); ++l)
+      sum += (b.prepared.mesh.vertices.row(dense[a.labels[l]]) - b.prepared.mesh.vertices.row(b.labels[l])).norm();
+    return sum / static_cast<double>(a.labels.size());
+  };
+  const MatchResult plain = Matcher(MatchOptions{.dense = true, .zoomout = false}).match(a.features, b.features);
+  const MatchResult from4 = Matcher(MatchOptions{.dense = true, .orient_zoomout = false}).match(a.features, b.features);
+  const MatchResult oriented = Matcher(MatchOptions{.dense = true}).match(a.features, b.features);
+  const std::vector<int>& assignment = oriented.chosen_candidate().extreme_target;
+  ASSERT_EQ(assignment, from4.chosen_candidate().extreme_target);
+  const auto tuples = tuple_set(static_cast<int>(assignment.size()), TupleSet::kCyclic);
+  auto agreement = [&](const MatchResult& r) {
+    return dense_orientation_agreement(a.features, b.features, tuples, assignment, r.dense);
+  };
+  std::printf("[ measured ] SHREC 10 -> 2: agreement / label error: unrefined %.3f / %.4f, ZoomOut from 4 %.3f / %.4f, "
+              "oriented (from %d) %.3f / %.4f\n", agreement(plain), label_error(plain.dense), agreement(from4),
+              label_error(from4.dense), oriented.zoomout_start, agreement(oriented), label_error(oriented.dense));
+  EXPECT_EQ(plain.zoomout_start, 0);
+  EXPECT_EQ(from4.zoomout_start, 4);
+  EXPECT_TRUE(oriented.zoomout_start == 10 || oriented.zoomout_start == 20);
+  EXPECT_LT(agreement(from4), 0.4);
+  EXPECT_GT(agreement(oriented), 0.8);
+  EXPECT_GT(agreement(plain), agreement(from4) + 0.3);
+  EXPECT_LT(label_error(oriented.dense), 0.6 * label_error(from4.dense));
+  EXPECT_LT(label_error(oriented.dense), label_error(plain.dense));
 }
 
 TEST(Matcher, RefusesFeaturesOfDifferentParameters) {
