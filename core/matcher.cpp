@@ -197,14 +197,14 @@ struct AngleFields {
   }
 };
 
-// A dense map seen at the sparse points: for each source sparse point, the target sparse point
-// geodesically nearest its image (the features' vertex-to-sparse distances), so that the angle
-// fields, known at the sparse points, can judge a dense map.
-std::vector<int> nearest_sparse(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>& dense) {
-  std::vector<int> out(source.sparse.size());
+// The target sparse point geodesically nearest each of the given target vertices (the features'
+// vertex-to-sparse distances): how the angle fields, known at the sparse points, judge a dense map
+// at the images of the source's sparse points.
+std::vector<int> nearest_sparse(const ShapeFeatures& target, const std::vector<int>& vertices) {
+  std::vector<int> out(vertices.size());
   for (size_t i = 0; i < out.size(); ++i) {
     Eigen::Index j = 0;
-    target.vertex_sparse_distances.row(dense[source.sparse[i]]).minCoeff(&j);
+    target.vertex_sparse_distances.row(vertices[i]).minCoeff(&j);
     out[i] = static_cast<int>(j);
   }
   return out;
@@ -459,23 +459,27 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
       const auto t3 = Clock::now();
       const Eigen::MatrixXd source_basis = source.dense_basis.cast<double>(), target_basis = target.dense_basis.cast<double>();
       const Eigen::VectorXd source_mass = source.vertex_mass.cast<double>();
-      // From 4 pairs; with orient_zoomout also from k/4 and k/2, keeping the most orientation-
-      // preserving result (ties: the smaller start).
+      // From 4 pairs; with orient_zoomout also from k/4 and k/2, keeping the run whose images of
+      // the source's sparse points carry the angle fields best (ties: the smaller start). Only
+      // the kept run's functional map is converted for every vertex.
       std::vector<int> starts = {4};
       if (options_.orient_zoomout && fields_s)
         for (int k : {basis / 4, basis / 2})
           if (k > starts.back()) starts.push_back(k);
-      std::vector<std::vector<int>> refined(starts.size());
+      std::vector<Eigen::MatrixXd> maps(starts.size());
       std::vector<double> agreement(starts.size(), 0);
       tbb::parallel_for(0, static_cast<int>(starts.size()), [&](int i) {
         ZoomOutOptions zoomout;
         zoomout.k_start = starts[i];
         zoomout.k_end = basis;
-        refined[i] = zoomout_refine(source_basis, source_mass, target_basis, result.dense, zoomout);
-        if (starts.size() > 1) agreement[i] = fields_s->agreement(*fields_t, nearest_sparse(source, target, refined[i]));
+        maps[i] = zoomout_functional_map(source_basis, source_mass, target_basis, result.dense, zoomout);
+        if (starts.size() > 1) {
+          const std::vector<int> images = functional_to_pointwise(maps[i], source_basis, target_basis, source.sparse);
+          agreement[i] = fields_s->agreement(*fields_t, nearest_sparse(target, images));
+        }
       });
       const auto best = std::max_element(agreement.begin(), agreement.end()) - agreement.begin();
-      result.dense = std::move(refined[best]);
+      result.dense = functional_to_pointwise(maps[best], source_basis, target_basis);
       result.zoomout_start = starts[best];
       result.timings_ms["zoomout"] = ms_since(t3);
     }
@@ -496,7 +500,9 @@ double dense_orientation_agreement(const ShapeFeatures& source, const ShapeFeatu
                                    const std::vector<std::array<int, 4>>& tuples,
                                    const std::vector<int>& assignment, const std::vector<int>& dense) {
   if (target.vertex_sparse_distances.rows() == 0) return 0;
-  return orientation_agreement(source, target, tuples, assignment, nearest_sparse(source, target, dense));
+  std::vector<int> images;
+  for (int v : source.sparse) images.push_back(dense.at(v));
+  return orientation_agreement(source, target, tuples, assignment, nearest_sparse(target, images));
 }
 
 double extreme_distortion(const ShapeFeatures& source, const ShapeFeatures& target,

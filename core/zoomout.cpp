@@ -9,9 +9,33 @@
 
 namespace srd {
 
-std::vector<int> zoomout_refine(const Eigen::MatrixXd& source_basis, const Eigen::VectorXd& source_mass,
-                                const Eigen::MatrixXd& target_basis, std::vector<int> map,
-                                const ZoomOutOptions& options) {
+namespace {
+
+using Tree = nanoflann::KDTreeEigenMatrixAdaptor<Eigen::MatrixXf, -1, nanoflann::metric_L2_Simple>;
+
+// The nearest neighbours of `queries` rows among `points` rows.
+void nearest(const Eigen::MatrixXf& points, const Eigen::MatrixXf& queries, std::vector<int>& out) {
+  const Tree tree(static_cast<int>(points.cols()), std::cref(points), 16);
+  tbb::parallel_for(Eigen::Index{0}, queries.rows(), [&](Eigen::Index i) {
+    const Eigen::VectorXf q = queries.row(i).transpose();
+    Eigen::Index index = 0;
+    float dist = 0;
+    tree.query(q.data(), 1, &index, &dist);
+    out[i] = static_cast<int>(index);
+  });
+}
+
+// The target embedded through C: Φ_t[:, :k] Cᵀ, whose nearest row to Φ_s[i, :k] is T(i) (pyFM's
+// FM_to_p2p; the same as Φ_s C against Φ_t when C is orthogonal).
+Eigen::MatrixXf pulled_target(const Eigen::MatrixXd& c, const Eigen::MatrixXd& target_basis) {
+  return (target_basis.leftCols(c.rows()) * c.transpose()).cast<float>();
+}
+
+}  // namespace
+
+Eigen::MatrixXd zoomout_functional_map(const Eigen::MatrixXd& source_basis, const Eigen::VectorXd& source_mass,
+                                       const Eigen::MatrixXd& target_basis, const std::vector<int>& map,
+                                       const ZoomOutOptions& options) {
   const Eigen::Index ns = source_basis.rows(), nt = target_basis.rows();
   if (options.k_start < 1 || options.step < 1 || options.k_end < options.k_start)
     throw invalid_argument("zoomout: need 1 ≤ k_start ≤ k_end and step ≥ 1");
@@ -23,7 +47,6 @@ std::vector<int> zoomout_refine(const Eigen::MatrixXd& source_basis, const Eigen
   for (int t : map)
     if (t < 0 || t >= nt) throw invalid_argument("zoomout: map entry " + std::to_string(t) + " out of range");
 
-  using Tree = nanoflann::KDTreeEigenMatrixAdaptor<Eigen::MatrixXf, -1, nanoflann::metric_L2_Simple>;
   // The working set: a stride through the source vertices, or all of them.
   std::vector<Eigen::Index> rows;
   const Eigen::Index stride = options.samples > 0 && ns > options.samples ? (ns + options.samples - 1) / options.samples : 1;
@@ -38,32 +61,42 @@ std::vector<int> zoomout_refine(const Eigen::MatrixXd& source_basis, const Eigen
     image[r] = map[rows[r]];
   }
   mass *= source_mass.sum() / mass.sum();
-  // The nearest neighbours of `queries` rows among `points` rows.
-  auto nearest = [](const Eigen::MatrixXf& points, const Eigen::MatrixXf& queries, std::vector<int>& out) {
-    const Tree tree(static_cast<int>(points.cols()), std::cref(points), 16);
-    tbb::parallel_for(Eigen::Index{0}, queries.rows(), [&](Eigen::Index i) {
-      const Eigen::VectorXf q = queries.row(i).transpose();
-      Eigen::Index index = 0;
-      float dist = 0;
-      tree.query(q.data(), 1, &index, &dist);
-      out[i] = static_cast<int>(index);
-    });
-  };
   for (int k = options.k_start;; k = std::min(options.k_end, k + options.step)) {
     // C_k = Φ_s[:, :k]ᵀ M_s Φ_t[T, :k] over the working set.
     Eigen::MatrixXd pulled(n, k);
     for (Eigen::Index r = 0; r < n; ++r) pulled.row(r) = target_basis.row(image[r]).head(k);
-    const Eigen::MatrixXd c = basis.leftCols(k).transpose() * mass.asDiagonal() * pulled;
-    // T(i) = argmin_j ‖Φ_t[j, :k] C_kᵀ − Φ_s[i, :k]‖: the target embedded through the map
-    // (pyFM's FM_to_p2p; the same as Φ_s C_k against Φ_t when C_k is orthogonal).
-    const Eigen::MatrixXf points = (target_basis.leftCols(k) * c.transpose()).cast<float>();
-    if (k == options.k_end) {
-      nearest(points, source_basis.leftCols(k).cast<float>(), map);
-      break;
-    }
-    nearest(points, basis.leftCols(k).cast<float>(), image);
+    Eigen::MatrixXd c = basis.leftCols(k).transpose() * mass.asDiagonal() * pulled;
+    if (k == options.k_end) return c;
+    nearest(pulled_target(c, target_basis), basis.leftCols(k).cast<float>(), image);
   }
-  return map;
+}
+
+std::vector<int> functional_to_pointwise(const Eigen::MatrixXd& c, const Eigen::MatrixXd& source_basis,
+                                         const Eigen::MatrixXd& target_basis, const std::vector<int>& vertices) {
+  const Eigen::Index k = c.rows();
+  if (c.cols() != k || source_basis.cols() < k || target_basis.cols() < k)
+    throw invalid_argument("zoomout: a square functional map of at most the bases' sizes is needed");
+  Eigen::MatrixXf queries;
+  if (vertices.empty()) {
+    queries = source_basis.leftCols(k).cast<float>();
+  } else {
+    queries.resize(static_cast<Eigen::Index>(vertices.size()), k);
+    for (size_t i = 0; i < vertices.size(); ++i) {
+      if (vertices[i] < 0 || vertices[i] >= source_basis.rows())
+        throw invalid_argument("zoomout: source vertex " + std::to_string(vertices[i]) + " out of range");
+      queries.row(static_cast<Eigen::Index>(i)) = source_basis.row(vertices[i]).head(k).cast<float>();
+    }
+  }
+  std::vector<int> out(queries.rows());
+  nearest(pulled_target(c, target_basis), queries, out);
+  return out;
+}
+
+std::vector<int> zoomout_refine(const Eigen::MatrixXd& source_basis, const Eigen::VectorXd& source_mass,
+                                const Eigen::MatrixXd& target_basis, std::vector<int> map,
+                                const ZoomOutOptions& options) {
+  const Eigen::MatrixXd c = zoomout_functional_map(source_basis, source_mass, target_basis, map, options);
+  return functional_to_pointwise(c, source_basis, target_basis);
 }
 
 }  // namespace srd

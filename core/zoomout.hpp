@@ -24,8 +24,21 @@ struct ZoomOutOptions {
 
 // `map` has one target vertex per source vertex. Throws kInvalidArgument on sizes that do not
 // fit (bases with fewer than k_end columns, a mass of the wrong length, a vertex out of range).
+// The same as functional_to_pointwise of zoomout_functional_map, for every source vertex.
 std::vector<int> zoomout_refine(const Eigen::MatrixXd& source_basis, const Eigen::VectorXd& source_mass,
                                 const Eigen::MatrixXd& target_basis, std::vector<int> map,
                                 const ZoomOutOptions& options = {});
+
+// The k_end × k_end functional map C the iteration ends with (estimated on the working set from
+// the map of the step before), without the last pointwise step over every vertex, so that
+// several runs can be compared on a few vertices before one is converted whole.
+Eigen::MatrixXd zoomout_functional_map(const Eigen::MatrixXd& source_basis, const Eigen::VectorXd& source_mass,
+                                       const Eigen::MatrixXd& target_basis, const std::vector<int>& map,
+                                       const ZoomOutOptions& options = {});
+
+// The pointwise map C induces on the given source vertices (all when `vertices` is empty): for
+// each, the target vertex j minimising ‖Φ_t[j, :k] Cᵀ − Φ_s[i, :k]‖ with k = C's size.
+std::vector<int> functional_to_pointwise(const Eigen::MatrixXd& c, const Eigen::MatrixXd& source_basis,
+                                         const Eigen::MatrixXd& target_basis, const std::vector<int>& vertices = {});
 
 }  // namespace srd
