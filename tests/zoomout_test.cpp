@@ -87,6 +87,28 @@ TEST(ZoomOut, KeepsTheIdentityOfAShapeWithItself) {
   EXPECT_LT(mean, 0.02);
 }
 
+// The two halves of zoomout_refine: its functional map, converted on a few vertices, gives those
+// vertices' entries of the whole map (the matcher compares runs that way before converting one).
+TEST(ZoomOut, FunctionalMapConvertedOnSomeVerticesAgreesWithTheWholeMap) {
+  const Mesh rest = humanoid({.subdivisions = 2, .pose = {}}).mesh;
+  const Mesh posed = humanoid({.subdivisions = 2, .pose = bent()}).mesh;
+  const Basis a = basis_of(rest, 30), b = basis_of(posed, 30);
+  std::vector<int> start(a.phi.rows());
+  std::iota(start.begin(), start.end(), 0);
+  const ZoomOutOptions options{.k_end = 30};
+  const Eigen::MatrixXd c = zoomout_functional_map(a.phi, a.mass, b.phi, start, options);
+  ASSERT_EQ(c.rows(), 30);
+  ASSERT_EQ(c.cols(), 30);
+  const std::vector<int> whole = zoomout_refine(a.phi, a.mass, b.phi, start, options);
+  EXPECT_EQ(functional_to_pointwise(c, a.phi, b.phi), whole);
+  const std::vector<int> some = {0, 17, 1000, static_cast<int>(a.phi.rows()) - 1};
+  const std::vector<int> images = functional_to_pointwise(c, a.phi, b.phi, some);
+  ASSERT_EQ(images.size(), some.size());
+  for (size_t i = 0; i < some.size(); ++i) EXPECT_EQ(images[i], whole[some[i]]);
+  EXPECT_THROW(functional_to_pointwise(c, a.phi, b.phi, {static_cast<int>(a.phi.rows())}), Error);
+  EXPECT_THROW(functional_to_pointwise(c.leftCols(20), a.phi, b.phi), Error);
+}
+
 TEST(ZoomOut, RefusesBadSizes) {
   const Basis a = basis_of(icosphere(2), 20);
   std::vector<int> identity(a.phi.rows());
