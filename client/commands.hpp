@@ -27,6 +27,10 @@ void write_text(const std::string& path, const std::string& text, std::FILE* oth
 // match and srd eval correspondence, where both shapes of a match get the same.
 void add_feature_options(CLI::App* cmd, FeatureOptions& options);
 
+// The help of --gradient-weight (srd descriptor, srd features/match, srd eval).
+inline constexpr const char* kGradientWeightHelp =
+    "SRD: weight faces by min(|grad f| / median, 1)^this over their four gradients (0: area only, the paper's)";
+
 // The help of --orient-zoomout (srd match, srd eval correspondence).
 inline constexpr const char* kOrientZoomOutHelp =
     "ZoomOut from 4, k/4 and k/2 basis pairs, keeping the refined map whose sparse points carry the angle "

@@ -548,7 +548,7 @@ void add_eval_commands(CLI::App& app) {
   perm->add_option("--binning", args->binning, "SRD histogram binning: soft (bilinear, circular) or hard")
       ->check(CLI::IsMember({"soft", "hard"}))->capture_default_str();
   perm->add_option("--gradient-weight", args->gradient_weight,
-                   "SRD: exponent of the faces' gradient-confidence weight (0: area only, the paper's)")
+                   kGradientWeightHelp)
       ->check(CLI::Range(0.0, 4.0))->capture_default_str();
   perm->add_option("--classes", args->classes, "human, hand, armadillo")->delimiter(',')
       ->check(CLI::IsMember({"human", "hand", "armadillo"}))->capture_default_str();

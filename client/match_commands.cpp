@@ -200,7 +200,7 @@ void add_feature_options(CLI::App* cmd, FeatureOptions& o) {
   cmd->add_option("--gradient-threshold", o.srd.gradient_threshold,
                   "leave out faces whose gradient is below this fraction of the field's median")->capture_default_str();
   cmd->add_option("--gradient-weight", o.srd.gradient_weight,
-                  "SRD: weight faces by min(|grad f| / median, 1)^this over their four gradients (0: area only)")
+                  kGradientWeightHelp)
       ->capture_default_str();
   cmd->add_option("--eigenpairs", o.spectrum.num_eigenpairs, "Laplace-Beltrami eigenpairs for the HKS")->capture_default_str();
   cmd->add_option("--hks-time", o.hks_time_factor, "HKS time in units of 1/lambda_1")->capture_default_str();

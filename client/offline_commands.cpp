@@ -142,7 +142,7 @@ void add_tuple_options(CLI::App* cmd, TupleArgs& args) {
                   "leave out faces whose gradient is below this fraction of the field's median")
       ->capture_default_str();
   cmd->add_option("--gradient-weight", args.weight,
-                  "weight faces by min(|grad f| / median, 1)^this over their four gradients (0: area only)")
+                  kGradientWeightHelp)
       ->capture_default_str();
 }
 
