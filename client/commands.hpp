@@ -31,6 +31,11 @@ void add_feature_options(CLI::App* cmd, FeatureOptions& options);
 inline constexpr const char* kGradientWeightHelp =
     "SRD: weight faces by min(|grad f| / median, 1)^this over their four gradients (0: area only, the paper's)";
 
+// The help of --orient-embedding (srd match, srd eval correspondence).
+inline constexpr const char* kOrientEmbeddingHelp =
+    "among the embeddings of the winning extreme assignment, the one whose sparse map carries the angle fields "
+    "best (off: the lowest candidate index)";
+
 // The help of --orient-zoomout (srd match, srd eval correspondence).
 inline constexpr const char* kOrientZoomOutHelp =
     "ZoomOut from 4, k/4 and k/2 basis pairs, keeping the refined map whose sparse points carry the angle "

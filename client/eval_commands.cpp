@@ -576,9 +576,8 @@ void add_eval_commands(CLI::App& app) {
       ->check(CLI::IsMember({"cyclic", "all"}))->capture_default_str();
   corr->add_option("--metric", c_args->metric, "the matcher's SRD distance: l1, l2, chi2")
       ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
-  corr->add_flag("--orient-embedding,!--no-orient-embedding", c_args->orient_embedding,
-                 "the matcher: among the embeddings of the winning extreme assignment, the one whose sparse map "
-                 "carries the angle fields best (off: the lowest candidate index)")->capture_default_str();
+  corr->add_flag("--orient-embedding,!--no-orient-embedding", c_args->orient_embedding, kOrientEmbeddingHelp)
+      ->capture_default_str();
   corr->add_flag("--orient-zoomout,!--no-orient-zoomout", c_args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
   corr->add_option("--steiner-points", c_args->steiner_points, "evaluation geodesics: Steiner points per edge")
       ->capture_default_str();

@@ -233,9 +233,8 @@ void add_match_commands(CLI::App& app) {
       ->check(CLI::IsMember({"same", "mirror", "any"}))->capture_default_str();
   add_feature_options(match, args->features);
   match->add_flag("--one-to-one", args->one_to_one, "one-to-one sparse matching (Hungarian)");
-  match->add_flag("--orient-embedding,!--no-orient-embedding", args->orient_embedding,
-                  "among the embeddings of the winning extreme assignment, the one whose sparse map carries the "
-                  "angle fields best (off: the lowest candidate index)")->capture_default_str();
+  match->add_flag("--orient-embedding,!--no-orient-embedding", args->orient_embedding, kOrientEmbeddingHelp)
+      ->capture_default_str();
   match->add_flag("!--no-zoomout", args->zoomout,
                   "do not refine the dense map by ZoomOut (it is refined when both features carry --dense-basis)");
   match->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();

@@ -412,15 +412,18 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   if (winners.empty())
     for (size_t i = 0; i < result.candidates.size(); ++i)
       if (result.candidates[i].extreme_target == extreme_assignment) winners.push_back(static_cast<int>(i));
+  const int basis = static_cast<int>(std::min(source.dense_basis.cols(), target.dense_basis.cols()));
+  const bool refine = options_.dense && options_.zoomout && basis >= 8;  // by ZoomOut
+  const bool orient_sparse = options_.orient_embedding && winners.size() > 1;
   // The tuples' angle fields on both sides, for orient_embedding and orient_zoomout.
   std::optional<AngleFields> fields_s, fields_t;
   if (result.srd_decided && !source.sparse_gradients.empty() && !target.sparse_gradients.empty() &&
-      (options_.orient_embedding || (options_.dense && options_.zoomout && options_.orient_zoomout))) {
+      (orient_sparse || (refine && options_.orient_zoomout))) {
     const std::vector<std::array<int, 4>> agreement_tuples = tuple_set(m, options_.tuples);
     fields_s.emplace(source.sparse_gradients, agreement_tuples, nullptr);
     fields_t.emplace(target.sparse_gradients, agreement_tuples, &extreme_assignment);
   }
-  if (options_.orient_embedding && fields_s && winners.size() > 1) {
+  if (orient_sparse && fields_s) {
     const auto t0 = Clock::now();
     std::vector<std::vector<int>> maps(winners.size());
     tbb::parallel_for(0, static_cast<int>(winners.size()), [&](int w) {
@@ -454,8 +457,7 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
     const auto t2 = Clock::now();
     result.dense = dense_map(source, target, sparse_positions, options_.dense_landmarks);
     result.timings_ms["dense_map"] = ms_since(t2);
-    const int basis = static_cast<int>(std::min(source.dense_basis.cols(), target.dense_basis.cols()));
-    if (options_.zoomout && basis >= 8) {
+    if (refine) {
       const auto t3 = Clock::now();
       const Eigen::MatrixXd source_basis = source.dense_basis.cast<double>(), target_basis = target.dense_basis.cast<double>();
       const Eigen::VectorXd source_mass = source.vertex_mass.cast<double>();

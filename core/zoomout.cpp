@@ -93,7 +93,7 @@ std::vector<int> functional_to_pointwise(const Eigen::MatrixXd& c, const Eigen::
 }
 
 std::vector<int> zoomout_refine(const Eigen::MatrixXd& source_basis, const Eigen::VectorXd& source_mass,
-                                const Eigen::MatrixXd& target_basis, std::vector<int> map,
+                                const Eigen::MatrixXd& target_basis, const std::vector<int>& map,
                                 const ZoomOutOptions& options) {
   const Eigen::MatrixXd c = zoomout_functional_map(source_basis, source_mass, target_basis, map, options);
   return functional_to_pointwise(c, source_basis, target_basis);

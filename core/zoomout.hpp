@@ -26,7 +26,7 @@ struct ZoomOutOptions {
 // fit (bases with fewer than k_end columns, a mass of the wrong length, a vertex out of range).
 // The same as functional_to_pointwise of zoomout_functional_map, for every source vertex.
 std::vector<int> zoomout_refine(const Eigen::MatrixXd& source_basis, const Eigen::VectorXd& source_mass,
-                                const Eigen::MatrixXd& target_basis, std::vector<int> map,
+                                const Eigen::MatrixXd& target_basis, const std::vector<int>& map,
                                 const ZoomOutOptions& options = {});
 
 // The k_end × k_end functional map C the iteration ends with (estimated on the working set from

@@ -2,8 +2,6 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -131,14 +129,7 @@ TEST(Permutation, LabelPreservingMapToTheMirrorIsNotFirstForSrd) {
 
 // SHREC'07 humans 1 and 2 with their labels {0, 1, 11, 12, 33} (corrs/N.vts).
 std::vector<int> shrec_points(const PreparedMesh& mesh, int id, const std::vector<int>& labels) {
-  std::ifstream in(std::string(SRD_DATA_DIR) + "/shrec07/corrs/" + std::to_string(id) + ".vts");
-  std::vector<int> all;
-  std::string line;
-  while (std::getline(in, line)) {
-    std::istringstream s(line);
-    int v;
-    if (s >> v) all.push_back(v);
-  }
+  const std::vector<int> all = testing::shrec_labels(id);
   std::vector<int> out;
   for (int l : labels) out.push_back(mesh.to_mesh_vertex(all.at(l)));
   return out;

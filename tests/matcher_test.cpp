@@ -1,10 +1,8 @@
 #include "core/matcher.hpp"
 
-#include <fstream>
 #include <map>
 #include <numeric>
 #include <set>
-#include <sstream>
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -293,12 +291,7 @@ TEST(Matcher, OrientZoomOutKeepsTheRefinedMapThatCarriesTheAngleFields) {
   auto load = [&](int id) {
     Human h{prepare_mesh(read_mesh(testing::shrec_mesh(id))), {}, {}};
     h.features = compute_features(h.prepared, with_basis);
-    std::ifstream in(std::string(SRD_DATA_DIR) + "/shrec07/corrs/" + std::to_string(id) + ".vts");
-    for (std::string line; std::getline(in, line);) {
-      std::istringstream fields(line);
-      int v = 0;
-      if (fields >> v) h.labels.push_back(h.prepared.to_mesh_vertex(v));
-    }
+    for (int v : testing::shrec_labels(id)) h.labels.push_back(h.prepared.to_mesh_vertex(v));
     return h;
   };
   const Human a = load(10), b = load(2);

@@ -3,7 +3,10 @@
 // the pipeline sees them, and the SHREC'07 data when it is present.
 
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -37,6 +40,19 @@ struct Operators {
 
 inline std::string shrec_mesh(int id) {
   return std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(id) + ".off";
+}
+
+// The labelled vertices of SHREC'07 mesh `id` (corrs/N.vts): one file vertex id per label, in
+// label order.
+inline std::vector<int> shrec_labels(int id) {
+  std::ifstream in(std::string(SRD_DATA_DIR) + "/shrec07/corrs/" + std::to_string(id) + ".vts");
+  std::vector<int> out;
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream fields(line);
+    int v = 0;
+    if (fields >> v) out.push_back(v);
+  }
+  return out;
 }
 
 inline bool have_shrec() { return std::filesystem::exists(shrec_mesh(1)); }
