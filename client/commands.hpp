@@ -4,10 +4,12 @@
 
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "core/features.hpp"
+#include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
 
 namespace srd::cli {
@@ -24,8 +26,9 @@ LoadedMesh load_mesh_file(const std::string& path);
 void write_text(const std::string& path, const std::string& text, std::FILE* otherwise);
 
 // The feature options a user may set (--bins, --soft-bins, --hks-time, ...): srd features, srd
-// match and srd eval correspondence, where both shapes of a match get the same.
-void add_feature_options(CLI::App* cmd, FeatureOptions& options);
+// match and srd eval correspondence, where both shapes of a match get the same. Returns the
+// options added.
+std::vector<CLI::Option*> add_feature_options(CLI::App* cmd, FeatureOptions& options);
 
 // The help of --gradient-weight (srd descriptor, srd features/match, srd eval).
 inline constexpr const char* kGradientWeightHelp =
@@ -47,9 +50,9 @@ void add_rank_command(CLI::App& app);      // rank (the permutation test on one 
 void add_eval_commands(CLI::App& app);     // eval permutation, eval correspondence (SHREC'07)
 void add_service_commands(CLI::App& app);  // ingest, retrieve, list, get, delete, stats, health
 
-// srd match --server: a Match RPC on stored ids (or mesh files sent inline); JSON like the
-// offline match, correspondences in input vertex ids.
-void run_remote_match(const std::string& server, const std::string& source, const std::string& target, bool dense,
-                      const std::string& chirality, bool exhaustive, const std::string& out_path);
+// srd match --server: a Match RPC on stored ids (or mesh files sent inline) with the matcher's
+// options; JSON like the offline match, correspondences in input vertex ids.
+void run_remote_match(const std::string& server, const std::string& source, const std::string& target,
+                      const MatchOptions& options, const std::string& out_path);
 
 }  // namespace srd::cli

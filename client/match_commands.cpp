@@ -128,6 +128,7 @@ struct MatchArgs {
   bool dense = false, one_to_one = false, zoomout = true, orient_embedding = MatchOptions{}.orient_embedding,
        orient_zoomout = MatchOptions{}.orient_zoomout;
   FeatureOptions features;
+  std::vector<CLI::Option*> local_only;  // options a match with --server cannot honour
 };
 
 Chirality parse_chirality(const std::string& name) {
@@ -138,11 +139,6 @@ Chirality parse_chirality(const std::string& name) {
 }
 
 void run_match(const MatchArgs& args) {
-  if (!args.server.empty()) {  // SOURCE and TARGET are stored ids (or files sent inline)
-    run_remote_match(args.server, args.source, args.target, args.dense, args.chirality,
-                     args.method == "exhaustive", args.out);
-    return;
-  }
   MatchOptions options;
   options.method = parse_match_method(args.method);
   options.metric = parse_srd_metric(args.metric);
@@ -152,6 +148,14 @@ void run_match(const MatchArgs& args) {
   options.orient_embedding = args.orient_embedding;
   options.zoomout = args.zoomout;
   options.orient_zoomout = args.orient_zoomout;
+  if (!args.server.empty()) {  // SOURCE and TARGET are stored ids (or files sent inline)
+    // The server computes features with its own parameters and has no mesh to colour.
+    for (const CLI::Option* option : args.local_only)
+      if (option->count() > 0)
+        throw invalid_argument(option->get_name(false, true) + " cannot be used with --server (the server's feature parameters apply)");
+    run_remote_match(args.server, args.source, args.target, options, args.out);
+    return;
+  }
   const FeatureOptions& feature_options = args.features;
   FileFeatures a, b;
   // The two shapes' pipelines are independent: one task each (DESIGN §6).
@@ -193,20 +197,26 @@ void run_match(const MatchArgs& args) {
 
 }  // namespace
 
-void add_feature_options(CLI::App* cmd, FeatureOptions& o) {
-  cmd->add_option("--bins", o.srd.bins, "SRD bins k per angle (even)")->capture_default_str();
-  cmd->add_flag("--soft-bins,!--hard-bins", o.srd.soft_bins,
-                "SRD binning: bilinear and circular across +-pi, or hard bins")->capture_default_str();
-  cmd->add_option("--gradient-threshold", o.srd.gradient_threshold,
-                  "leave out faces whose gradient is below this fraction of the field's median")->capture_default_str();
-  cmd->add_option("--gradient-weight", o.srd.gradient_weight,
-                  kGradientWeightHelp)
-      ->capture_default_str();
-  cmd->add_option("--eigenpairs", o.spectrum.num_eigenpairs, "Laplace-Beltrami eigenpairs for the HKS")->capture_default_str();
-  cmd->add_option("--hks-time", o.hks_time_factor, "HKS time in units of 1/lambda_1")->capture_default_str();
-  cmd->add_option("--sparse-points", o.sampling.target_sparse_points, "about this many sparse points")->capture_default_str();
-  cmd->add_option("--dense-basis", o.dense_basis,
-                  "keep this many eigenvectors for the ZoomOut refinement of dense maps (0: none)")->capture_default_str();
+std::vector<CLI::Option*> add_feature_options(CLI::App* cmd, FeatureOptions& o) {
+  std::vector<CLI::Option*> added;
+  auto add = [&](CLI::Option* option) { added.push_back(option); };
+  add(cmd->add_option("--bins", o.srd.bins, "SRD bins k per angle (even)")->capture_default_str());
+  add(cmd->add_flag("--soft-bins,!--hard-bins", o.srd.soft_bins,
+                    "SRD binning: bilinear and circular across +-pi, or hard bins")
+          ->capture_default_str());
+  add(cmd->add_option("--gradient-threshold", o.srd.gradient_threshold,
+                      "leave out faces whose gradient is below this fraction of the field's median")
+          ->capture_default_str());
+  add(cmd->add_option("--gradient-weight", o.srd.gradient_weight, kGradientWeightHelp)->capture_default_str());
+  add(cmd->add_option("--eigenpairs", o.spectrum.num_eigenpairs, "Laplace-Beltrami eigenpairs for the HKS")
+          ->capture_default_str());
+  add(cmd->add_option("--hks-time", o.hks_time_factor, "HKS time in units of 1/lambda_1")->capture_default_str());
+  add(cmd->add_option("--sparse-points", o.sampling.target_sparse_points, "about this many sparse points")
+          ->capture_default_str());
+  add(cmd->add_option("--dense-basis", o.dense_basis,
+                      "keep this many eigenvectors for the ZoomOut refinement of dense maps (0: none)")
+          ->capture_default_str());
+  return added;
 }
 
 void add_match_commands(CLI::App& app) {
@@ -231,7 +241,7 @@ void add_match_commands(CLI::App& app) {
       ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
   match->add_option("--chirality", args->chirality, "same, mirror or any (DESIGN §3)")
       ->check(CLI::IsMember({"same", "mirror", "any"}))->capture_default_str();
-  add_feature_options(match, args->features);
+  args->local_only = add_feature_options(match, args->features);
   match->add_flag("--one-to-one", args->one_to_one, "one-to-one sparse matching (Hungarian)");
   match->add_flag("--orient-embedding,!--no-orient-embedding", args->orient_embedding, kOrientEmbeddingHelp)
       ->capture_default_str();
@@ -239,7 +249,8 @@ void add_match_commands(CLI::App& app) {
                   "do not refine the dense map by ZoomOut (it is refined when both features carry --dense-basis)");
   match->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
   match->add_option("--out", args->out, "write the JSON here instead of stdout");
-  match->add_option("--ply-out", args->ply_out, "write PREFIXsource.ply and PREFIXtarget.ply coloured by correspondence");
+  args->local_only.push_back(match->add_option("--ply-out", args->ply_out,
+                                               "write PREFIXsource.ply and PREFIXtarget.ply coloured by correspondence"));
   match->callback([args] { run_match(*args); });
 }
 

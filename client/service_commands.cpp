@@ -24,6 +24,7 @@
 #include "core/error.hpp"
 #include "core/mesh_io.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "server/convert.hpp"
 #include "srd/v1/srd.grpc.pb.h"
 
 namespace srd::cli {
@@ -407,27 +408,26 @@ void run_health(const Connection& c) {
 
 }  // namespace
 
-void run_remote_match(const std::string& server, const std::string& source, const std::string& target, bool dense,
-                      const std::string& chirality, bool exhaustive, const std::string& out_path) {
+void run_remote_match(const std::string& server, const std::string& source, const std::string& target,
+                      const MatchOptions& options, const std::string& out_path) {
   Connection c;
   c.server = server;
   auto stub = v1::Srd::NewStub(channel(c));
   v1::MatchRequest request;
   *request.mutable_source() = shape_ref(source);
   *request.mutable_target() = shape_ref(target);
-  request.set_dense(dense);
-  request.set_chirality(proto_chirality(chirality));
-  request.set_exhaustive(exhaustive);
+  server::set_match_options(options, request);
   v1::MatchResponse r;
   check(stub->Match(context(c).get(), request, &r), c, "match " + source + " " + target);
   json extreme = json::array(), sparse = json::array();
   for (const auto& p : r.extreme()) extreme.push_back({p.source(), p.target()});
   for (const auto& p : r.sparse()) sparse.push_back({p.source(), p.target()});
   json out = {{"source", source}, {"target", target}, {"server", server}, {"extreme", extreme}, {"sparse", sparse}};
-  if (dense) out["dense"] = std::vector<int>(r.dense().begin(), r.dense().end());
+  if (options.dense) out["dense"] = std::vector<int>(r.dense().begin(), r.dense().end());
   out["cost"] = r.cost();
   out["distortion"] = r.distortion();
   out["srd_decided"] = r.srd_decided();
+  if (r.zoomout_start() > 0) out["zoomout_start"] = r.zoomout_start();
   out["mirrored"] = r.mirrored();
   out["warnings"] = std::vector<std::string>(r.warnings().begin(), r.warnings().end());
   out["match_ms"] = r.match_ms();

@@ -1,7 +1,11 @@
-# srd_server: the store, the proto conversions and the gRPC service; srd-server: its main.
-add_library(srd_server STATIC shape_store.cpp convert.cpp status.cpp server.cpp)
+# srd_convert: the core <-> srd.v1 conversions, shared by the server and the CLI's Match requests;
+# srd_server: the store and the gRPC service; srd-server: its main.
+add_library(srd_convert STATIC convert.cpp)
+target_include_directories(srd_convert PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(srd_convert PUBLIC srd_core srd_proto)
+add_library(srd_server STATIC shape_store.cpp status.cpp server.cpp)
 target_include_directories(srd_server PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(srd_server PUBLIC srd_core srd_proto gRPC::grpc++ gRPC::grpc++_reflection
+target_link_libraries(srd_server PUBLIC srd_core srd_convert srd_proto gRPC::grpc++ gRPC::grpc++_reflection
                       RocksDB::rocksdb-shared TBB::tbb)
 add_executable(srd-server main.cpp)
 target_link_libraries(srd-server PRIVATE srd_server srd_allocator)

@@ -172,6 +172,59 @@ void attach_dense(const v1::DenseData& dense, ShapeFeatures& f) {
   f.vertex_mass = Eigen::Map<const Eigen::VectorXf>(dense.vertex_mass().data(), dense.vertex_mass_size());
 }
 
+Chirality from_proto(v1::Chirality chirality) {
+  switch (chirality) {
+    case v1::CHIRALITY_SAME: return Chirality::kSame;
+    case v1::CHIRALITY_MIRROR: return Chirality::kMirror;
+    case v1::CHIRALITY_ANY: return Chirality::kAny;
+    default: break;
+  }
+  throw invalid_argument("unknown chirality " + std::to_string(static_cast<int>(chirality)));
+}
+
+v1::Chirality to_proto(Chirality chirality) {
+  switch (chirality) {
+    case Chirality::kSame: return v1::CHIRALITY_SAME;
+    case Chirality::kMirror: return v1::CHIRALITY_MIRROR;
+    case Chirality::kAny: return v1::CHIRALITY_ANY;
+  }
+  throw Error(ErrorKind::kInternal, "unknown chirality");
+}
+
+MatchOptions match_options_from_proto(const v1::MatchRequest& request) {
+  MatchOptions options;
+  options.method = request.exhaustive() ? MatchMethod::kExhaustive : MatchMethod::kPaper;
+  options.chirality = from_proto(request.chirality());
+  switch (request.metric()) {
+    case v1::SRD_METRIC_DEFAULT: break;
+    case v1::SRD_METRIC_L1: options.metric = SrdMetric::kL1; break;
+    case v1::SRD_METRIC_L2: options.metric = SrdMetric::kL2; break;
+    case v1::SRD_METRIC_CHI_SQUARED: options.metric = SrdMetric::kChiSquared; break;
+    default: throw invalid_argument("unknown SRD metric " + std::to_string(static_cast<int>(request.metric())));
+  }
+  options.dense = request.dense();
+  options.one_to_one_sparse = request.one_to_one_sparse();
+  if (request.has_orient_embedding()) options.orient_embedding = request.orient_embedding();
+  if (request.has_zoomout()) options.zoomout = request.zoomout();
+  if (request.has_orient_zoomout()) options.orient_zoomout = request.orient_zoomout();
+  return options;
+}
+
+void set_match_options(const MatchOptions& options, v1::MatchRequest& request) {
+  request.set_exhaustive(options.method == MatchMethod::kExhaustive);
+  request.set_chirality(to_proto(options.chirality));
+  switch (options.metric) {
+    case SrdMetric::kL1: request.set_metric(v1::SRD_METRIC_L1); break;
+    case SrdMetric::kL2: request.set_metric(v1::SRD_METRIC_L2); break;
+    case SrdMetric::kChiSquared: request.set_metric(v1::SRD_METRIC_CHI_SQUARED); break;
+  }
+  request.set_dense(options.dense);
+  request.set_one_to_one_sparse(options.one_to_one_sparse);
+  request.set_orient_embedding(options.orient_embedding);
+  request.set_zoomout(options.zoomout);
+  request.set_orient_zoomout(options.orient_zoomout);
+}
+
 Mesh decode_mesh(const v1::Mesh& mesh, int max_vertices, const std::string& name) {
   switch (mesh.source_case()) {
     case v1::Mesh::kTriangles: {

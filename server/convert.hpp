@@ -7,6 +7,7 @@
 #include <string>
 
 #include "core/features.hpp"
+#include "core/matcher.hpp"
 #include "core/mesh.hpp"
 #include "srd/v1/srd.pb.h"
 
@@ -23,6 +24,16 @@ v1::TriangleMesh to_proto(const Mesh& mesh);
 v1::DenseData dense_to_proto(const ShapeFeatures& features, const Mesh& prepared);
 // Sets features.vertex_sparse_distances from `dense` (sizes checked against the features).
 void attach_dense(const v1::DenseData& dense, ShapeFeatures& features);
+
+Chirality from_proto(v1::Chirality chirality);  // kInvalidArgument for an unknown value
+v1::Chirality to_proto(Chirality chirality);
+
+// The matcher options a MatchRequest carries; fields left unset keep MatchOptions' defaults.
+// kInvalidArgument for an unknown enum value. set_match_options writes every field it maps (the
+// method, chirality, metric, sparse rule, dense flag and the three refinements), so that
+// from_proto(set_match_options(o)) gives back o in those fields.
+MatchOptions match_options_from_proto(const v1::MatchRequest& request);
+void set_match_options(const MatchOptions& options, v1::MatchRequest& request);
 
 // A client's mesh: arrays or file bytes. kInvalidArgument for malformed input,
 // kResourceExhausted past `max_vertices`.

@@ -161,16 +161,6 @@ void validate_id(const std::string& id) {
     if (c < 0x20 || c == 0x7f) throw invalid_argument("shape id '" + id + "' has a control character");
 }
 
-Chirality chirality_from_proto(v1::Chirality c) {
-  switch (c) {
-    case v1::CHIRALITY_SAME: return Chirality::kSame;
-    case v1::CHIRALITY_MIRROR: return Chirality::kMirror;
-    case v1::CHIRALITY_ANY: return Chirality::kAny;
-    default: break;
-  }
-  throw invalid_argument("unknown chirality " + std::to_string(static_cast<int>(c)));
-}
-
 // The service logic, free of gRPC plumbing: each call returns or throws srd::Error.
 class ShapeService {
  public:
@@ -269,10 +259,7 @@ class ShapeService {
   void match(const v1::MatchRequest& request, v1::MatchResponse& response) const {
     std::shared_ptr<const ShapeFeatures> source = resolve(request.source(), "source", request.dense());
     std::shared_ptr<const ShapeFeatures> target = resolve(request.target(), "target", request.dense());
-    MatchOptions options;
-    options.chirality = chirality_from_proto(request.chirality());
-    options.dense = request.dense();
-    options.method = request.exhaustive() ? MatchMethod::kExhaustive : MatchMethod::kPaper;
+    const MatchOptions options = match_options_from_proto(request);
     const auto start = Clock::now();
     const MatchResult result = Matcher(options).match(*source, *target);
     response.set_match_ms(ms_since(start));
@@ -295,6 +282,7 @@ class ShapeService {
     response.set_cost(result.cost);
     response.set_distortion(result.distortion);
     response.set_srd_decided(result.srd_decided);
+    response.set_zoomout_start(result.zoomout_start);
     response.set_mirrored(result.chosen_candidate().mirrored);
     for (const auto& w : result.warnings) response.add_warnings(w);
   }
@@ -312,7 +300,7 @@ class ShapeService {
     if (request.rerank() < 0) throw invalid_argument("rerank must not be negative");
     const double weight = request.has_distortion_weight() ? request.distortion_weight() : options_.distortion_weight;
     if (!(weight >= 0 && std::isfinite(weight))) throw invalid_argument("distortion_weight must be finite and not negative");
-    const Chirality chirality = chirality_from_proto(request.chirality());
+    const Chirality chirality = from_proto(request.chirality());
     std::shared_ptr<const ShapeFeatures> query = resolve(request.query(), "query", false);
     const std::string query_id = request.query().has_mesh() ? std::string() : request.query().id();
     const IndexEntry query_entry = descriptor_of(*query);

@@ -3,6 +3,7 @@
 
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -75,6 +76,12 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   j = nlohmann::json::parse(match.out);
   EXPECT_GE(j["extreme"].size(), 4u);
   EXPECT_TRUE(j["srd_decided"].get<bool>());
+  // The matcher's options travel with the request; feature options cannot (the server's apply).
+  CliRun l1 = srd_cli("match rest posed --metric l1" + addr);
+  ASSERT_EQ(l1.exit_code, 0);
+  EXPECT_GT(std::abs(nlohmann::json::parse(l1.out)["cost"].get<double>() - j["cost"].get<double>()), 1e-3);
+  EXPECT_EQ(srd_cli("match rest posed --bins 8" + addr).exit_code, 3);
+  EXPECT_EQ(srd_cli("match rest posed --hard-bins" + addr).exit_code, 3);
 
   CliRun retrieve = srd_cli("retrieve rest -k 2 --chirality any --json" + addr);
   ASSERT_EQ(retrieve.exit_code, 0);

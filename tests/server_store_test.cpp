@@ -70,5 +70,59 @@ TEST(ShapeStore, SecondOpenOfAHeldStoreIsFailedPrecondition) {
   }
 }
 
+// A MatchRequest carries every matcher option it maps; unset fields keep MatchOptions' defaults.
+TEST(Convert, MatchOptionsRoundTripThroughTheRequest) {
+  const MatchOptions defaults;
+  const MatchOptions unset = server::match_options_from_proto(v1::MatchRequest{});
+  EXPECT_EQ(unset.method, defaults.method);
+  EXPECT_EQ(unset.metric, defaults.metric);
+  EXPECT_EQ(unset.chirality, defaults.chirality);
+  EXPECT_EQ(unset.dense, defaults.dense);
+  EXPECT_EQ(unset.one_to_one_sparse, defaults.one_to_one_sparse);
+  EXPECT_EQ(unset.orient_embedding, defaults.orient_embedding);
+  EXPECT_EQ(unset.zoomout, defaults.zoomout);
+  EXPECT_EQ(unset.orient_zoomout, defaults.orient_zoomout);
+
+  // Every field away from its default, and back.
+  MatchOptions o;
+  o.method = MatchMethod::kExhaustive;
+  o.metric = SrdMetric::kL1;
+  o.chirality = Chirality::kAny;
+  o.dense = true;
+  o.one_to_one_sparse = true;
+  o.orient_embedding = false;
+  o.zoomout = false;
+  o.orient_zoomout = false;
+  v1::MatchRequest request;
+  server::set_match_options(o, request);
+  const MatchOptions back = server::match_options_from_proto(request);
+  EXPECT_EQ(back.method, o.method);
+  EXPECT_EQ(back.metric, o.metric);
+  EXPECT_EQ(back.chirality, o.chirality);
+  EXPECT_EQ(back.dense, o.dense);
+  EXPECT_EQ(back.one_to_one_sparse, o.one_to_one_sparse);
+  EXPECT_EQ(back.orient_embedding, o.orient_embedding);
+  EXPECT_EQ(back.zoomout, o.zoomout);
+  EXPECT_EQ(back.orient_zoomout, o.orient_zoomout);
+  for (SrdMetric metric : {SrdMetric::kL2, SrdMetric::kChiSquared}) {
+    o.metric = metric;
+    server::set_match_options(o, request);
+    EXPECT_EQ(server::match_options_from_proto(request).metric, metric);
+  }
+
+  // Values this build does not know (a newer client) are refused, not guessed.
+  request.set_metric(static_cast<v1::SrdMetric>(17));
+  try {
+    server::match_options_from_proto(request);
+    ADD_FAILURE() << "an unknown metric was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kInvalidArgument);
+    EXPECT_NE(std::string(e.what()).find("metric 17"), std::string::npos) << e.what();
+  }
+  request.set_metric(v1::SRD_METRIC_DEFAULT);
+  request.set_chirality(static_cast<v1::Chirality>(9));
+  EXPECT_THROW(server::match_options_from_proto(request), Error);
+}
+
 }  // namespace
 }  // namespace srd

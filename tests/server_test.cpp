@@ -202,6 +202,60 @@ TEST(Service, IngestGetListMatchRetrieveDelete) {
   EXPECT_EQ(h.status(), grpc::health::v1::HealthCheckResponse::SERVING);
 }
 
+// The Match RPC honours the matcher options a request carries: the SRD metric, ZoomOut and its
+// start rule (the server's features carry a dense basis here), and refuses values it does not know.
+TEST(Service, MatchRequestCarriesTheMatcherOptions) {
+  test::TempDir dir;
+  server::ServerOptions o = options_for(dir.sub("db"));
+  o.features.dense_basis = 16;
+  server::Server server(o);
+  auto stub = test::stub_for(server.address());
+  // A chiral body (the left arm longer) and a pose of the plain one: a pair where the start that
+  // carries the angle fields best is not the smallest (measured: 8 of 16).
+  const Humanoid rest = humanoid({.subdivisions = 2, .pose = {}, .left_arm_scale = test::kChiralLeftArm});
+  const Humanoid posed = humanoid({.subdivisions = 2, .pose = test::test_poses()[1]});
+  ASSERT_TRUE(ingest(*stub, "rest", rest.mesh).ok());
+  ASSERT_TRUE(ingest(*stub, "posed", posed.mesh).ok());
+
+  auto ask = [&](auto set, grpc::Status* status = nullptr) {
+    v1::MatchRequest request;
+    request.mutable_source()->set_id("rest");
+    request.mutable_target()->set_id("posed");
+    set(request);
+    v1::MatchResponse response;
+    const grpc::Status s = stub->Match(context().get(), request, &response);
+    if (status) *status = s;
+    else EXPECT_TRUE(s.ok()) << s.error_message();
+    return response;
+  };
+  // Dense with the defaults: refined by ZoomOut, from the start that carries the angle fields.
+  const v1::MatchResponse refined = ask([](v1::MatchRequest& r) { r.set_dense(true); });
+  EXPECT_EQ(refined.zoomout_start(), 8);
+  EXPECT_EQ(refined.dense_size(), rest.mesh.num_vertices());
+  const v1::MatchResponse from4 = ask([](v1::MatchRequest& r) { r.set_dense(true); r.set_orient_zoomout(false); });
+  EXPECT_EQ(from4.zoomout_start(), 4);
+  const v1::MatchResponse unrefined = ask([](v1::MatchRequest& r) { r.set_dense(true); r.set_zoomout(false); });
+  EXPECT_EQ(unrefined.zoomout_start(), 0);
+  EXPECT_EQ(unrefined.dense_size(), rest.mesh.num_vertices());
+  std::printf("rest -> posed: zoomout_start %d; dense maps differ at %d of %d vertices without ZoomOut\n",
+              refined.zoomout_start(),
+              [&] { int n = 0; for (int v = 0; v < refined.dense_size(); ++v) n += refined.dense(v) != unrefined.dense(v); return n; }(),
+              refined.dense_size());
+
+  // The metric: chi-squared is the default; L1 scores the same assignment on another scale.
+  const v1::MatchResponse chi2 = ask([](v1::MatchRequest& r) { r.set_metric(v1::SRD_METRIC_CHI_SQUARED); });
+  const v1::MatchResponse plain = ask([](v1::MatchRequest&) {});
+  const v1::MatchResponse l1 = ask([](v1::MatchRequest& r) { r.set_metric(v1::SRD_METRIC_L1); });
+  std::printf("cost: chi2 %.5f, default %.5f, L1 %.5f\n", chi2.cost(), plain.cost(), l1.cost());
+  EXPECT_DOUBLE_EQ(chi2.cost(), plain.cost());
+  EXPECT_GT(std::abs(l1.cost() - chi2.cost()), 1e-3);
+
+  grpc::Status status;
+  ask([](v1::MatchRequest& r) { r.set_metric(static_cast<v1::SrdMetric>(17)); }, &status);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("metric"), std::string::npos) << status.error_message();
+}
+
 TEST(Service, RestartRecoversEverything) {
   test::TempDir dir;
   std::map<std::string, v1::ShapeFeatures> features;
