@@ -317,7 +317,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
   for (const auto& p : data.bim_pairs())
     if (std::find(class_ids.begin(), class_ids.end(), shrec_class_of_mesh(p.first)) != class_ids.end())
       pairs.push_back(p);
-  // "method[:chirality][+zoomout]": paper, exhaustive, paper:any, paper+zoomout, ... (chirality
+  // "method[:chirality][+zoomout]": paper, exhaustive, partial, paper:any, paper+zoomout, ... (chirality
   // same by default; +zoomout refines the dense map, core/zoomout.hpp).
   std::vector<std::pair<MatchMethod, Chirality>> methods;
   std::vector<char> refine;
@@ -564,7 +564,7 @@ void add_eval_commands(CLI::App& app) {
   corr->add_option("--classes", c_args->classes, "BIM classes")->delimiter(',')
       ->check(CLI::IsMember(names))->capture_default_str();
   corr->add_option("--methods", c_args->methods,
-                   "paper, exhaustive, each optionally :same, :mirror or :any (the matcher's chirality; "
+                   "paper, exhaustive, partial, each optionally :same, :mirror or :any (the matcher's chirality; "
                    "default same), then optionally +zoomout (ZoomOut refinement of the dense map)")
       ->delimiter(',')->capture_default_str();
   add_feature_options(corr, c_args->features);

@@ -235,8 +235,10 @@ void add_match_commands(CLI::App& app) {
   match->add_option("TARGET", args->target, "target mesh (with --server: a stored id)")->required();
   match->add_option("--server", args->server, "ask srd-server at host:port (stored features, no mesh work)");
   match->add_flag("--dense", args->dense, "also map every source vertex");
-  match->add_option("--method", args->method, "paper (sign search by SRD) or exhaustive (extremes first)")
-      ->check(CLI::IsMember({"paper", "exhaustive"}))->capture_default_str();
+  match->add_option("--method", args->method,
+                    "paper (sign search by SRD), exhaustive (extremes first) or partial (extremes first, "
+                    "some may stay unmatched)")
+      ->check(CLI::IsMember({"paper", "exhaustive", "partial"}))->capture_default_str();
   match->add_option("--metric", args->metric, "SRD distance: l1, l2, chi2")
       ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
   match->add_option("--chirality", args->chirality, "same, mirror or any (DESIGN §3)")

@@ -21,11 +21,17 @@ namespace srd {
 MatchMethod parse_match_method(const std::string& name) {
   if (name == "paper") return MatchMethod::kPaper;
   if (name == "exhaustive") return MatchMethod::kExhaustive;
-  throw invalid_argument("unknown match method '" + name + "' (use paper or exhaustive)");
+  if (name == "partial") return MatchMethod::kPartial;
+  throw invalid_argument("unknown match method '" + name + "' (use paper, exhaustive or partial)");
 }
 
 const char* match_method_name(MatchMethod method) {
-  return method == MatchMethod::kPaper ? "paper" : "exhaustive";
+  switch (method) {
+    case MatchMethod::kPaper: return "paper";
+    case MatchMethod::kExhaustive: return "exhaustive";
+    case MatchMethod::kPartial: return "partial";
+  }
+  return "?";
 }
 
 std::vector<std::array<int, 4>> cyclic_tuples(int m) {
@@ -147,7 +153,8 @@ std::vector<int> nearest_rows(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y
 }
 
 // A candidate's sparse map: each source sparse point to its nearest target row in the candidate's
-// embedding (or one to one, by Hungarian), the extreme points keeping their assignment.
+// embedding (or one to one, by Hungarian), the assigned extreme points (entries ≥ 0) keeping
+// their assignment.
 std::vector<int> sparse_map(const ShapeFeatures& source, const ShapeFeatures& target, const MatchCandidate& c,
                             const std::vector<int>& assignment, bool one_to_one) {
   const Eigen::MatrixXd& xs = source.embedding;
@@ -161,7 +168,8 @@ std::vector<int> sparse_map(const ShapeFeatures& source, const ShapeFeatures& ta
   } else {
     image = nearest_rows(xs, yt, nullptr);
   }
-  for (size_t i = 0; i < assignment.size(); ++i) image[source.extreme[i]] = target.extreme[assignment[i]];
+  for (size_t i = 0; i < assignment.size(); ++i)
+    if (assignment[i] >= 0) image[source.extreme[i]] = target.extreme[assignment[i]];
   return image;
 }
 
@@ -275,6 +283,156 @@ struct ExhaustiveSearch {
   }
 };
 
+// best_partial_assignment's search. Every distance it can need is tabled first: for each source
+// 4-subset (a < b < c < d) and each of its three tuples (a,b,c,d), (a,b,d,c), (a,c,d,b), against
+// each ordered tuple of distinct target points, the same (and with kAny the mirrored) distance.
+// The depth-first visit then decides source points in order, each unmatched or sent to a free
+// target point, adding the tuples it completes with three earlier matched points.
+class PartialSearch {
+ public:
+  PartialSearch(const ShapeFeatures& source, const ShapeFeatures& target, const PartialAssignmentOptions& options)
+      : source_(source), target_(target), options_(options), ns_(source.num_extreme()), nt_(target.num_extreme()),
+        full_(std::min(ns_, nt_)) {
+    subset_.assign(static_cast<size_t>(ns_) * ns_ * ns_ * ns_, -1);
+    std::vector<std::array<int, 4>> subsets;
+    for (int a = 0; a < ns_; ++a)
+      for (int b = a + 1; b < ns_; ++b)
+        for (int c = b + 1; c < ns_; ++c)
+          for (int d = c + 1; d < ns_; ++d) {
+            subset_[((a * ns_ + b) * ns_ + c) * ns_ + d] = static_cast<int>(subsets.size());
+            subsets.push_back({a, b, c, d});
+          }
+    const bool same = options.chirality != Chirality::kMirror, mirror = options.chirality != Chirality::kSame;
+    std::vector<Eigen::MatrixXd> hs, hm;  // per subset and tuple
+    for (const auto& q : subsets)
+      for (const std::array<int, 4>& t : {q, std::array<int, 4>{q[0], q[1], q[3], q[2]}, std::array<int, 4>{q[0], q[2], q[3], q[1]}}) {
+        hs.push_back(source.tuple_srds.descriptor(t[0], t[1], t[2], t[3]));
+        hm.push_back(mirrored_descriptor(hs.back()));
+      }
+    const size_t ordered = static_cast<size_t>(nt_) * nt_ * nt_ * nt_;
+    if (same) same_.assign(hs.size() * ordered, 0.f);
+    if (mirror) mirror_.assign(hs.size() * ordered, 0.f);
+    tbb::parallel_for(0, nt_ * nt_, [&](int ab) {  // the target tuples' first two points
+      const int t0 = ab / nt_, t1 = ab % nt_;
+      if (t0 == t1) return;
+      Eigen::MatrixXd h;
+      for (int t2 = 0; t2 < nt_; ++t2)
+        for (int t3 = 0; t3 < nt_; ++t3) {
+          if (t2 == t0 || t2 == t1 || t3 == t0 || t3 == t1 || t3 == t2) continue;
+          target.tuple_srds.descriptor_into({t0, t1, t2, t3}, h);
+          const size_t column = ((static_cast<size_t>(t0) * nt_ + t1) * nt_ + t2) * nt_ + t3;
+          for (size_t i = 0; i < hs.size(); ++i) {
+            if (same) same_[i * ordered + column] = static_cast<float>(descriptor_distance(hs[i], h, options.metric));
+            if (mirror) mirror_[i * ordered + column] = static_cast<float>(descriptor_distance(hm[i], h, options.metric));
+          }
+        }
+    });
+  }
+
+  // The best assignment; the first source point's choices (unmatched, or each target point) are
+  // searched in parallel and reduced in that order, so the answer does not depend on the threads.
+  std::vector<int> run(double* score, bool* mirrored) const {
+    std::vector<Best> best(nt_ + 1);
+    tbb::parallel_for(-1, nt_, [&](int first) {
+      State state(ns_, nt_);
+      if (first >= 0) state.assign(0, first, {});
+      visit(1, state, best[first + 1]);
+    });
+    const Best* winner = &best[0];
+    for (const Best& b : best)
+      if (b.score < winner->score) winner = &b;
+    if (score != nullptr) *score = winner->score;
+    if (mirrored != nullptr) *mirrored = winner->mirrored;
+    return winner->assignment;
+  }
+
+ private:
+  struct Best {
+    double score = std::numeric_limits<double>::infinity();
+    bool mirrored = false;
+    std::vector<int> assignment;
+  };
+  struct State {
+    std::vector<int> sigma, matched;  // per source point its target (−1), the matched in order
+    std::vector<char> used;
+    double same = 0, mirror = 0, difference = 0, length = 0;
+    int tuples = 0;
+    State(int ns, int nt) : sigma(ns, -1), used(nt, 0) {}
+    void assign(int i, int t, const std::array<double, 5>& added) {
+      sigma[i] = t;
+      used[t] = 1;
+      matched.push_back(i);
+      same += added[0], mirror += added[1], difference += added[2], length += added[3];
+      tuples += static_cast<int>(added[4]);
+    }
+    void undo(int i, int t, const std::array<double, 5>& added) {
+      sigma[i] = -1;
+      used[t] = 0;
+      matched.pop_back();
+      same -= added[0], mirror -= added[1], difference -= added[2], length -= added[3];
+      tuples -= static_cast<int>(added[4]);
+    }
+  };
+
+  // What matching source point i to target point t adds: the SRD distances of the tuples it
+  // completes (same, mirrored), the distortion terms, the tuple count.
+  std::array<double, 5> added(const State& s, int i, int t) const {
+    std::array<double, 5> out = {0, 0, 0, 0, 0};
+    const size_t ordered = static_cast<size_t>(nt_) * nt_ * nt_ * nt_;
+    auto column = [&](int a, int b, int c, int d) { return ((static_cast<size_t>(a) * nt_ + b) * nt_ + c) * nt_ + d; };
+    const int r = static_cast<int>(s.matched.size());
+    for (int x = 0; x < r; ++x) {
+      const int p = s.matched[x];
+      const double ds = source_.sparse_distances(source_.extreme[p], source_.extreme[i]);
+      out[2] += std::abs(ds - target_.sparse_distances(target_.extreme[s.sigma[p]], target_.extreme[t]));
+      out[3] += ds;
+    }
+    for (int x = 0; x < r; ++x)
+      for (int y = x + 1; y < r; ++y)
+        for (int z = y + 1; z < r; ++z) {
+          const int a = s.matched[x], b = s.matched[y], c = s.matched[z];  // a < b < c < i
+          const int sa = s.sigma[a], sb = s.sigma[b], sc = s.sigma[c];
+          const size_t row = static_cast<size_t>(subset_[((a * ns_ + b) * ns_ + c) * ns_ + i]) * 3;
+          const size_t columns[3] = {column(sa, sb, sc, t), column(sa, sb, t, sc), column(sa, sc, t, sb)};
+          for (int k = 0; k < 3; ++k) {
+            if (!same_.empty()) out[0] += same_[(row + k) * ordered + columns[k]];
+            if (!mirror_.empty()) out[1] += mirror_[(row + k) * ordered + columns[k]];
+          }
+          out[4] += 3;
+        }
+    return out;
+  }
+
+  void visit(int i, State& s, Best& best) const {
+    const int r = static_cast<int>(s.matched.size());
+    if (r + (ns_ - i) < 4) return;  // too few points left for a tuple
+    if (i == ns_) {
+      const bool use_mirror = options_.chirality == Chirality::kMirror ||
+                              (options_.chirality == Chirality::kAny && s.mirror < s.same);
+      const double score = (use_mirror ? s.mirror : s.same) / s.tuples +
+                           (s.length > 0 ? options_.distortion_weight * s.difference / s.length : 0) +
+                           options_.unmatched_cost * (full_ - r);
+      if (score < best.score) best = {score, use_mirror, s.sigma};
+      return;
+    }
+    visit(i + 1, s, best);  // i unmatched
+    for (int t = 0; t < nt_; ++t) {
+      if (s.used[t]) continue;
+      const std::array<double, 5> a = added(s, i, t);
+      s.assign(i, t, a);
+      visit(i + 1, s, best);
+      s.undo(i, t, a);
+    }
+  }
+
+  const ShapeFeatures& source_;
+  const ShapeFeatures& target_;
+  PartialAssignmentOptions options_;
+  int ns_, nt_, full_;
+  std::vector<int> subset_;          // sorted 4-subset of source points → its index
+  std::vector<float> same_, mirror_;  // (subset · 3 + tuple) × ordered target tuple
+};
+
 // Landmark geodesic coordinates (DESIGN §4): each vertex is described by its geodesic distances
 // to matched sparse points spread over the shape (farthest-point order from the first extreme);
 // a source vertex maps to the target vertex nearest in that space.
@@ -317,6 +475,17 @@ double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptor
                            Chirality chirality, bool* mirrored, TupleSet set) {
   const SourceTuples tuples(source, static_cast<int>(assignment.size()), set);
   return tuple_cost(tuples, target, assignment, metric, chirality, mirrored);
+}
+
+std::vector<int> best_partial_assignment(const ShapeFeatures& source, const ShapeFeatures& target,
+                                         const PartialAssignmentOptions& options, double* score, bool* mirrored) {
+  const int ns = source.num_extreme(), nt = target.num_extreme();
+  if (std::min(ns, nt) < 4 || std::max(ns, nt) > options.max_points)
+    throw invalid_argument("the partial extreme search needs 4 to " + std::to_string(options.max_points) +
+                           " extreme points on each side (" + std::to_string(ns) + ", " + std::to_string(nt) + ")");
+  if (source.tuple_srds.num_points() != ns || target.tuple_srds.num_points() != nt)
+    throw invalid_argument("the partial extreme search needs the SRDs of every extreme tuple");
+  return PartialSearch(source, target, options).run(score, mirrored);
 }
 
 MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& target) const {
@@ -372,7 +541,31 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   result.cost = result.chosen_candidate().srd_cost;
   result.timings_ms["sign_search"] = ms_since(start);
 
-  std::vector<int> winners;  // the candidates that give the winning assignment (exhaustive: agree most)
+  // The embeddings most consistent with an assignment found without them (exhaustive, partial):
+  // the candidates with the most agreeing extremes (in index order: the ties orient_embedding
+  // chooses among); chosen is the one with the smallest embedding distance of the assignment's
+  // pairs, then the lower index.
+  auto most_consistent = [&](const std::vector<int>& assignment) {
+    std::vector<std::pair<int, double>> score(result.candidates.size());
+    tbb::parallel_for(0, static_cast<int>(result.candidates.size()), [&](int index) {
+      const MatchCandidate& c = result.candidates[index];
+      const Eigen::MatrixXd yt = transformed(target.embedding, c);
+      int agree = 0;
+      double dist = 0;
+      for (size_t i = 0; i < assignment.size(); ++i) {
+        if (assignment[i] < 0) continue;
+        if (static_cast<int>(i) < m) agree += c.extreme_target[i] == assignment[i];
+        dist += row_distance(xs, source.extreme[i], yt, target.extreme[assignment[i]]);
+      }
+      score[index] = {-agree, dist};
+    });
+    result.chosen = static_cast<int>(std::min_element(score.begin(), score.end()) - score.begin());
+    std::vector<int> ties;
+    for (size_t i = 0; i < score.size(); ++i)
+      if (score[i].first == score[result.chosen].first) ties.push_back(static_cast<int>(i));
+    return ties;
+  };
+  std::vector<int> winners;  // the candidates that give the winning assignment (exhaustive, partial: agree most)
   if (options_.method == MatchMethod::kExhaustive) {
     const auto t0 = Clock::now();
     if (!result.srd_decided || std::max(ns, nt) > options_.max_exhaustive_points) {
@@ -385,25 +578,23 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
       search.run(0);
       extreme_assignment = search.best;
       result.cost = search.best_cost;
-      // The embedding most consistent with the winner: most agreeing extremes, then the
-      // smallest embedding distance of the winner's pairs, then the lower index.
-      std::vector<std::pair<int, double>> score(result.candidates.size());
-      tbb::parallel_for(0, static_cast<int>(result.candidates.size()), [&](int index) {
-        const MatchCandidate& c = result.candidates[index];
-        const Eigen::MatrixXd yt = transformed(target.embedding, c);
-        int agree = 0;
-        double dist = 0;
-        for (int i = 0; i < m; ++i) {
-          agree += c.extreme_target[i] == extreme_assignment[i];
-          dist += row_distance(xs, source.extreme[i], yt, target.extreme[extreme_assignment[i]]);
-        }
-        score[index] = {-agree, dist};
-      });
-      result.chosen = static_cast<int>(std::min_element(score.begin(), score.end()) - score.begin());
-      for (size_t i = 0; i < score.size(); ++i)  // the ties orient_embedding chooses among
-        if (score[i].first == score[result.chosen].first) winners.push_back(static_cast<int>(i));
+      winners = most_consistent(extreme_assignment);
     }
     result.timings_ms["exhaustive"] = ms_since(t0);
+  } else if (options_.method == MatchMethod::kPartial) {
+    const auto t0 = Clock::now();
+    if (!result.srd_decided || std::max(ns, nt) > options_.max_partial_points) {
+      result.warnings.push_back("partial extreme search needs 4 to " + std::to_string(options_.max_partial_points) +
+                                " extreme points; the sign search's answer is used");
+    } else {
+      const PartialAssignmentOptions partial = {options_.metric, options_.chirality, options_.partial_distortion_weight,
+                                                options_.partial_unmatched_cost, options_.max_partial_points};
+      extreme_assignment = best_partial_assignment(source, target, partial, &result.cost);
+      const int left_out = static_cast<int>(std::count(extreme_assignment.begin(), extreme_assignment.end(), -1));
+      if (left_out > 0) result.warnings.push_back(std::to_string(left_out) + " source extreme points left unmatched");
+      winners = most_consistent(extreme_assignment);
+    }
+    result.timings_ms["partial"] = ms_since(t0);
   }
 
   result.distortion = extreme_distortion(source, target, extreme_assignment);
@@ -419,7 +610,13 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   std::optional<AngleFields> fields_s, fields_t;
   if (result.srd_decided && !source.sparse_gradients.empty() && !target.sparse_gradients.empty() &&
       (orient_sparse || (refine && options_.orient_zoomout))) {
-    const std::vector<std::array<int, 4>> agreement_tuples = tuple_set(m, options_.tuples);
+    // The tuples of the matched source extremes (partial assignments leave some out).
+    std::vector<int> matched;
+    for (size_t i = 0; i < extreme_assignment.size(); ++i)
+      if (extreme_assignment[i] >= 0) matched.push_back(static_cast<int>(i));
+    std::vector<std::array<int, 4>> agreement_tuples = tuple_set(static_cast<int>(matched.size()), options_.tuples);
+    for (auto& t : agreement_tuples)
+      for (int& p : t) p = matched[p];
     fields_s.emplace(source.sparse_gradients, agreement_tuples, nullptr);
     fields_t.emplace(target.sparse_gradients, agreement_tuples, &extreme_assignment);
   }
@@ -449,8 +646,9 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
     sparse_positions.emplace_back(static_cast<int>(i), sparse_target[i]);
     result.sparse.emplace_back(source.sparse[i], target.sparse[sparse_target[i]]);
   }
-  for (int i = 0; i < m; ++i)
-    result.extreme.emplace_back(source.extreme_vertex(i), target.extreme_vertex(extreme_assignment[i]));
+  for (size_t i = 0; i < extreme_assignment.size(); ++i)
+    if (extreme_assignment[i] >= 0)
+      result.extreme.emplace_back(source.extreme_vertex(static_cast<int>(i)), target.extreme_vertex(extreme_assignment[i]));
   result.timings_ms["sparse_map"] = ms_since(t1);
 
   if (options_.dense) {
@@ -512,6 +710,7 @@ double extreme_distortion(const ShapeFeatures& source, const ShapeFeatures& targ
   double difference = 0, length = 0;
   for (size_t i = 0; i < assignment.size(); ++i)
     for (size_t j = i + 1; j < assignment.size(); ++j) {
+      if (assignment[i] < 0 || assignment[j] < 0) continue;
       const double ds = source.sparse_distances(source.extreme[i], source.extreme[j]);
       difference += std::abs(ds - target.sparse_distances(target.extreme[assignment[i]], target.extreme[assignment[j]]));
       length += ds;

@@ -23,8 +23,10 @@ enum class MatchMethod {
   kPaper,       // sign search over embeddings, each scored by the SRD cost of its extreme assignment
   kExhaustive,  // every injective extreme assignment scored by SRD first (n ≤ 8), then the
                 // embedding most consistent with the winner
+  kPartial,     // every partial injective assignment of at least 4 extremes (n ≤ 9), scored by
+                // best_partial_assignment, then the embedding most consistent with the winner
 };
-MatchMethod parse_match_method(const std::string& name);  // "paper", "exhaustive"
+MatchMethod parse_match_method(const std::string& name);  // "paper", "exhaustive", "partial"
 const char* match_method_name(MatchMethod method);
 
 enum class Chirality {
@@ -64,6 +66,12 @@ struct MatchOptions {
   // (orientation_agreement at the target sparse point nearest each image); false: from 4 only.
   bool orient_zoomout = true;
   int max_exhaustive_points = 8;
+  // MatchMethod::kPartial (best_partial_assignment): the weight of the assignment's geodesic
+  // distortion, the cost of each extreme left unmatched (both in units of the mean SRD distance
+  // per tuple), and the most extreme points on a side it searches.
+  double partial_distortion_weight = 0.2;
+  double partial_unmatched_cost = 0.1;
+  int max_partial_points = 9;
   // The candidates that give the winning extreme assignment differ in the embedding's other signs
   // (and near-degenerate orders): C(π) cannot see them, yet they decide where the other sparse
   // points go — a human torso's front or back, say. Choose among them the one whose sparse map
@@ -128,6 +136,31 @@ double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptor
                            Chirality chirality, bool* mirrored = nullptr,
                            TupleSet tuples = TupleSet::kCyclic);
 
+// The extreme assignment of MatchMethod::kPartial. Two shapes' extreme sets need not be the same
+// protrusions (SHREC'07 armadillos: 5-9 per mesh, ears, snout and tail on some meshes only), and a
+// full assignment must send the protrusions one shape lacks somewhere, spoiling every tuple they
+// enter. Here any source extreme may stay unmatched: over every partial injective assignment σ of
+// r ≥ 4 source extremes (all of them, not only the first min(n_s, n_t)),
+//   score(σ) = mean over the 4-subsets of σ's points, all three tuples each (TupleSet::kAll), of
+//              d(SRD_s, SRD_t(σ))  +  w · extreme_distortion(σ)  +  λ · (min(n_s, n_t) − r),
+// the mean with kAny the smaller of the same and mirrored comparisons. The mean alone would favour
+// small sets (the fewer the points the more assignments to choose from, so the cheapest is
+// cheaper by chance); λ charges for each point left out, and the distortion, blind to
+// orientation, keeps the SRD from choosing among assignments that no isometry makes. Returns per
+// source extreme its target extreme or −1; `score` and `mirrored` (kAny) of the best, which is
+// exact (every assignment is visited; the first in enumeration order wins ties). Throws
+// kInvalidArgument unless both shapes have 4 to `max_points` extreme points.
+struct PartialAssignmentOptions {
+  SrdMetric metric = SrdMetric::kChiSquared;
+  Chirality chirality = Chirality::kSame;
+  double distortion_weight = 0.2;
+  double unmatched_cost = 0.1;
+  int max_points = 9;
+};
+std::vector<int> best_partial_assignment(const ShapeFeatures& source, const ShapeFeatures& target,
+                                         const PartialAssignmentOptions& options, double* score = nullptr,
+                                         bool* mirrored = nullptr);
+
 // How well the angle fields of an extreme assignment's tuples agree point by point across a sparse
 // map (`sparse_target[i]`: the target sparse position of source sparse point i), in [−1, 1]. With
 // z = (u·v, n·(u × v)) for the two gradients u, v of an angle field at a point — its angle,
@@ -146,8 +179,8 @@ double dense_orientation_agreement(const ShapeFeatures& source, const ShapeFeatu
                                    const std::vector<int>& assignment, const std::vector<int>& dense);
 
 // How far the extreme assignment is from an isometry: Σ |d_s(e_i, e_j) − d_t(π(e_i), π(e_j))|
-// over pairs of assigned source extremes, divided by Σ d_s(e_i, e_j) (geodesics from the sparse
-// matrices, area-1 units); 0 when fewer than 2 are assigned. The SRD sees the orientation of a
+// over pairs of assigned source extremes (entries < 0 are unassigned), divided by Σ d_s(e_i, e_j)
+// (geodesics from the sparse matrices, area-1 units); 0 when fewer than 2 are assigned. The SRD sees the orientation of a
 // map but hardly the lengths of limbs; this sees the lengths but not the orientation.
 double extreme_distortion(const ShapeFeatures& source, const ShapeFeatures& target,
                           const std::vector<int>& assignment);

@@ -34,7 +34,7 @@ echo "== srd eval permutation --gradient-weight 0 (the weighting study: area onl
   --table "$out/permutation_area.md"
 echo "== srd eval correspondence ($classes)" >&2
 /usr/bin/time -f "%e s wall" -o "$out/correspondence.time" \
-  $srd eval correspondence --data "$data" --classes "$classes" --methods paper,exhaustive,paper+zoomout,exhaustive+zoomout,paper:any,exhaustive:any --out "$out/correspondence.json" \
+  $srd eval correspondence --data "$data" --classes "$classes" --methods paper,exhaustive,partial,paper+zoomout,exhaustive+zoomout,partial+zoomout,paper:any,exhaustive:any --out "$out/correspondence.json" \
   --table "$out/correspondence.md"
 
 /usr/bin/python3 docs/results_report.py "$out" > docs/results.md

@@ -1,5 +1,7 @@
 #include "core/matcher.hpp"
 
+#include <functional>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <set>
@@ -323,6 +325,130 @@ TEST(Matcher, OrientZoomOutKeepsTheRefinedMapThatCarriesTheAngleFields) {
   EXPECT_GT(agreement(plain), agreement(from4) + 0.3);
   EXPECT_LT(label_error(oriented.dense), 0.6 * label_error(from4.dense));
   EXPECT_LT(label_error(oriented.dense), label_error(plain.dense));
+}
+
+// best_partial_assignment's tables and incremental sums against a direct evaluation of its score
+// for every partial injective assignment of the humanoids' extremes (written again here).
+TEST(Matcher, PartialAssignmentIsTheBestOfEveryPartialInjection) {
+  const Shape posed = shape(humanoid({.subdivisions = 2, .pose = bent()}));
+  const ShapeFeatures& a = rest().features;
+  const ShapeFeatures& b = posed.features;
+  const int ns = a.num_extreme(), nt = b.num_extreme();
+  ASSERT_GE(std::min(ns, nt), 4);
+  struct Case {
+    Chirality chirality;
+    double w, lambda;
+  };
+  for (const Case& k : {Case{Chirality::kSame, 0.2, 0.1}, Case{Chirality::kSame, 0.0, 0.0},
+                        Case{Chirality::kAny, 0.5, 0.01}, Case{Chirality::kMirror, 0.2, 0.1}}) {
+    double best = std::numeric_limits<double>::infinity();
+    std::vector<int> best_assignment;
+    std::vector<int> sigma(ns, -1);
+    std::vector<char> used(nt, 0);
+    std::function<void(int)> visit = [&](int i) {
+      if (i == ns) {
+        std::vector<int> matched;
+        for (int p = 0; p < ns; ++p)
+          if (sigma[p] >= 0) matched.push_back(p);
+        if (matched.size() < 4) return;
+        double same = 0, mirror = 0;
+        const auto tuples = tuple_set(static_cast<int>(matched.size()), TupleSet::kAll);
+        for (const auto& t : tuples) {
+          const Eigen::MatrixXd hs = a.tuple_srds.descriptor(matched[t[0]], matched[t[1]], matched[t[2]], matched[t[3]]);
+          const Eigen::MatrixXd ht = b.tuple_srds.descriptor(sigma[matched[t[0]]], sigma[matched[t[1]]],
+                                                             sigma[matched[t[2]]], sigma[matched[t[3]]]);
+          same += descriptor_distance(hs, ht, SrdMetric::kChiSquared);
+          mirror += descriptor_distance(mirrored_descriptor(hs), ht, SrdMetric::kChiSquared);
+        }
+        const double srd = k.chirality == Chirality::kSame     ? same
+                           : k.chirality == Chirality::kMirror ? mirror
+                                                               : std::min(same, mirror);
+        const double score = srd / static_cast<double>(tuples.size()) + k.w * extreme_distortion(a, b, sigma) +
+                             k.lambda * (std::min(ns, nt) - static_cast<int>(matched.size()));
+        if (score < best) best = score, best_assignment = sigma;
+        return;
+      }
+      visit(i + 1);
+      for (int t = 0; t < nt; ++t) {
+        if (used[t]) continue;
+        used[t] = 1, sigma[i] = t;
+        visit(i + 1);
+        used[t] = 0, sigma[i] = -1;
+      }
+    };
+    visit(0);
+    double score = 0;
+    const std::vector<int> found =
+        best_partial_assignment(a, b, {.chirality = k.chirality, .distortion_weight = k.w, .unmatched_cost = k.lambda}, &score);
+    std::printf("[ measured ] w %.1f, lambda %.2f: %d of %d extremes matched, score %.5f\n", k.w, k.lambda,
+                static_cast<int>(std::count_if(found.begin(), found.end(), [](int t) { return t >= 0; })), ns, score);
+    EXPECT_NEAR(score, best, 1e-5 * std::max(1.0, best)) << "w " << k.w << " lambda " << k.lambda;
+    EXPECT_EQ(found, best_assignment) << "w " << k.w << " lambda " << k.lambda;
+  }
+  // λ = 0 lets the mean choose a smaller set; the default λ keeps every tip, each on its own.
+  const MatchResult r = Matcher(MatchOptions{.method = MatchMethod::kPartial}).match(a, b);
+  ASSERT_EQ(static_cast<int>(r.extreme.size()), std::min(ns, nt));
+  for (const auto& [l, image] : landmark_map(rest(), posed, r)) EXPECT_EQ(l, image);
+  EXPECT_THROW(best_partial_assignment(a, b, {.max_points = 3}), Error);
+}
+
+// SHREC'07 armadillo 281 → 283: 281 has seven extreme points and 283 six; five are the same
+// labelled protrusions (hands, feet, label 0), the others are not shared. A full assignment must
+// send those somewhere, spoiling the tuples they enter: the exhaustive search's cheapest one puts
+// none of the five on its own label. The partial search leaves one out and gets all five.
+TEST(Matcher, PartialAssignmentLeavesOutTheArmadilloExtremesTheOtherLacks) {
+  SRD_REQUIRE_SHREC();
+  struct Model {
+    PreparedMesh prepared;
+    ShapeFeatures features;
+    std::vector<int> labels;
+  };
+  auto load = [](int id) {
+    Model m{prepare_mesh(read_mesh(testing::shrec_mesh(id))), {}, {}};
+    m.features = compute_features(m.prepared);
+    for (int v : testing::shrec_labels(id)) m.labels.push_back(m.prepared.to_mesh_vertex(v));
+    return m;
+  };
+  const Model a = load(281), b = load(283);
+  ASSERT_EQ(a.labels.size(), 28u);
+  // The label within 0.15 (area-1 units) of a vertex, or −1.
+  auto label_of = [](const Model& m, int vertex) {
+    int best = -1;
+    double best_d = 0.15;
+    for (size_t l = 0; l < m.labels.size(); ++l) {
+      const double d = (m.prepared.mesh.vertices.row(m.labels[l]) - m.prepared.mesh.vertices.row(vertex)).norm();
+      if (d < best_d) best_d = d, best = static_cast<int>(l);
+    }
+    return best;
+  };
+  auto tally = [&](const MatchResult& r) {  // labelled extreme pairs on the same label / not
+    std::pair<int, int> out{0, 0};
+    for (const auto& [s, t] : r.extreme) {
+      const int ls = label_of(a, s), lt = label_of(b, t);
+      if (ls < 0 || lt < 0) continue;
+      (ls == lt ? out.first : out.second)++;
+    }
+    return out;
+  };
+  auto label_error = [&](const MatchResult& r) {  // mean Euclidean over the labels, area-1 units
+    double sum = 0;
+    for (size_t l = 0; l < a.labels.size(); ++l)
+      sum += (b.prepared.mesh.vertices.row(r.dense[a.labels[l]]) - b.prepared.mesh.vertices.row(b.labels[l])).norm();
+    return sum / static_cast<double>(a.labels.size());
+  };
+  const MatchResult exhaustive = Matcher(MatchOptions{.method = MatchMethod::kExhaustive, .dense = true}).match(a.features, b.features);
+  const MatchResult partial = Matcher(MatchOptions{.method = MatchMethod::kPartial, .dense = true}).match(a.features, b.features);
+  const auto [er, ew] = tally(exhaustive);
+  const auto [pr, pw] = tally(partial);
+  std::printf("[ measured ] SHREC 281 -> 283 (%d, %d extremes): exhaustive %d right %d wrong, label error %.3f; "
+              "partial %zu matched, %d right %d wrong, label error %.3f\n", a.features.num_extreme(),
+              b.features.num_extreme(), er, ew, label_error(exhaustive), partial.extreme.size(), pr, pw, label_error(partial));
+  EXPECT_EQ(er, 0);
+  EXPECT_GE(ew, 4);
+  EXPECT_GE(pr, 5);
+  EXPECT_EQ(pw, 0);
+  EXPECT_LT(partial.extreme.size(), static_cast<size_t>(a.features.num_extreme()));
+  EXPECT_LT(label_error(partial), 0.5 * label_error(exhaustive));
 }
 
 TEST(Matcher, RefusesFeaturesOfDifferentParameters) {

@@ -104,6 +104,11 @@ TEST(Convert, MatchOptionsRoundTripThroughTheRequest) {
   EXPECT_EQ(back.orient_embedding, o.orient_embedding);
   EXPECT_EQ(back.zoomout, o.zoomout);
   EXPECT_EQ(back.orient_zoomout, o.orient_zoomout);
+  for (MatchMethod method : {MatchMethod::kPaper, MatchMethod::kPartial}) {
+    o.method = method;
+    server::set_match_options(o, request);
+    EXPECT_EQ(server::match_options_from_proto(request).method, method);
+  }
   for (SrdMetric metric : {SrdMetric::kL2, SrdMetric::kChiSquared}) {
     o.metric = metric;
     server::set_match_options(o, request);
@@ -122,6 +127,16 @@ TEST(Convert, MatchOptionsRoundTripThroughTheRequest) {
   request.set_metric(v1::SRD_METRIC_DEFAULT);
   request.set_chirality(static_cast<v1::Chirality>(9));
   EXPECT_THROW(server::match_options_from_proto(request), Error);
+  request.set_chirality(v1::CHIRALITY_SAME);
+  request.set_method(static_cast<v1::MatchMethod>(8));
+  EXPECT_THROW(server::match_options_from_proto(request), Error);
+  // An old client's `exhaustive` alone still means the exhaustive search; beside another method
+  // it is a contradiction.
+  v1::MatchRequest old;
+  old.set_exhaustive(true);
+  EXPECT_EQ(server::match_options_from_proto(old).method, MatchMethod::kExhaustive);
+  old.set_method(v1::MATCH_METHOD_PARTIAL);
+  EXPECT_THROW(server::match_options_from_proto(old), Error);
 }
 
 }  // namespace
