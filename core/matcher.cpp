@@ -501,7 +501,10 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   if (!result.srd_decided)
     result.warnings.push_back("fewer than 4 extreme points (" + std::to_string(ns) + ", " +
                               std::to_string(nt) + "): SRD cannot decide; Jain-Zhang's criterion used");
-  if (ns > nt)
+  // The partial search chooses which extremes to leave out; the others drop the lowest-HKS ones.
+  const bool partial_search = options_.method == MatchMethod::kPartial && result.srd_decided &&
+                              std::max(ns, nt) <= options_.max_partial_points;
+  if (ns > nt && !partial_search)
     result.warnings.push_back(std::to_string(ns - nt) + " lowest-HKS source extreme points left out");
   const SourceTuples tuples(source.tuple_srds, result.srd_decided ? m : 0, options_.tuples);
 
@@ -583,7 +586,7 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
     result.timings_ms["exhaustive"] = ms_since(t0);
   } else if (options_.method == MatchMethod::kPartial) {
     const auto t0 = Clock::now();
-    if (!result.srd_decided || std::max(ns, nt) > options_.max_partial_points) {
+    if (!partial_search) {
       result.warnings.push_back("partial extreme search needs 4 to " + std::to_string(options_.max_partial_points) +
                                 " extreme points; the sign search's answer is used");
     } else {

@@ -4,9 +4,9 @@
 # $SRD_DATA, default ../shared/data/shrec07), writes the JSON and tables to docs/results/, plots
 # the KLF11 curves with gnuplot (SVG) and assembles docs/results.md (targets checked from the
 # JSON, the analysis from docs/results_notes.md).
-#   bash docs/make_results.sh            # human, hand, armadillo (6 minutes on 2 cores before change 10,
-#                                        # whose three ZoomOut starts slow the two +zoomout rows)
-#   EXTRA=1 bash docs/make_results.sh    # also the other 8 BIM classes as extra rows (about 19)
+#   bash docs/make_results.sh            # human, hand, armadillo (6 minutes on 2 cores before changes 10-11,
+#                                        # whose ZoomOut starts and partial rows add to it)
+#   EXTRA=1 bash docs/make_results.sh    # also the other 8 BIM classes as extra rows (about 27)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${SRD_DATA:-$(cd .. && pwd)/shared/data/shrec07}"
