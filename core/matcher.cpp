@@ -335,8 +335,8 @@ class PartialSearch {
     std::vector<Best> best(nt_ + 1);
     tbb::parallel_for(-1, nt_, [&](int first) {
       State state(ns_, nt_);
-      if (first >= 0) state.assign(0, first, {});
-      visit(1, state, best[first + 1]);
+      if (first >= 0) state.assign(0, first);  // nothing to add with one point
+      visit(1, state, Sums{}, best[first + 1]);
     });
     const Best* winner = &best[0];
     for (const Best& b : best)
@@ -352,40 +352,30 @@ class PartialSearch {
     bool mirrored = false;
     std::vector<int> assignment;
   };
+  // The sums of a partial assignment, passed down by value (no drift from adding and taking back).
+  struct Sums {
+    double same = 0, mirror = 0, difference = 0, length = 0;
+    int tuples = 0;
+  };
   struct State {
     std::vector<int> sigma, matched;  // per source point its target (−1), the matched in order
     std::vector<char> used;
-    double same = 0, mirror = 0, difference = 0, length = 0;
-    int tuples = 0;
     State(int ns, int nt) : sigma(ns, -1), used(nt, 0) {}
-    void assign(int i, int t, const std::array<double, 5>& added) {
-      sigma[i] = t;
-      used[t] = 1;
-      matched.push_back(i);
-      same += added[0], mirror += added[1], difference += added[2], length += added[3];
-      tuples += static_cast<int>(added[4]);
-    }
-    void undo(int i, int t, const std::array<double, 5>& added) {
-      sigma[i] = -1;
-      used[t] = 0;
-      matched.pop_back();
-      same -= added[0], mirror -= added[1], difference -= added[2], length -= added[3];
-      tuples -= static_cast<int>(added[4]);
-    }
+    void assign(int i, int t) { sigma[i] = t, used[t] = 1, matched.push_back(i); }
+    void undo(int i, int t) { sigma[i] = -1, used[t] = 0, matched.pop_back(); }
   };
 
-  // What matching source point i to target point t adds: the SRD distances of the tuples it
+  // The sums after matching source point i to target point t: the SRD distances of the tuples it
   // completes (same, mirrored), the distortion terms, the tuple count.
-  std::array<double, 5> added(const State& s, int i, int t) const {
-    std::array<double, 5> out = {0, 0, 0, 0, 0};
+  Sums added(const State& s, Sums out, int i, int t) const {
     const size_t ordered = static_cast<size_t>(nt_) * nt_ * nt_ * nt_;
     auto column = [&](int a, int b, int c, int d) { return ((static_cast<size_t>(a) * nt_ + b) * nt_ + c) * nt_ + d; };
     const int r = static_cast<int>(s.matched.size());
     for (int x = 0; x < r; ++x) {
       const int p = s.matched[x];
       const double ds = source_.sparse_distances(source_.extreme[p], source_.extreme[i]);
-      out[2] += std::abs(ds - target_.sparse_distances(target_.extreme[s.sigma[p]], target_.extreme[t]));
-      out[3] += ds;
+      out.difference += std::abs(ds - target_.sparse_distances(target_.extreme[s.sigma[p]], target_.extreme[t]));
+      out.length += ds;
     }
     for (int x = 0; x < r; ++x)
       for (int y = x + 1; y < r; ++y)
@@ -395,33 +385,33 @@ class PartialSearch {
           const size_t row = static_cast<size_t>(subset_[((a * ns_ + b) * ns_ + c) * ns_ + i]) * 3;
           const size_t columns[3] = {column(sa, sb, sc, t), column(sa, sb, t, sc), column(sa, sc, t, sb)};
           for (int k = 0; k < 3; ++k) {
-            if (!same_.empty()) out[0] += same_[(row + k) * ordered + columns[k]];
-            if (!mirror_.empty()) out[1] += mirror_[(row + k) * ordered + columns[k]];
+            if (!same_.empty()) out.same += same_[(row + k) * ordered + columns[k]];
+            if (!mirror_.empty()) out.mirror += mirror_[(row + k) * ordered + columns[k]];
           }
-          out[4] += 3;
+          out.tuples += 3;
         }
     return out;
   }
 
-  void visit(int i, State& s, Best& best) const {
+  void visit(int i, State& s, const Sums& sums, Best& best) const {
     const int r = static_cast<int>(s.matched.size());
     if (r + (ns_ - i) < 4) return;  // too few points left for a tuple
     if (i == ns_) {
       const bool use_mirror = options_.chirality == Chirality::kMirror ||
-                              (options_.chirality == Chirality::kAny && s.mirror < s.same);
-      const double score = (use_mirror ? s.mirror : s.same) / s.tuples +
-                           (s.length > 0 ? options_.distortion_weight * s.difference / s.length : 0) +
+                              (options_.chirality == Chirality::kAny && sums.mirror < sums.same);
+      const double score = (use_mirror ? sums.mirror : sums.same) / sums.tuples +
+                           (sums.length > 0 ? options_.distortion_weight * sums.difference / sums.length : 0) +
                            options_.unmatched_cost * (full_ - r);
       if (score < best.score) best = {score, use_mirror, s.sigma};
       return;
     }
-    visit(i + 1, s, best);  // i unmatched
+    visit(i + 1, s, sums, best);  // i unmatched
     for (int t = 0; t < nt_; ++t) {
       if (s.used[t]) continue;
-      const std::array<double, 5> a = added(s, i, t);
-      s.assign(i, t, a);
-      visit(i + 1, s, best);
-      s.undo(i, t, a);
+      const Sums next = added(s, sums, i, t);
+      s.assign(i, t);
+      visit(i + 1, s, next, best);
+      s.undo(i, t);
     }
   }
 

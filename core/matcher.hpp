@@ -102,7 +102,7 @@ struct MatchResult {
   std::vector<int> dense;                   // per source vertex its target vertex (when asked)
   int chosen = -1;                          // index into candidates
   std::vector<MatchCandidate> candidates;
-  double cost = 0;                          // the chosen candidate's SRD cost (or exhaustive winner's)
+  double cost = 0;                          // the chosen candidate's SRD cost (exhaustive: the winner's; partial: its score)
   double distortion = 0;                    // extreme_distortion of the final extreme assignment
   bool srd_decided = true;                  // false when fewer than 4 extreme points on a side
   int jain_zhang_choice = -1;               // the candidate Jain-Zhang's own criterion picks
