@@ -331,11 +331,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
       m = m.substr(0, plus);
     }
     const auto colon = m.find(':');
-    const std::string chirality = colon == std::string::npos ? "same" : m.substr(colon + 1);
-    Chirality c = Chirality::kSame;
-    if (chirality == "mirror") c = Chirality::kMirror;
-    else if (chirality == "any") c = Chirality::kAny;
-    else if (chirality != "same") throw invalid_argument("unknown chirality in --methods '" + m + "' (same, mirror, any)");
+    const Chirality c = parse_chirality(colon == std::string::npos ? "same" : m.substr(colon + 1));
     methods.emplace_back(parse_match_method(m.substr(0, colon)), c);
   }
   FeatureOptions feature_options = args.features;  // with ZoomOut's basis when a method refines

@@ -131,13 +131,6 @@ struct MatchArgs {
   std::vector<CLI::Option*> local_only;  // options a match with --server cannot honour
 };
 
-Chirality parse_chirality(const std::string& name) {
-  if (name == "same") return Chirality::kSame;
-  if (name == "mirror") return Chirality::kMirror;
-  if (name == "any") return Chirality::kAny;
-  throw invalid_argument("unknown chirality '" + name + "' (same, mirror, any)");
-}
-
 void run_match(const MatchArgs& args) {
   MatchOptions options;
   options.method = parse_match_method(args.method);

@@ -224,13 +224,6 @@ void run_ingest(const IngestArgs& args) {
 
 // --- retrieve / list / get / delete / stats / health -----------------------------------------
 
-v1::Chirality proto_chirality(const std::string& name) {
-  if (name == "same") return v1::CHIRALITY_SAME;
-  if (name == "mirror") return v1::CHIRALITY_MIRROR;
-  if (name == "any") return v1::CHIRALITY_ANY;
-  throw invalid_argument("unknown chirality '" + name + "' (same, mirror, any)");
-}
-
 // An argument naming an existing mesh file is sent inline; anything else is a stored id.
 v1::ShapeRef shape_ref(const std::string& arg) {
   v1::ShapeRef ref;
@@ -254,7 +247,7 @@ void run_retrieve(const RetrieveArgs& args) {
   *request.mutable_query() = shape_ref(args.query);
   request.set_k(args.k);
   request.set_rerank(args.rerank);
-  request.set_chirality(proto_chirality(args.chirality));
+  request.set_chirality(server::to_proto(parse_chirality(args.chirality)));
   if (args.distortion_weight) request.set_distortion_weight(*args.distortion_weight);
   v1::RetrieveResponse response;
   check(stub->Retrieve(context(args.c).get(), request, &response), args.c, "retrieve " + args.query);

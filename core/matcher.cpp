@@ -34,6 +34,13 @@ const char* match_method_name(MatchMethod method) {
   return "?";
 }
 
+Chirality parse_chirality(const std::string& name) {
+  if (name == "same") return Chirality::kSame;
+  if (name == "mirror") return Chirality::kMirror;
+  if (name == "any") return Chirality::kAny;
+  throw invalid_argument("unknown chirality '" + name + "' (same, mirror, any)");
+}
+
 std::vector<std::array<int, 4>> cyclic_tuples(int m) {
   std::vector<std::array<int, 4>> tuples;
   if (m < 4) return tuples;

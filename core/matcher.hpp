@@ -34,6 +34,7 @@ enum class Chirality {
   kMirror,  // compare H_s with mirror(H_t): find the mirrored shape
   kAny,     // the smaller of the two, per candidate
 };
+Chirality parse_chirality(const std::string& name);  // "same", "mirror", "any"
 
 // Which ordered 4-tuples of the source's points C(π) sums over (DESIGN §3).
 enum class TupleSet {
