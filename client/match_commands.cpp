@@ -145,7 +145,8 @@ void run_match(const MatchArgs& args) {
     // The server computes features with its own parameters and has no mesh to colour.
     for (const CLI::Option* option : args.local_only)
       if (option->count() > 0)
-        throw invalid_argument(option->get_name(false, true) + " cannot be used with --server (the server's feature parameters apply)");
+        throw invalid_argument(option->get_name(false, true) +
+                               " cannot be used with --server (the server's stored features apply; no mesh is read here)");
     run_remote_match(args.server, args.source, args.target, options, args.out);
     return;
   }
