@@ -250,7 +250,19 @@ TEST(Service, MatchRequestCarriesTheMatcherOptions) {
   EXPECT_DOUBLE_EQ(chi2.cost(), plain.cost());
   EXPECT_GT(std::abs(l1.cost() - chi2.cost()), 1e-3);
 
+  // The partial extreme search: the humanoids' five tips on both sides, all matched; the same
+  // assignment as the paper's sign search here, scored on its own scale.
+  const v1::MatchResponse partial = ask([](v1::MatchRequest& r) { r.set_method(v1::MATCH_METHOD_PARTIAL); });
+  EXPECT_EQ(partial.extreme_size(), plain.extreme_size());
+  for (int i = 0; i < partial.extreme_size(); ++i) {
+    EXPECT_EQ(partial.extreme(i).source(), plain.extreme(i).source());
+    EXPECT_EQ(partial.extreme(i).target(), plain.extreme(i).target());
+  }
+  EXPECT_NE(partial.cost(), plain.cost());
+
   grpc::Status status;
+  ask([](v1::MatchRequest& r) { r.set_exhaustive(true), r.set_method(v1::MATCH_METHOD_PARTIAL); }, &status);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   ask([](v1::MatchRequest& r) { r.set_metric(static_cast<v1::SrdMetric>(17)); }, &status);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(status.error_message().find("metric"), std::string::npos) << status.error_message();
