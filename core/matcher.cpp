@@ -291,7 +291,8 @@ struct ExhaustiveSearch {
 };
 
 // best_partial_assignment's search. Every distance it can need is tabled first: for each source
-// 4-subset (a < b < c < d) and each of its three tuples (a,b,c,d), (a,b,d,c), (a,c,d,b), against
+// 4-subset (a < b < c < d) and each of its three tuples (a,b,c,d), (a,b,d,c), (a,c,d,b) (the
+// kAll tuples, in tuple_set's order), against
 // each ordered tuple of distinct target points, the same (and with kAny the mirrored) distance.
 // The depth-first visit then decides source points in order, each unmatched or sent to a free
 // target point, adding the tuples it completes with three earlier matched points.
@@ -300,22 +301,16 @@ class PartialSearch {
   PartialSearch(const ShapeFeatures& source, const ShapeFeatures& target, const PartialAssignmentOptions& options)
       : source_(source), target_(target), options_(options), ns_(source.num_extreme()), nt_(target.num_extreme()),
         full_(std::min(ns_, nt_)) {
+    // TupleSet::kAll: per 4-subset, in order, its three tuples, the first the sorted subset.
+    const SourceTuples tuples(source.tuple_srds, ns_, TupleSet::kAll);
+    const std::vector<Eigen::MatrixXd>& hs = tuples.histograms;
+    const std::vector<Eigen::MatrixXd>& hm = tuples.mirrored;
     subset_.assign(static_cast<size_t>(ns_) * ns_ * ns_ * ns_, -1);
-    std::vector<std::array<int, 4>> subsets;
-    for (int a = 0; a < ns_; ++a)
-      for (int b = a + 1; b < ns_; ++b)
-        for (int c = b + 1; c < ns_; ++c)
-          for (int d = c + 1; d < ns_; ++d) {
-            subset_[((a * ns_ + b) * ns_ + c) * ns_ + d] = static_cast<int>(subsets.size());
-            subsets.push_back({a, b, c, d});
-          }
+    for (size_t j = 0; j < tuples.tuples.size(); j += 3) {
+      const std::array<int, 4>& q = tuples.tuples[j];
+      subset_[((q[0] * ns_ + q[1]) * ns_ + q[2]) * ns_ + q[3]] = static_cast<int>(j / 3);
+    }
     const bool same = options.chirality != Chirality::kMirror, mirror = options.chirality != Chirality::kSame;
-    std::vector<Eigen::MatrixXd> hs, hm;  // per subset and tuple
-    for (const auto& q : subsets)
-      for (const std::array<int, 4>& t : {q, std::array<int, 4>{q[0], q[1], q[3], q[2]}, std::array<int, 4>{q[0], q[2], q[3], q[1]}}) {
-        hs.push_back(source.tuple_srds.descriptor(t[0], t[1], t[2], t[3]));
-        hm.push_back(mirrored_descriptor(hs.back()));
-      }
     const size_t ordered = static_cast<size_t>(nt_) * nt_ * nt_ * nt_;
     if (same) same_.assign(hs.size() * ordered, 0.f);
     if (mirror) mirror_.assign(hs.size() * ordered, 0.f);

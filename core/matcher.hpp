@@ -45,6 +45,15 @@ enum class TupleSet {
 TupleSet parse_tuple_set(const std::string& name);  // "cyclic", "all"
 const char* tuple_set_name(TupleSet set);
 
+// The options of best_partial_assignment (below, with its score).
+struct PartialAssignmentOptions {
+  SrdMetric metric = SrdMetric::kChiSquared;
+  Chirality chirality = Chirality::kSame;
+  double distortion_weight = 0.2;
+  double unmatched_cost = 0.1;
+  int max_points = 9;
+};
+
 struct MatchOptions {
   MatchMethod method = MatchMethod::kPaper;
   SrdMetric metric = SrdMetric::kChiSquared;
@@ -70,9 +79,9 @@ struct MatchOptions {
   // MatchMethod::kPartial (best_partial_assignment): the weight of the assignment's geodesic
   // distortion, the cost of each extreme left unmatched (both in units of the mean SRD distance
   // per tuple), and the most extreme points on a side it searches.
-  double partial_distortion_weight = 0.2;
-  double partial_unmatched_cost = 0.1;
-  int max_partial_points = 9;
+  double partial_distortion_weight = PartialAssignmentOptions{}.distortion_weight;
+  double partial_unmatched_cost = PartialAssignmentOptions{}.unmatched_cost;
+  int max_partial_points = PartialAssignmentOptions{}.max_points;
   // The candidates that give the winning extreme assignment differ in the embedding's other signs
   // (and near-degenerate orders): C(π) cannot see them, yet they decide where the other sparse
   // points go — a human torso's front or back, say. Choose among them the one whose sparse map
@@ -151,13 +160,6 @@ double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptor
 // source extreme its target extreme or −1; `score` and `mirrored` (kAny) of the best, which is
 // exact (every assignment is visited; the first in enumeration order wins ties). Throws
 // kInvalidArgument unless both shapes have 4 to `max_points` extreme points.
-struct PartialAssignmentOptions {
-  SrdMetric metric = SrdMetric::kChiSquared;
-  Chirality chirality = Chirality::kSame;
-  double distortion_weight = 0.2;
-  double unmatched_cost = 0.1;
-  int max_points = 9;
-};
 std::vector<int> best_partial_assignment(const ShapeFeatures& source, const ShapeFeatures& target,
                                          const PartialAssignmentOptions& options, double* score = nullptr,
                                          bool* mirrored = nullptr);

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
 
 #include "core/shapes.hpp"
 #include "server/convert.hpp"
@@ -42,6 +43,15 @@ inline v1::Mesh mesh_message(const Mesh& mesh) {
 }
 
 // A test server's options: a store at `db`, 127.0.0.1:0, no per-request log lines.
+// The two Match responses give the same extreme correspondences, pair by pair.
+inline void expect_same_extremes(const v1::MatchResponse& a, const v1::MatchResponse& b) {
+  ASSERT_EQ(a.extreme_size(), b.extreme_size());
+  for (int i = 0; i < a.extreme_size(); ++i) {
+    EXPECT_EQ(a.extreme(i).source(), b.extreme(i).source());
+    EXPECT_EQ(a.extreme(i).target(), b.extreme(i).target());
+  }
+}
+
 inline server::ServerOptions quiet_options(const std::string& db) {
   server::ServerOptions o;
   o.db_path = db;

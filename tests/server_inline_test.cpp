@@ -41,11 +41,7 @@ TEST(InlineQueries, MatchAndRetrieveAnInlineMeshLikeItsStoredCopy) {
   const grpc::Status s = stub->Match(context().get(), inline_source, &b);
   ASSERT_TRUE(s.ok()) << s.error_message();
   EXPECT_EQ(a.cost(), b.cost());
-  ASSERT_EQ(a.extreme_size(), b.extreme_size());
-  for (int i = 0; i < a.extreme_size(); ++i) {
-    EXPECT_EQ(a.extreme(i).source(), b.extreme(i).source());
-    EXPECT_EQ(a.extreme(i).target(), b.extreme(i).target());
-  }
+  test::expect_same_extremes(a, b);
   EXPECT_EQ(b.dense_size(), rest.num_vertices());
 
   // Retrieve with the posed mesh inline: the stored posed copy is its best answer (score 0).

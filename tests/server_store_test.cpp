@@ -72,16 +72,18 @@ TEST(ShapeStore, SecondOpenOfAHeldStoreIsFailedPrecondition) {
 
 // A MatchRequest carries every matcher option it maps; unset fields keep MatchOptions' defaults.
 TEST(Convert, MatchOptionsRoundTripThroughTheRequest) {
-  const MatchOptions defaults;
-  const MatchOptions unset = server::match_options_from_proto(v1::MatchRequest{});
-  EXPECT_EQ(unset.method, defaults.method);
-  EXPECT_EQ(unset.metric, defaults.metric);
-  EXPECT_EQ(unset.chirality, defaults.chirality);
-  EXPECT_EQ(unset.dense, defaults.dense);
-  EXPECT_EQ(unset.one_to_one_sparse, defaults.one_to_one_sparse);
-  EXPECT_EQ(unset.orient_embedding, defaults.orient_embedding);
-  EXPECT_EQ(unset.zoomout, defaults.zoomout);
-  EXPECT_EQ(unset.orient_zoomout, defaults.orient_zoomout);
+  // Every field the request maps.
+  auto expect_same = [](const MatchOptions& got, const MatchOptions& want) {
+    EXPECT_EQ(got.method, want.method);
+    EXPECT_EQ(got.metric, want.metric);
+    EXPECT_EQ(got.chirality, want.chirality);
+    EXPECT_EQ(got.dense, want.dense);
+    EXPECT_EQ(got.one_to_one_sparse, want.one_to_one_sparse);
+    EXPECT_EQ(got.orient_embedding, want.orient_embedding);
+    EXPECT_EQ(got.zoomout, want.zoomout);
+    EXPECT_EQ(got.orient_zoomout, want.orient_zoomout);
+  };
+  expect_same(server::match_options_from_proto(v1::MatchRequest{}), MatchOptions{});
 
   // Every field away from its default, and back.
   MatchOptions o;
@@ -95,15 +97,7 @@ TEST(Convert, MatchOptionsRoundTripThroughTheRequest) {
   o.orient_zoomout = false;
   v1::MatchRequest request;
   server::set_match_options(o, request);
-  const MatchOptions back = server::match_options_from_proto(request);
-  EXPECT_EQ(back.method, o.method);
-  EXPECT_EQ(back.metric, o.metric);
-  EXPECT_EQ(back.chirality, o.chirality);
-  EXPECT_EQ(back.dense, o.dense);
-  EXPECT_EQ(back.one_to_one_sparse, o.one_to_one_sparse);
-  EXPECT_EQ(back.orient_embedding, o.orient_embedding);
-  EXPECT_EQ(back.zoomout, o.zoomout);
-  EXPECT_EQ(back.orient_zoomout, o.orient_zoomout);
+  expect_same(server::match_options_from_proto(request), o);
   for (MatchMethod method : {MatchMethod::kPaper, MatchMethod::kPartial}) {
     o.method = method;
     server::set_match_options(o, request);

@@ -44,17 +44,24 @@ grpc::Status ingest(v1::Srd::Stub& stub, const std::string& id, const Mesh& mesh
   return status;
 }
 
-v1::MatchResponse match(v1::Srd::Stub& stub, const std::string& a, const std::string& b, bool dense = false,
-                        grpc::Status* status_out = nullptr) {
+// A Match of stored ids, with `set` filling in the request's options.
+template <class Set>
+v1::MatchResponse match_with(v1::Srd::Stub& stub, const std::string& a, const std::string& b, Set set,
+                             grpc::Status* status_out = nullptr) {
   v1::MatchRequest request;
   request.mutable_source()->set_id(a);
   request.mutable_target()->set_id(b);
-  request.set_dense(dense);
+  set(request);
   v1::MatchResponse response;
   const grpc::Status status = stub.Match(context().get(), request, &response);
   if (status_out) *status_out = status;
   else EXPECT_TRUE(status.ok()) << status.error_message();
   return response;
+}
+
+v1::MatchResponse match(v1::Srd::Stub& stub, const std::string& a, const std::string& b, bool dense = false,
+                        grpc::Status* status_out = nullptr) {
+  return match_with(stub, a, b, [dense](v1::MatchRequest& r) { r.set_dense(dense); }, status_out);
 }
 
 v1::RetrieveResponse retrieve(v1::Srd::Stub& stub, const std::string& id, int k, v1::Chirality chirality,
@@ -217,17 +224,7 @@ TEST(Service, MatchRequestCarriesTheMatcherOptions) {
   ASSERT_TRUE(ingest(*stub, "rest", rest.mesh).ok());
   ASSERT_TRUE(ingest(*stub, "posed", posed.mesh).ok());
 
-  auto ask = [&](auto set, grpc::Status* status = nullptr) {
-    v1::MatchRequest request;
-    request.mutable_source()->set_id("rest");
-    request.mutable_target()->set_id("posed");
-    set(request);
-    v1::MatchResponse response;
-    const grpc::Status s = stub->Match(context().get(), request, &response);
-    if (status) *status = s;
-    else EXPECT_TRUE(s.ok()) << s.error_message();
-    return response;
-  };
+  auto ask = [&](auto set, grpc::Status* status = nullptr) { return match_with(*stub, "rest", "posed", set, status); };
   // Dense with the defaults: refined by ZoomOut, from the start that carries the angle fields.
   const v1::MatchResponse refined = ask([](v1::MatchRequest& r) { r.set_dense(true); });
   EXPECT_EQ(refined.zoomout_start(), 8);
@@ -253,11 +250,7 @@ TEST(Service, MatchRequestCarriesTheMatcherOptions) {
   // The partial extreme search: the humanoids' five tips on both sides, all matched; the same
   // assignment as the paper's sign search here, scored on its own scale.
   const v1::MatchResponse partial = ask([](v1::MatchRequest& r) { r.set_method(v1::MATCH_METHOD_PARTIAL); });
-  EXPECT_EQ(partial.extreme_size(), plain.extreme_size());
-  for (int i = 0; i < partial.extreme_size(); ++i) {
-    EXPECT_EQ(partial.extreme(i).source(), plain.extreme(i).source());
-    EXPECT_EQ(partial.extreme(i).target(), plain.extreme(i).target());
-  }
+  test::expect_same_extremes(partial, plain);
   EXPECT_NE(partial.cost(), plain.cost());
 
   grpc::Status status;
