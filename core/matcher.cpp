@@ -300,7 +300,7 @@ class PartialSearch {
  public:
   PartialSearch(const ShapeFeatures& source, const ShapeFeatures& target, const PartialAssignmentOptions& options)
       : source_(source), target_(target), options_(options), ns_(source.num_extreme()), nt_(target.num_extreme()),
-        full_(std::min(ns_, nt_)) {
+        full_(std::min(ns_, nt_)), source_log_hks_(log_hks(source)), target_log_hks_(log_hks(target)) {
     // TupleSet::kAll: per 4-subset, in order, its three tuples, the first the sorted subset.
     const SourceTuples tuples(source.tuple_srds, ns_, TupleSet::kAll);
     const std::vector<Eigen::MatrixXd>& hs = tuples.histograms;
@@ -331,14 +331,24 @@ class PartialSearch {
     });
   }
 
+  static std::vector<double> log_hks(const ShapeFeatures& f) {
+    std::vector<double> out(f.num_extreme());
+    for (int i = 0; i < f.num_extreme(); ++i) out[i] = std::log(std::max(f.sparse_hks[f.extreme[i]], 1e-300));
+    return out;
+  }
+
   // The best assignment; the first source point's choices (unmatched, or each target point) are
   // searched in parallel and reduced in that order, so the answer does not depend on the threads.
   std::vector<int> run(double* score, bool* mirrored) const {
     std::vector<Best> best(nt_ + 1);
     tbb::parallel_for(-1, nt_, [&](int first) {
       State state(ns_, nt_);
-      if (first >= 0) state.assign(0, first);  // nothing to add with one point
-      visit(1, state, Sums{}, best[first + 1]);
+      Sums sums;
+      if (first >= 0) {
+        sums = added(state, sums, 0, first);
+        state.assign(0, first);
+      }
+      visit(1, state, sums, best[first + 1]);
     });
     const Best* winner = &best[0];
     for (const Best& b : best)
@@ -356,7 +366,7 @@ class PartialSearch {
   };
   // The sums of a partial assignment, passed down by value (no drift from adding and taking back).
   struct Sums {
-    double same = 0, mirror = 0, difference = 0, length = 0;
+    double same = 0, mirror = 0, difference = 0, length = 0, hks = 0;
     int tuples = 0;
   };
   struct State {
@@ -368,8 +378,9 @@ class PartialSearch {
   };
 
   // The sums after matching source point i to target point t: the SRD distances of the tuples it
-  // completes (same, mirrored), the distortion terms, the tuple count.
+  // completes (same, mirrored), the distortion terms, the tuple count, the HKS difference.
   Sums added(const State& s, Sums out, int i, int t) const {
+    out.hks += std::abs(source_log_hks_[i] - target_log_hks_[t]);
     const size_t ordered = static_cast<size_t>(nt_) * nt_ * nt_ * nt_;
     auto column = [&](int a, int b, int c, int d) { return ((static_cast<size_t>(a) * nt_ + b) * nt_ + c) * nt_ + d; };
     const int r = static_cast<int>(s.matched.size());
@@ -403,7 +414,7 @@ class PartialSearch {
                               (options_.chirality == Chirality::kAny && sums.mirror < sums.same);
       const double score = (use_mirror ? sums.mirror : sums.same) / sums.tuples +
                            (sums.length > 0 ? options_.distortion_weight * sums.difference / sums.length : 0) +
-                           options_.unmatched_cost * (full_ - r);
+                           options_.unmatched_cost * (full_ - r) + options_.hks_weight * sums.hks / r;
       if (score < best.score) best = {score, use_mirror, s.sigma};
       return;
     }
@@ -421,6 +432,7 @@ class PartialSearch {
   const ShapeFeatures& target_;
   PartialAssignmentOptions options_;
   int ns_, nt_, full_;
+  std::vector<double> source_log_hks_, target_log_hks_;  // per extreme point
   std::vector<int> subset_;          // sorted 4-subset of source points → its index
   std::vector<float> same_, mirror_;  // (subset · 3 + tuple) × ordered target tuple
 };
@@ -583,7 +595,8 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
                                 " extreme points; the sign search's answer is used");
     } else {
       const PartialAssignmentOptions partial = {options_.metric, options_.chirality, options_.partial_distortion_weight,
-                                                options_.partial_unmatched_cost, options_.max_partial_points};
+                                                options_.partial_unmatched_cost, options_.partial_hks_weight,
+                                                options_.max_partial_points};
       extreme_assignment = best_partial_assignment(source, target, partial, &result.cost);
       const int left_out = static_cast<int>(std::count(extreme_assignment.begin(), extreme_assignment.end(), -1));
       if (left_out > 0) result.warnings.push_back(std::to_string(left_out) + " source extreme points left unmatched");

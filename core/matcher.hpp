@@ -50,7 +50,8 @@ struct PartialAssignmentOptions {
   SrdMetric metric = SrdMetric::kChiSquared;
   Chirality chirality = Chirality::kSame;
   double distortion_weight = 0.2;
-  double unmatched_cost = 0.1;
+  double unmatched_cost = 0.14;
+  double hks_weight = 0.5;
   int max_points = 9;
 };
 
@@ -77,10 +78,12 @@ struct MatchOptions {
   bool orient_zoomout = true;
   int max_exhaustive_points = 8;
   // MatchMethod::kPartial (best_partial_assignment): the weight of the assignment's geodesic
-  // distortion, the cost of each extreme left unmatched (both in units of the mean SRD distance
-  // per tuple), and the most extreme points on a side it searches.
+  // distortion, the cost of each extreme left unmatched, the weight of the matched extremes' HKS
+  // difference (all in units of the mean SRD distance per tuple), and the most extreme points on
+  // a side it searches.
   double partial_distortion_weight = PartialAssignmentOptions{}.distortion_weight;
   double partial_unmatched_cost = PartialAssignmentOptions{}.unmatched_cost;
+  double partial_hks_weight = PartialAssignmentOptions{}.hks_weight;
   int max_partial_points = PartialAssignmentOptions{}.max_points;
   // The candidates that give the winning extreme assignment differ in the embedding's other signs
   // (and near-degenerate orders): C(π) cannot see them, yet they decide where the other sparse
@@ -152,11 +155,15 @@ double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptor
 // enter. Here any source extreme may stay unmatched: over every partial injective assignment σ of
 // r ≥ 4 source extremes (all of them, not only the first min(n_s, n_t)),
 //   score(σ) = mean over the 4-subsets of σ's points, all three tuples each (TupleSet::kAll), of
-//              d(SRD_s, SRD_t(σ))  +  w · extreme_distortion(σ)  +  λ · (min(n_s, n_t) − r),
+//              d(SRD_s, SRD_t(σ))  +  w · extreme_distortion(σ)  +  λ · (min(n_s, n_t) − r)
+//              +  u · mean over σ's points of |log HKS_s(e) − log HKS_t(σ(e))|,
 // the mean with kAny the smaller of the same and mirrored comparisons. The mean alone would favour
 // small sets (the fewer the points the more assignments to choose from, so the cheapest is
 // cheaper by chance); λ charges for each point left out, and the distortion, blind to
-// orientation, keeps the SRD from choosing among assignments that no isometry makes. Returns per
+// orientation, keeps the SRD from choosing among assignments that no isometry makes. The HKS
+// (ShapeFeatures::sparse_hks, the extreme points' own) tells protrusions of different size apart
+// where a half turn about a body's axis is as isometric as the truth and its SRDs are closer: an
+// armadillo's mouth and tail, a hand's thumb and little finger. Returns per
 // source extreme its target extreme or −1; `score` and `mirrored` (kAny) of the best, which is
 // exact (every assignment is visited; the first in enumeration order wins ties). Throws
 // kInvalidArgument unless both shapes have 4 to `max_points` extreme points.

@@ -337,10 +337,12 @@ TEST(Matcher, PartialAssignmentIsTheBestOfEveryPartialInjection) {
   ASSERT_GE(std::min(ns, nt), 4);
   struct Case {
     Chirality chirality;
-    double w, lambda;
+    double w, lambda, u;
   };
-  for (const Case& k : {Case{Chirality::kSame, 0.2, 0.1}, Case{Chirality::kSame, 0.0, 0.0},
-                        Case{Chirality::kAny, 0.5, 0.01}, Case{Chirality::kMirror, 0.2, 0.1}}) {
+  auto log_hks = [](const ShapeFeatures& f, int e) { return std::log(f.sparse_hks[f.extreme[e]]); };
+  for (const Case& k : {Case{Chirality::kSame, 0.2, 0.14, 0.5}, Case{Chirality::kSame, 0.0, 0.0, 0.0},
+                        Case{Chirality::kSame, 0.0, 0.1, 3.0}, Case{Chirality::kAny, 0.5, 0.01, 0.2},
+                        Case{Chirality::kMirror, 0.2, 0.1, 0.0}}) {
     double best = std::numeric_limits<double>::infinity();
     std::vector<int> best_assignment;
     std::vector<int> sigma(ns, -1);
@@ -351,7 +353,8 @@ TEST(Matcher, PartialAssignmentIsTheBestOfEveryPartialInjection) {
         for (int p = 0; p < ns; ++p)
           if (sigma[p] >= 0) matched.push_back(p);
         if (matched.size() < 4) return;
-        double same = 0, mirror = 0;
+        double same = 0, mirror = 0, hks = 0;
+        for (int p : matched) hks += std::abs(log_hks(a, p) - log_hks(b, sigma[p]));
         const auto tuples = tuple_set(static_cast<int>(matched.size()), TupleSet::kAll);
         for (const auto& t : tuples) {
           const Eigen::MatrixXd hs = a.tuple_srds.descriptor(matched[t[0]], matched[t[1]], matched[t[2]], matched[t[3]]);
@@ -364,7 +367,8 @@ TEST(Matcher, PartialAssignmentIsTheBestOfEveryPartialInjection) {
                            : k.chirality == Chirality::kMirror ? mirror
                                                                : std::min(same, mirror);
         const double score = srd / static_cast<double>(tuples.size()) + k.w * extreme_distortion(a, b, sigma) +
-                             k.lambda * (std::min(ns, nt) - static_cast<int>(matched.size()));
+                             k.lambda * (std::min(ns, nt) - static_cast<int>(matched.size())) +
+                             k.u * hks / static_cast<double>(matched.size());
         if (score < best) best = score, best_assignment = sigma;
         return;
       }
@@ -379,11 +383,12 @@ TEST(Matcher, PartialAssignmentIsTheBestOfEveryPartialInjection) {
     visit(0);
     double score = 0;
     const std::vector<int> found =
-        best_partial_assignment(a, b, {.chirality = k.chirality, .distortion_weight = k.w, .unmatched_cost = k.lambda}, &score);
-    std::printf("[ measured ] w %.1f, lambda %.2f: %d of %d extremes matched, score %.5f\n", k.w, k.lambda,
+        best_partial_assignment(a, b, {.chirality = k.chirality, .distortion_weight = k.w, .unmatched_cost = k.lambda,
+                                       .hks_weight = k.u}, &score);
+    std::printf("[ measured ] w %.1f, lambda %.2f, u %.1f: %d of %d extremes matched, score %.5f\n", k.w, k.lambda, k.u,
                 static_cast<int>(std::count_if(found.begin(), found.end(), [](int t) { return t >= 0; })), ns, score);
-    EXPECT_NEAR(score, best, 1e-5 * std::max(1.0, best)) << "w " << k.w << " lambda " << k.lambda;
-    EXPECT_EQ(found, best_assignment) << "w " << k.w << " lambda " << k.lambda;
+    EXPECT_NEAR(score, best, 1e-5 * std::max(1.0, best)) << "w " << k.w << " lambda " << k.lambda << " u " << k.u;
+    EXPECT_EQ(found, best_assignment) << "w " << k.w << " lambda " << k.lambda << " u " << k.u;
   }
   // λ = 0 lets the mean choose a smaller set; the default λ keeps every tip, each on its own.
   const MatchResult r = Matcher(MatchOptions{.method = MatchMethod::kPartial}).match(a, b);
@@ -392,27 +397,45 @@ TEST(Matcher, PartialAssignmentIsTheBestOfEveryPartialInjection) {
   EXPECT_THROW(best_partial_assignment(a, b, {.max_points = 3}), Error);
 }
 
-// SHREC'07 armadillo 281 → 283: 281 has seven extreme points and 283 six; five are the same
-// labelled protrusions (hands, feet, label 0), the others are not shared. A full assignment must
-// send those somewhere, spoiling the tuples they enter: the exhaustive search's cheapest one puts
-// none of the five on its own label. The partial search leaves one out and gets all five.
-TEST(Matcher, PartialAssignmentLeavesOutTheArmadilloExtremesTheOtherLacks) {
-  SRD_REQUIRE_SHREC();
+// Two SHREC'07 meshes with their labels (prepared vertex ids), and how a match treats them.
+class ShrecPair {
+ public:
+  ShrecPair(int source, int target) : a_(load(source)), b_(load(target)) {}
+  const ShapeFeatures& source() const { return a_.features; }
+  const ShapeFeatures& target() const { return b_.features; }
+  size_t source_labels() const { return a_.labels.size(); }
+  MatchResult match(const MatchOptions& options) const { return Matcher(options).match(a_.features, b_.features); }
+  // Labelled extreme pairs (an extreme within 0.15 of a label, area-1 units) on the same label / not.
+  std::pair<int, int> tally(const MatchResult& r) const {
+    std::pair<int, int> out{0, 0};
+    for (const auto& [s, t] : r.extreme) {
+      const int ls = label_of(a_, s), lt = label_of(b_, t);
+      if (ls < 0 || lt < 0) continue;
+      (ls == lt ? out.first : out.second)++;
+    }
+    return out;
+  }
+  // The dense map's mean Euclidean error over the labels, area-1 units.
+  double label_error(const MatchResult& r) const {
+    double sum = 0;
+    for (size_t l = 0; l < a_.labels.size(); ++l)
+      sum += (b_.prepared.mesh.vertices.row(r.dense[a_.labels[l]]) - b_.prepared.mesh.vertices.row(b_.labels[l])).norm();
+    return sum / static_cast<double>(a_.labels.size());
+  }
+
+ private:
   struct Model {
     PreparedMesh prepared;
     ShapeFeatures features;
     std::vector<int> labels;
   };
-  auto load = [](int id) {
+  static Model load(int id) {
     Model m{prepare_mesh(read_mesh(testing::shrec_mesh(id))), {}, {}};
     m.features = compute_features(m.prepared);
     for (int v : testing::shrec_labels(id)) m.labels.push_back(m.prepared.to_mesh_vertex(v));
     return m;
-  };
-  const Model a = load(281), b = load(283);
-  ASSERT_EQ(a.labels.size(), 28u);
-  // The label within 0.15 (area-1 units) of a vertex, or −1.
-  auto label_of = [](const Model& m, int vertex) {
+  }
+  static int label_of(const Model& m, int vertex) {  // the label within 0.15 of a vertex, or −1
     int best = -1;
     double best_d = 0.15;
     for (size_t l = 0; l < m.labels.size(); ++l) {
@@ -420,35 +443,54 @@ TEST(Matcher, PartialAssignmentLeavesOutTheArmadilloExtremesTheOtherLacks) {
       if (d < best_d) best_d = d, best = static_cast<int>(l);
     }
     return best;
-  };
-  auto tally = [&](const MatchResult& r) {  // labelled extreme pairs on the same label / not
-    std::pair<int, int> out{0, 0};
-    for (const auto& [s, t] : r.extreme) {
-      const int ls = label_of(a, s), lt = label_of(b, t);
-      if (ls < 0 || lt < 0) continue;
-      (ls == lt ? out.first : out.second)++;
-    }
-    return out;
-  };
-  auto label_error = [&](const MatchResult& r) {  // mean Euclidean over the labels, area-1 units
-    double sum = 0;
-    for (size_t l = 0; l < a.labels.size(); ++l)
-      sum += (b.prepared.mesh.vertices.row(r.dense[a.labels[l]]) - b.prepared.mesh.vertices.row(b.labels[l])).norm();
-    return sum / static_cast<double>(a.labels.size());
-  };
-  const MatchResult exhaustive = Matcher(MatchOptions{.method = MatchMethod::kExhaustive, .dense = true}).match(a.features, b.features);
-  const MatchResult partial = Matcher(MatchOptions{.method = MatchMethod::kPartial, .dense = true}).match(a.features, b.features);
-  const auto [er, ew] = tally(exhaustive);
-  const auto [pr, pw] = tally(partial);
+  }
+  Model a_, b_;
+};
+
+// SHREC'07 armadillo 281 → 283: 281 has seven extreme points and 283 six; five are the same
+// labelled protrusions (hands, feet, label 0), the others are not shared. A full assignment must
+// send those somewhere, spoiling the tuples they enter: the exhaustive search's cheapest one puts
+// none of the five on its own label. The partial search leaves one out and gets all five.
+TEST(Matcher, PartialAssignmentLeavesOutTheArmadilloExtremesTheOtherLacks) {
+  SRD_REQUIRE_SHREC();
+  const ShrecPair pair(281, 283);
+  ASSERT_EQ(pair.source_labels(), 28u);
+  const MatchResult exhaustive = pair.match({.method = MatchMethod::kExhaustive, .dense = true});
+  const MatchResult partial = pair.match({.method = MatchMethod::kPartial, .dense = true});
+  const auto [er, ew] = pair.tally(exhaustive);
+  const auto [pr, pw] = pair.tally(partial);
   std::printf("[ measured ] SHREC 281 -> 283 (%d, %d extremes): exhaustive %d right %d wrong, label error %.3f; "
-              "partial %zu matched, %d right %d wrong, label error %.3f\n", a.features.num_extreme(),
-              b.features.num_extreme(), er, ew, label_error(exhaustive), partial.extreme.size(), pr, pw, label_error(partial));
+              "partial %zu matched, %d right %d wrong, label error %.3f\n", pair.source().num_extreme(),
+              pair.target().num_extreme(), er, ew, pair.label_error(exhaustive), partial.extreme.size(), pr, pw,
+              pair.label_error(partial));
   EXPECT_EQ(er, 0);
   EXPECT_GE(ew, 4);
   EXPECT_GE(pr, 5);
   EXPECT_EQ(pw, 0);
-  EXPECT_LT(partial.extreme.size(), static_cast<size_t>(a.features.num_extreme()));
-  EXPECT_LT(label_error(partial), 0.5 * label_error(exhaustive));
+  EXPECT_LT(partial.extreme.size(), static_cast<size_t>(pair.source().num_extreme()));
+  EXPECT_LT(pair.label_error(partial), 0.5 * pair.label_error(exhaustive));
+}
+
+// SHREC'07 armadillo 298 → 291: 298's extremes are the four limbs and the mouth; 291 has nine,
+// among them the mouth, the ears and the tail. Sending the mouth to the tail and swapping left and
+// right is a half turn about the body's axis: orientation-preserving, as isometric as the truth
+// (distortion 0.093 against 0.094), and its SRDs are closer (0.033 per tuple against 0.062). The
+// HKS of the matched extremes tells the mouth from the tail (3.45 on 298; 3.64 and 2.28 on 291).
+TEST(Matcher, PartialAssignmentTellsTheMouthFromTheTailByTheirHks) {
+  SRD_REQUIRE_SHREC();
+  const ShrecPair pair(298, 291);
+  const MatchResult blind = pair.match({.method = MatchMethod::kPartial, .dense = true, .partial_hks_weight = 0});
+  const MatchResult partial = pair.match({.method = MatchMethod::kPartial, .dense = true});
+  const auto [br, bw] = pair.tally(blind);
+  const auto [pr, pw] = pair.tally(partial);
+  std::printf("[ measured ] SHREC 298 -> 291 (%d, %d extremes): without the HKS term %d right %d wrong, label "
+              "error %.3f; with it %d right %d wrong, label error %.3f\n", pair.source().num_extreme(),
+              pair.target().num_extreme(), br, bw, pair.label_error(blind), pr, pw, pair.label_error(partial));
+  EXPECT_EQ(br, 0);
+  EXPECT_GE(bw, 4);
+  EXPECT_GE(pr, 4);
+  EXPECT_LE(pw, 1);
+  EXPECT_LT(pair.label_error(partial), 0.5 * pair.label_error(blind));
 }
 
 TEST(Matcher, RefusesFeaturesOfDifferentParameters) {
