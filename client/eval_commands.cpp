@@ -9,6 +9,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -17,6 +18,7 @@
 #include "client/commands.hpp"
 #include "client/exact_geodesic.hpp"
 #include "client/shrec.hpp"
+#include "core/consensus.hpp"
 #include "core/error.hpp"
 #include "core/evaluation.hpp"
 #include "core/features.hpp"
@@ -272,6 +274,8 @@ struct PairOutcome {
   double mean_error = 0, mean_symmetric_error = 0;
   bool flipped = false;
   double match_seconds = 0;
+  // +consensus: the mesh whose composition replaced the direct assignment (−1: none), the supports.
+  int consensus_through = -1, consensus_support = 0, direct_support = 0;
 };
 
 double median_of(std::vector<double> v) {
@@ -317,22 +321,35 @@ void run_correspondence(const CorrespondenceArgs& args) {
   for (const auto& p : data.bim_pairs())
     if (std::find(class_ids.begin(), class_ids.end(), shrec_class_of_mesh(p.first)) != class_ids.end())
       pairs.push_back(p);
-  // "method[:chirality][+zoomout]": paper, exhaustive, partial, paper:any, paper+zoomout, ... (chirality
-  // same by default; +zoomout refines the dense map, core/zoomout.hpp).
-  std::vector<std::pair<MatchMethod, Chirality>> methods;
-  std::vector<char> refine;
+  // "method[:chirality][+consensus][+zoomout]": paper, exhaustive, partial, paper:any, partial+consensus,
+  // paper+zoomout, ... (chirality same by default; +consensus checks each pair's extreme assignment
+  // against its compositions through the other meshes of the class, core/consensus.hpp; +zoomout
+  // refines the dense map, core/zoomout.hpp).
+  struct MethodSpec {
+    MatchMethod method;
+    Chirality chirality;
+    bool consensus = false, refine = false;
+  };
+  std::vector<MethodSpec> methods;
   bool any_refine = false;
-  for (std::string m : args.methods) {
-    const auto plus = m.find("+zoomout");
-    refine.push_back(plus != std::string::npos);
-    any_refine |= refine.back();
-    if (plus != std::string::npos) {
-      if (plus + 8 != m.size()) throw invalid_argument("--methods: '+zoomout' must end the method ('" + m + "')");
-      m = m.substr(0, plus);
+  for (const std::string& name : args.methods) {
+    size_t plus = name.find('+');
+    const std::string base = name.substr(0, plus);
+    const auto colon = base.find(':');
+    MethodSpec spec{parse_match_method(base.substr(0, colon)),
+                    parse_chirality(colon == std::string::npos ? "same" : base.substr(colon + 1))};
+    while (plus != std::string::npos) {
+      const size_t next = name.find('+', plus + 1);
+      const std::string modifier = name.substr(plus + 1, next == std::string::npos ? std::string::npos : next - plus - 1);
+      bool& flag = modifier == "consensus" ? spec.consensus : spec.refine;
+      if ((modifier != "consensus" && modifier != "zoomout") || flag)
+        throw invalid_argument("--methods: '" + name + "': '+" + modifier +
+                               "' is not +consensus or +zoomout, or comes twice");
+      flag = true;
+      plus = next;
     }
-    const auto colon = m.find(':');
-    const Chirality c = parse_chirality(colon == std::string::npos ? "same" : m.substr(colon + 1));
-    methods.emplace_back(parse_match_method(m.substr(0, colon)), c);
+    any_refine |= spec.refine;
+    methods.push_back(spec);
   }
   FeatureOptions feature_options = args.features;  // with ZoomOut's basis when a method refines
   if (any_refine) feature_options.dense_basis = args.zoomout;
@@ -407,26 +424,80 @@ void run_correspondence(const CorrespondenceArgs& args) {
     for (int m = 0; m < static_cast<int>(methods.size()); ++m) tasks.push_back({p, m, {}});
   std::vector<std::vector<int>> symmetric(21);
   for (int k : class_ids) symmetric[k] = data.symmetric_label(k);
+  auto match_options = [&](const MethodSpec& spec) {
+    MatchOptions options;
+    options.method = spec.method;
+    options.chirality = spec.chirality;
+    options.tuples = parse_tuple_set(args.tuples);
+    options.metric = parse_srd_metric(args.metric);
+    options.orient_embedding = args.orient_embedding;
+    options.orient_zoomout = args.orient_zoomout;
+    return options;
+  };
+  // For +consensus: the extreme assignment of every ordered pair of meshes of a class (the meshes
+  // the pairs load), per method, with the seconds each took.
+  struct Pairwise {
+    std::vector<int> assignment;
+    double seconds = 0;
+  };
+  std::vector<std::map<std::pair<int, int>, Pairwise>> pairwise(methods.size());
+  std::map<int, std::vector<int>> class_meshes;  // class → its loaded meshes
+  for (const MeshJob& job : jobs) class_meshes[shrec_class_of_mesh(job.mesh)].push_back(job.mesh);
+  {
+    std::vector<std::tuple<int, int, int>> work;  // method, source, target
+    for (int m = 0; m < static_cast<int>(methods.size()); ++m)
+      if (methods[m].consensus)
+        for (const auto& [k, meshes] : class_meshes)
+          for (int x : meshes)
+            for (int y : meshes)
+              if (x != y) work.emplace_back(m, x, y), pairwise[m][{x, y}] = {};
+    tbb::parallel_for(0, static_cast<int>(work.size()), [&](int i) {
+      const auto [m, x, y] = work[i];
+      const auto t0 = Clock::now();
+      Pairwise& p = pairwise[m].at({x, y});  // the map's nodes exist: no insertion here
+      p.assignment = Matcher(match_options(methods[m])).match(jobs[index.at(x)].features, jobs[index.at(y)].features)
+                         .extreme_assignment;
+      p.seconds = seconds_since(t0);
+    });
+    if (!work.empty()) std::fprintf(stderr, "consensus: %zu pairwise extreme assignments\n", work.size());
+  }
   tbb::parallel_for(0, static_cast<int>(tasks.size()), [&](int i) {
     Task& task = tasks[i];
     const auto [s, t] = pairs[task.pair];
     const MeshJob& a = jobs[index.at(s)];
     const MeshJob& b = jobs[index.at(t)];
-    MatchOptions options;
-    options.method = methods[task.method].first;
-    options.chirality = methods[task.method].second;
-    options.tuples = parse_tuple_set(args.tuples);
-    options.metric = parse_srd_metric(args.metric);
-    options.orient_embedding = args.orient_embedding;
-    options.orient_zoomout = args.orient_zoomout;
+    const MethodSpec& spec = methods[task.method];
+    MatchOptions options = match_options(spec);
     options.dense = true;
-    const auto t0 = Clock::now();
-    options.zoomout = refine[task.method];  // the basis is in the features when any method refines
-    const MatchResult r = Matcher(options).match(a.features, b.features);
+    options.zoomout = spec.refine;  // the basis is in the features when any method refines
     PairOutcome& o = task.outcome;
+    const auto t0 = Clock::now();
+    MatchResult r;
+    if (spec.consensus) {
+      // Its own pairwise matches count in its time: s → x and x → t for every x, and s → t.
+      const auto& table = pairwise[task.method];
+      double pairwise_seconds = table.at({s, t}).seconds;
+      std::vector<std::vector<int>> compositions;
+      std::vector<int> through;
+      for (int x : class_meshes.at(shrec_class_of_mesh(s))) {
+        if (x == s || x == t) continue;
+        compositions.push_back(compose_assignments(table.at({s, x}).assignment, table.at({x, t}).assignment));
+        through.push_back(x);
+        pairwise_seconds += table.at({s, x}).seconds + table.at({x, t}).seconds;
+      }
+      const ConsensusResult c = consensus_assignment(table.at({s, t}).assignment, compositions);
+      o.consensus_through = c.through < 0 ? -1 : through[c.through];
+      o.consensus_support = c.support;
+      o.direct_support = c.direct_support;
+      r = c.through < 0 ? Matcher(options).match(a.features, b.features)
+                        : Matcher(options).match(a.features, b.features, c.assignment);
+      o.match_seconds = pairwise_seconds;
+    } else {
+      r = Matcher(options).match(a.features, b.features);
+    }
     o.source = s;
     o.target = t;
-    o.match_seconds = seconds_since(t0);
+    o.match_seconds += seconds_since(t0);
     const auto& sym = symmetric[shrec_class_of_mesh(s)];
     const int n = static_cast<int>(std::min(a.labels.size(), b.labels.size()));
     for (int l = 0; l < n; ++l) {
@@ -478,6 +549,11 @@ void run_correspondence(const CorrespondenceArgs& args) {
         per_pair.push_back({{"source", o.source}, {"target", o.target}, {"mean_error", o.mean_error},
                             {"mean_symmetric_error", o.mean_symmetric_error}, {"flipped", o.flipped},
                             {"match_seconds", o.match_seconds}, {"errors", o.errors}});
+        if (methods[m].consensus) {
+          per_pair.back()["consensus_through"] = o.consensus_through;
+          per_pair.back()["consensus_support"] = o.consensus_support;
+          per_pair.back()["direct_support"] = o.direct_support;
+        }
       }
       json summary = summary_json(errors, count, flipped, seconds);
       std::vector<double> match_seconds;
@@ -561,7 +637,8 @@ void add_eval_commands(CLI::App& app) {
       ->check(CLI::IsMember(names))->capture_default_str();
   corr->add_option("--methods", c_args->methods,
                    "paper, exhaustive, partial, each optionally :same, :mirror or :any (the matcher's chirality; "
-                   "default same), then optionally +zoomout (ZoomOut refinement of the dense map)")
+                   "default same), then optionally +consensus (each pair's extreme assignment checked against its "
+                   "compositions through the class's other meshes) and +zoomout (ZoomOut refinement of the dense map)")
       ->delimiter(',')->capture_default_str();
   add_feature_options(corr, c_args->features);
   corr->add_option("--max-extreme-points", c_args->features.sampling.max_extreme_points,

@@ -493,6 +493,33 @@ std::vector<int> best_partial_assignment(const ShapeFeatures& source, const Shap
 }
 
 MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& target) const {
+  return run(source, target, nullptr);
+}
+
+MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& target,
+                           const std::vector<int>& extreme_assignment) const {
+  const int ns = source.num_extreme(), nt = target.num_extreme();
+  if (static_cast<int>(extreme_assignment.size()) != ns)
+    throw invalid_argument("the extreme assignment has " + std::to_string(extreme_assignment.size()) +
+                           " entries for " + std::to_string(ns) + " source extreme points");
+  std::vector<char> used(nt, 0);
+  int assigned = 0;
+  for (size_t i = 0; i < extreme_assignment.size(); ++i) {
+    const int t = extreme_assignment[i];
+    if (t < -1 || t >= nt)
+      throw invalid_argument("extreme assignment entry " + std::to_string(i) + " is " + std::to_string(t) +
+                             ", not −1 or a target extreme below " + std::to_string(nt));
+    if (t < 0) continue;
+    if (used[t]) throw invalid_argument("the extreme assignment sends two source points to target extreme " + std::to_string(t));
+    used[t] = 1, ++assigned;
+  }
+  if (assigned < 4) throw invalid_argument("the extreme assignment needs at least 4 assigned points, has " + std::to_string(assigned));
+  if (source.tuple_srds.num_points() != ns || target.tuple_srds.num_points() != nt)
+    throw invalid_argument("a match with a given extreme assignment needs the SRDs of every extreme tuple");
+  return run(source, target, &extreme_assignment);
+}
+
+MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>* given) const {
   if (!(source.parameters == target.parameters))
     throw invalid_argument("the two shapes' features were computed with different parameters");
   if (options_.dense && (!source.has_dense_data() || !target.has_dense_data()))
@@ -573,7 +600,14 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
     return ties;
   };
   std::vector<int> winners;  // the candidates that give the winning assignment (exhaustive, partial: agree most)
-  if (options_.method == MatchMethod::kExhaustive) {
+  if (given != nullptr) {
+    extreme_assignment = *given;
+    const int assigned = static_cast<int>(std::count_if(given->begin(), given->end(), [](int t) { return t >= 0; }));
+    result.cost = tuple_cost(SourceTuples(source.tuple_srds, ns, TupleSet::kAll), target.tuple_srds, *given,
+                             options_.metric, options_.chirality, nullptr) /
+                  (assigned * (assigned - 1) * (assigned - 2) * (assigned - 3) / 8.0);  // 3 · C(r, 4) tuples
+    winners = most_consistent(extreme_assignment);
+  } else if (options_.method == MatchMethod::kExhaustive) {
     const auto t0 = Clock::now();
     if (!result.srd_decided || std::max(ns, nt) > options_.max_exhaustive_points) {
       result.warnings.push_back("exhaustive extreme search needs 4 to " +
@@ -606,6 +640,8 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   }
 
   result.distortion = extreme_distortion(source, target, extreme_assignment);
+  result.extreme_assignment = extreme_assignment;
+  result.extreme_assignment.resize(ns, -1);  // the sign search's covers the first m
 
   std::vector<int> sparse_target;  // the chosen candidate's sparse map
   if (winners.empty())

@@ -111,6 +111,7 @@ struct MatchCandidate {
 struct MatchResult {
   // Correspondences in prepared vertex ids (see ShapeFeatures::input_vertex for file ids).
   std::vector<std::pair<int, int>> extreme;
+  std::vector<int> extreme_assignment;      // per source extreme its target extreme (positions) or −1
   std::vector<std::pair<int, int>> sparse;  // every source sparse point
   std::vector<int> dense;                   // per source vertex its target vertex (when asked)
   int chosen = -1;                          // index into candidates
@@ -132,9 +133,17 @@ class Matcher {
   // Throws kInvalidArgument when the two were computed with different FeatureParameters or
   // when a dense map is asked of features without dense data.
   MatchResult match(const ShapeFeatures& source, const ShapeFeatures& target) const;
+  // The match with this extreme assignment instead of the method's search (per source extreme its
+  // target extreme or −1, at least 4 assigned; consensus_assignment's, say): the embedding most
+  // consistent with it (as for kExhaustive), its sparse and dense maps. `cost` is the mean SRD
+  // distance over every tuple (TupleSet::kAll) of the assigned points. Throws kInvalidArgument for
+  // an assignment of the wrong size, out of range or not injective.
+  MatchResult match(const ShapeFeatures& source, const ShapeFeatures& target,
+                    const std::vector<int>& extreme_assignment) const;
   const MatchOptions& options() const { return options_; }
 
  private:
+  MatchResult run(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>* given) const;
   MatchOptions options_;
 };
 

@@ -1,0 +1,42 @@
+#pragma once
+// Collection consensus for extreme assignments (map synchronization through third shapes).
+//
+// A pairwise match s → t can be wrong where every pairwise measure is weak — on SHREC'07 the one
+// sitting human, whose front/back asymmetry (all a left/right decision of an orientation-preserving
+// map has to go on) is reversed against every standing one, so 13 → 15 and 15 → 6 swap left and
+// right (BIM's maps too). Composed through a third shape x of the same collection, s → x → t, the
+// same assignment is made of two matches, each of which may be confident where the direct one is
+// not. The compositions through every x and the direct assignment vote: the one that agrees with
+// the most of them, point for point, replaces the direct assignment when its support is at least
+// `margin` times the direct one's.
+#include <vector>
+
+namespace srd {
+
+// Per source extreme its target extreme through x: second[first[i]], −1 where either is −1.
+std::vector<int> compose_assignments(const std::vector<int>& first, const std::vector<int>& second);
+
+// How many source extremes two assignments send to the same target extreme (−1 never agrees).
+int assignment_agreement(const std::vector<int>& a, const std::vector<int>& b);
+
+struct ConsensusOptions {
+  // The direct assignment gives way only to a candidate with at least this many times its
+  // support (SHREC'07 human, hand and armadillo: every margin in [1.2, 1.49) gives the same
+  // pairs; the midpoint, docs/results.md change 13).
+  double margin = 1.35;
+};
+
+struct ConsensusResult {
+  std::vector<int> assignment;  // per source extreme its target extreme or −1
+  int through = -1;             // −1: the direct assignment stands; else the composition that won
+  // Σ over the direct assignment and the compositions of assignment_agreement with them.
+  int support = 0, direct_support = 0;
+};
+
+// The candidates are the direct assignment and every composition (compositions[x] through the
+// x-th third shape; all of the source's size); the best-supported one, ties to the direct one and
+// then the lower index. Throws kInvalidArgument when the sizes differ.
+ConsensusResult consensus_assignment(const std::vector<int>& direct, const std::vector<std::vector<int>>& compositions,
+                                     const ConsensusOptions& options = {});
+
+}  // namespace srd
