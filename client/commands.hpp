@@ -51,8 +51,10 @@ void add_eval_commands(CLI::App& app);     // eval permutation, eval corresponde
 void add_service_commands(CLI::App& app);  // ingest, retrieve, list, get, delete, stats, health
 
 // srd match --server: a Match RPC on stored ids (or mesh files sent inline) with the matcher's
-// options; JSON like the offline match, correspondences in input vertex ids.
+// options and the stored ids of its consensus (`through`, may be empty); JSON like the offline
+// match, correspondences in input vertex ids.
 void run_remote_match(const std::string& server, const std::string& source, const std::string& target,
-                      const MatchOptions& options, const std::string& out_path);
+                      const MatchOptions& options, const std::vector<std::string>& through,
+                      const std::string& out_path);
 
 }  // namespace srd::cli

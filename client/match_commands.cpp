@@ -8,9 +8,10 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
-#include <tbb/parallel_invoke.h>
+#include <tbb/parallel_for.h>
 
 #include "client/commands.hpp"
+#include "core/consensus.hpp"
 #include "core/error.hpp"
 #include "core/features.hpp"
 #include "core/matcher.hpp"
@@ -127,6 +128,7 @@ struct MatchArgs {
   std::string source, target, method = "paper", out, ply_out, metric = srd_metric_name(MatchOptions{}.metric), chirality = "same", server;
   bool dense = false, one_to_one = false, zoomout = true, orient_embedding = MatchOptions{}.orient_embedding,
        orient_zoomout = MatchOptions{}.orient_zoomout;
+  std::vector<std::string> through;  // consensus shapes: mesh files, or with --server stored ids
   FeatureOptions features;
   std::vector<CLI::Option*> local_only;  // options a match with --server cannot honour
 };
@@ -147,15 +149,33 @@ void run_match(const MatchArgs& args) {
       if (option->count() > 0)
         throw invalid_argument(option->get_name(false, true) +
                                " cannot be used with --server (the server's stored features apply; no mesh is read here)");
-    run_remote_match(args.server, args.source, args.target, options, args.out);
+    run_remote_match(args.server, args.source, args.target, options, args.through, args.out);
     return;
   }
   const FeatureOptions& feature_options = args.features;
   FileFeatures a, b;
-  // The two shapes' pipelines are independent: one task each (DESIGN §6).
-  tbb::parallel_invoke([&] { a = file_features(args.source, feature_options); },
-                       [&] { b = file_features(args.target, feature_options); });
-  const MatchResult r = Matcher(options).match(a.features, b.features);
+  // The shapes' pipelines are independent: one task each (DESIGN §6); the consensus shapes need
+  // no dense data.
+  std::vector<FileFeatures> through(args.through.size());
+  FeatureOptions through_options = feature_options;
+  through_options.dense_data = false;
+  tbb::parallel_for(-2, static_cast<int>(through.size()), [&](int i) {
+    if (i == -2) a = file_features(args.source, feature_options);
+    else if (i == -1) b = file_features(args.target, feature_options);
+    else through[i] = file_features(args.through[i], through_options);
+  });
+  MatchResult r;
+  json consensus;
+  if (through.empty()) {
+    r = Matcher(options).match(a.features, b.features);
+  } else {
+    std::vector<const ShapeFeatures*> collection;
+    for (const FileFeatures& x : through) collection.push_back(&x.features);
+    ConsensusMatch c = consensus_match(a.features, b.features, collection, options);
+    r = std::move(c.match);
+    consensus = {{"through", c.consensus.through < 0 ? json(nullptr) : json(args.through[c.consensus.through])},
+                 {"support", c.consensus.support}, {"direct_support", c.consensus.direct_support}};
+  }
   const auto& ia = a.features.input_vertex;
   const auto& ib = b.features.input_vertex;
   json extreme = json::array(), sparse = json::array();
@@ -178,6 +198,7 @@ void run_match(const MatchArgs& args) {
   out["candidates"] = r.candidates.size();
   out["jain_zhang_choice_agrees"] = r.jain_zhang_choice == r.chosen;
   if (r.zoomout_start > 0) out["zoomout_start"] = r.zoomout_start;
+  if (!consensus.is_null()) out["consensus"] = consensus;
   json warnings = r.warnings;
   for (const auto& w : a.features.warnings) warnings.push_back("source: " + w);
   for (const auto& w : b.features.warnings) warnings.push_back("target: " + w);
@@ -244,6 +265,10 @@ void add_match_commands(CLI::App& app) {
   match->add_flag("!--no-zoomout", args->zoomout,
                   "do not refine the dense map by ZoomOut (it is refined when both features carry --dense-basis)");
   match->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
+  match->add_option("--through", args->through,
+                    "collection consensus: check the extreme assignment against its compositions through these "
+                    "shapes (mesh files; with --server stored ids), core/consensus.hpp")
+      ->delimiter(',');
   match->add_option("--out", args->out, "write the JSON here instead of stdout");
   args->local_only.push_back(match->add_option("--ply-out", args->ply_out,
                                                "write PREFIXsource.ply and PREFIXtarget.ply coloured by correspondence"));

@@ -402,7 +402,8 @@ void run_health(const Connection& c) {
 }  // namespace
 
 void run_remote_match(const std::string& server, const std::string& source, const std::string& target,
-                      const MatchOptions& options, const std::string& out_path) {
+                      const MatchOptions& options, const std::vector<std::string>& through,
+                      const std::string& out_path) {
   Connection c;
   c.server = server;
   auto stub = v1::Srd::NewStub(channel(c));
@@ -410,6 +411,7 @@ void run_remote_match(const std::string& server, const std::string& source, cons
   *request.mutable_source() = shape_ref(source);
   *request.mutable_target() = shape_ref(target);
   server::set_match_options(options, request);
+  for (const std::string& id : through) request.add_consensus_ids(id);
   v1::MatchResponse r;
   check(stub->Match(context(c).get(), request, &r), c, "match " + source + " " + target);
   json extreme = json::array(), sparse = json::array();
@@ -424,6 +426,9 @@ void run_remote_match(const std::string& server, const std::string& source, cons
   out["mirrored"] = r.mirrored();
   out["warnings"] = std::vector<std::string>(r.warnings().begin(), r.warnings().end());
   out["match_ms"] = r.match_ms();
+  if (!through.empty())
+    out["consensus"] = {{"through", r.consensus_through().empty() ? json(nullptr) : json(r.consensus_through())},
+                        {"support", r.consensus_support()}, {"direct_support", r.direct_support()}};
   write_text(out_path, out.dump(out_path.empty() ? 2 : -1) + "\n", stdout);
 }
 

@@ -2,6 +2,8 @@
 
 #include <string>
 
+#include <tbb/parallel_for.h>
+
 #include "core/error.hpp"
 
 namespace srd {
@@ -43,11 +45,35 @@ ConsensusResult consensus_assignment(const std::vector<int>& direct, const std::
     const int s = support(compositions[x]);
     if (s > best_support) best = static_cast<int>(x), best_support = s;
   }
+  out.support = best_support;
   if (best >= 0 && best_support >= options.margin * out.direct_support) {
     out.assignment = compositions[best];
     out.through = best;
-    out.support = best_support;
   }
+  return out;
+}
+
+ConsensusMatch consensus_match(const ShapeFeatures& source, const ShapeFeatures& target,
+                               const std::vector<const ShapeFeatures*>& through, const MatchOptions& options,
+                               const ConsensusOptions& consensus) {
+  MatchOptions pairwise = options;
+  pairwise.dense = false;
+  const Matcher matcher(pairwise);
+  const int n = static_cast<int>(through.size());
+  std::vector<std::vector<int>> first(n), second(n);
+  std::vector<int> direct;
+  tbb::parallel_for(-1, 2 * n, [&](int i) {
+    if (i < 0) direct = matcher.match(source, target).extreme_assignment;
+    else if (i < n) first[i] = matcher.match(source, *through[i]).extreme_assignment;
+    else second[i - n] = matcher.match(*through[i - n], target).extreme_assignment;
+  });
+  std::vector<std::vector<int>> compositions(n);
+  for (int x = 0; x < n; ++x) compositions[x] = compose_assignments(first[x], second[x]);
+  ConsensusMatch out;
+  out.consensus = consensus_assignment(direct, compositions, consensus);
+  const Matcher final_matcher(options);
+  out.match = out.consensus.through < 0 ? final_matcher.match(source, target)
+                                        : final_matcher.match(source, target, out.consensus.assignment);
   return out;
 }
 

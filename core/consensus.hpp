@@ -11,6 +11,9 @@
 // `margin` times the direct one's.
 #include <vector>
 
+#include "core/features.hpp"
+#include "core/matcher.hpp"
+
 namespace srd {
 
 // Per source extreme its target extreme through x: second[first[i]], −1 where either is −1.
@@ -29,7 +32,8 @@ struct ConsensusOptions {
 struct ConsensusResult {
   std::vector<int> assignment;  // per source extreme its target extreme or −1
   int through = -1;             // −1: the direct assignment stands; else the composition that won
-  // Σ over the direct assignment and the compositions of assignment_agreement with them.
+  // Σ over the direct assignment and the compositions of assignment_agreement with them: of the
+  // best-supported candidate (whether or not it passed the margin) and of the direct assignment.
   int support = 0, direct_support = 0;
 };
 
@@ -38,5 +42,18 @@ struct ConsensusResult {
 // then the lower index. Throws kInvalidArgument when the sizes differ.
 ConsensusResult consensus_assignment(const std::vector<int>& direct, const std::vector<std::vector<int>>& compositions,
                                      const ConsensusOptions& options = {});
+
+struct ConsensusMatch {
+  MatchResult match;
+  ConsensusResult consensus;  // consensus.through indexes `through`
+};
+
+// The whole consensus match: the extreme assignments source → target, source → x and x → target
+// for every x of `through` (with `options` but no dense map; 2·|through| + 1 matches in
+// parallel), their consensus, and the match of source and target with `options` and the
+// assignment it keeps. Throws what Matcher::match throws.
+ConsensusMatch consensus_match(const ShapeFeatures& source, const ShapeFeatures& target,
+                               const std::vector<const ShapeFeatures*>& through, const MatchOptions& options,
+                               const ConsensusOptions& consensus = {});
 
 }  // namespace srd

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   app.add_option("--max-in-flight", options.max_in_flight, "feature computations running or queued")->capture_default_str();
   app.add_option("--max-vertices", options.max_vertices, "vertices per mesh")->capture_default_str();
   app.add_option("--max-k", options.max_k, "Retrieve k limit")->capture_default_str();
+  app.add_option("--max-consensus-ids", options.max_consensus_ids, "Match consensus_ids limit")->capture_default_str();
   app.add_option("--distortion-weight", options.distortion_weight,
                  "Retrieve's default weight of the extreme distortion beside the SRD cost")
       ->check(CLI::NonNegativeNumber)->capture_default_str();

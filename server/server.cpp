@@ -10,6 +10,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <set>
 #include <shared_mutex>
 #include <thread>
 #include <vector>
@@ -20,6 +21,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include "core/consensus.hpp"
 #include "core/error.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
@@ -252,6 +254,25 @@ class ShapeService {
     response.set_deleted(true);
   }
 
+  // The stored shapes of a Match's consensus_ids (features without dense data), checked first.
+  std::vector<std::shared_ptr<const ShapeFeatures>> consensus_shapes(const v1::MatchRequest& request) const {
+    if (request.consensus_ids_size() > options_.max_consensus_ids)
+      throw invalid_argument("at most " + std::to_string(options_.max_consensus_ids) + " consensus_ids, got " +
+                             std::to_string(request.consensus_ids_size()));
+    std::set<std::string> seen;
+    std::vector<std::shared_ptr<const ShapeFeatures>> out;
+    for (const std::string& id : request.consensus_ids()) {
+      if ((request.source().has_id() && id == request.source().id()) ||
+          (request.target().has_id() && id == request.target().id()))
+        throw invalid_argument("consensus_ids must not name the source or the target ('" + id + "')");
+      if (!seen.insert(id).second) throw invalid_argument("consensus_ids names '" + id + "' twice");
+      v1::ShapeRef ref;
+      ref.set_id(id);
+      out.push_back(resolve(ref, "consensus shape", false));
+    }
+    return out;
+  }
+
   // True when the request names an inline mesh (features computed here: pool work).
   static bool needs_features(const v1::MatchRequest& r) { return r.source().has_mesh() || r.target().has_mesh(); }
   static bool needs_features(const v1::RetrieveRequest& r) { return r.query().has_mesh(); }
@@ -260,8 +281,20 @@ class ShapeService {
     std::shared_ptr<const ShapeFeatures> source = resolve(request.source(), "source", request.dense());
     std::shared_ptr<const ShapeFeatures> target = resolve(request.target(), "target", request.dense());
     const MatchOptions options = match_options_from_proto(request);
+    const std::vector<std::shared_ptr<const ShapeFeatures>> through = consensus_shapes(request);
     const auto start = Clock::now();
-    const MatchResult result = Matcher(options).match(*source, *target);
+    MatchResult result;
+    if (through.empty()) {
+      result = Matcher(options).match(*source, *target);
+    } else {
+      std::vector<const ShapeFeatures*> collection;
+      for (const auto& x : through) collection.push_back(x.get());
+      ConsensusMatch c = consensus_match(*source, *target, collection, options);
+      result = std::move(c.match);
+      if (c.consensus.through >= 0) response.set_consensus_through(request.consensus_ids(c.consensus.through));
+      response.set_consensus_support(c.consensus.support);
+      response.set_direct_support(c.consensus.direct_support);
+    }
     response.set_match_ms(ms_since(start));
     for (const auto& [s, t] : result.extreme) {
       v1::Correspondence* c = response.add_extreme();
@@ -546,7 +579,9 @@ class SrdCallbackService final : public v1::Srd::CallbackService {
                                   v1::MatchResponse* response) override {
     const std::string id = ref_name(request->source()) + "->" + ref_name(request->target());
     auto work = [this, request, response] { service_.match(*request, *response); };
-    return ShapeService::needs_features(*request) ? pooled(ctx, "Match", id, work) : now(ctx, "Match", id, work);
+    // Inline meshes and consensus (2·|consensus_ids| + 1 matches) are pool work.
+    const bool heavy = ShapeService::needs_features(*request) || request->consensus_ids_size() > 0;
+    return heavy ? pooled(ctx, "Match", id, work) : now(ctx, "Match", id, work);
   }
   grpc::ServerUnaryReactor* Retrieve(grpc::CallbackServerContext* ctx, const v1::RetrieveRequest* request,
                                      v1::RetrieveResponse* response) override {

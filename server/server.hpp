@@ -23,6 +23,7 @@ struct ServerOptions {
   int max_message_bytes = 64 << 20;      // received messages (gRPC answers RESOURCE_EXHAUSTED)
   int max_vertices = 300000;             // per mesh (RESOURCE_EXHAUSTED)
   int max_k = 100;                       // Retrieve k (INVALID_ARGUMENT beyond)
+  int max_consensus_ids = 64;            // Match consensus_ids (INVALID_ARGUMENT beyond)
   int max_rerank = 256;                  // Retrieve candidates reranked by match cost
   // Retrieve's default w in  SRD cost per tuple + w · extreme distortion. Measured on the
   // generated set (4 poses and mirrors of a humanoid with a 1.3× left arm, chirality SAME):

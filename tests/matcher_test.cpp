@@ -8,7 +8,9 @@
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
 
+#include "core/consensus.hpp"
 #include "core/error.hpp"
 #include "core/features.hpp"
 #include "core/mesh_io.hpp"
@@ -405,6 +407,9 @@ class ShrecPair {
   const ShapeFeatures& target() const { return b_.features; }
   size_t source_labels() const { return a_.labels.size(); }
   MatchResult match(const MatchOptions& options) const { return Matcher(options).match(a_.features, b_.features); }
+  MatchResult match(const MatchOptions& options, const std::vector<int>& assignment) const {
+    return Matcher(options).match(a_.features, b_.features, assignment);
+  }
   // Labelled extreme pairs (an extreme within 0.15 of a label, area-1 units) on the same label / not.
   std::pair<int, int> tally(const MatchResult& r) const {
     std::pair<int, int> out{0, 0};
@@ -491,6 +496,86 @@ TEST(Matcher, PartialAssignmentTellsTheMouthFromTheTailByTheirHks) {
   EXPECT_GE(pr, 4);
   EXPECT_LE(pw, 1);
   EXPECT_LT(pair.label_error(partial), 0.5 * pair.label_error(blind));
+}
+
+// SHREC'07 human 13 → 15: mesh 15 is the one sitting human, and the front/back asymmetry the SRD's
+// left/right decision rests on is reversed on it, so the pairwise match swaps left and right (so
+// does BIM's), as do 6 of the 16 other humans' matches to it. Composed through each of the other
+// humans (those BIM's pairs use), 13 → x → 15, the right assignment comes out 11 times, the swap 5
+// times; their consensus replaces the direct assignment.
+TEST(Matcher, ConsensusThroughOtherHumansUndoesTheSittingHumansFlip) {
+  SRD_REQUIRE_SHREC();
+  const ShrecPair pair(13, 15);
+  const std::vector<int> through = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14, 17, 19, 20};
+  std::vector<ShapeFeatures> others(through.size());
+  tbb::parallel_for(0, static_cast<int>(through.size()), [&](int i) {
+    others[i] = compute_features(prepare_mesh(read_mesh(testing::shrec_mesh(through[i]))));
+  });
+  const MatchOptions partial{.method = MatchMethod::kPartial, .dense = true};
+  const MatchResult direct = pair.match(partial);
+  std::vector<const ShapeFeatures*> collection;
+  for (const ShapeFeatures& x : others) collection.push_back(&x);
+  const ConsensusMatch match = consensus_match(pair.source(), pair.target(), collection, partial);
+  const ConsensusResult& c = match.consensus;
+  ASSERT_GE(c.through, 0);
+  const MatchResult& consensus = match.match;
+  const auto [dr, dw] = pair.tally(direct);
+  const auto [cr, cw] = pair.tally(consensus);
+  std::printf("[ measured ] SHREC 13 -> 15: direct %d right %d wrong, label error %.3f, support %d; consensus "
+              "through mesh %d %d right %d wrong, label error %.3f, support %d\n", dr, dw, pair.label_error(direct),
+              c.direct_support, through[c.through], cr, cw, pair.label_error(consensus), c.support);
+  EXPECT_LE(dr, 1);
+  EXPECT_GE(dw, 4);
+  EXPECT_EQ(cr, 5);
+  EXPECT_EQ(cw, 0);
+  EXPECT_LT(pair.label_error(consensus), 0.5 * pair.label_error(direct));
+  EXPECT_EQ(consensus.extreme_assignment, c.assignment);
+}
+
+// A match with a given extreme assignment keeps it, chooses the embedding as the exhaustive and
+// partial methods do (so the partial search's own assignment gives the partial match), and refuses
+// assignments that are not partial injections of at least 4 points.
+TEST(Matcher, MatchWithAGivenAssignmentKeepsItAndRefusesBadOnes) {
+  const Shape posed = shape(humanoid({3, bent()}));
+  const ShapeFeatures& a = rest().features;
+  const ShapeFeatures& b = posed.features;
+  const MatchOptions options{.method = MatchMethod::kPartial, .dense = true};
+  const MatchResult searched = Matcher(options).match(a, b);
+  const MatchResult given = Matcher(options).match(a, b, searched.extreme_assignment);
+  EXPECT_EQ(given.extreme, searched.extreme);
+  EXPECT_EQ(given.sparse, searched.sparse);
+  EXPECT_EQ(given.chosen, searched.chosen);
+  // Left and right hands swapped: the extremes follow the assignment.
+  std::vector<int> swapped = searched.extreme_assignment;
+  int left = -1, right = -1;
+  for (int i = 0; i < a.num_extreme(); ++i) {
+    const int l = nearest_landmark(rest(), a.extreme_vertex(i));
+    if (l == static_cast<int>(Landmark::kLeftHand)) left = i;
+    if (l == static_cast<int>(Landmark::kRightHand)) right = i;
+  }
+  ASSERT_GE(left, 0);
+  ASSERT_GE(right, 0);
+  std::swap(swapped[left], swapped[right]);
+  const MatchResult r = Matcher(options).match(a, b, swapped);
+  EXPECT_EQ(r.extreme_assignment, swapped);
+  const auto landmarks = landmark_map(rest(), posed, r);
+  EXPECT_EQ(landmarks.at(static_cast<int>(Landmark::kLeftHand)), static_cast<int>(Landmark::kRightHand));
+  EXPECT_GT(r.cost, given.cost);  // the mean SRD distance of the swap's tuples
+  std::printf("[ measured ] mean SRD distance per tuple: searched %.4f, hands swapped %.4f\n", given.cost, r.cost);
+
+  auto refused = [&](std::vector<int> assignment) {
+    EXPECT_THROW(Matcher(options).match(a, b, assignment), Error);
+  };
+  refused(std::vector<int>(a.num_extreme() + 1, -1));  // wrong size
+  std::vector<int> bad = searched.extreme_assignment;
+  bad[0] = b.num_extreme();  // out of range
+  refused(bad);
+  bad = searched.extreme_assignment;
+  bad[1] = bad[0];  // not injective
+  refused(bad);
+  bad = std::vector<int>(a.num_extreme(), -1);
+  for (int i = 0; i < 3; ++i) bad[i] = searched.extreme_assignment[i];  // 3 points
+  refused(bad);
 }
 
 TEST(Matcher, RefusesFeaturesOfDifferentParameters) {

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -48,6 +49,8 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   write_ply((meshes / "rest.ply").string(), humanoid({.subdivisions = 2, .pose = {}}).mesh);
   write_ply((meshes / "nested" / "posed.ply").string(),
             humanoid({.subdivisions = 2, .pose = test::test_poses()[1]}).mesh);
+  write_ply((meshes / "nested" / "posed2.ply").string(),
+            humanoid({.subdivisions = 2, .pose = test::test_poses()[2]}).mesh);
   write_ply((meshes / "nested" / "sphere.ply").string(), icosphere(3));
   std::ofstream((meshes / "broken.off").string()) << "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n";
   std::ofstream((meshes / "notes.txt").string()) << "not a mesh\n";
@@ -55,8 +58,8 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   CliRun first = srd_cli("ingest " + meshes.string() + addr + " --json");
   EXPECT_EQ(first.exit_code, 3);  // one shape failed: bad input
   nlohmann::json j = nlohmann::json::parse(first.out);
-  EXPECT_EQ(j["files"], 4);
-  EXPECT_EQ(j["stored"], 3);
+  EXPECT_EQ(j["files"], 5);
+  EXPECT_EQ(j["stored"], 4);
   EXPECT_EQ(j["skipped"], 0);
   ASSERT_EQ(j["failed"].size(), 1u);
   EXPECT_EQ(j["failed"][0]["id"], "broken");
@@ -65,7 +68,7 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   CliRun second = srd_cli("ingest " + meshes.string() + addr + " --json");  // resumed: nothing recomputed
   j = nlohmann::json::parse(second.out);
   EXPECT_EQ(j["stored"], 0);
-  EXPECT_EQ(j["skipped"], 3);
+  EXPECT_EQ(j["skipped"], 4);
 
   CliRun health = srd_cli("health" + addr);
   EXPECT_EQ(health.exit_code, 0);
@@ -82,16 +85,31 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   EXPECT_GT(std::abs(nlohmann::json::parse(l1.out)["cost"].get<double>() - j["cost"].get<double>()), 1e-3);
   EXPECT_EQ(srd_cli("match rest posed --bins 8" + addr).exit_code, 3);
   EXPECT_EQ(srd_cli("match rest posed --hard-bins" + addr).exit_code, 3);
+  // Collection consensus through stored shapes: the humanoids' assignments all agree, so the
+  // direct one stands with the support of both candidates' five tips.
+  CliRun through = srd_cli("match rest posed --method partial --through posed2" + addr);
+  ASSERT_EQ(through.exit_code, 0);
+  nlohmann::json c = nlohmann::json::parse(through.out)["consensus"];
+  EXPECT_TRUE(c["through"].is_null());
+  EXPECT_EQ(c["direct_support"], 10);
+  EXPECT_EQ(c["support"], 10);
+  EXPECT_EQ(srd_cli("match rest posed --through rest" + addr).exit_code, 3);  // the source itself
+  // The same offline, on the files.
+  CliRun offline = srd_cli("match " + (meshes / "rest.ply").string() + " " + (meshes / "nested" / "posed.ply").string() +
+                           " --method partial --through " + (meshes / "nested" / "posed2.ply").string());
+  ASSERT_EQ(offline.exit_code, 0);
+  EXPECT_EQ(nlohmann::json::parse(offline.out)["consensus"], c);
 
   CliRun retrieve = srd_cli("retrieve rest -k 2 --chirality any --json" + addr);
   ASSERT_EQ(retrieve.exit_code, 0);
   j = nlohmann::json::parse(retrieve.out);
   ASSERT_EQ(j["hits"].size(), 2u);
-  EXPECT_EQ(j["hits"][0]["id"], "posed");
+  // The two poses before the sphere.
+  EXPECT_EQ((std::set<std::string>{j["hits"][0]["id"], j["hits"][1]["id"]}), (std::set<std::string>{"posed", "posed2"}));
 
   CliRun list = srd_cli("list --json --page-size 2" + addr);
   ASSERT_EQ(list.exit_code, 0);
-  EXPECT_EQ(nlohmann::json::parse(list.out).size(), 3u);
+  EXPECT_EQ(nlohmann::json::parse(list.out).size(), 4u);
 
   EXPECT_EQ(srd_cli("delete rest" + addr).exit_code, 0);
   EXPECT_EQ(srd_cli("get rest" + addr).exit_code, 3);  // NOT_FOUND: bad input

@@ -261,6 +261,44 @@ TEST(Service, MatchRequestCarriesTheMatcherOptions) {
   EXPECT_NE(status.error_message().find("metric"), std::string::npos) << status.error_message();
 }
 
+// Match with consensus_ids: the extreme assignment checked through stored shapes on the server.
+// The humanoids' pairwise assignments agree, so the direct one stands, with the support of the
+// direct candidate and both compositions on all five tips; bad lists are refused.
+TEST(Service, MatchConsensusThroughStoredShapes) {
+  test::TempDir dir;
+  server::ServerOptions o = options_for(dir.sub("db"));
+  o.max_consensus_ids = 2;
+  server::Server server(o);
+  auto stub = test::stub_for(server.address());
+  for (int i = 0; i < 4; ++i)
+    ASSERT_TRUE(ingest(*stub, "pose" + std::to_string(i),
+                       humanoid({.subdivisions = 2, .pose = test::test_poses()[i]}).mesh).ok());
+  auto with_consensus = [](std::vector<std::string> ids) {
+    return [ids](v1::MatchRequest& r) {
+      r.set_method(v1::MATCH_METHOD_PARTIAL);
+      for (const auto& id : ids) r.add_consensus_ids(id);
+    };
+  };
+  const v1::MatchResponse direct = match_with(*stub, "pose0", "pose1", with_consensus({}));
+  const v1::MatchResponse checked = match_with(*stub, "pose0", "pose1", with_consensus({"pose2", "pose3"}));
+  EXPECT_EQ(checked.consensus_through(), "");
+  EXPECT_EQ(checked.direct_support(), 15);
+  EXPECT_EQ(checked.consensus_support(), 15);
+  EXPECT_EQ(direct.direct_support(), 0);  // no consensus asked
+  test::expect_same_extremes(checked, direct);
+  EXPECT_DOUBLE_EQ(checked.cost(), direct.cost());
+
+  auto refused = [&](std::vector<std::string> ids) {
+    grpc::Status status;
+    match_with(*stub, "pose0", "pose1", with_consensus(ids), &status);
+    return status.error_code();
+  };
+  EXPECT_EQ(refused({"pose0"}), grpc::StatusCode::INVALID_ARGUMENT);           // the source
+  EXPECT_EQ(refused({"pose2", "pose2"}), grpc::StatusCode::INVALID_ARGUMENT);  // twice
+  EXPECT_EQ(refused({"pose2", "pose3", "pose1"}), grpc::StatusCode::INVALID_ARGUMENT);  // beyond the limit
+  EXPECT_EQ(refused({"nobody"}), grpc::StatusCode::NOT_FOUND);
+}
+
 TEST(Service, RestartRecoversEverything) {
   test::TempDir dir;
   std::map<std::string, v1::ShapeFeatures> features;
