@@ -441,12 +441,21 @@ void run_correspondence(const CorrespondenceArgs& args) {
     double seconds = 0;
   };
   std::vector<std::map<std::pair<int, int>, Pairwise>> pairwise(methods.size());
+  std::vector<int> table_of(methods.size());  // methods whose pairwise matches are the same share a table
+  for (int m = 0; m < static_cast<int>(methods.size()); ++m) {
+    table_of[m] = m;
+    for (int e = 0; e < m; ++e)
+      if (methods[e].consensus && methods[e].method == methods[m].method && methods[e].chirality == methods[m].chirality) {
+        table_of[m] = e;
+        break;
+      }
+  }
   std::map<int, std::vector<int>> class_meshes;  // class → its loaded meshes
   for (const MeshJob& job : jobs) class_meshes[shrec_class_of_mesh(job.mesh)].push_back(job.mesh);
   {
     std::vector<std::tuple<int, int, int>> work;  // method, source, target
     for (int m = 0; m < static_cast<int>(methods.size()); ++m)
-      if (methods[m].consensus)
+      if (methods[m].consensus && table_of[m] == m)
         for (const auto& [k, meshes] : class_meshes)
           for (int x : meshes)
             for (int y : meshes)
@@ -475,7 +484,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
     MatchResult r;
     if (spec.consensus) {
       // Its own pairwise matches count in its time: s → x and x → t for every x, and s → t.
-      const auto& table = pairwise[task.method];
+      const auto& table = pairwise[table_of[task.method]];
       double pairwise_seconds = table.at({s, t}).seconds;
       std::vector<std::vector<int>> compositions;
       std::vector<int> through;

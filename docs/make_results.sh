@@ -4,9 +4,8 @@
 # $SRD_DATA, default ../shared/data/shrec07), writes the JSON and tables to docs/results/, plots
 # the KLF11 curves with gnuplot (SVG) and assembles docs/results.md (targets checked from the
 # JSON, the analysis from docs/results_notes.md).
-#   bash docs/make_results.sh            # human, hand, armadillo (6 minutes on 2 cores before changes 10-11,
-#                                        # whose ZoomOut starts and partial rows add to it)
-#   EXTRA=1 bash docs/make_results.sh    # also the other 8 BIM classes as extra rows (about 27)
+#   bash docs/make_results.sh            # human, hand, armadillo (about 12 minutes on 2 cores)
+#   EXTRA=1 bash docs/make_results.sh    # also the other 8 BIM classes as extra rows (about 35)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${SRD_DATA:-$(cd .. && pwd)/shared/data/shrec07}"
@@ -34,7 +33,7 @@ echo "== srd eval permutation --gradient-weight 0 (the weighting study: area onl
   --table "$out/permutation_area.md"
 echo "== srd eval correspondence ($classes)" >&2
 /usr/bin/time -f "%e s wall" -o "$out/correspondence.time" \
-  $srd eval correspondence --data "$data" --classes "$classes" --methods paper,exhaustive,partial,paper+zoomout,exhaustive+zoomout,partial+zoomout,paper:any,exhaustive:any --out "$out/correspondence.json" \
+  $srd eval correspondence --data "$data" --classes "$classes" --methods paper,exhaustive,partial,partial+consensus,paper+zoomout,exhaustive+zoomout,partial+zoomout,partial+consensus+zoomout,paper:any,exhaustive:any --out "$out/correspondence.json" \
   --table "$out/correspondence.md"
 
 /usr/bin/python3 docs/results_report.py "$out" > docs/results.md

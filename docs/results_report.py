@@ -46,14 +46,15 @@ for cls in perm["classes"]:
                "SRD > ICD, GDD", s > i and s > d)
 for cls in ("human", "armadillo"):
     if cls in corr["classes"]:
-        for method in ("paper", "exhaustive", "partial", "paper+zoomout", "exhaustive+zoomout", "partial+zoomout"):
+        for method in ("paper", "exhaustive", "partial", "partial+consensus", "paper+zoomout", "exhaustive+zoomout",
+                       "partial+zoomout", "partial+consensus+zoomout"):
             if method not in corr["classes"][cls]:
                 continue
             v = corr["classes"][cls][method]["within_0.25"]
             target(f"KLF11: {cls} within 0.25, {method}", f"{v:.3f}", "≥ 0.95 (BIM "
                    f"{corr['classes'][cls]['bim']['within_0.25']:.3f})", v >= 0.95)
 if "human" in corr["classes"]:
-    for method in ("paper", "exhaustive", "partial"):
+    for method in ("paper", "exhaustive", "partial", "partial+consensus", "partial+consensus+zoomout"):
         if method not in corr["classes"]["human"]:
             continue
         f = corr["classes"]["human"][method]["flipped_pairs"]
