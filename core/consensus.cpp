@@ -1,5 +1,6 @@
 #include "core/consensus.hpp"
 
+#include <algorithm>
 #include <string>
 
 #include <tbb/parallel_for.h>
@@ -42,6 +43,8 @@ ConsensusResult consensus_assignment(const std::vector<int>& direct, const std::
   out.direct_support = out.support;
   int best = -1, best_support = out.support;
   for (size_t x = 0; x < compositions.size(); ++x) {
+    const auto assigned = std::count_if(compositions[x].begin(), compositions[x].end(), [](int t) { return t >= 0; });
+    if (assigned < options.min_assigned) continue;
     const int s = support(compositions[x]);
     if (s > best_support) best = static_cast<int>(x), best_support = s;
   }

@@ -27,6 +27,9 @@ struct ConsensusOptions {
   // support (SHREC'07 human, hand and armadillo: every margin in [1.2, 1.49) gives the same
   // pairs; the midpoint, docs/results.md change 13).
   double margin = 1.35;
+  // A composition votes whatever it assigns, but stands as a candidate only with at least this
+  // many assigned points (the SRD needs 4: Matcher::match with a given assignment).
+  int min_assigned = 4;
 };
 
 struct ConsensusResult {
@@ -38,8 +41,9 @@ struct ConsensusResult {
 };
 
 // The candidates are the direct assignment and every composition (compositions[x] through the
-// x-th third shape; all of the source's size); the best-supported one, ties to the direct one and
-// then the lower index. Throws kInvalidArgument when the sizes differ.
+// x-th third shape; all of the source's size) with at least `min_assigned` points; the
+// best-supported one, ties to the direct one and then the lower index. Throws kInvalidArgument
+// when the sizes differ.
 ConsensusResult consensus_assignment(const std::vector<int>& direct, const std::vector<std::vector<int>>& compositions,
                                      const ConsensusOptions& options = {});
 

@@ -42,6 +42,17 @@ TEST(Consensus, TheCompositionsOutvoteAFlippedDirectAssignment) {
   EXPECT_EQ(clear.assignment, truth);
 }
 
+// A composition through a shape that lacks some of the points assigns fewer; it votes, but below
+// 4 assigned points it cannot be the answer (the SRD needs 4).
+TEST(Consensus, CompositionsOfFewerThanFourPointsVoteButDoNotWin) {
+  const std::vector<int> direct = {0, 1, 2, 3, 4}, short_one = {1, 0, -1, -1, -1};
+  const ConsensusResult c = consensus_assignment(direct, {short_one, short_one, short_one, short_one}, {.margin = 1.0});
+  EXPECT_EQ(c.through, -1);
+  EXPECT_EQ(c.assignment, direct);
+  EXPECT_EQ(c.direct_support, 5);
+  EXPECT_EQ(consensus_assignment(direct, {short_one, short_one}, {.margin = 1.0, .min_assigned = 2}).through, 0);
+}
+
 TEST(Consensus, TiesAndNoCompositionsKeepTheDirectAssignment) {
   const std::vector<int> a = {0, 1, 2, 3}, b = {1, 0, 2, 3};
   EXPECT_EQ(consensus_assignment(a, {}).through, -1);
