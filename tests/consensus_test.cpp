@@ -46,11 +46,15 @@ TEST(Consensus, TheCompositionsOutvoteAFlippedDirectAssignment) {
 // 4 assigned points it cannot be the answer (the SRD needs 4).
 TEST(Consensus, CompositionsOfFewerThanFourPointsVoteButDoNotWin) {
   const std::vector<int> direct = {0, 1, 2, 3, 4}, short_one = {1, 0, -1, -1, -1};
-  const ConsensusResult c = consensus_assignment(direct, {short_one, short_one, short_one, short_one}, {.margin = 1.0});
+  const std::vector<std::vector<int>> four(4, short_one);
+  const ConsensusResult c = consensus_assignment(direct, four, {.margin = 1.0});
   EXPECT_EQ(c.through, -1);
   EXPECT_EQ(c.assignment, direct);
   EXPECT_EQ(c.direct_support, 5);
-  EXPECT_EQ(consensus_assignment(direct, {short_one, short_one}, {.margin = 1.0, .min_assigned = 2}).through, 0);
+  // Allowed as candidates, they win: 4 × 2 against 5.
+  const ConsensusResult allowed = consensus_assignment(direct, four, {.margin = 1.0, .min_assigned = 2});
+  EXPECT_EQ(allowed.through, 0);
+  EXPECT_EQ(allowed.support, 8);
 }
 
 TEST(Consensus, TiesAndNoCompositionsKeepTheDirectAssignment) {
