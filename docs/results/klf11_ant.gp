@@ -10,9 +10,11 @@ set grid
 plot 'docs/results/klf11_ant_paper.dat' using 1:2 with lines lw 2 title 'SRD paper', \
      'docs/results/klf11_ant_exhaustive.dat' using 1:2 with lines lw 2 title 'SRD exhaustive', \
      'docs/results/klf11_ant_partial.dat' using 1:2 with lines lw 2 title 'SRD partial', \
+     'docs/results/klf11_ant_partial+consensus.dat' using 1:2 with lines lw 2 title 'SRD partial+consensus', \
      'docs/results/klf11_ant_paper+zoomout.dat' using 1:2 with lines lw 2 title 'SRD paper+zoomout', \
      'docs/results/klf11_ant_exhaustive+zoomout.dat' using 1:2 with lines lw 2 title 'SRD exhaustive+zoomout', \
      'docs/results/klf11_ant_partial+zoomout.dat' using 1:2 with lines lw 2 title 'SRD partial+zoomout', \
+     'docs/results/klf11_ant_partial+consensus+zoomout.dat' using 1:2 with lines lw 2 title 'SRD partial+consensus+zoomout', \
      'docs/results/klf11_ant_paper:any.dat' using 1:2 with lines lw 2 title 'SRD paper:any', \
      'docs/results/klf11_ant_exhaustive:any.dat' using 1:2 with lines lw 2 title 'SRD exhaustive:any', \
      'docs/results/klf11_ant_bim.dat' using 1:2 with lines lw 2 title 'BIM (its files)'
