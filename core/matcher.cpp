@@ -535,7 +535,7 @@ MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& targe
   // The partial search chooses which extremes to leave out; the others drop the lowest-HKS ones.
   const bool partial_search = options_.method == MatchMethod::kPartial && result.srd_decided &&
                               std::max(ns, nt) <= options_.max_partial_points;
-  if (ns > nt && !partial_search)
+  if (ns > nt && !partial_search && given == nullptr)
     result.warnings.push_back(std::to_string(ns - nt) + " lowest-HKS source extreme points left out");
   const SourceTuples tuples(source.tuple_srds, result.srd_decided ? m : 0, options_.tuples);
 
