@@ -498,8 +498,7 @@ void run_correspondence(const CorrespondenceArgs& args) {
       o.consensus_through = c.through < 0 ? -1 : through[c.through];
       o.consensus_support = c.support;
       o.direct_support = c.direct_support;
-      r = c.through < 0 ? Matcher(options).match(a.features, b.features)
-                        : Matcher(options).match(a.features, b.features, c.assignment);
+      r = match_as_decided(Matcher(options), a.features, b.features, c);
       o.match_seconds = pairwise_seconds;
     } else {
       r = Matcher(options).match(a.features, b.features);

@@ -56,6 +56,11 @@ ConsensusResult consensus_assignment(const std::vector<int>& direct, const std::
   return out;
 }
 
+MatchResult match_as_decided(const Matcher& matcher, const ShapeFeatures& source, const ShapeFeatures& target,
+                             const ConsensusResult& consensus) {
+  return consensus.through < 0 ? matcher.match(source, target) : matcher.match(source, target, consensus.assignment);
+}
+
 ConsensusMatch consensus_match(const ShapeFeatures& source, const ShapeFeatures& target,
                                const std::vector<const ShapeFeatures*>& through, const MatchOptions& options,
                                const ConsensusOptions& consensus) {
@@ -74,9 +79,7 @@ ConsensusMatch consensus_match(const ShapeFeatures& source, const ShapeFeatures&
   for (int x = 0; x < n; ++x) compositions[x] = compose_assignments(first[x], second[x]);
   ConsensusMatch out;
   out.consensus = consensus_assignment(direct, compositions, consensus);
-  const Matcher final_matcher(options);
-  out.match = out.consensus.through < 0 ? final_matcher.match(source, target)
-                                        : final_matcher.match(source, target, out.consensus.assignment);
+  out.match = match_as_decided(Matcher(options), source, target, out.consensus);
   return out;
 }
 

@@ -47,6 +47,11 @@ struct ConsensusResult {
 ConsensusResult consensus_assignment(const std::vector<int>& direct, const std::vector<std::vector<int>>& compositions,
                                      const ConsensusOptions& options = {});
 
+// The match of source and target the consensus decided: with its assignment when a composition
+// won, else the matcher's own search (the direct assignment stood).
+MatchResult match_as_decided(const Matcher& matcher, const ShapeFeatures& source, const ShapeFeatures& target,
+                             const ConsensusResult& consensus);
+
 struct ConsensusMatch {
   MatchResult match;
   ConsensusResult consensus;  // consensus.through indexes `through`
