@@ -23,17 +23,12 @@
 #include "core/mesh_io.hpp"
 #include "core/shapes.hpp"
 #include "core/srd.hpp"
+#include "core/stopwatch.hpp"
 
 namespace srd::cli {
 namespace {
 
 using json = nlohmann::ordered_json;
-using Clock = std::chrono::steady_clock;
-
-double ms_since(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
-
 void print_json(const json& j) { std::printf("%s\n", j.dump(2).c_str()); }
 
 json report_json(const MeshReport& r) {

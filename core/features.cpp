@@ -9,6 +9,7 @@
 #include "core/grounded_laplacian.hpp"
 #include "core/harmonic.hpp"
 #include "core/laplacian.hpp"
+#include "core/stopwatch.hpp"
 
 namespace srd {
 
@@ -18,24 +19,6 @@ FeatureParameters feature_parameters(const FeatureOptions& o) {
           o.embedding.dimensions, o.srd.soft_bins, o.dense_data ? o.dense_basis : 0,
           o.srd.gradient_weight};
 }
-
-namespace {
-
-class StageTimer {
- public:
-  explicit StageTimer(std::map<std::string, double>& timings) : timings_(timings) {}
-  void stage(const char* name) {
-    const auto now = std::chrono::steady_clock::now();
-    timings_[name] = std::chrono::duration<double, std::milli>(now - last_).count();
-    last_ = now;
-  }
-
- private:
-  std::map<std::string, double>& timings_;
-  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
-};
-
-}  // namespace
 
 ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOptions& options) {
   validate(options.srd);

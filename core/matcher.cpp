@@ -14,6 +14,7 @@
 
 #include "core/assignment.hpp"
 #include "core/error.hpp"
+#include "core/stopwatch.hpp"
 #include "core/zoomout.hpp"
 
 namespace srd {
@@ -71,11 +72,6 @@ TupleSet parse_tuple_set(const std::string& name) {
 const char* tuple_set_name(TupleSet set) { return set == TupleSet::kAll ? "all" : "cyclic"; }
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 // The source side of C(π), computed once per match: its tuples and their SRDs.
 struct SourceTuples {

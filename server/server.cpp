@@ -25,6 +25,7 @@
 #include "core/error.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
+#include "core/stopwatch.hpp"
 #include "server/convert.hpp"
 #include "server/shape_store.hpp"
 #include "server/status.hpp"
@@ -32,11 +33,6 @@
 
 namespace srd::server {
 namespace {
-
-using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 constexpr double kBucketUpperMs[] = {0.5, 1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000,
                                      std::numeric_limits<double>::infinity()};
