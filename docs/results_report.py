@@ -8,23 +8,92 @@ perm = json.load(open(os.path.join(out, "permutation.json")))
 corr = json.load(open(os.path.join(out, "correspondence.json")))
 read = lambda name: open(os.path.join(out, name)).read().strip()
 
-# Gnuplot: one SVG per class, our methods and BIM on the same axes (the paper's Figure 7).
-for cls, methods in corr["classes"].items():
-    series = []
-    for method, summary in methods.items():
+# Gnuplot, one style per method family so a curve reads the same in every plot: BIM always black
+# and thickest; each SRD assignment method its own colour (paper blue, exhaustive green, partial
+# orange, partial+consensus red); +zoomout dashed, :any dotted. Legends sit outside the data.
+FAMILY_COLOUR = {"paper": "#1f77b4", "exhaustive": "#2ca02c", "partial": "#ff7f0e",
+                 "partial+consensus": "#d62728"}
+IN_SAMPLE = ("human", "hand", "armadillo")  # every tuned parameter was chosen looking at these
+
+
+def curve_style(method):
+    if method == "bim":
+        return "lc rgb '#000000' lw 3 dt 1", "BIM (its files)"
+    family = method.split(":")[0]
+    zoomout = family.endswith("+zoomout")
+    family = family.replace("+zoomout", "")
+    dash = 3 if ":any" in method else (2 if zoomout else 1)
+    return f"lc rgb '{FAMILY_COLOUR.get(family, '#7f7f7f')}' lw 2 dt {dash}", f"SRD {method}"
+
+
+def best_method(methods):
+    srd = {m: v["within_0.25"] for m, v in methods.items() if m != "bim"}
+    return max(srd, key=lambda m: (srd[m], m == "paper"))
+
+
+def write_plot(name, title, series, xlabel, ylabel, xrange, logx=False):
+    """One gnuplot script -> docs/results/NAME.svg (make_results.sh converts each SVG to PNG)."""
+    with open(os.path.join(out, f"{name}.gp"), "w") as f:
+        f.write("set terminal svg size 760,400 dynamic font 'sans,11'\n")
+        f.write(f"set output '{os.path.join(out, name + '.svg')}'\n")
+        f.write(f"set title '{title}' noenhanced\nset xlabel '{xlabel}'\nset ylabel '{ylabel}'\n")
+        f.write(f"set xrange [{xrange}]\nset yrange [0:1]\nset grid\n")
+        f.write("set key outside right top vertical Left reverse noenhanced\n")
+        if logx:
+            f.write("set logscale x\nset xtics (1, 2, 5, 10)\n")
+        f.write("plot " + ", \\\n     ".join(series) + "\n")
+
+
+def klf11_series(cls, names):
+    rows = []
+    for method in names:
+        style, label = curve_style(method)
         dat = os.path.join(out, f"klf11_{cls}_{method}.dat")
-        with open(dat, "w") as f:
+        rows.append(f"'{dat}' using 1:2 with lines {style} title '{label}'")
+    return rows
+
+
+# KLF11 (the paper's Figure 7): per class a headline plot (the paper's method, the best SRD
+# method, BIM) and the full set beside it.
+for cls, methods in corr["classes"].items():
+    for method, summary in methods.items():
+        with open(os.path.join(out, f"klf11_{cls}_{method}.dat"), "w") as f:
             for x, y in zip(summary["curve"]["x"], summary["curve"]["fraction"]):
                 f.write(f"{x} {y}\n")
-        label = "BIM (its files)" if method == "bim" else f"SRD {method}"
-        series.append(f"'{dat}' using 1:2 with lines lw 2 title '{label}'")
-    with open(os.path.join(out, f"klf11_{cls}.gp"), "w") as f:
-        f.write("set terminal svg size 560,400 dynamic\n")
-        f.write(f"set output '{os.path.join(out, f'klf11_{cls}.svg')}'\n")
-        f.write(f"set title 'KLF11 on the BIM pairs: {cls}'\n")
-        f.write("set xlabel 'geodesic error (area-1 units)'\nset ylabel 'fraction of labelled points'\n")
-        f.write("set xrange [0:0.25]\nset yrange [0:1]\nset key bottom right\nset grid\n")
-        f.write("plot " + ", \\\n     ".join(series) + "\n")
+    sample = "in-sample" if cls in IN_SAMPLE else "out-of-sample"
+    headline = [m for m in dict.fromkeys(["paper", best_method(methods), "bim"]) if m in methods]
+    axes = ("geodesic error (area-1 units)", "fraction of labelled points", "0:0.25")
+    write_plot(f"klf11_{cls}_headline", f"KLF11, {cls} ({sample}): paper, best, BIM",
+               klf11_series(cls, headline), *axes)
+    ordered = [m for m in methods if m != "bim"] + ["bim"]
+    write_plot(f"klf11_{cls}", f"KLF11, {cls} ({sample}): every method", klf11_series(cls, ordered), *axes)
+
+# The permutation test (the paper's Figure 5): the cumulative distribution of the identity's rank
+# among the 120 permutations, SRD against ICD and GDD, per class and group.
+RANKS = [("rank1", 1), ("rank_le2", 2), ("rank_le5", 5), ("rank_le10", 10)]
+DESCRIPTOR_STYLE = {perm["primary_srd"]: ("lc rgb '#d62728' lw 3 dt 1", f"SRD ({perm['primary_srd']})"),
+                    "srd_mirror": ("lc rgb '#ff7f0e' lw 2 dt 2", "SRD, mirrored target"),
+                    "icd": ("lc rgb '#1f77b4' lw 2 dt 1", "ICD"), "gdd": ("lc rgb '#2ca02c' lw 2 dt 1", "GDD")}
+permutation_plots = []
+for cls, entry in perm["classes"].items():
+    for group, by_method in entry["groups"].items():
+        rows = []
+        for method, (style, label) in DESCRIPTOR_STYLE.items():
+            if method not in by_method:
+                continue
+            dat = os.path.join(out, f"permutation_{cls}_{group}_{method}.dat")
+            with open(dat, "w") as f:
+                for key, rank in RANKS:
+                    f.write(f"{rank} {by_method[method][key]}\n")
+            rows.append(f"'{dat}' using 1:2 with linespoints {style} pt 7 ps 0.6 title '{label}'")
+        name = f"permutation_{cls}_{group}"
+        write_plot(name, f"Permutation test, {cls} ({group.replace('_', ' ')})", rows,
+                   "rank of the identity (among 120)", "fraction of pairs with rank <= x", "0.9:11", logx=True)
+        permutation_plots.append(name)
+klf11_figures = "| class | headline | every method |\n| --- | --- | --- |\n" + "\n".join(
+    f"| {c} | ![KLF11 {c}, headline](results/klf11_{c}_headline.svg) | ![KLF11 {c}](results/klf11_{c}.svg) |"
+    for c in corr["classes"])
+permutation_figures = "\n".join(f"![{n}](results/{n}.svg)" for n in permutation_plots)
 
 primary = perm["primary_srd"]
 def rank1(cls, group, method):
@@ -60,6 +129,52 @@ if "human" in corr["classes"]:
         f = corr["classes"]["human"][method]["flipped_pairs"]
         target(f"KLF11: flipped human pairs, {method}", str(f), "0 (BIM 3 of 18)", f == 0)
 
+# The one-screen summary that opens results.md: each measure, in-sample (the classes every tuned
+# parameter was chosen on) apart from out-of-sample (the 8 others, not looked at to choose them).
+def klf11(cls, method, key="within_0.25"):
+    return corr["classes"].get(cls, {}).get(method, {}).get(key)
+
+
+def summary_rows():
+    out_classes = [c for c in corr["classes"] if c not in IN_SAMPLE]
+    rows = []
+    for method in ("paper", "partial", "partial+consensus"):
+        ins = " / ".join(f"{klf11(c, method):.3f}" for c in IN_SAMPLE if klf11(c, method) is not None)
+        if out_classes:
+            ours = [klf11(c, method) for c in out_classes]
+            bims = [klf11(c, "bim") for c in out_classes]
+            ahead = sum(o > b for o, b in zip(ours, bims))
+            outs = (f"mean {sum(ours) / len(ours):.3f} (BIM {sum(bims) / len(bims):.3f}); "
+                    f"ahead of BIM on {ahead} of {len(out_classes)}")
+        else:
+            outs = "(not run: EXTRA=1)"
+        rows.append(f"| KLF11 within 0.25, SRD {method} | {ins} | {outs} |")
+    bim_in = " / ".join(f"{klf11(c, 'bim'):.3f}" for c in IN_SAMPLE if klf11(c, "bim") is not None)
+    rows.append(f"| KLF11 within 0.25, BIM (its files) | {bim_in} | |")
+    for method in ("paper", "partial+consensus", "bim"):
+        ins = " / ".join(str(klf11(c, method, "flipped_pairs")) for c in IN_SAMPLE if c in corr["classes"])
+        outs = sum(klf11(c, method, "flipped_pairs") for c in out_classes) if out_classes else ""
+        label = "BIM" if method == "bim" else f"SRD {method}"
+        rows.append(f"| flipped pairs, {label} | {ins} | {outs} in all |")
+    perm_in = " / ".join(f"{rank1(c, g, primary):.3f}" for c, g in
+                         (("human", "all"), ("hand", "same_chirality"), ("armadillo", "all")))
+    rows.append(f"| permutation test, identity first (SRD; hands of the same chirality) | {perm_in} | "
+                "(run on these three classes only) |")
+    return rows
+
+
+met = sum(r.endswith("| met |") for r in rows)
+summary = f"""## Summary
+
+In-sample: human / hand / armadillo, the classes every tuned parameter (the gradient weight, χ²,
+the HKS time, the partial-search weights, the consensus margin) was chosen on. Out-of-sample: the
+other BIM classes, which were not looked at to choose them. Targets of issue 4: {met} of
+{len(rows)} rows met (one row per method, below).
+
+| measure | in-sample (human / hand / armadillo) | out-of-sample (other classes) |
+| --- | --- | --- |
+""" + "\n".join(summary_rows()) + "\n"
+
 validation = corr["steiner_vs_exact"]
 print(f"""# Results: the paper's §6 on SHREC'07
 
@@ -68,6 +183,7 @@ by hand — the analysis comes from `docs/results_notes.md`). Data: `{corr['data
 read in place. Wall time of this run: permutation test {read('permutation.time')}, correspondence
 {read('correspondence.time')} (2 cores, shared).
 
+{summary}
 ## Targets of issue 4
 
 | target | measured | goal | |
@@ -82,6 +198,8 @@ metric), chirality same; `srd_mirror` compares with the target's mirrored SRDs (
 Hands are split by the handedness test of `core/evaluation.hpp` (`hand_handedness`).
 
 {read('permutation.md')}
+
+{permutation_figures}
 
 ### Binning study: the same test with soft bins (`SrdOptions::soft_bins`, `--binning soft`)
 
@@ -106,7 +224,7 @@ feature computations + the match (as for two new shapes); BIM's is its files' `T
 
 {read('correspondence.md')}
 
-""" + "\n".join(f"![KLF11 {c}](results/klf11_{c}.svg)" for c in corr["classes"]) + f"""
+{klf11_figures}
 
 Evaluation geodesics: Dijkstra on a Steiner graph with {corr['steiner_points_per_edge']} points per edge
 (`client/exact_geodesic.hpp`), checked against CGAL's exact polyhedral geodesics in the same run

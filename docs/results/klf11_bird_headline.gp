@@ -1,0 +1,12 @@
+set terminal svg size 760,400 dynamic font 'sans,11'
+set output 'docs/results/klf11_bird_headline.svg'
+set title 'KLF11, bird (out-of-sample): paper, best, BIM' noenhanced
+set xlabel 'geodesic error (area-1 units)'
+set ylabel 'fraction of labelled points'
+set xrange [0:0.25]
+set yrange [0:1]
+set grid
+set key outside right top vertical Left reverse noenhanced
+plot 'docs/results/klf11_bird_paper.dat' using 1:2 with lines lc rgb '#1f77b4' lw 2 dt 1 title 'SRD paper', \
+     'docs/results/klf11_bird_partial.dat' using 1:2 with lines lc rgb '#ff7f0e' lw 2 dt 1 title 'SRD partial', \
+     'docs/results/klf11_bird_bim.dat' using 1:2 with lines lc rgb '#000000' lw 3 dt 1 title 'BIM (its files)'
