@@ -193,7 +193,6 @@ v1::Chirality to_proto(Chirality chirality) {
 
 MatchOptions match_options_from_proto(const v1::MatchRequest& request) {
   MatchOptions options;
-  options.method = request.exhaustive() ? MatchMethod::kExhaustive : MatchMethod::kPaper;
   switch (request.method()) {
     case v1::MATCH_METHOD_DEFAULT: break;
     case v1::MATCH_METHOD_PAPER: options.method = MatchMethod::kPaper; break;
@@ -201,8 +200,6 @@ MatchOptions match_options_from_proto(const v1::MatchRequest& request) {
     case v1::MATCH_METHOD_PARTIAL: options.method = MatchMethod::kPartial; break;
     default: throw invalid_argument("unknown match method " + std::to_string(static_cast<int>(request.method())));
   }
-  if (request.exhaustive() && options.method != MatchMethod::kExhaustive)
-    throw invalid_argument(std::string("exhaustive is set but the method is ") + match_method_name(options.method));
   options.chirality = from_proto(request.chirality());
   switch (request.metric()) {
     case v1::SRD_METRIC_DEFAULT: break;
@@ -220,7 +217,6 @@ MatchOptions match_options_from_proto(const v1::MatchRequest& request) {
 }
 
 void set_match_options(const MatchOptions& options, v1::MatchRequest& request) {
-  request.set_exhaustive(options.method == MatchMethod::kExhaustive);  // what servers before `method` read
   switch (options.method) {
     case MatchMethod::kPaper: request.set_method(v1::MATCH_METHOD_PAPER); break;
     case MatchMethod::kExhaustive: request.set_method(v1::MATCH_METHOD_EXHAUSTIVE); break;

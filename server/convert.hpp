@@ -29,7 +29,7 @@ Chirality from_proto(v1::Chirality chirality);  // kInvalidArgument for an unkno
 v1::Chirality to_proto(Chirality chirality);
 
 // The matcher options a MatchRequest carries; fields left unset keep MatchOptions' defaults.
-// kInvalidArgument for an unknown enum value, or `exhaustive` set beside another method. set_match_options writes every field it maps (the
+// kInvalidArgument for an unknown enum value. set_match_options writes every field it maps (the
 // method, chirality, metric, sparse rule, dense flag and the three refinements), so that
 // from_proto(set_match_options(o)) gives back o in those fields.
 MatchOptions match_options_from_proto(const v1::MatchRequest& request);

@@ -124,13 +124,8 @@ TEST(Convert, MatchOptionsRoundTripThroughTheRequest) {
   request.set_chirality(v1::CHIRALITY_SAME);
   request.set_method(static_cast<v1::MatchMethod>(8));
   EXPECT_THROW(server::match_options_from_proto(request), Error);
-  // An old client's `exhaustive` alone still means the exhaustive search; beside another method
-  // it is a contradiction.
-  v1::MatchRequest old;
-  old.set_exhaustive(true);
-  EXPECT_EQ(server::match_options_from_proto(old).method, MatchMethod::kExhaustive);
-  old.set_method(v1::MATCH_METHOD_PARTIAL);
-  EXPECT_THROW(server::match_options_from_proto(old), Error);
+  // No method given: the paper's sign search.
+  EXPECT_EQ(server::match_options_from_proto(v1::MatchRequest{}).method, MatchMethod::kPaper);
 }
 
 }  // namespace

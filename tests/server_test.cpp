@@ -254,8 +254,9 @@ TEST(Service, MatchRequestCarriesTheMatcherOptions) {
   EXPECT_NE(partial.cost(), plain.cost());
 
   grpc::Status status;
-  ask([](v1::MatchRequest& r) { r.set_exhaustive(true), r.set_method(v1::MATCH_METHOD_PARTIAL); }, &status);
+  ask([](v1::MatchRequest& r) { r.set_method(static_cast<v1::MatchMethod>(8)); }, &status);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("match method 8"), std::string::npos) << status.error_message();
   ask([](v1::MatchRequest& r) { r.set_metric(static_cast<v1::SrdMetric>(17)); }, &status);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(status.error_message().find("metric"), std::string::npos) << status.error_message();
