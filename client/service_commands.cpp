@@ -248,7 +248,7 @@ void run_retrieve(const RetrieveArgs& args) {
   request.set_k(args.k);
   request.set_rerank(args.rerank);
   request.set_chirality(server::to_proto(parse_chirality(args.chirality)));
-  if (args.distortion_weight) request.set_distortion_weight(*args.distortion_weight);
+  if (args.distortion_weight) request.set_rerank_distortion_weight(*args.distortion_weight);
   v1::RetrieveResponse response;
   check(stub->Retrieve(context(args.c).get(), request, &response), args.c, "retrieve " + args.query);
   if (args.c.json_out) {

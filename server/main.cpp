@@ -23,8 +23,8 @@ int main(int argc, char** argv) {
   app.add_option("--max-vertices", options.max_vertices, "vertices per mesh")->capture_default_str();
   app.add_option("--max-k", options.max_k, "Retrieve k limit")->capture_default_str();
   app.add_option("--max-consensus-ids", options.max_consensus_ids, "Match consensus_ids limit")->capture_default_str();
-  app.add_option("--distortion-weight", options.distortion_weight,
-                 "Retrieve's default weight of the extreme distortion beside the SRD cost")
+  app.add_option("--rerank-distortion-weight,--distortion-weight", options.rerank_distortion_weight,
+                 "Retrieve's default weight of the extreme assignment's distortion beside the SRD cost in the rerank score")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--dense-basis", options.features.dense_basis,
                  "eigenvectors kept per shape for the ZoomOut refinement of dense maps (0: none)")->capture_default_str();

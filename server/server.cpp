@@ -327,8 +327,9 @@ class ShapeService {
     if (request.k() < 1 || request.k() > options_.max_k)
       throw invalid_argument("k must be in [1, " + std::to_string(options_.max_k) + "], got " + std::to_string(request.k()));
     if (request.rerank() < 0) throw invalid_argument("rerank must not be negative");
-    const double weight = request.has_distortion_weight() ? request.distortion_weight() : options_.distortion_weight;
-    if (!(weight >= 0 && std::isfinite(weight))) throw invalid_argument("distortion_weight must be finite and not negative");
+    const double weight =
+        request.has_rerank_distortion_weight() ? request.rerank_distortion_weight() : options_.rerank_distortion_weight;
+    if (!(weight >= 0 && std::isfinite(weight))) throw invalid_argument("rerank_distortion_weight must be finite and not negative");
     const Chirality chirality = from_proto(request.chirality());
     std::shared_ptr<const ShapeFeatures> query = resolve(request.query(), "query", false);
     const std::string query_id = request.query().has_mesh() ? std::string() : request.query().id();

@@ -25,12 +25,14 @@ struct ServerOptions {
   int max_k = 100;                       // Retrieve k (INVALID_ARGUMENT beyond)
   int max_consensus_ids = 64;            // Match consensus_ids (INVALID_ARGUMENT beyond)
   int max_rerank = 256;                  // Retrieve candidates reranked by match cost
-  // Retrieve's default w in  SRD cost per tuple + w · extreme distortion. Measured on the
+  // Retrieve's default weight w of the extreme assignment's geodesic distortion (how far it is
+  // from an isometry) in the rerank score  SRD cost per cyclic tuple + w · distortion; not the
+  // matcher's partial-search distortion weight (PartialAssignmentOptions, 0.2). Measured on the
   // generated set (4 poses and mirrors of a humanoid with a 1.3× left arm, chirality SAME):
   // same-handed poses rank above mirrors in 42 of 96 pairs at w = 0, 92 at 2, 96 at 4; on the
   // 20 SHREC'07 hands and their mirrors the SRD alone separates hands by chirality in 60% of
   // pairs, 55% at w = 2 (README.md, the service).
-  double distortion_weight = 2.0;
+  double rerank_distortion_weight = 2.0;
   bool log_requests = true;              // one line per request on stderr
   std::chrono::milliseconds shutdown_grace{5000};
 };

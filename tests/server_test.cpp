@@ -66,12 +66,12 @@ v1::MatchResponse match(v1::Srd::Stub& stub, const std::string& a, const std::st
 
 v1::RetrieveResponse retrieve(v1::Srd::Stub& stub, const std::string& id, int k, v1::Chirality chirality,
                               grpc::Status* status_out = nullptr,
-                              std::optional<double> distortion_weight = std::nullopt) {
+                              std::optional<double> rerank_distortion_weight = std::nullopt) {
   v1::RetrieveRequest request;
   request.mutable_query()->set_id(id);
   request.set_k(k);
   request.set_chirality(chirality);
-  if (distortion_weight) request.set_distortion_weight(*distortion_weight);
+  if (rerank_distortion_weight) request.set_rerank_distortion_weight(*rerank_distortion_weight);
   v1::RetrieveResponse response;
   const grpc::Status status = stub.Retrieve(context().get(), request, &response);
   if (status_out) *status_out = status;
@@ -586,7 +586,7 @@ TEST_F(Retrieval, SameClassShapesFirst) {
 // (left arm 1.3× the right, test::kChiralLeftArm). With the SRD cost alone the mirrors still
 // scored like poses (42 of 96 pairs, chance: the swap maps the long arm to the short one
 // orientation-preservingly and the SRD hardly sees limb length); the extreme distortion term of
-// the score (ServerOptions::distortion_weight = 2) sees it. Measured: 92 of 96 with w = 2.
+// the score (ServerOptions::rerank_distortion_weight = 2) sees it. Measured: 92 of 96 with w = 2.
 // With MIRROR the roles swap: the mirrors lead. Both tested, and w = 0 as the control.
 TEST_F(Retrieval, MirrorRanksBelowSameHandedPosesWithChiralitySame) {
   auto stub = test::stub_for(server_->address());
