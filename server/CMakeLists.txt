@@ -1,9 +1,12 @@
 # srd_convert: the core <-> srd.v1 conversions, shared by the server and the CLI's Match requests;
-# srd_server: the store and the gRPC service; srd-server: its main.
+# srd_server: the store, the service logic (ShapeService), the gRPC service over it and the
+# Server; srd-server: its main.
 add_library(srd_convert STATIC convert.cpp)
 target_include_directories(srd_convert PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_convert PUBLIC srd_core srd_proto)
-add_library(srd_server STATIC shape_store.cpp status.cpp server.cpp)
+add_library(srd_server STATIC
+  status.cpp shape_store.cpp request_stats.cpp feature_pool.cpp retrieval.cpp shape_index.cpp
+  request_validation.cpp shape_service.cpp shape_service_retrieve.cpp callback_service.cpp server.cpp)
 target_include_directories(srd_server PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_server PUBLIC srd_core srd_convert srd_proto gRPC::grpc++ gRPC::grpc++_reflection
                       RocksDB::rocksdb-shared TBB::tbb)

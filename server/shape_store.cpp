@@ -43,7 +43,7 @@ std::optional<Message> read(rocksdb::DB& db, rocksdb::ColumnFamilyHandle* family
 
 }  // namespace
 
-ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& parameters) {
+ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& parameters) : parameters_(parameters) {
   rocksdb::DBOptions options;
   options.create_if_missing = true;
   options.create_missing_column_families = true;

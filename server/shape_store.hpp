@@ -35,7 +35,9 @@ class ShapeStore {
   ShapeStore(const ShapeStore&) = delete;
   ShapeStore& operator=(const ShapeStore&) = delete;
 
-  // The parameters the metadata held before this open (empty for a new database).
+  // The parameters it was opened with (the server's), and those the metadata held before this
+  // open (empty for a new database).
+  const FeatureParameters& parameters() const { return parameters_; }
   const std::optional<FeatureParameters>& previous_parameters() const { return previous_parameters_; }
 
   // One synced WriteBatch: the record (features family) and its dense data (meshes family).
@@ -59,6 +61,7 @@ class ShapeStore {
   rocksdb::ColumnFamilyHandle* metadata_ = nullptr;
   rocksdb::ColumnFamilyHandle* features_ = nullptr;
   rocksdb::ColumnFamilyHandle* meshes_ = nullptr;
+  FeatureParameters parameters_;
   std::optional<FeatureParameters> previous_parameters_;
 };
 

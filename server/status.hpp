@@ -18,6 +18,9 @@ void check(const rocksdb::Status& status, const std::string& what);
 
 grpc::StatusCode grpc_code(ErrorKind kind);
 
+// The code's name as gRPC spells it ("FAILED_PRECONDITION"), for log lines.
+const char* status_code_name(grpc::StatusCode code);
+
 // Runs `work` and maps what it throws: srd::Error by kind, std::bad_alloc to RESOURCE_EXHAUSTED,
 // anything else to INTERNAL.
 template <class Work>

@@ -1,0 +1,116 @@
+#pragma once
+// The gRPC surface of srd.v1.Srd (callback API): thin handlers that decode nothing themselves,
+// call ShapeService, map its errors once (server/status.hpp mapped_status), record each request
+// in RequestStats and log one line per request. Cheap calls (the store, the index, matches of
+// stored features) run on gRPC's thread; mesh work (Ingest, inline meshes, consensus) runs on
+// the FeaturePool, or is answered RESOURCE_EXHAUSTED when it is full. IngestStream computes up to
+// ServerOptions::stream_window items at once (callback_service.cpp).
+
+#include <string>
+#include <utility>
+
+#include <grpcpp/grpcpp.h>
+
+#include "core/stopwatch.hpp"
+#include "server/feature_pool.hpp"
+#include "server/request_stats.hpp"
+#include "server/shape_service.hpp"
+#include "server/status.hpp"
+#include "srd/v1/srd.grpc.pb.h"
+
+namespace srd::server {
+
+class SrdCallbackService final : public v1::Srd::CallbackService {
+ public:
+  // All three must outlive the service.
+  SrdCallbackService(ShapeService& service, FeaturePool& pool, RequestStats& stats)
+      : service_(service), pool_(pool), stats_(stats) {}
+
+  // Validates and answers a stored id (skip_existing) at once, computes on the pool otherwise.
+  grpc::ServerUnaryReactor* Ingest(grpc::CallbackServerContext* ctx, const v1::IngestRequest* request,
+                                   v1::IngestResponse* response) override;
+  grpc::ServerBidiReactor<v1::IngestRequest, v1::IngestStreamResponse>* IngestStream(
+      grpc::CallbackServerContext* ctx) override;
+
+  grpc::ServerUnaryReactor* Get(grpc::CallbackServerContext* ctx, const v1::GetRequest* request,
+                                v1::GetResponse* response) override {
+    return now(ctx, "Get", request->id(), [&] { service_.get(*request, *response); });
+  }
+  grpc::ServerUnaryReactor* List(grpc::CallbackServerContext* ctx, const v1::ListRequest* request,
+                                 v1::ListResponse* response) override {
+    return now(ctx, "List", request->page_token(), [&] { service_.list(*request, *response); });
+  }
+  grpc::ServerUnaryReactor* Delete(grpc::CallbackServerContext* ctx, const v1::DeleteRequest* request,
+                                   v1::DeleteResponse* response) override {
+    return now(ctx, "Delete", request->id(), [&] { service_.remove(*request, *response); });
+  }
+  grpc::ServerUnaryReactor* Match(grpc::CallbackServerContext* ctx, const v1::MatchRequest* request,
+                                  v1::MatchResponse* response) override {
+    const std::string id = ref_name(request->source()) + "->" + ref_name(request->target());
+    auto work = [this, request, response] { service_.match(*request, *response); };
+    // Inline meshes and consensus (2·|consensus_ids| + 1 matches) are pool work.
+    const bool heavy = ShapeService::needs_features(*request) || request->consensus_ids_size() > 0;
+    return heavy ? pooled(ctx, "Match", id, work) : now(ctx, "Match", id, work);
+  }
+  grpc::ServerUnaryReactor* Retrieve(grpc::CallbackServerContext* ctx, const v1::RetrieveRequest* request,
+                                     v1::RetrieveResponse* response) override {
+    auto work = [this, request, response] { service_.retrieve(*request, *response); };
+    const std::string id = ref_name(request->query());
+    return ShapeService::needs_features(*request) ? pooled(ctx, "Retrieve", id, work) : now(ctx, "Retrieve", id, work);
+  }
+  grpc::ServerUnaryReactor* Stats(grpc::CallbackServerContext* ctx, const v1::StatsRequest*,
+                                  v1::StatsResponse* response) override {
+    return now(ctx, "Stats", "", [&] {
+      stats_.fill(*response);
+      service_.stats(*response);
+      response->set_ingest_in_flight(pool_.in_flight());
+      response->set_ingest_workers(pool_.workers());
+    });
+  }
+
+ private:
+  class IngestStreamReactor;
+
+  static std::string ref_name(const v1::ShapeRef& ref) { return ref.has_mesh() ? "<mesh>" : ref.id(); }
+
+  // Records the request and, with log_requests, logs it.
+  void log(const char* method, const std::string& id, const grpc::Status& status, double ms,
+           const std::string& extra = {});
+
+  // Runs `work` now (cheap calls: the store, the index, stored-feature matching).
+  template <class Work>
+  grpc::ServerUnaryReactor* now(grpc::CallbackServerContext* ctx, const char* method, const std::string& id, Work&& work) {
+    const auto start = Clock::now();
+    auto* reactor = ctx->DefaultReactor();
+    const grpc::Status status = mapped_status(work);
+    log(method, id, status, ms_since(start));
+    reactor->Finish(status);
+    return reactor;
+  }
+
+  // Runs `work` on the feature pool (mesh work), or answers RESOURCE_EXHAUSTED when it is full.
+  template <class Work>
+  grpc::ServerUnaryReactor* pooled(grpc::CallbackServerContext* ctx, const char* method, std::string id, Work work) {
+    const auto start = Clock::now();
+    auto* reactor = ctx->DefaultReactor();
+    const bool queued = pool_.try_submit([this, ctx, reactor, method, id, start, work = std::move(work)] {
+      const grpc::Status status = ctx->IsCancelled()
+                                      ? grpc::Status(grpc::StatusCode::CANCELLED, "cancelled before the work started")
+                                      : mapped_status(work);
+      log(method, id, status, ms_since(start));
+      reactor->Finish(status);
+    });
+    if (!queued) {
+      const grpc::Status status(grpc::StatusCode::RESOURCE_EXHAUSTED, "feature computations at their limit; retry later");
+      log(method, id, status, ms_since(start));
+      reactor->Finish(status);
+    }
+    return reactor;
+  }
+
+  ShapeService& service_;
+  FeaturePool& pool_;
+  RequestStats& stats_;
+};
+
+}  // namespace srd::server

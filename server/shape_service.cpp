@@ -1,0 +1,197 @@
+#include "server/shape_service.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "core/consensus.hpp"
+#include "core/error.hpp"
+#include "core/matcher.hpp"
+#include "core/mesh_check.hpp"
+#include "core/stopwatch.hpp"
+#include "server/convert.hpp"
+
+namespace srd::server {
+namespace {
+
+// The summary of a shape ingested now, whose features took `features_ms`.
+v1::ShapeSummary summary_of(const v1::IngestRequest& request, const ShapeFeatures& features, double features_ms) {
+  v1::ShapeSummary s;
+  s.set_id(request.id());
+  if (request.mesh().has_file()) s.set_source_name(request.mesh().file().name());
+  s.set_num_input_vertices(features.num_input_vertices);
+  s.set_num_vertices(features.num_vertices);
+  s.set_num_faces(features.num_faces);
+  s.set_num_sparse(static_cast<int>(features.sparse.size()));
+  s.set_num_extreme(features.num_extreme());
+  s.set_has_dense_data(features.has_dense_data());
+  s.set_ingested_unix_ms(std::chrono::duration_cast<std::chrono::milliseconds>(
+                             std::chrono::system_clock::now().time_since_epoch()).count());
+  s.set_features_ms(features_ms);
+  s.set_parameters_match(true);
+  return s;
+}
+
+// A match's correspondences in input vertex ids, its scores and warnings.
+void set_match_response(const MatchResult& result, const ShapeFeatures& source, const ShapeFeatures& target,
+                        bool dense, v1::MatchResponse& response) {
+  auto add = [&](const std::vector<std::pair<int, int>>& pairs, auto* out) {
+    for (const auto& [s, t] : pairs) {
+      v1::Correspondence* c = out->Add();
+      c->set_source(source.input_vertex[s]);
+      c->set_target(target.input_vertex[t]);
+    }
+  };
+  add(result.extreme, response.mutable_extreme());
+  add(result.sparse, response.mutable_sparse());
+  if (dense) {  // per source INPUT vertex, −1 for vertices the preparation dropped
+    std::vector<int> map(source.num_input_vertices, -1);
+    for (int v = 0; v < static_cast<int>(result.dense.size()); ++v)
+      map[source.input_vertex[v]] = target.input_vertex[result.dense[v]];
+    response.mutable_dense()->Add(map.begin(), map.end());
+  }
+  response.set_cost(result.cost);
+  response.set_distortion(result.distortion);
+  response.set_srd_decided(result.srd_decided);
+  response.set_zoomout_start(result.zoomout_start);
+  response.set_mirrored(result.chosen_candidate().mirrored);
+  for (const auto& w : result.warnings) response.add_warnings(w);
+}
+
+}  // namespace
+
+ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
+    : options_(options), limits_(options), parameters_(feature_parameters(options.features)), store_(store),
+      index_(parameters_) {
+  if (!(store_.parameters() == parameters_))
+    throw invalid_argument("the store was opened with other feature parameters than the service's");
+  const double w = options_.rerank_distortion_weight;
+  if (!(w >= 0 && std::isfinite(w))) throw invalid_argument("rerank_distortion_weight must be finite and not negative");
+  store_.for_each([&](const v1::ShapeRecord& record) {
+    index_.put(index_.make_entry(record.summary(), from_proto(record.features())));
+  });
+  if (store_.previous_parameters() && !(*store_.previous_parameters() == parameters_))
+    std::fprintf(stderr, "srd-server: the store's shapes were computed with other feature parameters; "
+                         "they are reported FAILED_PRECONDITION until re-ingested\n");
+}
+
+ShapeService::ShapeService(const ServerOptions& options)
+    : ShapeService(std::make_unique<ShapeStore>(options.db_path, feature_parameters(options.features)), options) {}
+
+ShapeService::ShapeService(std::unique_ptr<ShapeStore> owned, const ServerOptions& options)
+    : ShapeService(*owned, options) {
+  owned_store_ = std::move(owned);
+}
+
+bool ShapeService::ingest_precheck(const v1::IngestRequest& request, v1::IngestResponse& response) const {
+  validate_ingest(request);
+  const EntryPtr entry = index_.find(request.id());
+  if (!entry || request.replace()) return false;
+  if (!request.skip_existing())
+    throw Error(ErrorKind::kFailedPrecondition, request.id() + " is already stored (replace or skip_existing)");
+  if (!entry->compatible)
+    throw Error(ErrorKind::kFailedPrecondition,
+                request.id() + " is stored with other feature parameters (replace to recompute)");
+  *response.mutable_summary() = entry->summary;
+  response.set_skipped(true);
+  return true;
+}
+
+void ShapeService::ingest(const v1::IngestRequest& request, v1::IngestResponse& response) {
+  if (ingest_precheck(request, response)) return;
+  const auto start = Clock::now();
+  const PreparedMesh prepared = prepare_mesh(decode_mesh(request.mesh(), limits_.max_vertices, request.id()));
+  ShapeFeatures features = compute_features(prepared, options_.features);
+  v1::ShapeRecord record;
+  *record.mutable_summary() = summary_of(request, features, ms_since(start));
+  *record.mutable_features() = to_proto(features);
+  store_.put(record, dense_to_proto(features, prepared.mesh));
+  for (const auto& w : features.warnings) response.add_warnings(w);
+  features.drop_dense_data();  // the index keeps no dense data
+  EntryPtr entry = index_.make_entry(record.summary(), std::move(features));
+  *response.mutable_summary() = entry->summary;
+  index_.put(std::move(entry));
+}
+
+void ShapeService::get(const v1::GetRequest& request, v1::GetResponse& response) const {
+  validate_id(request.id());
+  std::optional<v1::ShapeRecord> record = store_.get(request.id());
+  if (!record) throw Error(ErrorKind::kNotFound, "no shape '" + request.id() + "'");
+  record->mutable_summary()->set_parameters_match(from_proto(record->features().parameters()) == parameters_);
+  if (!request.include_features()) record->clear_features();
+  *response.mutable_record() = std::move(*record);
+}
+
+void ShapeService::list(const v1::ListRequest& request, v1::ListResponse& response) const {
+  validate_list(request);
+  const int size = request.page_size() == 0 ? 100 : std::min(request.page_size(), 1000);
+  index_.page(request.page_token(), size, response);
+}
+
+void ShapeService::remove(const v1::DeleteRequest& request, v1::DeleteResponse& response) {
+  validate_id(request.id());
+  if (!store_.remove(request.id())) throw Error(ErrorKind::kNotFound, "no shape '" + request.id() + "'");
+  index_.erase(request.id());
+  response.set_deleted(true);
+}
+
+std::vector<std::shared_ptr<const ShapeFeatures>> ShapeService::consensus_shapes(const v1::MatchRequest& request) const {
+  std::vector<std::shared_ptr<const ShapeFeatures>> out;
+  for (const std::string& id : request.consensus_ids()) {
+    v1::ShapeRef ref;
+    ref.set_id(id);
+    out.push_back(resolve(ref, "consensus shape", false));
+  }
+  return out;
+}
+
+void ShapeService::match(const v1::MatchRequest& request, v1::MatchResponse& response) const {
+  const MatchOptions options = validate_match(request, limits_);
+  std::shared_ptr<const ShapeFeatures> source = resolve(request.source(), "source", request.dense());
+  std::shared_ptr<const ShapeFeatures> target = resolve(request.target(), "target", request.dense());
+  const std::vector<std::shared_ptr<const ShapeFeatures>> through = consensus_shapes(request);
+  const auto start = Clock::now();
+  MatchResult result;
+  if (through.empty()) {
+    result = Matcher(options).match(*source, *target);
+  } else {
+    std::vector<const ShapeFeatures*> collection;
+    for (const auto& x : through) collection.push_back(x.get());
+    ConsensusMatch c = consensus_match(*source, *target, collection, options);
+    result = std::move(c.match);
+    if (c.consensus.through >= 0) response.set_consensus_through(request.consensus_ids(c.consensus.through));
+    response.set_consensus_support(c.consensus.support);
+    response.set_direct_support(c.consensus.direct_support);
+  }
+  response.set_match_ms(ms_since(start));
+  set_match_response(result, *source, *target, request.dense(), response);
+}
+
+void ShapeService::stats(v1::StatsResponse& response) const {
+  response.set_stored_shapes(index_.size());
+  *response.mutable_parameters() = to_proto(parameters_);
+}
+
+std::shared_ptr<const ShapeFeatures> ShapeService::resolve(const v1::ShapeRef& ref, const char* role, bool dense) const {
+  if (ref.has_mesh()) {
+    const PreparedMesh prepared = prepare_mesh(decode_mesh(ref.mesh(), limits_.max_vertices, role));
+    FeatureOptions options = options_.features;
+    options.dense_data = dense;
+    return std::make_shared<const ShapeFeatures>(compute_features(prepared, options));
+  }
+  validate_shape_ref(ref, role);
+  const EntryPtr entry = index_.find(ref.id());
+  if (!entry) throw Error(ErrorKind::kNotFound, std::string(role) + ": no shape '" + ref.id() + "'");
+  if (!entry->compatible)
+    throw Error(ErrorKind::kFailedPrecondition,
+                std::string(role) + " '" + ref.id() + "' was computed with other feature parameters");
+  if (!dense) return std::shared_ptr<const ShapeFeatures>(entry, &entry->features);
+  std::optional<v1::DenseData> data = store_.get_dense(ref.id());
+  if (!data) throw Error(ErrorKind::kNotFound, std::string(role) + ": no dense data for '" + ref.id() + "'");
+  auto features = std::make_shared<ShapeFeatures>(entry->features);
+  attach_dense(*data, *features);
+  return features;
+}
+
+}  // namespace srd::server

@@ -1,0 +1,75 @@
+#pragma once
+// ShapeService: the service logic of srd-server, free of gRPC plumbing. Each call takes the
+// request and response messages of srd.v1, returns, or throws srd::Error (the one mapping to a
+// gRPC code is server/status.hpp's mapped_status, in the callback service). Thread-safe: calls
+// run concurrently (the index is shared-locked, the store is RocksDB). A test constructs one over
+// a ShapeStore and calls it directly, no sockets; srd-server's Server owns one with its store.
+//
+// Ingest validates (request_validation.hpp), computes the features on the calling thread,
+// stores them as one synced batch, then indexes them. Match and Retrieve read the index (dense
+// data from the store when a dense map is asked); an inline mesh's features are computed for
+// the request only. The files: shape_service.cpp (ingest, get, list, delete, match, stats),
+// shape_service_retrieve.cpp (retrieve).
+
+#include <memory>
+#include <vector>
+
+#include "core/features.hpp"
+#include "server/request_validation.hpp"
+#include "server/server.hpp"
+#include "server/shape_index.hpp"
+#include "server/shape_store.hpp"
+#include "srd/v1/srd.pb.h"
+
+namespace srd::server {
+
+class ShapeService {
+ public:
+  // Over `store`, which must outlive the service and be opened with the feature parameters of
+  // options.features (kInvalidArgument otherwise); loads the index from it. Uses the options'
+  // features, limits and rerank_distortion_weight (kInvalidArgument unless finite, ≥ 0).
+  ShapeService(ShapeStore& store, const ServerOptions& options);
+  // Opens its own store at options.db_path.
+  explicit ShapeService(const ServerOptions& options);
+  ShapeService(const ShapeService&) = delete;
+  ShapeService& operator=(const ShapeService&) = delete;
+
+  const ServerOptions& options() const { return options_; }
+
+  // The cheap part of Ingest, before any mesh work: true when answered (already stored, and
+  // skip_existing); kFailedPrecondition for an id stored without replace or skip_existing, or
+  // stored with other feature parameters.
+  bool ingest_precheck(const v1::IngestRequest& request, v1::IngestResponse& response) const;
+  // ingest_precheck, then decode, compute, store as one synced batch, index. A bad mesh throws
+  // before the store.
+  void ingest(const v1::IngestRequest& request, v1::IngestResponse& response);
+  void get(const v1::GetRequest& request, v1::GetResponse& response) const;
+  void list(const v1::ListRequest& request, v1::ListResponse& response) const;
+  void remove(const v1::DeleteRequest& request, v1::DeleteResponse& response);
+  void match(const v1::MatchRequest& request, v1::MatchResponse& response) const;
+  void retrieve(const v1::RetrieveRequest& request, v1::RetrieveResponse& response) const;
+  // What the service knows of the Stats answer: stored shapes and the feature parameters.
+  void stats(v1::StatsResponse& response) const;
+
+  // True when the request names an inline mesh (features computed here: pool work).
+  static bool needs_features(const v1::MatchRequest& r) { return r.source().has_mesh() || r.target().has_mesh(); }
+  static bool needs_features(const v1::RetrieveRequest& r) { return r.query().has_mesh(); }
+
+ private:
+  ShapeService(std::unique_ptr<ShapeStore> owned, const ServerOptions& options);
+
+  // A stored shape's features (kNotFound when absent, kFailedPrecondition for other parameters),
+  // with its dense data when asked; or an inline mesh's, computed for this request.
+  std::shared_ptr<const ShapeFeatures> resolve(const v1::ShapeRef& ref, const char* role, bool dense) const;
+  // The stored shapes of a Match's consensus_ids (features without dense data).
+  std::vector<std::shared_ptr<const ShapeFeatures>> consensus_shapes(const v1::MatchRequest& request) const;
+
+  const ServerOptions options_;
+  const ServiceLimits limits_;
+  const FeatureParameters parameters_;
+  std::unique_ptr<ShapeStore> owned_store_;  // null when the store is the caller's
+  ShapeStore& store_;
+  ShapeIndex index_;
+};
+
+}  // namespace srd::server

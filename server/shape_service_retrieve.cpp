@@ -1,0 +1,68 @@
+// ShapeService::retrieve, DESIGN §3 retrieval: prefilter every compatible stored shape by the
+// global descriptor, rerank the best candidates by the matcher's answer, ties by prefilter
+// distance, then id. The scores are server/retrieval.hpp's; this file picks the candidates and
+// encodes the answer.
+
+#include <algorithm>
+
+#include "core/error.hpp"
+#include "server/convert.hpp"
+#include "server/retrieval.hpp"
+#include "server/shape_service.hpp"
+
+namespace srd::server {
+
+void ShapeService::retrieve(const v1::RetrieveRequest& request, v1::RetrieveResponse& response) const {
+  validate_retrieve(request, limits_);
+  const double weight =
+      request.has_rerank_distortion_weight() ? request.rerank_distortion_weight() : options_.rerank_distortion_weight;
+  const Chirality chirality = from_proto(request.chirality());
+  std::shared_ptr<const ShapeFeatures> query = resolve(request.query(), "query", false);
+  const std::string query_id = request.query().has_mesh() ? std::string() : request.query().id();
+  const GlobalDescriptor query_descriptor = global_descriptor(*query, parameters_);
+
+  struct Candidate {
+    EntryPtr entry;
+    double prefilter = 0;
+    RerankScore rerank;
+  };
+  std::vector<Candidate> candidates;
+  int incompatible = 0;
+  for (EntryPtr& entry : index_.entries()) {
+    if (entry->summary.id() == query_id) continue;
+    if (!entry->compatible) { ++incompatible; continue; }
+    const double prefilter = prefilter_distance(query_descriptor, entry->descriptor, chirality);
+    candidates.push_back({std::move(entry), prefilter, {}});
+  }
+  response.set_considered(static_cast<int>(candidates.size()));
+  response.set_incompatible(incompatible);
+  auto by_prefilter = [](const Candidate& a, const Candidate& b) {
+    return a.prefilter != b.prefilter ? a.prefilter < b.prefilter : a.entry->summary.id() < b.entry->summary.id();
+  };
+  std::sort(candidates.begin(), candidates.end(), by_prefilter);
+  const int wanted = request.rerank() > 0 ? request.rerank() : std::max(4 * request.k(), 32);
+  const int reranked = std::min({wanted, options_.max_rerank, static_cast<int>(candidates.size())});
+  candidates.resize(reranked);
+
+  std::vector<const ShapeFeatures*> features;
+  for (const Candidate& c : candidates) features.push_back(&c.entry->features);
+  const std::vector<RerankScore> scores = rerank(*query, features, chirality, weight);
+  for (int i = 0; i < reranked; ++i) candidates[i].rerank = scores[i];
+  std::sort(candidates.begin(), candidates.end(), [&](const Candidate& a, const Candidate& b) {
+    return a.rerank.score != b.rerank.score ? a.rerank.score < b.rerank.score : by_prefilter(a, b);
+  });
+
+  response.set_reranked(reranked);
+  for (int i = 0; i < std::min(request.k(), reranked); ++i) {
+    const Candidate& c = candidates[i];
+    v1::RetrieveHit* hit = response.add_hits();
+    hit->set_id(c.entry->summary.id());
+    hit->set_score(c.rerank.score);
+    hit->set_prefilter_distance(c.prefilter);
+    hit->set_mirrored(c.rerank.mirrored);
+    hit->set_srd_cost(c.rerank.srd_cost);
+    hit->set_distortion(c.rerank.distortion);
+  }
+}
+
+}  // namespace srd::server
