@@ -7,7 +7,7 @@ foreach(src ${SRD_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE srd_core srd_exact_geodesic GTest::gtest_main srd_allocator)
-  if(name MATCHES "^server_")  # the service's tests link the server library (gRPC, RocksDB)
+  if(name MATCHES "^(server|shape_service)_")  # the service's tests link the server library (gRPC, RocksDB)
     target_link_libraries(${name} PRIVATE srd_server)
     add_dependencies(${name} srd srd-server)  # and run the real binaries
   endif()

@@ -2,6 +2,7 @@
 // Shared by the server tests and the server benchmark: a temporary directory, meshes as proto
 // messages, a client stub with a deadline, and the generated shape set of the retrieval tests.
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <memory>
@@ -42,7 +43,6 @@ inline v1::Mesh mesh_message(const Mesh& mesh) {
   return out;
 }
 
-// A test server's options: a store at `db`, 127.0.0.1:0, no per-request log lines.
 // The two Match responses give the same extreme correspondences, pair by pair.
 inline void expect_same_extremes(const v1::MatchResponse& a, const v1::MatchResponse& b) {
   ASSERT_EQ(a.extreme_size(), b.extreme_size());
@@ -52,6 +52,18 @@ inline void expect_same_extremes(const v1::MatchResponse& a, const v1::MatchResp
   }
 }
 
+// The median over the source sparse points of |x_t(match) − x_t(same id)| / height: the posed
+// humanoids share connectivity, so vertex i corresponds to vertex i.
+inline double median_sparse_error(const v1::MatchResponse& m, const Mesh& target) {
+  std::vector<double> errors;
+  for (const auto& c : m.sparse())
+    errors.push_back((target.vertices.row(c.target()) - target.vertices.row(c.source())).norm());
+  std::sort(errors.begin(), errors.end());
+  const double height = target.vertices.col(2).maxCoeff() - target.vertices.col(2).minCoeff();
+  return errors.empty() ? 1e9 : errors[errors.size() / 2] / height;
+}
+
+// A test server's options: a store at `db`, 127.0.0.1:0, no per-request log lines.
 inline server::ServerOptions quiet_options(const std::string& db) {
   server::ServerOptions o;
   o.db_path = db;
