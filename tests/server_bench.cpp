@@ -1,11 +1,12 @@
 // srd-server over loopback (issue 5, benchmarks; not in ctest): ingest throughput with 1 and 2
 // feature workers beside its floor (one shape's features time / workers, measured in the same
 // run), Match and Retrieve RPC latency p50/p99 for stored ids beside the floor of an empty RPC
-// (the health check) over the same channel. Run: build/tests/server_bench.
+// (the health check) over the same channel, and the same Match and Retrieve called on a
+// ShapeService directly (no RPC) for what the transport adds. Run: build/tests/server_bench.
 
 #include <algorithm>
 #include <atomic>
-#include <chrono>
+#include <functional>
 #include <map>
 #include <memory>
 #include <thread>
@@ -13,16 +14,17 @@
 
 #include "core/features.hpp"
 #include "core/mesh_check.hpp"
+#include "core/stopwatch.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "tbb/task_arena.h"
 #include "server/server.hpp"
+#include "server/shape_service.hpp"
+#include "server/shape_store.hpp"
 #include "tests/bench_main.hpp"
 #include "tests/server_fixtures.hpp"
 
 namespace srd {
 namespace {
-
-using Clock = std::chrono::steady_clock;
 
 server::ServerOptions bench_options(const std::string& db, int workers) {
   server::ServerOptions o = test::quiet_options(db);
@@ -39,11 +41,33 @@ std::vector<Mesh> ingest_meshes() {  // 8 humanoids of level 2 (3,618 vertices),
   return out;
 }
 
-void set_percentiles(benchmark::State& state, std::vector<double> ms) {
+// Times `call` once per iteration; its p50 and p99 latency in ms as counters.
+template <class Call>
+void time_calls(benchmark::State& state, Call&& call) {
+  std::vector<double> ms;
+  for (auto _ : state) {
+    const auto t0 = Clock::now();
+    call();
+    ms.push_back(ms_since(t0));
+  }
   std::sort(ms.begin(), ms.end());
   if (ms.empty()) return;
   state.counters["p50_ms"] = ms[ms.size() / 2];
   state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+}
+
+v1::MatchRequest match_request() {  // of two stored poses
+  v1::MatchRequest request;
+  request.mutable_source()->set_id("humanoid-0");
+  request.mutable_target()->set_id("humanoid-1");
+  return request;
+}
+
+v1::RetrieveRequest retrieve_request() {  // the top 10 for a stored pose
+  v1::RetrieveRequest request;
+  request.mutable_query()->set_id("humanoid-0");
+  request.set_k(10);
+  return request;
 }
 
 // Floors of the ingest figure, in process, no RPC and no store: the same 8 shapes' features
@@ -145,52 +169,74 @@ StoredServer& stored_server(int n) {
 void BM_HealthRpc(benchmark::State& state) {  // the floor: an empty RPC over the same channel
   StoredServer& s = stored_server(12);
   auto health = grpc::health::v1::Health::NewStub(s.channel);
-  std::vector<double> ms;
-  for (auto _ : state) {
-    const auto t0 = Clock::now();
+  time_calls(state, [&] {
     grpc::health::v1::HealthCheckResponse r;
     grpc::ClientContext ctx;
     if (!health->Check(&ctx, {}, &r).ok()) state.SkipWithError("health failed");
-    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-  }
-  set_percentiles(state, ms);
+  });
 }
 BENCHMARK(BM_HealthRpc)->Unit(benchmark::kMicrosecond)->UseRealTime()->Iterations(2000);
 
 void BM_MatchRpc(benchmark::State& state) {
   StoredServer& s = stored_server(12);
-  std::vector<double> ms;
-  v1::MatchRequest request;
-  request.mutable_source()->set_id("humanoid-0");
-  request.mutable_target()->set_id("humanoid-1");
-  for (auto _ : state) {
-    const auto t0 = Clock::now();
+  const v1::MatchRequest request = match_request();
+  time_calls(state, [&] {
     grpc::ClientContext ctx;
     v1::MatchResponse r;
     if (!s.stub->Match(&ctx, request, &r).ok()) state.SkipWithError("match failed");
-    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-  }
-  set_percentiles(state, ms);
+  });
 }
 BENCHMARK(BM_MatchRpc)->Unit(benchmark::kMicrosecond)->UseRealTime()->Iterations(1000);
 
 void BM_RetrieveRpc(benchmark::State& state) {
-  StoredServer* s = &stored_server(static_cast<int>(state.range(0)));
-  std::vector<double> ms;
-  v1::RetrieveRequest request;
-  request.mutable_query()->set_id("humanoid-0");
-  request.set_k(10);
-  for (auto _ : state) {
-    const auto t0 = Clock::now();
+  StoredServer& s = stored_server(static_cast<int>(state.range(0)));
+  const v1::RetrieveRequest request = retrieve_request();
+  time_calls(state, [&] {
     grpc::ClientContext ctx;
     v1::RetrieveResponse r;
-    if (!s->stub->Retrieve(&ctx, request, &r).ok()) state.SkipWithError("retrieve failed");
-    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-  }
-  state.counters["stored"] = s->stored;
-  set_percentiles(state, ms);
+    if (!s.stub->Retrieve(&ctx, request, &r).ok()) state.SkipWithError("retrieve failed");
+  });
+  state.counters["stored"] = s.stored;
 }
 BENCHMARK(BM_RetrieveRpc)->Arg(12)->Arg(1000)->ArgName("stored")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(100);
+
+// The 12 generated shapes in a ShapeService over its own store, called without gRPC.
+struct StoredService {
+  StoredService()
+      : options(test::quiet_options(dir.sub("db"))), store(options.db_path, feature_parameters(options.features)),
+        service(store, options) {
+    for (const auto& s : test::generated_set(4)) {
+      v1::IngestRequest r;
+      r.set_id(s.id);
+      *r.mutable_mesh() = test::mesh_message(s.mesh);
+      v1::IngestResponse response;
+      service.ingest(r, response);
+    }
+  }
+  test::TempDir dir;
+  server::ServerOptions options;
+  server::ShapeStore store;
+  server::ShapeService service;
+};
+std::unique_ptr<StoredService> g_service;
+StoredService& stored_service() {
+  if (!g_service) g_service = std::make_unique<StoredService>();
+  return *g_service;
+}
+
+// The Match and Retrieve RPCs' requests, answered by ShapeService::match / retrieve directly.
+void BM_Direct(benchmark::State& state, const std::function<void(server::ShapeService&)>& call) {
+  server::ShapeService& service = stored_service().service;
+  time_calls(state, [&] { call(service); });
+}
+BENCHMARK_CAPTURE(BM_Direct, Match, [request = match_request()](server::ShapeService& s) {
+  v1::MatchResponse r;
+  s.match(request, r);
+})->Unit(benchmark::kMicrosecond)->UseRealTime()->Iterations(1000);
+BENCHMARK_CAPTURE(BM_Direct, Retrieve, [request = retrieve_request()](server::ShapeService& s) {
+  v1::RetrieveResponse r;
+  s.retrieve(request, r);
+})->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(100);
 
 }  // namespace
 }  // namespace srd
@@ -198,5 +244,6 @@ BENCHMARK(BM_RetrieveRpc)->Arg(12)->Arg(1000)->ArgName("stored")->Unit(benchmark
 int main(int argc, char** argv) {
   const int rc = srd::bench::run(argc, argv, [] {});
   srd::g_servers.clear();
+  srd::g_service.reset();
   return rc;
 }
