@@ -97,17 +97,6 @@ std::vector<std::string> list_all(v1::Srd::Stub& stub, int page_size, int* pages
   return ids;
 }
 
-// The median over the source sparse points of |x_t(match) − x_t(same id)| / height: the posed
-// humanoids share connectivity, so vertex i corresponds to vertex i.
-double median_sparse_error(const v1::MatchResponse& m, const Mesh& target) {
-  std::vector<double> errors;
-  for (const auto& c : m.sparse())
-    errors.push_back((target.vertices.row(c.target()) - target.vertices.row(c.source())).norm());
-  std::sort(errors.begin(), errors.end());
-  const double height = target.vertices.col(2).maxCoeff() - target.vertices.col(2).minCoeff();
-  return errors.empty() ? 1e9 : errors[errors.size() / 2] / height;
-}
-
 TEST(Service, IngestGetListMatchRetrieveDelete) {
   test::TempDir dir;
   server::Server server(options_for(dir.sub("db")));
@@ -159,7 +148,7 @@ TEST(Service, IngestGetListMatchRetrieveDelete) {
   EXPECT_TRUE(m.srd_decided());
   EXPECT_GE(m.extreme_size(), 4);
   EXPECT_EQ(m.dense_size(), rest.mesh.num_vertices());
-  const double error = median_sparse_error(m, posed.mesh);
+  const double error = test::median_sparse_error(m, posed.mesh);
   std::printf("rest -> posed: cost %.4f, median sparse error %.4f of the height, %.2f ms\n", m.cost(), error, m.match_ms());
   EXPECT_LT(error, 0.1);
   int dense_exact = 0;
