@@ -66,12 +66,12 @@ v1::MatchResponse match(v1::Srd::Stub& stub, const std::string& a, const std::st
 
 v1::RetrieveResponse retrieve(v1::Srd::Stub& stub, const std::string& id, int k, v1::Chirality chirality,
                               grpc::Status* status_out = nullptr,
-                              std::optional<double> distortion_weight = std::nullopt) {
+                              std::optional<double> rerank_distortion_weight = std::nullopt) {
   v1::RetrieveRequest request;
   request.mutable_query()->set_id(id);
   request.set_k(k);
   request.set_chirality(chirality);
-  if (distortion_weight) request.set_distortion_weight(*distortion_weight);
+  if (rerank_distortion_weight) request.set_rerank_distortion_weight(*rerank_distortion_weight);
   v1::RetrieveResponse response;
   const grpc::Status status = stub.Retrieve(context().get(), request, &response);
   if (status_out) *status_out = status;
@@ -95,17 +95,6 @@ std::vector<std::string> list_all(v1::Srd::Stub& stub, int page_size, int* pages
   } while (!token.empty() && count < 1000);
   if (pages) *pages = count;
   return ids;
-}
-
-// The median over the source sparse points of |x_t(match) − x_t(same id)| / height: the posed
-// humanoids share connectivity, so vertex i corresponds to vertex i.
-double median_sparse_error(const v1::MatchResponse& m, const Mesh& target) {
-  std::vector<double> errors;
-  for (const auto& c : m.sparse())
-    errors.push_back((target.vertices.row(c.target()) - target.vertices.row(c.source())).norm());
-  std::sort(errors.begin(), errors.end());
-  const double height = target.vertices.col(2).maxCoeff() - target.vertices.col(2).minCoeff();
-  return errors.empty() ? 1e9 : errors[errors.size() / 2] / height;
 }
 
 TEST(Service, IngestGetListMatchRetrieveDelete) {
@@ -159,7 +148,7 @@ TEST(Service, IngestGetListMatchRetrieveDelete) {
   EXPECT_TRUE(m.srd_decided());
   EXPECT_GE(m.extreme_size(), 4);
   EXPECT_EQ(m.dense_size(), rest.mesh.num_vertices());
-  const double error = median_sparse_error(m, posed.mesh);
+  const double error = test::median_sparse_error(m, posed.mesh);
   std::printf("rest -> posed: cost %.4f, median sparse error %.4f of the height, %.2f ms\n", m.cost(), error, m.match_ms());
   EXPECT_LT(error, 0.1);
   int dense_exact = 0;
@@ -254,8 +243,9 @@ TEST(Service, MatchRequestCarriesTheMatcherOptions) {
   EXPECT_NE(partial.cost(), plain.cost());
 
   grpc::Status status;
-  ask([](v1::MatchRequest& r) { r.set_exhaustive(true), r.set_method(v1::MATCH_METHOD_PARTIAL); }, &status);
+  ask([](v1::MatchRequest& r) { r.set_method(static_cast<v1::MatchMethod>(8)); }, &status);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("match method 8"), std::string::npos) << status.error_message();
   ask([](v1::MatchRequest& r) { r.set_metric(static_cast<v1::SrdMetric>(17)); }, &status);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(status.error_message().find("metric"), std::string::npos) << status.error_message();
@@ -585,7 +575,7 @@ TEST_F(Retrieval, SameClassShapesFirst) {
 // (left arm 1.3× the right, test::kChiralLeftArm). With the SRD cost alone the mirrors still
 // scored like poses (42 of 96 pairs, chance: the swap maps the long arm to the short one
 // orientation-preservingly and the SRD hardly sees limb length); the extreme distortion term of
-// the score (ServerOptions::distortion_weight = 2) sees it. Measured: 92 of 96 with w = 2.
+// the score (ServerOptions::rerank_distortion_weight = 2) sees it. Measured: 92 of 96 with w = 2.
 // With MIRROR the roles swap: the mirrors lead. Both tested, and w = 0 as the control.
 TEST_F(Retrieval, MirrorRanksBelowSameHandedPosesWithChiralitySame) {
   auto stub = test::stub_for(server_->address());
