@@ -9,8 +9,8 @@
 #include <tbb/parallel_invoke.h>
 
 #include "client/commands.hpp"
+#include "client/eval/evaluation.hpp"
 #include "core/error.hpp"
-#include "core/evaluation.hpp"
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
 
@@ -18,6 +18,9 @@ namespace srd::cli {
 namespace {
 
 using json = nlohmann::ordered_json;
+using eval::PermutationMethod;
+using eval::PointSetData;
+using eval::RankOptions;
 
 struct RankArgs {
   std::string source, target, method = "srd", metric = srd_metric_name(RankOptions{}.metric);
@@ -29,9 +32,9 @@ PointSetData file_point_set(const std::string& path, const std::vector<int>& inp
   const PreparedMesh prepared = prepare_mesh(read_mesh(path));
   std::vector<int> points;
   for (int id : input_ids) points.push_back(prepared.to_mesh_vertex(id));
-  PointSetOptions options;
+  eval::PointSetOptions options;
   options.bins = {bins};
-  return point_set_data(prepared.mesh, points, options);
+  return eval::point_set_data(prepared.mesh, points, options);
 }
 
 void run_rank(const RankArgs& args) {
@@ -39,13 +42,13 @@ void run_rank(const RankArgs& args) {
     throw invalid_argument("--source-points has " + std::to_string(args.source_points.size()) +
                            " ids, --target-points " + std::to_string(args.target_points.size()));
   RankOptions options;
-  options.method = parse_permutation_method(args.method);
+  options.method = eval::parse_permutation_method(args.method);
   options.metric = parse_srd_metric(args.metric);
   options.bins = args.bins;
   PointSetData a, b;
   tbb::parallel_invoke([&] { a = file_point_set(args.source, args.source_points, args.bins); },
                        [&] { b = file_point_set(args.target, args.target_points, args.bins); });
-  const PermutationRanking ranking = rank_permutations(a, b, options);
+  const eval::PermutationRanking ranking = eval::rank_permutations(a, b, options);
   json perms = json::array();
   for (const auto& p : ranking.permutations) perms.push_back({{"perm", p.perm}, {"score", p.score}});
   json out = {{"method", args.method}, {"permutations", perms}, {"identity_rank", ranking.identity_rank}};

@@ -6,7 +6,10 @@ file(GLOB SRD_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.
 foreach(src ${SRD_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE srd_core srd_exact_geodesic GTest::gtest_main srd_allocator)
+  target_link_libraries(${name} PRIVATE srd_core GTest::gtest_main srd_allocator)
+  if(name MATCHES "^(evaluation|exact_geodesic|icd|klf11)_test$")  # the evaluation (client/eval/)
+    target_link_libraries(${name} PRIVATE srd_eval)
+  endif()
   if(name MATCHES "^server_")  # the service's tests link the server library (gRPC, RocksDB)
     target_link_libraries(${name} PRIVATE srd_server)
     add_dependencies(${name} srd srd-server)  # and run the real binaries

@@ -1,4 +1,4 @@
-#include "core/evaluation.hpp"
+#include "client/eval/evaluation.hpp"
 
 #include <algorithm>
 #include <cstdio>
@@ -14,7 +14,7 @@
 #include "core/shapes.hpp"
 #include "tests/test_meshes.hpp"
 
-namespace srd {
+namespace srd::eval {
 namespace {
 
 using testing::normalised;
@@ -182,4 +182,4 @@ TEST(Permutation, RejectsBadInput) {
 }
 
 }  // namespace
-}  // namespace srd
+}  // namespace srd::eval

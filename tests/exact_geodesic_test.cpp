@@ -1,4 +1,4 @@
-#include "client/exact_geodesic.hpp"
+#include "client/eval/exact_geodesic.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -14,28 +14,8 @@
 #include "core/shapes.hpp"
 #include "tests/test_meshes.hpp"
 
-namespace srd {
+namespace srd::eval {
 namespace {
-
-struct Errors {
-  double mean = 0, max = 0;
-};
-
-// Relative error of `d` against `reference` over the entries with reference > floor.
-Errors relative_errors(const Eigen::MatrixXd& d, const Eigen::MatrixXd& reference, double floor) {
-  Errors e;
-  int n = 0;
-  for (Eigen::Index i = 0; i < d.rows(); ++i)
-    for (Eigen::Index c = 0; c < d.cols(); ++c)
-      if (reference(i, c) > floor) {
-        const double r = std::abs(d(i, c) / reference(i, c) - 1);
-        e.mean += r;
-        e.max = std::max(e.max, r);
-        ++n;
-      }
-  e.mean /= n;
-  return e;
-}
 
 // The unit-area sphere (radius 1/sqrt(4π)), 2,562 vertices, three sources; the great-circle
 // distance between vertices (which lie on the sphere) is the smooth truth.
@@ -60,10 +40,10 @@ TEST(EvaluationGeodesics, ExactAndSteinerAgainstTheGreatCircleOnASphere) {
   const Eigen::MatrixXd steiner = SteinerGeodesicDistance(s.mesh, 3).distances(s.sources);
   const Eigen::MatrixXd heat = heat_geodesic_distances(s.mesh, s.sources);
   const double floor = 0.05;  // area-1 units: about 4 mean edge lengths
-  const Errors e_exact = relative_errors(exact, s.great_circle, floor);
-  const Errors e_steiner = relative_errors(steiner, s.great_circle, floor);
-  const Errors e_heat = relative_errors(heat, s.great_circle, floor);
-  const Errors e_steiner_exact = relative_errors(steiner, exact, floor);
+  const RelativeErrors e_exact = relative_errors(exact, s.great_circle, floor);
+  const RelativeErrors e_steiner = relative_errors(steiner, s.great_circle, floor);
+  const RelativeErrors e_heat = relative_errors(heat, s.great_circle, floor);
+  const RelativeErrors e_steiner_exact = relative_errors(steiner, exact, floor);
   std::printf("[ measured ] vs great circle (d > %.2f): exact mean %.5f max %.5f; Steiner m=3 mean %.5f max %.5f; "
               "heat mean %.5f max %.5f; Steiner vs exact mean %.5f max %.5f\n",
               floor, e_exact.mean, e_exact.max, e_steiner.mean, e_steiner.max, e_heat.mean, e_heat.max,
@@ -94,7 +74,7 @@ TEST(EvaluationGeodesics, SteinerAgainstExactOnShrecHuman) {
   const Mesh mesh = prepare_mesh(read_mesh(testing::shrec_mesh(8))).mesh;
   const std::vector<int> sources = {0, mesh.num_vertices() / 2};
   const Eigen::MatrixXd exact = exact_geodesic_distances(mesh, sources);
-  const Errors e = relative_errors(SteinerGeodesicDistance(mesh, 3).distances(sources), exact, 0.05);
+  const RelativeErrors e = relative_errors(SteinerGeodesicDistance(mesh, 3).distances(sources), exact, 0.05);
   std::printf("[ measured ] SHREC'07 human 8, Steiner m=3 vs exact: mean %.5f max %.5f\n", e.mean, e.max);
   EXPECT_LT(e.mean, 0.01);  // measured 0.57 % mean, 1.7 % max
   EXPECT_LT(e.max, 0.03);
@@ -107,5 +87,18 @@ TEST(EvaluationGeodesics, RejectsBadSources) {
   EXPECT_THROW(SteinerGeodesicDistance(mesh, -1), Error);
 }
 
+TEST(EvaluationGeodesics, RelativeErrorsOverEntriesFartherThanTheFloor) {
+  Eigen::MatrixXd reference(3, 2), d(3, 2);
+  reference << 0.01, 1.0, 2.0, 4.0, 0.5, 0.02;
+  d << 5.0, 1.1, 2.0, 3.0, 0.6, 7.0;  // the entries at reference ≤ 0.05 are far off but ignored
+  const RelativeErrors e = relative_errors(d, reference, 0.05);
+  EXPECT_NEAR(e.mean, (0.1 + 0.0 + 0.25 + 0.2) / 4, 1e-15);
+  EXPECT_NEAR(e.max, 0.25, 1e-15);
+  const RelativeErrors none = relative_errors(d, reference, 10.0);
+  EXPECT_EQ(none.mean, 0.0);
+  EXPECT_EQ(none.max, 0.0);
+  EXPECT_THROW(relative_errors(d.leftCols(1), reference, 0.05), Error);
+}
+
 }  // namespace
-}  // namespace srd
+}  // namespace srd::eval

@@ -1,6 +1,7 @@
-#include "core/evaluation.hpp"
+#include "client/eval/evaluation.hpp"
 
 #include <algorithm>
+#include <array>
 #include <memory>
 #include <numeric>
 #include <string>
@@ -14,21 +15,38 @@
 #include "core/laplacian.hpp"
 #include "core/matcher.hpp"
 
-namespace srd {
+namespace srd::eval {
+namespace {
+
+constexpr std::array<std::pair<PermutationMethod, const char*>, 3> kMethodNames = {
+    {{PermutationMethod::kSrd, "srd"}, {PermutationMethod::kIcd, "icd"}, {PermutationMethod::kGdd, "gdd"}}};
+
+}  // namespace
+
+const std::vector<PermutationClass>& permutation_classes() {
+  static const std::vector<PermutationClass> classes = [] {
+    std::vector<int> humans;
+    for (int m = 1; m <= 20; ++m)
+      if (m != 16 && m != 18) humans.push_back(m);  // BIM's 18
+    std::vector<int> hands, armadillos;
+    for (int m = 181; m <= 200; ++m) hands.push_back(m);
+    for (int m = 281; m <= 300; ++m) armadillos.push_back(m);
+    return std::vector<PermutationClass>{{"human", {0, 1, 11, 12, 33}, humans},
+                                         {"hand", {3, 5, 7, 9, 11}, hands},
+                                         {"armadillo", {16, 22, 24, 26, 27}, armadillos}};
+  }();
+  return classes;
+}
 
 PermutationMethod parse_permutation_method(std::string_view name) {
-  if (name == "srd") return PermutationMethod::kSrd;
-  if (name == "icd") return PermutationMethod::kIcd;
-  if (name == "gdd") return PermutationMethod::kGdd;
+  for (const auto& [method, method_name] : kMethodNames)
+    if (name == method_name) return method;
   throw invalid_argument("unknown permutation method '" + std::string(name) + "' (srd, icd, gdd)");
 }
 
 const char* permutation_method_name(PermutationMethod method) {
-  switch (method) {
-    case PermutationMethod::kSrd: return "srd";
-    case PermutationMethod::kIcd: return "icd";
-    case PermutationMethod::kGdd: return "gdd";
-  }
+  for (const auto& [m, name] : kMethodNames)
+    if (m == method) return name;
   return "?";
 }
 
@@ -99,6 +117,14 @@ int rank_with_ties_against(const std::vector<double>& scores, int index) {
   return rank;
 }
 
+void RankHistogram::add(int rank) {
+  ++pairs;
+  first += rank == 1;
+  le2 += rank <= 2;
+  le5 += rank <= 5;
+  le10 += rank <= 10;
+}
+
 namespace {
 
 double gdd_cost(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const std::vector<int>& perm) {
@@ -152,4 +178,4 @@ PermutationRanking rank_permutations(const PointSetData& source, const PointSetD
   return out;
 }
 
-}  // namespace srd
+}  // namespace srd::eval

@@ -1,4 +1,4 @@
-#include "core/icd.hpp"
+#include "client/eval/icd.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 
 #include "core/error.hpp"
 
-namespace srd {
+namespace srd::eval {
 
 IntersectionConfiguration::IntersectionConfiguration(const Eigen::MatrixXd& distances,
                                                      const Eigen::VectorXd& mass,
@@ -70,4 +70,4 @@ double icd_cost(const IntersectionConfiguration& a, const IntersectionConfigurat
   return cost;
 }
 
-}  // namespace srd
+}  // namespace srd::eval

@@ -6,7 +6,9 @@
 #include <utility>
 #include <vector>
 
-namespace srd::cli {
+#include "core/mesh_check.hpp"
+
+namespace srd::eval {
 
 struct ShrecClass {
   int id = 0;            // K in cK.info
@@ -23,6 +25,10 @@ class ShrecData {
   explicit ShrecData(std::string root);  // the folder holding meshes/, corrs/, bim/; throws kNotFound
   std::string mesh_path(int mesh) const;
   std::vector<int> labels(int mesh) const;               // corrs/N.vts: input vertex id per label
+  // The vertices of the prepared mesh `prepared` (read from mesh_path(mesh)) of the given labels
+  // in their order, or of every label when `which` is empty. Throws kInvalidArgument for a label
+  // the mesh does not have, or one the preparation dropped.
+  std::vector<int> label_vertices(int mesh, const PreparedMesh& prepared, const std::vector<int>& which = {}) const;
   std::vector<int> symmetric_label(int class_id) const;  // cK.sym.info: label → its orbit partner
   std::vector<std::pair<int, int>> bim_pairs() const;    // bim/Corr_SHREC.query, (source, target)
   // bim/results/BenchResult_BlendedMap_S_to_T.txt, section Stats: PerSampleErrors and Time (s).
@@ -35,4 +41,4 @@ class ShrecData {
   std::string root_;
 };
 
-}  // namespace srd::cli
+}  // namespace srd::eval

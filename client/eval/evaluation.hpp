@@ -7,7 +7,7 @@
 //   SRD: C(π) = Σ over the cyclic tuples T_i of the source points of d(SRD_s(T_i), SRD_t(π(T_i)))
 //        (core/matcher.hpp's srd_assignment_cost, chirality same: orientation-preserving maps);
 //   GDD: Σ_{i<j} |d_A(i, j) − d_B(π(i), π(j))|, area-1 geodesic distances;
-//   ICD: Sun, Chen, Funkhouser 2010 (core/icd.hpp, with its guessed choices).
+//   ICD: Sun, Chen, Funkhouser 2010 (client/eval/icd.hpp, with its guessed choices).
 // The identity's rank is 1 + the number of OTHER permutations scoring ≤ the identity: ties count
 // against it, so a score that cannot tell two permutations apart never ranks first.
 //
@@ -16,17 +16,32 @@
 // factors M + tL once. Multi-column solves: n columns each.
 
 #include <map>
+#include <string>
 #include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
 
-#include "core/icd.hpp"
+#include "client/eval/icd.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh.hpp"
 #include "core/srd.hpp"
 
-namespace srd {
+namespace srd::eval {
+
+// DESIGN §5: the SHREC'07 classes of the permutation test, their labels (corrs/cK.info, in the
+// order the permutations act on) and meshes (human: all but 16 and 18, as BIM).
+struct PermutationClass {
+  std::string name;
+  std::vector<int> labels;
+  std::vector<int> meshes;
+};
+const std::vector<PermutationClass>& permutation_classes();  // human, hand, armadillo
+
+// The hand labels of the handedness split (corrs/c10.info), in hand_handedness's order.
+struct HandLabels {
+  static constexpr int kPalm = 12, kLittleJunction = 2, kForeJunction = 8, kMiddleJunction = 6;
+};
 
 enum class PermutationMethod { kSrd, kIcd, kGdd };
 PermutationMethod parse_permutation_method(std::string_view name);  // "srd", "icd", "gdd"
@@ -94,4 +109,12 @@ double hand_handedness(const Mesh& mesh, int palm, int little_junction, int fore
 // 1 + the number of entries other than `index` with score ≤ scores[index].
 int rank_with_ties_against(const std::vector<double>& scores, int index);
 
-}  // namespace srd
+// The distribution of the identity's rank over pairs (the paper's Figure 5): how many pairs,
+// and how many of them rank it first, in the top 2, 5 and 10.
+struct RankHistogram {
+  int pairs = 0, first = 0, le2 = 0, le5 = 0, le10 = 0;
+  void add(int rank);
+  double fraction(int count) const { return pairs ? static_cast<double>(count) / pairs : 0.0; }
+};
+
+}  // namespace srd::eval

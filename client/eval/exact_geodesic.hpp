@@ -24,7 +24,7 @@
 
 #include "core/mesh.hpp"
 
-namespace srd {
+namespace srd::eval {
 
 // V × |sources|: the shortest path along the surface from each source vertex to every vertex,
 // in the mesh's length units. One sequence tree per source, sources in parallel (TBB). Throws
@@ -46,4 +46,12 @@ class SteinerGeodesicDistance {
   std::vector<double> weights_;
 };
 
-}  // namespace srd
+// How far distances `d` are from `reference` (same shape): |d / reference − 1| over the entries
+// with reference > floor (the relative error is meaningless near a source), mean and max; both
+// 0 when no entry is that far.
+struct RelativeErrors {
+  double mean = 0, max = 0;
+};
+RelativeErrors relative_errors(const Eigen::MatrixXd& d, const Eigen::MatrixXd& reference, double floor);
+
+}  // namespace srd::eval

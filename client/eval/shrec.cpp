@@ -1,4 +1,4 @@
-#include "client/shrec.hpp"
+#include "client/eval/shrec.hpp"
 
 #include <filesystem>
 #include <fstream>
@@ -6,7 +6,7 @@
 
 #include "core/error.hpp"
 
-namespace srd::cli {
+namespace srd::eval {
 namespace {
 
 std::ifstream open_or_throw(const std::string& path) {
@@ -64,6 +64,22 @@ std::vector<int> ShrecData::labels(int mesh) const {
     std::istringstream s(line);
     int id;
     if (s >> id) out.push_back(id);
+  }
+  return out;
+}
+
+std::vector<int> ShrecData::label_vertices(int mesh, const PreparedMesh& prepared,
+                                           const std::vector<int>& which) const {
+  const std::vector<int> input = labels(mesh);
+  std::vector<int> out;
+  if (which.empty()) {
+    for (int id : input) out.push_back(prepared.to_mesh_vertex(id));
+    return out;
+  }
+  for (int label : which) {
+    if (label < 0 || label >= static_cast<int>(input.size()))
+      throw invalid_argument("mesh " + std::to_string(mesh) + " has no label " + std::to_string(label));
+    out.push_back(prepared.to_mesh_vertex(input[label]));
   }
   return out;
 }
@@ -150,4 +166,4 @@ bool ShrecData::bim_flipped(int source, int target) const {
   throw invalid_argument(path + ": no StatsWithFlip Flipped");
 }
 
-}  // namespace srd::cli
+}  // namespace srd::eval

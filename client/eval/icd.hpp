@@ -35,7 +35,7 @@
 
 #include "core/laplacian.hpp"
 
-namespace srd {
+namespace srd::eval {
 
 struct IcdOptions {
   double sigma = 0.02;  // GUESS 1, area-1 units
@@ -68,4 +68,4 @@ class IntersectionConfiguration {
 double icd_cost(const IntersectionConfiguration& a, const IntersectionConfiguration& b,
                 const std::vector<int>& perm);
 
-}  // namespace srd
+}  // namespace srd::eval

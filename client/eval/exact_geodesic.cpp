@@ -1,6 +1,7 @@
-#include "client/exact_geodesic.hpp"
+#include "client/eval/exact_geodesic.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <queue>
 #include <string>
@@ -13,7 +14,7 @@
 
 #include "core/error.hpp"
 
-namespace srd {
+namespace srd::eval {
 namespace {
 
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
@@ -149,4 +150,22 @@ Eigen::MatrixXd SteinerGeodesicDistance::distances(const std::vector<int>& sourc
   return out;
 }
 
-}  // namespace srd
+RelativeErrors relative_errors(const Eigen::MatrixXd& d, const Eigen::MatrixXd& reference, double floor) {
+  if (d.rows() != reference.rows() || d.cols() != reference.cols())
+    throw invalid_argument("relative errors: distances " + std::to_string(d.rows()) + " x " + std::to_string(d.cols()) +
+                           ", reference " + std::to_string(reference.rows()) + " x " + std::to_string(reference.cols()));
+  RelativeErrors e;
+  int n = 0;
+  for (Eigen::Index i = 0; i < d.rows(); ++i)
+    for (Eigen::Index c = 0; c < d.cols(); ++c)
+      if (reference(i, c) > floor) {
+        const double r = std::abs(d(i, c) / reference(i, c) - 1);
+        e.mean += r;
+        e.max = std::max(e.max, r);
+        ++n;
+      }
+  e.mean /= std::max(1, n);
+  return e;
+}
+
+}  // namespace srd::eval
