@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "client/eval/shrec.hpp"
 #include "core/error.hpp"
 #include "core/mesh.hpp"
 #include "core/mesh_check.hpp"
@@ -169,6 +170,38 @@ TEST(Handedness, RightHandPositiveItsMirrorNegative) {
   // Swapping which junction is the little finger's flips the answer too.
   EXPECT_NEAR(hand_handedness(palm, centre, fore, little, middle), -1.0, 1e-12);
   EXPECT_THROW(hand_handedness(palm, centre, little, fore, palm.num_vertices()), Error);
+}
+
+TEST(Permutation, ClassesOfTheTestAndTheRankHistogram) {
+  const auto& classes = permutation_classes();
+  ASSERT_EQ(classes.size(), 3u);
+  EXPECT_EQ(classes[0].name, "human");
+  EXPECT_EQ(classes[0].labels, (std::vector<int>{0, 1, 11, 12, 33}));
+  EXPECT_EQ(classes[0].meshes.size(), 18u);  // 1 … 20 without 16 and 18
+  EXPECT_EQ(std::count(classes[0].meshes.begin(), classes[0].meshes.end(), 16), 0);
+  EXPECT_EQ(classes[1].name, "hand");
+  EXPECT_EQ(classes[1].meshes.front(), 181);
+  EXPECT_EQ(classes[2].meshes.back(), 300);
+  RankHistogram h;
+  for (int rank : {1, 1, 2, 3, 7, 11, 120}) h.add(rank);
+  EXPECT_EQ(h.pairs, 7);
+  EXPECT_EQ(h.fraction(h.first), 2.0 / 7);
+  EXPECT_EQ(h.fraction(h.le2), 3.0 / 7);
+  EXPECT_EQ(h.fraction(h.le5), 4.0 / 7);
+  EXPECT_EQ(h.fraction(h.le10), 5.0 / 7);
+  EXPECT_EQ(RankHistogram{}.fraction(0), 0.0);
+}
+
+TEST(Permutation, ShrecLabelVerticesAsTheTestReadsThem) {
+  SRD_REQUIRE_SHREC();
+  const ShrecData data(std::string(SRD_DATA_DIR) + "/shrec07");
+  const PreparedMesh mesh = prepare_mesh(read_mesh(data.mesh_path(2)));
+  const std::vector<int> all = data.label_vertices(2, mesh);
+  EXPECT_EQ(all.size(), testing::shrec_labels(2).size());
+  EXPECT_EQ(data.label_vertices(2, mesh, {0, 1, 11, 12, 33}), shrec_points(mesh, 2, {0, 1, 11, 12, 33}));
+  EXPECT_EQ(data.label_vertices(2, mesh, {33})[0], all[33]);
+  EXPECT_THROW(data.label_vertices(2, mesh, {static_cast<int>(all.size())}), Error);
+  EXPECT_THROW(data.label_vertices(2, mesh, {-1}), Error);
 }
 
 TEST(Permutation, RejectsBadInput) {
