@@ -20,6 +20,7 @@ inline int exit_code(ErrorKind kind) {
     case ErrorKind::kResourceExhausted:
       return kExitBadInput;
     case ErrorKind::kInternal:
+    case ErrorKind::kDataLoss:  // the server's store is damaged: not the caller's input
       return kExitInternal;
   }
   return kExitInternal;

@@ -10,6 +10,7 @@ const char* error_kind_name(ErrorKind kind) {
     case ErrorKind::kFailedPrecondition: return "failed precondition";
     case ErrorKind::kResourceExhausted: return "resource exhausted";
     case ErrorKind::kInternal: return "internal";
+    case ErrorKind::kDataLoss: return "data loss";
   }
   return "unknown";
 }

@@ -14,6 +14,7 @@ enum class ErrorKind {
   kFailedPrecondition, // valid input the method cannot handle (e.g. fewer than 4 extreme points)
   kResourceExhausted,  // a configured limit was exceeded
   kInternal,           // a bug or a library failure
+  kDataLoss,           // stored data that fails its checksum or does not parse (issue 19)
 };
 
 const char* error_kind_name(ErrorKind kind);

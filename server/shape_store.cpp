@@ -23,10 +23,20 @@ rocksdb::WriteOptions synced() {
   return options;
 }
 
+// Every read verifies the checksums of the blocks it touches (RocksDB's default, stated here
+// because the DATA_LOSS answers depend on it).
+rocksdb::ReadOptions verified() {
+  rocksdb::ReadOptions options;
+  options.verify_checksums = true;
+  return options;
+}
+
+// A stored value that does not parse was damaged after its checksum was taken (or written by
+// something else): kDataLoss, like a checksum mismatch.
 template <class Message>
 Message parse(const std::string& bytes, const std::string& what) {
   Message m;
-  if (!m.ParseFromString(bytes)) throw Error(ErrorKind::kInternal, "store: cannot parse " + what);
+  if (!m.ParseFromString(bytes)) throw Error(ErrorKind::kDataLoss, "store: the stored " + what + " does not parse");
   return m;
 }
 
@@ -35,7 +45,7 @@ template <class Message>
 std::optional<Message> read(rocksdb::DB& db, rocksdb::ColumnFamilyHandle* family, const std::string& id,
                             const std::string& what) {
   std::string value;
-  const rocksdb::Status s = db.Get({}, family, id, &value);
+  const rocksdb::Status s = db.Get(verified(), family, id, &value);
   if (s.IsNotFound()) return std::nullopt;
   check(s, "read " + what);
   return parse<Message>(value, what);
@@ -112,7 +122,7 @@ std::optional<v1::DenseData> ShapeStore::get_dense(const std::string& id) const 
 
 bool ShapeStore::contains(const std::string& id) const {
   std::string value;
-  const rocksdb::Status s = db_->Get({}, features_, id, &value);
+  const rocksdb::Status s = db_->Get(verified(), features_, id, &value);
   if (s.IsNotFound()) return false;
   check(s, "read features of " + id);
   return true;
@@ -128,15 +138,22 @@ bool ShapeStore::remove(const std::string& id) {
 }
 
 void ShapeStore::for_each(const std::function<void(const v1::ShapeRecord&)>& visit) const {
-  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator({}, features_));
-  for (it->SeekToFirst(); it->Valid(); it->Next())
-    visit(parse<v1::ShapeRecord>(it->value().ToString(), "features of " + it->key().ToString()));
+  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator(verified(), features_));
+  for (it->SeekToFirst(); it->Valid(); it->Next()) {
+    v1::ShapeRecord record;
+    if (!record.ParseFromString(it->value().ToString())) {
+      std::fprintf(stderr, "srd store: the stored features of %s do not parse: left out (DATA_LOSS when read)\n",
+                   it->key().ToString().c_str());
+      continue;
+    }
+    visit(record);
+  }
   check(it->status(), "iterate features");
 }
 
 std::vector<std::string> ShapeStore::keys(rocksdb::ColumnFamilyHandle* family) const {
   std::vector<std::string> out;
-  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator({}, family));
+  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator(verified(), family));
   for (it->SeekToFirst(); it->Valid(); it->Next()) out.push_back(it->key().ToString());
   check(it->status(), "iterate keys");
   return out;

@@ -7,6 +7,10 @@
 // per shape across the two shape families, WAL on, synced: an acknowledged shape is whole after
 // a crash, and an unacknowledged one is whole or absent. Every rocksdb::Status goes through
 // server::check (one mapping). Thread-safe (RocksDB is).
+//
+// Integrity: paranoid_checks on open, and every read verifies the checksums of the blocks it
+// reads. A shape whose block fails its checksum, or whose value does not parse, reads as
+// kDataLoss (DATA_LOSS over gRPC); the shapes in other blocks read as before.
 
 #include <functional>
 #include <memory>
@@ -45,7 +49,8 @@ class ShapeStore {
   bool contains(const std::string& id) const;
   // Removes both records in one synced batch; false when the id was not stored.
   bool remove(const std::string& id);
-  // Every record in id order.
+  // Every record in id order; a record that does not parse is left out with a line on stderr
+  // (get() of it throws kDataLoss). A block that fails its checksum throws kDataLoss.
   void for_each(const std::function<void(const v1::ShapeRecord&)>& visit) const;
   // The keys of each shape family, in order (integrity checks: the two must be equal).
   std::vector<std::string> feature_ids() const;

@@ -6,6 +6,7 @@ void check(const rocksdb::Status& status, const std::string& what) {
   if (status.ok()) return;
   ErrorKind kind = ErrorKind::kInternal;
   if (status.IsNotFound()) kind = ErrorKind::kNotFound;
+  else if (status.IsCorruption()) kind = ErrorKind::kDataLoss;  // a block failed its checksum
   else if (status.IsNoSpace() || status.IsMemoryLimit()) kind = ErrorKind::kResourceExhausted;
   else if (status.IsBusy() || status.IsTimedOut() || status.IsTryAgain()) kind = ErrorKind::kResourceExhausted;
   else if (status.IsInvalidArgument()) kind = ErrorKind::kFailedPrecondition;  // a DB opened wrongly
@@ -22,6 +23,7 @@ grpc::StatusCode grpc_code(ErrorKind kind) {
     case ErrorKind::kFailedPrecondition: return grpc::StatusCode::FAILED_PRECONDITION;
     case ErrorKind::kResourceExhausted: return grpc::StatusCode::RESOURCE_EXHAUSTED;
     case ErrorKind::kInternal: return grpc::StatusCode::INTERNAL;
+    case ErrorKind::kDataLoss: return grpc::StatusCode::DATA_LOSS;
   }
   return grpc::StatusCode::INTERNAL;
 }

@@ -12,7 +12,8 @@
 
 namespace srd::server {
 
-// Throws srd::Error when `status` is not OK: corruption and I/O errors are kInternal, a full
+// Throws srd::Error when `status` is not OK: corruption (a checksum mismatch) is kDataLoss, I/O
+// errors are kInternal, a full
 // disk or a busy/locked database kResourceExhausted / kFailedPrecondition.
 void check(const rocksdb::Status& status, const std::string& what);
 
