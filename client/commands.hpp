@@ -8,6 +8,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "client/channel.hpp"
 #include "core/features.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
@@ -53,8 +54,9 @@ void add_service_commands(CLI::App& app);  // ingest, retrieve, list, get, delet
 // srd match --server: a Match RPC on stored ids (or mesh files sent inline) with the matcher's
 // options and the stored ids of its consensus (`through`, may be empty); JSON like the offline
 // match, correspondences in input vertex ids.
-void run_remote_match(const std::string& server, const std::string& source, const std::string& target,
-                      const MatchOptions& options, const std::vector<std::string>& through,
+// `security`: TLS and token of the channel (client/channel.hpp).
+void run_remote_match(const std::string& server, const ChannelOptions& security, const std::string& source,
+                      const std::string& target, const MatchOptions& options, const std::vector<std::string>& through,
                       const std::string& out_path);
 
 }  // namespace srd::cli

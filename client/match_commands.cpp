@@ -128,6 +128,7 @@ struct MatchArgs {
   std::string source, target, method = "paper", out, ply_out, metric = srd_metric_name(MatchOptions{}.metric), chirality = "same", server;
   bool dense = false, one_to_one = false, zoomout = true, orient_embedding = MatchOptions{}.orient_embedding,
        orient_zoomout = MatchOptions{}.orient_zoomout;
+  ChannelOptions security;           // with --server: TLS and token
   std::vector<std::string> through;  // consensus shapes: mesh files, or with --server stored ids
   FeatureOptions features;
   std::vector<CLI::Option*> local_only;  // options a match with --server cannot honour
@@ -149,7 +150,7 @@ void run_match(const MatchArgs& args) {
       if (option->count() > 0)
         throw invalid_argument(option->get_name(false, true) +
                                " cannot be used with --server (the server's stored features apply; no mesh is read here)");
-    run_remote_match(args.server, args.source, args.target, options, args.through, args.out);
+    run_remote_match(args.server, args.security, args.source, args.target, options, args.through, args.out);
     return;
   }
   const FeatureOptions& feature_options = args.features;
@@ -249,6 +250,7 @@ void add_match_commands(CLI::App& app) {
   match->add_option("SOURCE", args->source, "source mesh (with --server: a stored id)")->required();
   match->add_option("TARGET", args->target, "target mesh (with --server: a stored id)")->required();
   match->add_option("--server", args->server, "ask srd-server at host:port (stored features, no mesh work)");
+  add_channel_options(match, args->security);
   match->add_flag("--dense", args->dense, "also map every source vertex");
   match->add_option("--method", args->method,
                     "paper (sign search by SRD), exhaustive (extremes first) or partial (extremes first, "

@@ -20,6 +20,7 @@
 #include <grpcpp/grpcpp.h>
 #include <nlohmann/json.hpp>
 
+#include "client/channel.hpp"
 #include "client/commands.hpp"
 #include "core/error.hpp"
 #include "core/mesh_io.hpp"
@@ -35,6 +36,7 @@ namespace fs = std::filesystem;
 
 struct Connection {
   std::string server = "127.0.0.1:50051";
+  ChannelOptions security;  // TLS and token (client/channel.hpp)
   int timeout_s = 600;
   bool json_out = false;
 };
@@ -43,14 +45,10 @@ void add_connection_options(CLI::App* cmd, Connection& c) {
   cmd->add_option("--server", c.server, "srd-server address host:port")->capture_default_str();
   cmd->add_option("--timeout", c.timeout_s, "deadline per call, seconds")->capture_default_str();
   cmd->add_flag("--json", c.json_out, "JSON output");
+  add_channel_options(cmd, c.security);
 }
 
-std::shared_ptr<grpc::Channel> channel(const Connection& c) {
-  grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(256 << 20);
-  args.SetMaxSendMessageSize(256 << 20);
-  return grpc::CreateCustomChannel(c.server, grpc::InsecureChannelCredentials(), args);
-}
+std::shared_ptr<grpc::Channel> channel(const Connection& c) { return make_channel(c.server, c.security); }
 
 std::unique_ptr<grpc::ClientContext> context(const Connection& c) {
   auto ctx = std::make_unique<grpc::ClientContext>();
@@ -67,13 +65,11 @@ ErrorKind error_kind(grpc::StatusCode code) {
     case grpc::StatusCode::FAILED_PRECONDITION:
     case grpc::StatusCode::ALREADY_EXISTS: return ErrorKind::kFailedPrecondition;
     case grpc::StatusCode::RESOURCE_EXHAUSTED: return ErrorKind::kResourceExhausted;
+    case grpc::StatusCode::UNAUTHENTICATED:     // a missing or wrong token: the caller's input
+    case grpc::StatusCode::PERMISSION_DENIED: return ErrorKind::kFailedPrecondition;
+    case grpc::StatusCode::DATA_LOSS: return ErrorKind::kDataLoss;
     default: return ErrorKind::kInternal;  // UNAVAILABLE, DEADLINE_EXCEEDED, INTERNAL, ...
   }
-}
-
-void check(const grpc::Status& status, const Connection& c, const std::string& what) {
-  if (status.ok()) return;
-  throw Error(error_kind(status.error_code()), what + " (" + c.server + "): " + status.error_message());
 }
 
 const char* code_name(int code) {
@@ -82,6 +78,12 @@ const char* code_name(int code) {
                                 "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED", "INTERNAL",
                                 "UNAVAILABLE", "DATA_LOSS", "UNAUTHENTICATED"};
   return code >= 0 && code <= 16 ? names[code] : "UNKNOWN";
+}
+
+void check(const grpc::Status& status, const Connection& c, const std::string& what) {
+  if (status.ok()) return;
+  throw Error(error_kind(status.error_code()),
+              what + " (" + c.server + "): " + code_name(status.error_code()) + ": " + status.error_message());
 }
 
 bool is_mesh_file(const fs::path& p) {
@@ -401,11 +403,12 @@ void run_health(const Connection& c) {
 
 }  // namespace
 
-void run_remote_match(const std::string& server, const std::string& source, const std::string& target,
-                      const MatchOptions& options, const std::vector<std::string>& through,
+void run_remote_match(const std::string& server, const ChannelOptions& security, const std::string& source,
+                      const std::string& target, const MatchOptions& options, const std::vector<std::string>& through,
                       const std::string& out_path) {
   Connection c;
   c.server = server;
+  c.security = security;
   auto stub = v1::Srd::NewStub(channel(c));
   v1::MatchRequest request;
   *request.mutable_source() = shape_ref(source);

@@ -3,9 +3,10 @@
 add_library(srd_convert STATIC convert.cpp)
 target_include_directories(srd_convert PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_convert PUBLIC srd_core srd_proto)
-add_library(srd_server STATIC shape_store.cpp status.cpp server.cpp)
+find_package(OpenSSL REQUIRED)  # TLS key checks, SHA-256 and CRYPTO_memcmp of the tokens (server/auth)
+add_library(srd_server STATIC shape_store.cpp status.cpp auth.cpp server.cpp)
 target_include_directories(srd_server PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_server PUBLIC srd_core srd_convert srd_proto gRPC::grpc++ gRPC::grpc++_reflection
-                      RocksDB::rocksdb-shared TBB::tbb)
+                      RocksDB::rocksdb-shared TBB::tbb OpenSSL::Crypto)
 add_executable(srd-server main.cpp)
 target_link_libraries(srd-server PRIVATE srd_server srd_allocator)

@@ -1,4 +1,6 @@
-// srd-server --db DIR --listen ADDR: serves until SIGTERM or SIGINT, then drains and exits 0.
+// srd-server --db DIR --listen ADDR [--tls-cert F --tls-key F [--tls-client-ca F] [--auth-token-file F]]
+// [--insecure]: serves until SIGTERM or SIGINT, then drains and exits 0. A plaintext listen
+// beyond loopback is refused (exit 1, one line) unless --insecure (server/auth.hpp).
 // The bound address is printed on stdout ("listening HOST:PORT") once it serves, so callers can
 // pass port 0 and read the port.
 
@@ -36,6 +38,16 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--sparse-points", options.features.sampling.target_sparse_points, "about this many sparse points")
       ->capture_default_str();
+  app.add_option("--tls-cert", options.tls_cert_file, "PEM certificate (chain) of the server: serve TLS")
+      ->check(CLI::ExistingFile);
+  app.add_option("--tls-key", options.tls_key_file, "PEM private key of --tls-cert")->check(CLI::ExistingFile);
+  app.add_option("--tls-client-ca", options.tls_client_ca_file,
+                 "PEM CA certificates: require client certificates signed by them (mutual TLS)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--auth-token-file", options.auth_token_file,
+                 "bearer tokens, one per line ('#' comments): every call but the health check must carry one (needs TLS)")
+      ->check(CLI::ExistingFile);
+  app.add_flag("--insecure", options.insecure, "allow a plaintext listen on a non-loopback address");
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no per-request log lines");
   try {

@@ -26,6 +26,7 @@
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
 #include "core/stopwatch.hpp"
+#include "server/auth.hpp"
 #include "server/convert.hpp"
 #include "server/shape_store.hpp"
 #include "server/status.hpp"
@@ -729,7 +730,7 @@ struct Server::Impl {
     grpc::EnableDefaultHealthCheckService(true);
     grpc::reflection::InitProtoReflectionServerBuilderPlugin();
     grpc::ServerBuilder builder;
-    builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &port);
+    builder.AddListeningPort(options.listen, server_credentials(options), &port);
     builder.SetMaxReceiveMessageSize(options.max_message_bytes);
     builder.SetMaxSendMessageSize(options.max_message_bytes);
     builder.RegisterService(&callbacks);

@@ -31,6 +31,15 @@ struct ServerOptions {
   // 20 SHREC'07 hands and their mirrors the SRD alone separates hands by chirality in 60% of
   // pairs, 55% at w = 2 (README.md, the service).
   double distortion_weight = 2.0;
+  // Transport security (server/auth.hpp): PEM files; no certificate serves plaintext, which a
+  // listen beyond loopback refuses unless `insecure`. A client CA requires and verifies client
+  // certificates (mutual TLS); a token file makes every call but the health check carry
+  // "authorization: Bearer TOKEN" (UNAUTHENTICATED otherwise).
+  std::string tls_cert_file;
+  std::string tls_key_file;
+  std::string tls_client_ca_file;
+  std::string auth_token_file;
+  bool insecure = false;
   bool log_requests = true;              // one line per request on stderr
   std::chrono::milliseconds shutdown_grace{5000};
 };
