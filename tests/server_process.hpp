@@ -1,0 +1,114 @@
+#pragma once
+// The real binaries as child processes, shared by the process, client, TLS, soak and bad-input
+// tests: srd-server started with its port read from stdout ("listening HOST:PORT"), its exit
+// awaited, and the srd CLI (or any command) run with its exit code, stdout and stderr.
+
+#include <poll.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace srd::test {
+
+struct ServerProcess {
+  pid_t pid = -1;
+  std::string address;
+};
+
+// Starts srd-server on `listen` with a store at `db` (2 workers, quiet, and `extra` arguments)
+// and reads "listening HOST:PORT" from its stdout; throws when it does not print it in 60 s.
+inline ServerProcess start_server(const std::string& db, const std::vector<std::string>& extra = {},
+                                  const std::string& listen = "127.0.0.1:0") {
+  const std::string binary = std::string(SRD_BINARY_DIR) + "/server/srd-server";
+  std::vector<std::string> args = {"srd-server", "--db", db, "--listen", listen, "--workers", "2", "--quiet"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  int out[2];
+  if (pipe(out) != 0) throw std::runtime_error("pipe failed");
+  const pid_t pid = fork();
+  if (pid == 0) {
+    dup2(out[1], STDOUT_FILENO);
+    close(out[0]);
+    close(out[1]);
+    execv(binary.c_str(), argv.data());
+    _exit(127);
+  }
+  close(out[1]);
+  std::string line;
+  pollfd p{out[0], POLLIN, 0};
+  while (line.find('\n') == std::string::npos && poll(&p, 1, 60000) > 0) {
+    char buf[256];
+    const ssize_t n = read(out[0], buf, sizeof buf);
+    if (n <= 0) break;
+    line.append(buf, n);
+  }
+  close(out[0]);
+  const std::string prefix = "listening ";
+  if (line.rfind(prefix, 0) != 0) {
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+    throw std::runtime_error("srd-server did not start: '" + line + "'");
+  }
+  return {pid, line.substr(prefix.size(), line.find('\n') - prefix.size())};
+}
+
+// The exit code of `pid` (128 + signal when killed), waiting up to `seconds`; -1 after a
+// SIGKILL when it did not exit in time.
+inline int wait_exit(pid_t pid, int seconds) {
+  for (int i = 0; i < seconds * 20; ++i) {
+    int status = 0;
+    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  kill(pid, SIGKILL);
+  waitpid(pid, nullptr, 0);
+  return -1;
+}
+
+struct CliRun {
+  int exit_code = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+// Runs `command` through the shell, capturing stdout and stderr.
+inline CliRun run_command(const std::string& command) {
+  char err_path[] = "/tmp/srd-test-stderr-XXXXXX";
+  const int fd = mkstemp(err_path);
+  if (fd < 0) throw std::runtime_error("mkstemp failed");
+  close(fd);
+  CliRun r;
+  FILE* pipe = popen((command + " 2>" + err_path).c_str(), "r");
+  if (pipe) {
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) r.out.append(buf, n);
+    const int status = pclose(pipe);
+    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  std::ifstream in(err_path);
+  std::ostringstream err;
+  err << in.rdbuf();
+  r.err = err.str();
+  std::remove(err_path);
+  return r;
+}
+
+// The srd CLI of this build with `args`; `environment` ("NAME=value ...") prefixes the command.
+inline CliRun srd_cli(const std::string& args, const std::string& environment = "") {
+  return run_command((environment.empty() ? "" : environment + " ") + std::string(SRD_BINARY_DIR) + "/client/srd " + args);
+}
+
+}  // namespace srd::test
