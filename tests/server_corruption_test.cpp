@@ -1,0 +1,148 @@
+// A damaged store (issue 19): a copy of a real store with bytes flipped in one SST data block of
+// the meshes family, and a features record that does not parse. The shapes they hold answer
+// DATA_LOSS; the server starts and keeps serving every other shape.
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <rocksdb/db.h>
+
+#include "core/shapes.hpp"
+#include "server/server.hpp"
+#include "tests/server_fixtures.hpp"
+
+namespace srd {
+namespace {
+
+namespace fs = std::filesystem;
+using test::context;
+
+void ingest(v1::Srd::Stub& stub, const std::string& id, const Mesh& mesh) {
+  v1::IngestRequest r;
+  r.set_id(id);
+  *r.mutable_mesh() = test::mesh_message(mesh);
+  v1::IngestResponse response;
+  const grpc::Status s = stub.Ingest(context().get(), r, &response);
+  ASSERT_TRUE(s.ok()) << id << ": " << s.error_message();
+}
+
+grpc::Status match(v1::Srd::Stub& stub, const std::string& source, const std::string& target, bool dense) {
+  v1::MatchRequest m;
+  m.mutable_source()->set_id(source);
+  m.mutable_target()->set_id(target);
+  m.set_dense(dense);
+  v1::MatchResponse response;
+  return stub.Match(context().get(), m, &response);
+}
+
+grpc::Status get(v1::Srd::Stub& stub, const std::string& id) {
+  v1::GetRequest g;
+  g.set_id(id);
+  g.set_include_features(true);
+  v1::GetResponse response;
+  return stub.Get(context().get(), g, &response);
+}
+
+// The SST files of column family `family` in the store at `db`, with their smallest keys.
+std::vector<rocksdb::LiveFileMetaData> family_files(const std::string& db, const std::string& family) {
+  std::vector<rocksdb::ColumnFamilyDescriptor> families = {
+      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
+  std::vector<rocksdb::ColumnFamilyHandle*> handles;
+  rocksdb::DB* raw = nullptr;
+  const rocksdb::Status s = rocksdb::DB::OpenForReadOnly({}, db, families, &handles, &raw);
+  EXPECT_TRUE(s.ok()) << s.ToString();
+  if (!s.ok()) return {};
+  std::vector<rocksdb::LiveFileMetaData> all, out;
+  raw->GetLiveFilesMetaData(&all);
+  for (const auto& f : all)
+    if (f.column_family_name == family) out.push_back(f);
+  for (auto* h : handles) raw->DestroyColumnFamilyHandle(h);
+  delete raw;
+  return out;
+}
+
+// Writes an unparsable value for `id` straight into the features family.
+void write_garbage_record(const std::string& db, const std::string& id) {
+  std::vector<rocksdb::ColumnFamilyDescriptor> families = {
+      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
+  std::vector<rocksdb::ColumnFamilyHandle*> handles;
+  rocksdb::DB* raw = nullptr;
+  ASSERT_TRUE(rocksdb::DB::Open({}, db, families, &handles, &raw).ok());
+  // Field 1 (summary), length-delimited, claiming 255 bytes of which none follow.
+  ASSERT_TRUE(raw->Put({}, handles[2], id, std::string("\x0a\xff\x01", 3)).ok());
+  ASSERT_TRUE(raw->Flush({}, handles[2]).ok());
+  for (auto* h : handles) raw->DestroyColumnFamilyHandle(h);
+  delete raw;
+}
+
+TEST(StoreCorruption, DamagedShapesAnswerDataLossTheOthersServe) {
+  test::TempDir dir;
+  const std::string db = dir.sub("db");
+  {  // one shape per open: each reopen flushes the recovered WAL into SSTs of its own
+    server::Server server(test::quiet_options(db));
+    ingest(*test::stub_for(server.address()), "alpha", icosphere(3));
+  }
+  {
+    server::Server server(test::quiet_options(db));
+    auto stub = test::stub_for(server.address());
+    ingest(*stub, "beta", torus(40, 14, 1.0, 0.3));
+    ingest(*stub, "gamma", humanoid({.subdivisions = 1, .pose = {}}).mesh);
+  }
+  { server::Server flush(test::quiet_options(db)); }
+
+  const std::string copy = dir.sub("copy");
+  fs::copy(db, copy, fs::copy_options::recursive);
+  write_garbage_record(copy, "delta");
+  // Flip 16 bytes inside the first data block of the meshes SST that holds only alpha.
+  std::string alpha_sst;
+  for (const auto& f : family_files(copy, "meshes"))
+    if (f.smallestkey == "alpha" && f.largestkey == "alpha") alpha_sst = copy + f.name;
+  ASSERT_FALSE(alpha_sst.empty()) << "no meshes SST holding alpha alone";
+  ASSERT_GT(fs::file_size(alpha_sst), 4096u);
+  {
+    std::fstream f(alpha_sst, std::ios::in | std::ios::out | std::ios::binary);
+    char bytes[16];
+    f.seekg(1000);
+    f.read(bytes, sizeof bytes);
+    for (char& b : bytes) b = static_cast<char>(~b);
+    f.seekp(1000);
+    f.write(bytes, sizeof bytes);
+  }
+
+  server::Server server(test::quiet_options(copy));  // starts: the damage is found on read
+  auto stub = test::stub_for(server.address());
+  const grpc::Status dense_alpha = match(*stub, "alpha", "beta", true);
+  EXPECT_EQ(dense_alpha.error_code(), grpc::StatusCode::DATA_LOSS) << dense_alpha.error_message();
+  EXPECT_NE(dense_alpha.error_message().find("store: read mesh of alpha: Corruption"), std::string::npos)
+      << dense_alpha.error_message();
+  std::printf("dense match of alpha: %s\n", dense_alpha.error_message().c_str());
+  const grpc::Status garbage = get(*stub, "delta");
+  EXPECT_EQ(garbage.error_code(), grpc::StatusCode::DATA_LOSS) << garbage.error_message();
+  EXPECT_EQ(garbage.error_message(), "store: the stored features of delta does not parse");
+  // Everything else serves: alpha's features (another SST), beta and gamma whole.
+  EXPECT_TRUE(get(*stub, "alpha").ok());
+  EXPECT_TRUE(get(*stub, "beta").ok());
+  EXPECT_TRUE(match(*stub, "alpha", "beta", false).ok());
+  const grpc::Status dense_others = match(*stub, "gamma", "beta", true);
+  EXPECT_TRUE(dense_others.ok()) << dense_others.error_message();
+  v1::ListResponse list;
+  ASSERT_TRUE(stub->List(context().get(), {}, &list).ok());
+  EXPECT_EQ(list.total(), 3);  // delta left out of the index
+  // The damaged shape can be deleted and ingested again.
+  v1::DeleteRequest del;
+  del.set_id("delta");
+  v1::DeleteResponse deleted;
+  EXPECT_TRUE(stub->Delete(context().get(), del, &deleted).ok());
+  EXPECT_EQ(get(*stub, "delta").error_code(), grpc::StatusCode::NOT_FOUND);
+
+  // The original store is untouched.
+  server::Server original(test::quiet_options(db));
+  EXPECT_TRUE(match(*test::stub_for(original.address()), "alpha", "beta", true).ok());
+}
+
+}  // namespace
+}  // namespace srd
