@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 #include <rocksdb/db.h>
 
+#include "core/error.hpp"
 #include "core/shapes.hpp"
 #include "server/server.hpp"
 #include "tests/server_fixtures.hpp"
@@ -79,6 +80,26 @@ void write_garbage_record(const std::string& db, const std::string& id) {
   delete raw;
 }
 
+// The SST of `family` in `db` that holds alpha alone (each family's first flush).
+std::string alpha_file(const std::string& db, const std::string& family) {
+  for (const auto& f : family_files(db, family))
+    if (f.smallestkey == "alpha" && f.largestkey == "alpha") return db + f.name;
+  ADD_FAILURE() << "no " << family << " SST holding alpha alone";
+  return {};
+}
+
+// Inverts 16 bytes at `offset` of `path` (inside its first data block).
+void flip_bytes(const std::string& path, std::streamoff offset) {
+  ASSERT_GT(fs::file_size(path), static_cast<uintmax_t>(offset) + 4096);
+  std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+  char bytes[16];
+  f.seekg(offset);
+  f.read(bytes, sizeof bytes);
+  for (char& b : bytes) b = static_cast<char>(~b);
+  f.seekp(offset);
+  f.write(bytes, sizeof bytes);
+}
+
 TEST(StoreCorruption, DamagedShapesAnswerDataLossTheOthersServe) {
   test::TempDir dir;
   const std::string db = dir.sub("db");
@@ -98,20 +119,7 @@ TEST(StoreCorruption, DamagedShapesAnswerDataLossTheOthersServe) {
   fs::copy(db, copy, fs::copy_options::recursive);
   write_garbage_record(copy, "delta");
   // Flip 16 bytes inside the first data block of the meshes SST that holds only alpha.
-  std::string alpha_sst;
-  for (const auto& f : family_files(copy, "meshes"))
-    if (f.smallestkey == "alpha" && f.largestkey == "alpha") alpha_sst = copy + f.name;
-  ASSERT_FALSE(alpha_sst.empty()) << "no meshes SST holding alpha alone";
-  ASSERT_GT(fs::file_size(alpha_sst), 4096u);
-  {
-    std::fstream f(alpha_sst, std::ios::in | std::ios::out | std::ios::binary);
-    char bytes[16];
-    f.seekg(1000);
-    f.read(bytes, sizeof bytes);
-    for (char& b : bytes) b = static_cast<char>(~b);
-    f.seekp(1000);
-    f.write(bytes, sizeof bytes);
-  }
+  flip_bytes(alpha_file(copy, "meshes"), 1000);
 
   server::Server server(test::quiet_options(copy));  // starts: the damage is found on read
   auto stub = test::stub_for(server.address());
@@ -142,6 +150,33 @@ TEST(StoreCorruption, DamagedShapesAnswerDataLossTheOthersServe) {
   // The original store is untouched.
   server::Server original(test::quiet_options(db));
   EXPECT_TRUE(match(*test::stub_for(original.address()), "alpha", "beta", true).ok());
+}
+
+// A damaged block of the features family is read when the index is loaded: the server refuses
+// to start with kDataLoss naming it (the iterator cannot step past a block it cannot read, and a
+// silently partial index would answer NOT_FOUND for shapes that exist).
+TEST(StoreCorruption, DamagedFeaturesBlockStopsTheStartWithDataLoss) {
+  test::TempDir dir;
+  const std::string db = dir.sub("db");
+  {
+    server::Server server(test::quiet_options(db));
+    ingest(*test::stub_for(server.address()), "alpha", icosphere(3));
+  }
+  {
+    server::Server server(test::quiet_options(db));
+    ingest(*test::stub_for(server.address()), "beta", torus(40, 14, 1.0, 0.3));
+  }
+  { server::Server flush(test::quiet_options(db)); }
+  flip_bytes(alpha_file(db, "features"), 1000);
+  try {
+    server::Server server(test::quiet_options(db));
+    ADD_FAILURE() << "the server started on a damaged features block";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kDataLoss);
+    EXPECT_NE(std::string(e.what()).find("store: iterate features: Corruption: block checksum mismatch"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace
