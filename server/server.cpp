@@ -5,6 +5,7 @@
 #include <grpcpp/health_check_service_interface.h>
 
 #include "core/error.hpp"
+#include "server/auth.hpp"
 #include "server/callback_service.hpp"
 #include "server/feature_pool.hpp"
 #include "server/request_stats.hpp"
@@ -24,7 +25,7 @@ struct Server::Impl {
     grpc::EnableDefaultHealthCheckService(true);
     grpc::reflection::InitProtoReflectionServerBuilderPlugin();
     grpc::ServerBuilder builder;
-    builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &port);
+    builder.AddListeningPort(options.listen, server_credentials(options), &port);
     builder.SetMaxReceiveMessageSize(options.max_message_bytes);
     builder.SetMaxSendMessageSize(options.max_message_bytes);
     builder.RegisterService(&callbacks);
