@@ -260,11 +260,18 @@ void run_retrieve(const RetrieveArgs& args) {
                       {"mirrored", h.mirrored()}});
     std::printf("%s\n", json{{"query", args.query}, {"chirality", args.chirality}, {"hits", hits},
                              {"considered", response.considered()}, {"reranked", response.reranked()},
-                             {"incompatible", response.incompatible()}}.dump(2).c_str());
+                             {"incompatible", response.incompatible()}, {"partial", response.partial()},
+                             {"missing_shards", std::vector<std::string>(response.missing_shards().begin(), response.missing_shards().end())}}.dump(2).c_str());
     return;
   }
   std::printf("retrieve %s (chirality %s): %d considered, %d reranked\n", args.query.c_str(), args.chirality.c_str(),
               response.considered(), response.reranked());
+  if (response.partial())  // srd-router: some shards did not answer
+    std::printf("partial answer: shards missing: %s\n", [&] {
+      std::string names;
+      for (const auto& m : response.missing_shards()) names += (names.empty() ? "" : ", ") + m;
+      return names;
+    }().c_str());
   std::printf("%4s  %-28s %10s %10s %10s %10s\n", "rank", "id", "score", "srd", "distortion", "prefilter");
   for (int i = 0; i < response.hits_size(); ++i) {
     const auto& h = response.hits(i);

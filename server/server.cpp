@@ -455,6 +455,20 @@ class ShapeService {
       options.dense_data = dense;
       return std::make_shared<const ShapeFeatures>(compute_features(prepared, options));
     }
+    if (ref.has_features()) {  // inline features (srd-router: a shape stored on another shard)
+      std::shared_ptr<const ShapeFeatures> features;
+      try {
+        features = std::make_shared<const ShapeFeatures>(from_proto(ref.features()));
+      } catch (const Error& e) {  // from_proto reports a stored record's inconsistency as internal
+        throw invalid_argument(std::string(role) + ": inconsistent inline features: " + e.what());
+      }
+      if (!(features->parameters == parameters_))
+        throw Error(ErrorKind::kFailedPrecondition,
+                    std::string(role) + ": the inline features were computed with other feature parameters");
+      if (dense)
+        throw Error(ErrorKind::kFailedPrecondition, std::string(role) + ": inline features carry no dense data");
+      return features;
+    }
     if (ref.ref_case() != v1::ShapeRef::kId) throw invalid_argument(std::string("no ") + role + " given");
     validate_id(ref.id());
     const EntryPtr entry = find(ref.id());
