@@ -9,3 +9,10 @@ target_link_libraries(srd_server PUBLIC srd_core srd_convert srd_proto gRPC::grp
                       RocksDB::rocksdb-shared TBB::tbb)
 add_executable(srd-server main.cpp)
 target_link_libraries(srd-server PRIVATE srd_server srd_allocator)
+# srd-router: the same service over several srd-server shards (server/router.hpp); it links no
+# numerics beyond core's errors, and no RocksDB.
+add_library(srd_router STATIC router.cpp)
+target_include_directories(srd_router PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(srd_router PUBLIC srd_core srd_proto gRPC::grpc++ gRPC::grpc++_reflection)
+add_executable(srd-router router_main.cpp)
+target_link_libraries(srd-router PRIVATE srd_router srd_allocator)

@@ -1,0 +1,568 @@
+#include "server/router.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+
+#include "core/error.hpp"
+#include "core/stopwatch.hpp"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "srd/v1/srd.grpc.pb.h"
+
+namespace srd::server {
+
+uint64_t placement_hash(std::string_view shard, std::string_view id) {
+  uint64_t h = 0xcbf29ce484222325ull;  // FNV-1a 64 offset basis
+  auto add = [&](unsigned char c) {
+    h ^= c;
+    h *= 0x100000001b3ull;  // FNV-1a 64 prime
+  };
+  for (unsigned char c : shard) add(c);
+  add(0xff);
+  for (unsigned char c : id) add(c);
+  h ^= h >> 30;  // splitmix64 finaliser
+  h *= 0xbf58476d1ce4e5b9ull;
+  h ^= h >> 27;
+  h *= 0x94d049bb133111ebull;
+  h ^= h >> 31;
+  return h;
+}
+
+int owner_of(const std::vector<std::string>& shards, std::string_view id) {
+  int best = 0;
+  uint64_t best_hash = 0;
+  for (int i = 0; i < static_cast<int>(shards.size()); ++i) {
+    const uint64_t h = placement_hash(shards[i], id);
+    if (i == 0 || h > best_hash) best = i, best_hash = h;
+  }
+  return best;
+}
+
+std::vector<std::string> expand_shard_template(const std::string& pattern, int count) {
+  const size_t at = pattern.find("{i}");
+  if (at == std::string::npos || pattern.find("{i}", at + 1) != std::string::npos)
+    throw invalid_argument("a shard template has exactly one {i}: '" + pattern + "'");
+  if (count < 1) throw invalid_argument("the shard count must be at least 1");
+  std::vector<std::string> out;
+  for (int i = 0; i < count; ++i) out.push_back(pattern.substr(0, at) + std::to_string(i) + pattern.substr(at + 3));
+  return out;
+}
+
+namespace {
+
+using grpc::Status;
+using grpc::StatusCode;
+
+struct Shard {
+  std::string name;
+  std::shared_ptr<grpc::Channel> channel;
+  std::unique_ptr<v1::Srd::Stub> stub;
+  std::unique_ptr<grpc::health::v1::Health::Stub> health;
+  std::atomic<bool> serving{false};
+};
+
+// A shard's error as the router answers it: the code kept, the shard named.
+Status from_shard(const Shard& shard, const Status& status) {
+  if (status.ok()) return status;
+  return Status(status.error_code(), "shard " + shard.name + ": " + status.error_message());
+}
+
+bool is_down(const Status& s) {
+  return s.error_code() == StatusCode::UNAVAILABLE || s.error_code() == StatusCode::DEADLINE_EXCEEDED;
+}
+
+const char* code_name(StatusCode code) {
+  switch (code) {
+    case StatusCode::OK: return "OK";
+    case StatusCode::CANCELLED: return "CANCELLED";
+    case StatusCode::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
+    case StatusCode::DEADLINE_EXCEEDED: return "DEADLINE_EXCEEDED";
+    case StatusCode::NOT_FOUND: return "NOT_FOUND";
+    case StatusCode::ALREADY_EXISTS: return "ALREADY_EXISTS";
+    case StatusCode::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
+    case StatusCode::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
+    case StatusCode::INTERNAL: return "INTERNAL";
+    case StatusCode::UNAVAILABLE: return "UNAVAILABLE";
+    default: return "ERROR";
+  }
+}
+
+template <class Response>
+struct Reply {
+  Status status;
+  Response response;
+};
+
+class RouterService final : public v1::Srd::Service {
+ public:
+  explicit RouterService(const RouterOptions& options) : options_(options) {
+    if (options_.shards.empty()) throw invalid_argument("srd-router needs at least one shard");
+    std::set<std::string> seen;
+    for (const std::string& name : options_.shards) {
+      if (name.empty() || name.find(':') == std::string::npos)
+        throw invalid_argument("a shard is host:port, got '" + name + "'");
+      if (!seen.insert(name).second) throw invalid_argument("shard '" + name + "' is named twice");
+    }
+    if (options_.max_k < 1 || options_.max_rerank < 1 || options_.stream_window < 1)
+      throw invalid_argument("max_k, max_rerank and stream_window must be at least 1");
+    grpc::ChannelArguments args;
+    args.SetMaxReceiveMessageSize(options_.max_message_bytes);
+    args.SetMaxSendMessageSize(options_.max_message_bytes);
+    // A restarted shard is reached again within a second, not after gRPC's default backoff (up to 120 s).
+    args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 200);
+    args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 200);
+    args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
+    for (const std::string& name : options_.shards) {
+      auto shard = std::make_unique<Shard>();
+      shard->name = name;
+      shard->channel = grpc::CreateCustomChannel(name, grpc::InsecureChannelCredentials(), args);
+      shard->stub = v1::Srd::NewStub(shard->channel);
+      shard->health = grpc::health::v1::Health::NewStub(shard->channel);
+      shards_.push_back(std::move(shard));
+    }
+  }
+
+  int size() const { return static_cast<int>(shards_.size()); }
+  Shard& owner(const std::string& id) { return *shards_[owner_of(options_.shards, id)]; }
+
+  // True when every shard answers SERVING now (one Check each, in parallel).
+  bool check_health() {
+    auto replies = scatter<grpc::health::v1::HealthCheckResponse>(
+        nullptr, std::chrono::milliseconds(1000), [&](int i, grpc::ClientContext* c, auto* out, auto done) {
+          static const grpc::health::v1::HealthCheckRequest request;
+          shards_[i]->health->async()->Check(c, &request, out, std::move(done));
+        });
+    bool all = true;
+    for (int i = 0; i < size(); ++i) {
+      const bool up = replies[i].status.ok() &&
+                      replies[i].response.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+      shards_[i]->serving = up;
+      all = all && up;
+    }
+    return all;
+  }
+
+  Status Ingest(grpc::ServerContext* ctx, const v1::IngestRequest* request, v1::IngestResponse* response) override {
+    return logged("Ingest", request->id(), [&] {
+      Shard& shard = owner(request->id());
+      auto c = shard_context(ctx, options_.write_deadline);
+      return from_shard(shard, shard.stub->Ingest(c.get(), *request, response));
+    });
+  }
+
+  Status Get(grpc::ServerContext* ctx, const v1::GetRequest* request, v1::GetResponse* response) override {
+    return logged("Get", request->id(), [&] {
+      Shard& shard = owner(request->id());
+      auto c = shard_context(ctx, options_.read_deadline);
+      return from_shard(shard, shard.stub->Get(c.get(), *request, response));
+    });
+  }
+
+  Status Delete(grpc::ServerContext* ctx, const v1::DeleteRequest* request, v1::DeleteResponse* response) override {
+    return logged("Delete", request->id(), [&] {
+      Shard& shard = owner(request->id());
+      auto c = shard_context(ctx, options_.write_deadline);
+      return from_shard(shard, shard.stub->Delete(c.get(), *request, response));
+    });
+  }
+
+  // Every shard's page from the same token (the last id shown: a shard lists the ids after it,
+  // whether it holds that id or not), merged in id order; more remain when any shard had more.
+  Status List(grpc::ServerContext* ctx, const v1::ListRequest* request, v1::ListResponse* response) override {
+    return logged("List", request->page_token(), [&] {
+      if (request->page_size() < 0) return Status(StatusCode::INVALID_ARGUMENT, "page_size must not be negative");
+      const int wanted = request->page_size() == 0 ? 100 : std::min(request->page_size(), 1000);
+      v1::ListRequest page = *request;
+      page.set_page_size(wanted);
+      auto replies = scatter<v1::ListResponse>(ctx, options_.read_deadline, [&](int i, auto* c, auto* out, auto done) {
+        shards_[i]->stub->async()->List(c, &page, out, std::move(done));
+      });
+      std::vector<v1::ShapeSummary*> all;
+      bool more = false;
+      int64_t total = 0;
+      for (int i = 0; i < size(); ++i) {
+        if (!replies[i].status.ok()) return from_shard(*shards_[i], replies[i].status);
+        total += replies[i].response.total();
+        more = more || !replies[i].response.next_page_token().empty();
+        for (auto& s : *replies[i].response.mutable_shapes()) all.push_back(&s);
+      }
+      std::sort(all.begin(), all.end(), [](const auto* a, const auto* b) { return a->id() < b->id(); });
+      if (static_cast<int>(all.size()) > wanted) {
+        more = true;
+        all.resize(wanted);
+      }
+      for (auto* s : all) *response->add_shapes() = std::move(*s);
+      if (more && response->shapes_size() > 0)
+        response->set_next_page_token(response->shapes(response->shapes_size() - 1).id());
+      response->set_total(total);
+      return Status::OK;
+    });
+  }
+
+  // The shards' counts summed and histograms added bucket by bucket (same bounds on every
+  // srd-server); the feature parameters are the first shard's, and differing ones are an error.
+  Status Stats(grpc::ServerContext* ctx, const v1::StatsRequest* request, v1::StatsResponse* response) override {
+    return logged("Stats", "", [&] {
+      auto replies = scatter<v1::StatsResponse>(ctx, options_.read_deadline, [&](int i, auto* c, auto* out, auto done) {
+        shards_[i]->stub->async()->Stats(c, request, out, std::move(done));
+      });
+      std::map<std::string, v1::MethodStats> methods;
+      for (int i = 0; i < size(); ++i) {
+        if (!replies[i].status.ok()) return from_shard(*shards_[i], replies[i].status);
+        const v1::StatsResponse& r = replies[i].response;
+        if (i == 0) *response->mutable_parameters() = r.parameters();
+        else if (r.parameters().SerializeAsString() != response->parameters().SerializeAsString())
+          return Status(StatusCode::FAILED_PRECONDITION, "shard " + shards_[i]->name + " has other feature parameters than " +
+                                                             shards_[0]->name);
+        response->set_stored_shapes(response->stored_shapes() + r.stored_shapes());
+        response->set_ingest_in_flight(response->ingest_in_flight() + r.ingest_in_flight());
+        response->set_ingest_workers(response->ingest_workers() + r.ingest_workers());
+        for (const v1::MethodStats& m : r.methods()) {
+          auto [it, fresh] = methods.try_emplace(m.method(), m);
+          if (fresh) continue;
+          v1::MethodStats& sum = it->second;
+          if (sum.bucket_count_size() != m.bucket_count_size())
+            return Status(StatusCode::INTERNAL, "shard " + shards_[i]->name + " has other latency buckets");
+          sum.set_count(sum.count() + m.count());
+          sum.set_errors(sum.errors() + m.errors());
+          sum.set_total_ms(sum.total_ms() + m.total_ms());
+          for (int b = 0; b < m.bucket_count_size(); ++b) sum.set_bucket_count(b, sum.bucket_count(b) + m.bucket_count(b));
+        }
+      }
+      for (auto& [name, m] : methods) *response->add_methods() = std::move(m);
+      return Status::OK;
+    });
+  }
+
+  // Runs on one shard: the source's owner (or the target's, or the first shard for two inline
+  // meshes). A side stored on another shard travels as its owner's features (ShapeRef.features);
+  // a dense Match needs the dense data, which never leaves its shard, so both sides must then
+  // live on one shard (FAILED_PRECONDITION otherwise), and so must the consensus_ids.
+  Status Match(grpc::ServerContext* ctx, const v1::MatchRequest* request, v1::MatchResponse* response) override {
+    const std::string name = ref_name(request->source()) + "->" + ref_name(request->target());
+    return logged("Match", name, [&]() -> Status {
+      const std::string& anchor = request->source().has_id() ? request->source().id() : request->target().id();
+      const int home = request->source().has_id() || request->target().has_id() ? owner_of(options_.shards, anchor) : 0;
+      v1::MatchRequest forwarded = *request;
+      for (const std::string& id : request->consensus_ids()) {
+        if ((request->source().has_id() && id == request->source().id()) ||
+            (request->target().has_id() && id == request->target().id()))
+          return Status(StatusCode::INVALID_ARGUMENT, "consensus_ids must not name the source or the target ('" + id + "')");
+        if (owner_of(options_.shards, id) != home)
+          return Status(StatusCode::FAILED_PRECONDITION,
+                        "consensus shape '" + id + "' is on shard " + owner(id).name + ", the match runs on " +
+                            shards_[home]->name + ": srd-router does not yet send consensus shapes across shards");
+      }
+      for (v1::ShapeRef* ref : {forwarded.mutable_source(), forwarded.mutable_target()}) {
+        if (!ref->has_id() || owner_of(options_.shards, ref->id()) == home) continue;
+        if (request->dense())
+          return Status(StatusCode::FAILED_PRECONDITION,
+                        "a dense Match needs both shapes on one shard (their dense data stays there): '" + ref->id() +
+                            "' is on " + owner(ref->id()).name + ", '" + anchor + "' on " + shards_[home]->name);
+        const std::string id = ref->id();
+        v1::ShapeFeatures features;
+        if (Status s = fetch_features(ctx, id, features); !s.ok()) return s;
+        *ref->mutable_features() = std::move(features);
+      }
+      auto c = shard_context(ctx, options_.read_deadline);
+      return from_shard(*shards_[home], shards_[home]->stub->Match(c.get(), forwarded, response));
+    });
+  }
+
+  // Exact scatter-gather. One srd-server ranks its candidates by prefilter distance (then id),
+  // keeps the best R = min(rerank or max(4k, 32), max_rerank), reranks those by score (ties by
+  // prefilter distance, then id) and answers the first k. Every shard is asked for k = R hits
+  // with rerank = R, so it answers its whole top R by prefilter, each hit with its
+  // prefilter_distance; the global top R by (prefilter, id) is contained in the union of these,
+  // and the scores of a pair do not depend on the shard. So: the union's top R by (prefilter,
+  // id), ranked by (score, prefilter, id), the first k: exactly one server's answer. A stored
+  // query is sent by id to its owner (which leaves it out, as one server does) and as its
+  // features to the others; an inline mesh goes to every shard.
+  Status Retrieve(grpc::ServerContext* ctx, const v1::RetrieveRequest* request, v1::RetrieveResponse* response) override {
+    return logged("Retrieve", ref_name(request->query()), [&]() -> Status {
+      if (request->k() < 1 || request->k() > options_.max_k)
+        return Status(StatusCode::INVALID_ARGUMENT, "k must be in [1, " + std::to_string(options_.max_k) + "], got " +
+                                                        std::to_string(request->k()));
+      if (request->rerank() < 0) return Status(StatusCode::INVALID_ARGUMENT, "rerank must not be negative");
+      const int wanted = request->rerank() > 0 ? request->rerank() : std::max(4 * request->k(), 32);
+      const int rerank = std::min(wanted, options_.max_rerank);
+      v1::RetrieveRequest base = *request;
+      base.set_k(rerank);
+      base.set_rerank(rerank);
+      std::vector<v1::RetrieveRequest> requests(size(), base);
+      std::string query_id;
+      if (request->query().has_id()) {
+        query_id = request->query().id();
+        v1::ShapeFeatures features;
+        if (Status s = fetch_features(ctx, query_id, features); !s.ok()) return s;
+        const int home = owner_of(options_.shards, query_id);
+        for (int i = 0; i < size(); ++i)
+          if (i != home) *requests[i].mutable_query()->mutable_features() = features;
+      }
+      auto replies = scatter<v1::RetrieveResponse>(ctx, options_.read_deadline, [&](int i, auto* c, auto* out, auto done) {
+        shards_[i]->stub->async()->Retrieve(c, &requests[i], out, std::move(done));
+      });
+      std::vector<const v1::RetrieveHit*> hits;
+      int considered = 0, incompatible = 0;
+      for (int i = 0; i < size(); ++i) {
+        const Status& s = replies[i].status;
+        if (is_down(s)) {
+          response->add_missing_shards(shards_[i]->name);
+          continue;
+        }
+        if (s.error_code() == StatusCode::INVALID_ARGUMENT && s.error_message().rfind("k must be in", 0) == 0)
+          return Status(StatusCode::FAILED_PRECONDITION,
+                        "shard " + shards_[i]->name + " refuses k = " + std::to_string(rerank) +
+                            " (the router asks every shard for its R = " + std::to_string(rerank) +
+                            " best candidates): start the shards with --max-k >= " + std::to_string(options_.max_rerank) +
+                            " (" + s.error_message() + ")");
+        if (!s.ok()) return from_shard(*shards_[i], s);
+        considered += replies[i].response.considered();
+        incompatible += replies[i].response.incompatible();
+        for (const v1::RetrieveHit& h : replies[i].response.hits())
+          if (h.id() != query_id) hits.push_back(&h);
+      }
+      if (response->missing_shards_size() == size())
+        return Status(StatusCode::UNAVAILABLE, "no shard answered (" + replies[0].status.error_message() + ")");
+      response->set_partial(response->missing_shards_size() > 0);
+      auto by_prefilter = [](const v1::RetrieveHit* a, const v1::RetrieveHit* b) {
+        return a->prefilter_distance() != b->prefilter_distance() ? a->prefilter_distance() < b->prefilter_distance()
+                                                                  : a->id() < b->id();
+      };
+      std::sort(hits.begin(), hits.end(), by_prefilter);
+      if (static_cast<int>(hits.size()) > rerank) hits.resize(rerank);
+      std::sort(hits.begin(), hits.end(), [&](const v1::RetrieveHit* a, const v1::RetrieveHit* b) {
+        return a->score() != b->score() ? a->score() < b->score() : by_prefilter(a, b);
+      });
+      for (int i = 0; i < std::min<int>(request->k(), hits.size()); ++i) *response->add_hits() = *hits[i];
+      response->set_considered(considered);
+      response->set_incompatible(incompatible);
+      response->set_reranked(std::min(rerank, considered));
+      return Status::OK;
+    });
+  }
+
+  // Items go to their owners as unary Ingests, at most stream_window in flight per shard (a
+  // full shard stops the reading, so back-pressure reaches the client); answers are written in
+  // completion order, each with its own status (UNAVAILABLE for an item whose shard is down).
+  Status IngestStream(grpc::ServerContext* ctx,
+                      grpc::ServerReaderWriter<v1::IngestStreamResponse, v1::IngestRequest>* stream) override {
+    const auto start = Clock::now();
+    std::mutex mutex;
+    std::condition_variable changed;
+    std::deque<v1::IngestStreamResponse> answers;
+    std::vector<int> in_flight(size(), 0);
+    int total_in_flight = 0, stored = 0, failed = 0;
+    bool read_done = false;
+    std::thread writer([&] {
+      bool broken = false;
+      for (;;) {
+        v1::IngestStreamResponse answer;
+        {
+          std::unique_lock lock(mutex);
+          changed.wait(lock, [&] { return !answers.empty() || (read_done && total_in_flight == 0); });
+          if (answers.empty()) return;
+          answer = std::move(answers.front());
+          answers.pop_front();
+        }
+        if (!broken && !stream->Write(answer)) broken = true;  // the client is gone: answers dropped
+      }
+    });
+    struct Call {
+      grpc::ClientContext context;
+      v1::IngestRequest request;
+      v1::IngestResponse response;
+    };
+    uint64_t sequence = 0;
+    v1::IngestRequest request;
+    while (stream->Read(&request)) {
+      const int i = owner_of(options_.shards, request.id());
+      {
+        std::unique_lock lock(mutex);
+        changed.wait(lock, [&] { return in_flight[i] < options_.stream_window; });
+        ++in_flight[i];
+        ++total_in_flight;
+      }
+      auto call = std::make_shared<Call>();
+      call->request = std::move(request);
+      request.Clear();
+      call->context.set_deadline(deadline(ctx, options_.write_deadline));
+      shards_[i]->stub->async()->Ingest(
+          &call->context, &call->request, &call->response, [&, call, i, seq = sequence++](Status status) {
+            v1::IngestStreamResponse answer;
+            answer.set_sequence(seq);
+            answer.set_id(call->request.id());
+            status = from_shard(*shards_[i], status);
+            answer.set_code(status.error_code());
+            answer.set_message(status.error_message());
+            if (status.ok()) *answer.mutable_result() = std::move(call->response);
+            std::lock_guard lock(mutex);
+            (status.ok() ? stored : failed) += 1;
+            --in_flight[i];
+            --total_in_flight;
+            answers.push_back(std::move(answer));
+            changed.notify_all();
+          });
+    }
+    {
+      std::lock_guard lock(mutex);
+      read_done = true;
+      changed.notify_all();
+    }
+    writer.join();
+    log("IngestStream", "", Status::OK, ms_since(start),
+        " items=" + std::to_string(sequence) + " ok=" + std::to_string(stored) + " failed=" + std::to_string(failed));
+    return Status::OK;
+  }
+
+ private:
+  static std::string ref_name(const v1::ShapeRef& ref) { return ref.has_id() ? ref.id() : "<mesh>"; }
+
+  std::chrono::system_clock::time_point deadline(const grpc::ServerContext* ctx, std::chrono::milliseconds limit) const {
+    const auto mine = std::chrono::system_clock::now() + limit;
+    return ctx ? std::min(mine, ctx->deadline()) : mine;
+  }
+
+  std::unique_ptr<grpc::ClientContext> shard_context(const grpc::ServerContext* ctx, std::chrono::milliseconds limit) const {
+    auto c = std::make_unique<grpc::ClientContext>();
+    c->set_deadline(deadline(ctx, limit));
+    return c;
+  }
+
+  // One call per shard in parallel (start(i, context, response, done) begins shard i's); waits
+  // for every answer, each within its deadline.
+  template <class Response, class Start>
+  std::vector<Reply<Response>> scatter(const grpc::ServerContext* ctx, std::chrono::milliseconds limit, Start start) {
+    std::vector<Reply<Response>> replies(size());
+    std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+    std::mutex mutex;
+    std::condition_variable done;
+    int left = size();
+    for (int i = 0; i < size(); ++i) {
+      contexts.push_back(shard_context(ctx, limit));
+      start(i, contexts.back().get(), &replies[i].response, std::function<void(Status)>([&, i](Status s) {
+              std::lock_guard lock(mutex);
+              replies[i].status = std::move(s);
+              if (--left == 0) done.notify_all();
+            }));
+    }
+    std::unique_lock lock(mutex);
+    done.wait(lock, [&] { return left == 0; });
+    return replies;
+  }
+
+  // A stored shape's features from its owner (Get with include_features).
+  Status fetch_features(const grpc::ServerContext* ctx, const std::string& id, v1::ShapeFeatures& out) {
+    Shard& shard = owner(id);
+    v1::GetRequest get;
+    get.set_id(id);
+    get.set_include_features(true);
+    v1::GetResponse got;
+    auto c = shard_context(ctx, options_.read_deadline);
+    const Status s = shard.stub->Get(c.get(), get, &got);
+    if (!s.ok()) return Status(s.error_code(), "'" + id + "' from its shard " + shard.name + ": " + s.error_message());
+    if (!got.record().summary().parameters_match())
+      return Status(StatusCode::FAILED_PRECONDITION, "'" + id + "' was computed with other feature parameters");
+    out = std::move(*got.mutable_record()->mutable_features());
+    return Status::OK;
+  }
+
+  template <class Work>
+  Status logged(const char* method, const std::string& id, Work&& work) {
+    const auto start = Clock::now();
+    Status status;
+    try {
+      status = work();
+    } catch (const std::exception& e) {
+      status = Status(StatusCode::INTERNAL, std::string("internal error: ") + e.what());
+    }
+    log(method, id, status, ms_since(start));
+    return status;
+  }
+
+  void log(const char* method, const std::string& id, const Status& status, double ms, const std::string& extra = {}) {
+    if (!options_.log_requests) return;
+    std::fprintf(stderr, "srd-router: %s id=%s status=%s ms=%.2f%s%s\n", method, id.c_str(), code_name(status.error_code()),
+                 ms, extra.c_str(), status.ok() ? "" : (" error=\"" + status.error_message() + "\"").c_str());
+  }
+
+  const RouterOptions& options_;
+  std::vector<std::unique_ptr<Shard>> shards_;
+};
+
+}  // namespace
+
+struct Router::Impl {
+  explicit Impl(RouterOptions o) : options(std::move(o)), service(options) {
+    grpc::EnableDefaultHealthCheckService(true);
+    grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+    grpc::ServerBuilder builder;
+    builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &port);
+    builder.SetMaxReceiveMessageSize(options.max_message_bytes);
+    builder.SetMaxSendMessageSize(options.max_message_bytes);
+    builder.RegisterService(&service);
+    server = builder.BuildAndStart();
+    if (!server || port == 0) throw Error(ErrorKind::kFailedPrecondition, "cannot listen on " + options.listen);
+    set_serving(false);  // until the shards are seen SERVING
+    health = std::thread([this] {
+      std::unique_lock lock(mutex);
+      while (!stopping) {
+        lock.unlock();
+        const bool all = service.check_health();
+        lock.lock();
+        if (stopping) break;
+        set_serving(all);
+        wake.wait_for(lock, options.health_interval, [&] { return stopping; });
+      }
+    });
+  }
+
+  // The router is SERVING only while every shard is: a missing shard makes Retrieve partial and
+  // its writes fail, so orchestration (readiness) should see it. Liveness should not follow it.
+  void set_serving(bool serving) {
+    server->GetHealthCheckService()->SetServingStatus(serving);
+  }
+
+  ~Impl() {
+    {
+      std::lock_guard lock(mutex);
+      stopping = true;
+    }
+    wake.notify_all();
+    health.join();
+    server->Shutdown(std::chrono::system_clock::now() + options.shutdown_grace);
+    server->Wait();
+  }
+
+  RouterOptions options;
+  RouterService service;
+  int port = 0;
+  std::unique_ptr<grpc::Server> server;
+  std::mutex mutex;
+  std::condition_variable wake;
+  bool stopping = false;
+  std::thread health;
+};
+
+Router::Router(RouterOptions options) : impl_(std::make_unique<Impl>(std::move(options))) {}
+Router::~Router() = default;
+
+int Router::port() const { return impl_->port; }
+
+std::string Router::address() const {
+  const std::string& listen = impl_->options.listen;
+  return listen.substr(0, listen.rfind(':')) + ":" + std::to_string(impl_->port);
+}
+
+}  // namespace srd::server

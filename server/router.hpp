@@ -1,0 +1,68 @@
+#pragma once
+// srd-router: the srd.v1.Srd service in front of N srd-server shards (docs/deploy.md), so that
+// every client works unchanged. An RAII object like srd::server::Server: construct it and it
+// serves (the bound port is readable), destroy it and it drains.
+//
+// Placement: rendezvous (highest-random-weight) hashing of the shape id over the shard names as
+// given (placement_hash). Ingest, IngestStream, Get and Delete go to the owner; List is merged in
+// id order with paging, Stats summed; Retrieve scatters to every shard and merges exactly (the
+// answer of one server holding every shape; see router.cpp); Match runs on one shard with the
+// other side's features inline (ShapeRef.features).
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace srd::server {
+
+struct RouterOptions {
+  std::vector<std::string> shards;      // the shards' host:port, in any order (names are hashed)
+  std::string listen = "127.0.0.1:0";   // host:port; port 0 picks a free one
+  // Per shard call: reads (Get, List, Stats, Match, Retrieve's scatter) and writes (Ingest, whose
+  // feature computation takes seconds). A client's own earlier deadline wins.
+  std::chrono::milliseconds read_deadline{30000};
+  std::chrono::milliseconds write_deadline{300000};
+  std::chrono::milliseconds health_interval{1000};  // how often the shards' health is checked
+  int max_k = 100;       // Retrieve k (INVALID_ARGUMENT beyond)
+  // The shards' ServerOptions::max_rerank (srd-server's fixed 256): Retrieve asks every shard for
+  // R = min(rerank or max(4k, 32), max_rerank) hits, so the shards need --max-k ≥ R.
+  int max_rerank = 256;
+  int stream_window = 4;                 // IngestStream items in flight per shard
+  int max_message_bytes = 64 << 20;      // received and sent messages
+  bool log_requests = true;              // one line per request on stderr
+  std::chrono::milliseconds shutdown_grace{5000};
+};
+
+// The stable 64-bit placement hash: FNV-1a 64 over the shard name, one 0xff byte (never in a
+// valid id or address) and the id, then the splitmix64 finaliser for avalanche (FNV-1a alone
+// mixes its last bytes poorly, which biases rendezvous hashing). Fixed forever: changing it
+// moves every shape.
+uint64_t placement_hash(std::string_view shard, std::string_view id);
+
+// The owner of `id`: the shard with the highest placement_hash (the first on a tie).
+int owner_of(const std::vector<std::string>& shards, std::string_view id);
+
+// "srd-shard-{i}.srd-shard:50051" with count 3 → srd-shard-0.srd-shard:50051, ... (the
+// StatefulSet's pod DNS names). kInvalidArgument without exactly one "{i}" or with count < 1.
+std::vector<std::string> expand_shard_template(const std::string& pattern, int count);
+
+class Router {
+ public:
+  // Connects to the shards (lazily: a shard may start later) and starts serving. Throws srd::Error.
+  explicit Router(RouterOptions options);
+  ~Router();
+  Router(const Router&) = delete;
+  Router& operator=(const Router&) = delete;
+
+  int port() const;
+  std::string address() const;  // "host:port" with the bound port
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace srd::server

@@ -1,0 +1,77 @@
+// srd-router --shards A,B,C --listen ADDR: the srd.v1.Srd service over srd-server shards
+// (server/router.hpp), until SIGTERM or SIGINT, then drains and exits 0. Like srd-server it prints
+// "listening HOST:PORT" on stdout once it serves, so callers can pass port 0.
+
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <sstream>
+
+#include <CLI/CLI.hpp>
+#include <pthread.h>
+
+#include "core/error.hpp"
+#include "server/router.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"srd-router: one srd.v1.Srd service over several srd-server shards (rendezvous placement by id)"};
+  srd::server::RouterOptions options;
+  options.listen = "127.0.0.1:50050";
+  std::string shards, shard_template;
+  int shard_count = 0;
+  int read_ms = static_cast<int>(options.read_deadline.count());
+  int write_ms = static_cast<int>(options.write_deadline.count());
+  app.add_option("--shards", shards, "the shards' host:port, comma-separated (placement hashes these names)");
+  app.add_option("--shard-template", shard_template,
+                 "instead of --shards: a name with {i}, e.g. srd-shard-{i}.srd-shard:50051 (StatefulSet pods)");
+  app.add_option("--shard-count", shard_count, "with --shard-template: shards 0 .. count-1");
+  app.add_option("--listen", options.listen, "host:port to listen on (port 0: any free port)")->capture_default_str();
+  app.add_option("--shard-deadline-ms", read_ms, "per-shard deadline of reads (Retrieve's scatter, Get, List, Match)")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--write-deadline-ms", write_ms, "per-shard deadline of Ingest and Delete")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--max-k", options.max_k,
+                 "Retrieve k limit (the shards need --max-k >= min(max(4k, 32), 256) for the exact merge)")
+      ->capture_default_str();
+  app.add_option("--stream-window", options.stream_window, "IngestStream items in flight per shard")->capture_default_str();
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "no per-request log lines");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  options.log_requests = !quiet;
+  options.read_deadline = std::chrono::milliseconds(read_ms);
+  options.write_deadline = std::chrono::milliseconds(write_ms);
+
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  try {
+    if (shards.empty() == shard_template.empty())
+      throw srd::invalid_argument("give the shards by --shards or by --shard-template with --shard-count");
+    if (!shards.empty()) {
+      std::stringstream in(shards);
+      for (std::string name; std::getline(in, name, ',');) options.shards.push_back(name);
+    } else {
+      options.shards = srd::server::expand_shard_template(shard_template, shard_count);
+    }
+    srd::server::Router router(options);
+    std::printf("listening %s\n", router.address().c_str());
+    std::fflush(stdout);
+    int signal = 0;
+    sigwait(&signals, &signal);
+    std::fprintf(stderr, "srd-router: %s, draining\n", signal == SIGTERM ? "SIGTERM" : "SIGINT");
+  } catch (const srd::Error& e) {
+    std::fprintf(stderr, "srd-router: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "srd-router: internal error: %s\n", e.what());
+    return 1;
+  }
+  std::fprintf(stderr, "srd-router: stopped\n");
+  return 0;
+}
