@@ -17,27 +17,12 @@
 #include "core/shapes.hpp"
 #include "server/server.hpp"
 #include "tests/server_fixtures.hpp"
+#include "tests/server_processes.hpp"
 
 namespace srd {
 namespace {
 
-struct CliRun {
-  int exit_code = -1;
-  std::string out;
-};
-
-CliRun srd_cli(const std::string& args) {
-  const std::string command = std::string(SRD_BINARY_DIR) + "/client/srd " + args + " 2>/dev/null";
-  CliRun r;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) r.out.append(buf, n);
-  const int status = pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using test::srd_cli;
 
 TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   test::TempDir dir;

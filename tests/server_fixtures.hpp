@@ -3,6 +3,7 @@
 // messages, a client stub with a deadline, and the generated shape set of the retrieval tests.
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -102,6 +103,36 @@ inline std::vector<NamedMesh> generated_set(int poses = 4) {
   out.push_back({"sphere-1", "sphere", ellipsoid});
   out.push_back({"torus-0", "torus", torus(48, 16, 1.0, 0.35)});
   out.push_back({"torus-1", "torus", torus(48, 16, 1.0, 0.5)});
+  return out;
+}
+
+// `count` shapes for the scale-out tests, cycling through four classes: a chiral humanoid
+// (subdivision 2) in pose i (bends of up to ±0.6 rad from sines of i), its mirror, an ellipsoid
+// (icosphere(3) stretched 1 + 0.07 i along z) and a torus (tube radius 0.3 + 0.01 i).
+inline std::vector<NamedMesh> mixed_set(int count) {
+  std::vector<NamedMesh> out;
+  for (int i = 0; i < count; ++i) {
+    const int n = i / 4;
+    const std::string suffix = std::to_string(n);
+    switch (i % 4) {
+      case 0:
+      case 1: {
+        auto bend = [&](int joint) { return 0.6 * std::sin(1.7 * n + 0.9 * joint + 0.3); };
+        const HumanoidPose pose{bend(0), bend(1), bend(2), bend(3), bend(4), bend(5), bend(6), bend(7), 0.2 * bend(8)};
+        const Humanoid h = humanoid({.subdivisions = 2, .pose = pose, .left_arm_scale = kChiralLeftArm});
+        if (i % 4 == 0) out.push_back({"humanoid-" + suffix, "humanoid", h.mesh});
+        else out.push_back({"mirror-" + suffix, "mirror", mirrored(h).mesh});
+        break;
+      }
+      case 2: {
+        Mesh ellipsoid = icosphere(3);
+        ellipsoid.vertices.col(2) *= 1.0 + 0.07 * n;
+        out.push_back({"sphere-" + suffix, "sphere", ellipsoid});
+        break;
+      }
+      default: out.push_back({"torus-" + suffix, "torus", torus(48, 16, 1.0, 0.3 + 0.01 * n)});
+    }
+  }
   return out;
 }
 

@@ -1,10 +1,7 @@
 // srd-server as a real process (build/server/srd-server): port 0 read from its stdout, kill -9
 // in the middle of a bulk ingest, restart: every acknowledged shape is whole, nothing partial.
 
-#include <poll.h>
 #include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
@@ -17,60 +14,15 @@
 #include "server/convert.hpp"
 #include "server/shape_store.hpp"
 #include "tests/server_fixtures.hpp"
+#include "tests/server_processes.hpp"
 
 namespace srd {
 namespace {
 
 using test::context;
-
-struct ServerProcess {
-  pid_t pid = -1;
-  std::string address;
-};
-
-// Starts srd-server on 127.0.0.1:0 and reads "listening HOST:PORT" from its stdout.
-ServerProcess start_server(const std::string& db) {
-  const std::string binary = std::string(SRD_BINARY_DIR) + "/server/srd-server";
-  int out[2];
-  if (pipe(out) != 0) throw std::runtime_error("pipe failed");
-  const pid_t pid = fork();
-  if (pid == 0) {
-    dup2(out[1], STDOUT_FILENO);
-    close(out[0]);
-    close(out[1]);
-    execl(binary.c_str(), "srd-server", "--db", db.c_str(), "--listen", "127.0.0.1:0", "--workers", "2",
-          "--quiet", static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  close(out[1]);
-  std::string line;
-  pollfd p{out[0], POLLIN, 0};
-  while (line.find('\n') == std::string::npos && poll(&p, 1, 60000) > 0) {
-    char buf[256];
-    const ssize_t n = read(out[0], buf, sizeof buf);
-    if (n <= 0) break;
-    line.append(buf, n);
-  }
-  close(out[0]);
-  const std::string prefix = "listening ";
-  if (line.rfind(prefix, 0) != 0) {
-    kill(pid, SIGKILL);
-    waitpid(pid, nullptr, 0);
-    throw std::runtime_error("srd-server did not start: '" + line + "'");
-  }
-  return {pid, line.substr(prefix.size(), line.find('\n') - prefix.size())};
-}
-
-int wait_exit(pid_t pid, int seconds) {
-  for (int i = 0; i < seconds * 20; ++i) {
-    int status = 0;
-    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  kill(pid, SIGKILL);
-  waitpid(pid, nullptr, 0);
-  return -1;
-}
+using test::ServerProcess;
+using test::start_server;
+using test::wait_exit;
 
 TEST(ServerProcess, KillNineMidIngestKeepsEveryAcknowledgedShapeWhole) {
   test::TempDir dir;

@@ -1,0 +1,109 @@
+#pragma once
+// The real binaries as child processes (build/server/srd-server, srd-router): started on a given
+// address (127.0.0.1:0 by default), the bound one read from their "listening HOST:PORT" stdout
+// line; waited for with a bound; and the srd CLI. Shared by the process, client, router and
+// bench programs.
+
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace srd::test {
+
+struct ServerProcess {
+  pid_t pid = -1;
+  std::string address;
+};
+
+// Runs build/server/<binary> with `args` and reads "listening HOST:PORT" from its stdout (60 s at most).
+inline ServerProcess start_process(const std::string& binary, const std::vector<std::string>& args) {
+  const std::string path = std::string(SRD_BINARY_DIR) + "/server/" + binary;
+  std::vector<char*> argv;
+  argv.push_back(const_cast<char*>(binary.c_str()));
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  int out[2];
+  if (pipe(out) != 0) throw std::runtime_error("pipe failed");
+  const pid_t pid = fork();
+  if (pid == 0) {
+    dup2(out[1], STDOUT_FILENO);
+    close(out[0]);
+    close(out[1]);
+    execv(path.c_str(), argv.data());
+    _exit(127);
+  }
+  close(out[1]);
+  std::string line;
+  pollfd p{out[0], POLLIN, 0};
+  while (line.find('\n') == std::string::npos && poll(&p, 1, 60000) > 0) {
+    char buf[256];
+    const ssize_t n = read(out[0], buf, sizeof buf);
+    if (n <= 0) break;
+    line.append(buf, n);
+  }
+  close(out[0]);
+  const std::string prefix = "listening ";
+  if (line.rfind(prefix, 0) != 0) {
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+    throw std::runtime_error(binary + " did not start: '" + line + "'");
+  }
+  return {pid, line.substr(prefix.size(), line.find('\n') - prefix.size())};
+}
+
+// srd-server on `listen` with a store at `db`, 2 workers, quiet, and `extra` options.
+inline ServerProcess start_server(const std::string& db, const std::string& listen = "127.0.0.1:0",
+                                  const std::vector<std::string>& extra = {}) {
+  std::vector<std::string> args = {"--db", db, "--listen", listen, "--workers", "2", "--quiet"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  return start_process("srd-server", args);
+}
+
+// The exit code (128 + signal when killed), or -1 after `seconds` (then it is killed).
+inline int wait_exit(pid_t pid, int seconds) {
+  for (int i = 0; i < seconds * 20; ++i) {
+    int status = 0;
+    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  kill(pid, SIGKILL);
+  waitpid(pid, nullptr, 0);
+  return -1;
+}
+
+// Kills a child still running (SIGKILL) and reaps it; for the tests' cleanup.
+inline void reap(ServerProcess& p) {
+  if (p.pid <= 0) return;
+  kill(p.pid, SIGKILL);
+  waitpid(p.pid, nullptr, 0);
+  p.pid = -1;
+}
+
+struct CliRun {
+  int exit_code = -1;
+  std::string out;
+};
+
+// Runs build/client/srd with `args` (a shell command line; stderr dropped) and reads its stdout.
+inline CliRun srd_cli(const std::string& args) {
+  const std::string command = std::string(SRD_BINARY_DIR) + "/client/srd " + args + " 2>/dev/null";
+  CliRun r;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (!pipe) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, pipe)) > 0) r.out.append(buf, n);
+  const int status = pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+}  // namespace srd::test

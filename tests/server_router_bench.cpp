@@ -1,0 +1,131 @@
+// srd-router over 3 shards against one srd-server, the same shapes, the same run: ingest rate
+// (one IngestStream of N shapes into an empty store) and Retrieve latency (k = 10, stored-id
+// queries cycling over the shapes). All processes are the real binaries on 127.0.0.1; on this
+// 2-core machine the 3 shards share the cores with the router and with each other, so the
+// router's Retrieve does 3× the rerank work of one server on the same cores (each shard reranks
+// its own top R for the exact merge) — on separate machines the shards' work runs in parallel.
+//   build/tests/server_router_bench --benchmark_repetitions=3     (SRD_ROUTER_BENCH_SHAPES=1000)
+
+#include <chrono>
+#include <cstdlib>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include <benchmark/benchmark.h>
+
+#include "tests/bench_main.hpp"
+#include "tests/server_fixtures.hpp"
+#include "tests/server_processes.hpp"
+
+namespace srd {
+namespace {
+
+int shape_count() {
+  const char* env = std::getenv("SRD_ROUTER_BENCH_SHAPES");
+  return env ? std::max(8, std::atoi(env)) : 1000;
+}
+
+const std::vector<test::NamedMesh>& shapes() {
+  static const std::vector<test::NamedMesh> s = test::mixed_set(shape_count());
+  return s;
+}
+
+// One server, or three shards and a router; address() is what clients talk to.
+struct Deployment {
+  explicit Deployment(bool routed) {
+    const std::vector<std::string> max_k = {"--max-k", "256"};
+    if (!routed) {
+      processes.push_back(test::start_server(dir.sub("single"), "127.0.0.1:0", max_k));
+      return;
+    }
+    std::string list;
+    for (int i = 0; i < 3; ++i) {
+      processes.push_back(test::start_server(dir.sub("shard" + std::to_string(i)), "127.0.0.1:0", max_k));
+      list += (i ? "," : "") + processes.back().address;
+    }
+    processes.push_back(test::start_process("srd-router", {"--shards", list, "--listen", "127.0.0.1:0", "--quiet"}));
+  }
+  ~Deployment() {
+    for (auto& p : processes) test::reap(p);
+  }
+  const std::string& address() const { return processes.back().address; }
+
+  test::TempDir dir;
+  std::vector<test::ServerProcess> processes;
+};
+
+std::unique_ptr<Deployment>& deployment(bool routed) {
+  static std::unique_ptr<Deployment> d[2];
+  return d[routed];
+}
+
+// Ingests every shape through one IngestStream; the number stored.
+int ingest(const std::string& address) {
+  auto stub = test::stub_for(address);
+  auto ctx = test::context(3600);
+  auto stream = stub->IngestStream(ctx.get());
+  std::thread writer([&] {
+    for (const auto& s : shapes()) {
+      v1::IngestRequest r;
+      r.set_id(s.id);
+      *r.mutable_mesh() = test::mesh_message(s.mesh);
+      if (!stream->Write(r)) break;
+    }
+    stream->WritesDone();
+  });
+  int stored = 0;
+  v1::IngestStreamResponse a;
+  while (stream->Read(&a)) stored += a.code() == 0;
+  writer.join();
+  stream->Finish();
+  return stored;
+}
+
+// A fresh deployment per iteration: the rate of one whole ingest (the meshes are generated before).
+void BM_Ingest(benchmark::State& state) {
+  const bool routed = state.range(0) != 0;
+  shapes();
+  int stored = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    deployment(routed) = std::make_unique<Deployment>(routed);
+    state.ResumeTiming();
+    stored = ingest(deployment(routed)->address());
+  }
+  if (stored != static_cast<int>(shapes().size())) state.SkipWithError("not every shape was stored");
+  state.SetItemsProcessed(state.iterations() * stored);
+  state.SetLabel(routed ? "router over 3 shards" : "one server");
+}
+BENCHMARK(BM_Ingest)->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_Retrieve(benchmark::State& state) {
+  const bool routed = state.range(0) != 0;
+  if (!deployment(routed)) {
+    deployment(routed) = std::make_unique<Deployment>(routed);
+    ingest(deployment(routed)->address());
+  }
+  auto stub = test::stub_for(deployment(routed)->address());
+  size_t next = 0;
+  for (auto _ : state) {
+    v1::RetrieveRequest request;
+    request.mutable_query()->set_id(shapes()[next++ % shapes().size()].id);
+    request.set_k(10);
+    v1::RetrieveResponse response;
+    const grpc::Status s = stub->Retrieve(test::context().get(), request, &response);
+    if (!s.ok() || response.hits_size() != 10) {
+      state.SkipWithError(s.error_message().c_str());
+      break;
+    }
+  }
+  state.SetLabel(std::string(routed ? "router over 3 shards" : "one server") + ", " +
+                 std::to_string(shapes().size()) + " stored, k = 10");
+}
+BENCHMARK(BM_Retrieve)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
+
+}  // namespace
+}  // namespace srd
+
+int main(int argc, char** argv) {
+  return srd::bench::run(argc, argv, [] {});
+}
