@@ -30,3 +30,25 @@ if(SRD_BUILD_BENCHMARKS)
     target_compile_definitions(${name} PRIVATE SRD_DATA_DIR="${SRD_DATA_DIR}")
   endforeach()
 endif()
+
+# The router's tests run the real srd-router beside the shards.
+if(TARGET server_router_test)
+  target_link_libraries(server_router_test PRIVATE srd_router)
+  add_dependencies(server_router_test srd-router)
+endif()
+
+# The Kubernetes manifests rendered by kubectl's kustomize and their objects checked (skipped,
+# exit 77, where kubectl is absent: it is no Debian 12 package; Debian's python3-yaml reads them).
+add_test(NAME deploy.k8s_manifests
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/deploy/check_k8s.py ${CMAKE_SOURCE_DIR}/deploy/k8s)
+set_tests_properties(deploy.k8s_manifests PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+if(TARGET server_router_bench)  # it runs the real binaries too
+  target_compile_definitions(server_router_bench PRIVATE SRD_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  add_dependencies(server_router_bench srd-server srd-router)
+endif()
+
+# The image end to end with podman: opt-in (SRD_PODMAN_TEST=1) because it builds the whole project
+# inside the image; skipped (77) otherwise or without podman.
+add_test(NAME deploy.podman_cluster COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/podman_test.sh)
+set_tests_properties(deploy.podman_cluster PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 5400
+                     ENVIRONMENT "SRD_DATA_DIR=${SRD_DATA_DIR}")
