@@ -40,6 +40,15 @@ ServerProcess start_router(const std::vector<std::string>& shards, const std::ve
   return test::start_process("srd-router", args);
 }
 
+// Kills (SIGKILL) and reaps the processes still running when it goes out of scope, so that a
+// failed assertion leaves no child behind.
+struct Reaper {
+  std::vector<ServerProcess*> processes;
+  ~Reaper() {
+    for (ServerProcess* p : processes) test::reap(*p);
+  }
+};
+
 // SIGTERM, and the exit code within 30 s.
 int stop(ServerProcess& p) {
   kill(p.pid, SIGTERM);
@@ -485,6 +494,7 @@ TEST(RouterFaults, KillNineOfAShardMidIngestLosesNoAcknowledgedShape) {
     names.push_back(shards.back().address);
   }
   ServerProcess router = start_router(names);
+  const Reaper reaper{{&router, &shards[0], &shards[1], &shards[2]}};
   const int victim = 1;
   auto shape = [](int i) {
     return i % 3 == 0 ? humanoid({.subdivisions = 1, .pose = {}}).mesh
@@ -526,6 +536,7 @@ TEST(RouterFaults, KillNineOfAShardMidIngestLosesNoAcknowledgedShape) {
     EXPECT_TRUE(killed);
   }
   EXPECT_EQ(test::wait_exit(shards[victim].pid, 30), 128 + SIGKILL);
+  shards[victim].pid = -1;
   std::printf("acknowledged %zu (the victim %d), failed %zu of %d\n", acknowledged.size(), victim_acknowledged,
               failed.size(), kShapes);
   EXPECT_EQ(acknowledged.size() + failed.size(), static_cast<size_t>(kShapes));
@@ -575,14 +586,21 @@ TEST(RouterShrec, CliRetrieveOver24MeshesEqualsOneServer) {
     names.push_back(shards.back().address);
   }
   ServerProcess router = start_router(names);
-  std::string files;
-  for (int i = 1; i <= 24; ++i) files += " " + meshes + "/" + std::to_string(i) + ".off";
+  const Reaper reaper{{&single, &router, &shards[0], &shards[1], &shards[2]}};
+  std::string files;  // the first 24 models present (the data's numbering has gaps)
+  std::vector<std::string> ids;
+  for (int i = 1; i <= 400 && ids.size() < 24; ++i)
+    if (std::filesystem::exists(meshes + "/" + std::to_string(i) + ".off")) {
+      ids.push_back(std::to_string(i));
+      files += " " + meshes + "/" + ids.back() + ".off";
+    }
   ASSERT_EQ(test::srd_cli("ingest" + files + " --json --server " + single.address).exit_code, 0);
   ASSERT_EQ(test::srd_cli("ingest" + files + " --json --server " + router.address).exit_code, 0);
   int compared = 0;
-  for (const char* query : {"1", "5", "9", "13", "17", "22"})
+  for (size_t q = 0; q < ids.size(); q += 4)
     for (const char* chirality : {"same", "mirror", "any"}) {
-      const std::string args = std::string("retrieve ") + query + " -k 5 --json --chirality " + chirality + " --server ";
+      const std::string& query = ids[q];
+      const std::string args = "retrieve " + query + " -k 5 --json --chirality " + chirality + " --server ";
       const test::CliRun one = test::srd_cli(args + single.address);
       const test::CliRun routed = test::srd_cli(args + router.address);
       ASSERT_EQ(one.exit_code, 0) << one.out;
@@ -591,9 +609,6 @@ TEST(RouterShrec, CliRetrieveOver24MeshesEqualsOneServer) {
       ++compared;
     }
   EXPECT_EQ(compared, 18);
-  test::reap(router);
-  for (auto& s : shards) test::reap(s);
-  test::reap(single);
 }
 
 }  // namespace
