@@ -108,7 +108,8 @@ inline std::vector<NamedMesh> generated_set(int poses = 4) {
 
 // `count` shapes for the scale-out tests, cycling through four classes: a chiral humanoid
 // (subdivision 2) in pose i (bends of up to ±0.6 rad from sines of i), its mirror, an ellipsoid
-// (icosphere(3) stretched 1 + 0.07 i along z) and a torus (tube radius 0.3 + 0.01 i).
+// (icosphere(3) stretched 1 + 0.07 (i mod 20) along z) and a torus (tube radius
+// 0.3 + 0.01 (i mod 40)), i = index / 4 (beyond 80 and 160 shapes the simple classes repeat).
 inline std::vector<NamedMesh> mixed_set(int count) {
   std::vector<NamedMesh> out;
   for (int i = 0; i < count; ++i) {
@@ -126,11 +127,11 @@ inline std::vector<NamedMesh> mixed_set(int count) {
       }
       case 2: {
         Mesh ellipsoid = icosphere(3);
-        ellipsoid.vertices.col(2) *= 1.0 + 0.07 * n;
+        ellipsoid.vertices.col(2) *= 1.0 + 0.07 * (n % 20);
         out.push_back({"sphere-" + suffix, "sphere", ellipsoid});
         break;
       }
-      default: out.push_back({"torus-" + suffix, "torus", torus(48, 16, 1.0, 0.3 + 0.01 * n)});
+      default: out.push_back({"torus-" + suffix, "torus", torus(48, 16, 1.0, 0.3 + 0.01 * (n % 40))});
     }
   }
   return out;

@@ -17,7 +17,7 @@ except ImportError:
     sys.exit(77)
 
 # Each rendering and the shard count it must have.
-RENDERINGS = {"": 3, "base": 3, "overlays/dev": 1, "overlays/prod": 6}
+RENDERINGS = {"": 3, "base": 3, "overlays/dev": 1, "overlays/prod": 20}
 EXPECTED_KINDS = sorted(["ConfigMap", "Deployment", "Job", "NetworkPolicy", "NetworkPolicy",
                          "PodDisruptionBudget", "PodDisruptionBudget", "Service", "Service",
                          "StatefulSet"])
