@@ -22,6 +22,7 @@
 namespace srd {
 namespace {
 
+using test::CliRun;
 using test::srd_cli;
 
 TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
