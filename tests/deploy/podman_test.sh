@@ -24,23 +24,28 @@ fi
 run="srd-test-$$"
 base=$(( 20000 + RANDOM % 20000 ))
 s0="127.0.0.1:$base" s1="127.0.0.1:$((base + 1))" router="127.0.0.1:$((base + 2))"
-meshes="$(mktemp -d)"
+meshes="$(mktemp -d)" stores="$(mktemp -d)"
 cleanup() {
   podman rm -f "$run-s0" "$run-s1" "$run-router" >/dev/null 2>&1 || true
-  rm -rf "$meshes"
+  rm -rf "$meshes" "$stores"
 }
 trap cleanup EXIT
 srd() { podman run --rm --network host -v "$meshes:/meshes:ro" --entrypoint /usr/local/bin/srd "$image" "$@"; }
 
 for i in 0 1; do
   addr="127.0.0.1:$((base + i))"
-  podman run -d --name "$run-s$i" --network host --tmpfs /data:rw,mode=1777 "$image" \
+  mkdir -m 1777 "$stores/s$i"   # the image's user (uid 10001) writes its store there
+  podman run -d --name "$run-s$i" --network host -v "$stores/s$i:/data" "$image" \
     --db /data/db --listen "$addr" --max-k 256 --quiet >/dev/null
 done
 podman run -d --name "$run-router" --network host --entrypoint /usr/local/bin/srd-router "$image" \
   --shards "$s0,$s1" --listen "$router" --quiet >/dev/null
 for _ in $(seq 60); do srd health --server "$router" >/dev/null 2>&1 && break; sleep 1; done
 srd health --server "$router"
+# The image's HEALTHCHECK is srd health on the default port; podman's timers need systemd (absent
+# here) and the shards listen on other ports, so run the same command inside a shard by hand.
+podman image inspect "$image" --format '{{.Config.Healthcheck.Test}}' | grep -q "srd health"
+podman exec "$run-s0" /usr/local/bin/srd health --server "$s0"
 
 data="${SRD_DATA_DIR:-/work/shared/data}/shrec07/meshes"
 if [ ! -f "$data/1.off" ]; then
