@@ -232,7 +232,15 @@ TEST_F(RouterCluster, EveryRetrieveEqualsOneServersAnswer) {
     queries.push_back(ref);
     owners.insert(owner(id));
   }
-  EXPECT_EQ(owners.size(), static_cast<size_t>(kShards)) << "the queries' owners cover every shard";
+  // The shards' ports, and so the placement, change from run to run: add a query of each shard
+  // the list missed, so that the queries' owners cover every shard.
+  for (const auto& s : shapes_)
+    if (owners.insert(owner(s.id)).second) {
+      v1::ShapeRef ref;
+      ref.set_id(s.id);
+      queries.push_back(ref);
+    }
+  EXPECT_EQ(owners.size(), static_cast<size_t>(kShards));
   {
     v1::ShapeRef inline_mesh;
     const HumanoidPose pose{0.3, -0.2, 0.5, 0.1, 0.2, -0.1, 0.4, 0.3, 0.1};
@@ -259,7 +267,8 @@ TEST_F(RouterCluster, EveryRetrieveEqualsOneServersAnswer) {
         ++compared;
       }
   std::printf("%d Retrieve answers compared (%d with the prefilter cutting)\n", compared, cut);
-  EXPECT_EQ(compared, 9 * 3 * 4);
+  EXPECT_EQ(compared, static_cast<int>(queries.size()) * 3 * 4);
+  EXPECT_GE(compared, 9 * 3 * 4);
   EXPECT_GT(cut, 0);
 }
 
