@@ -15,7 +15,7 @@ void validate_id(const std::string& id) {
 }
 
 void validate_shape_ref(const v1::ShapeRef& ref, const std::string& role) {
-  if (ref.has_mesh()) return;
+  if (ref.has_mesh() || ref.has_features()) return;  // inline: checked when resolved
   if (ref.ref_case() != v1::ShapeRef::kId) throw invalid_argument("no " + role + " given");
   validate_id(ref.id());
 }

@@ -173,6 +173,22 @@ void ShapeService::stats(v1::StatsResponse& response) const {
   *response.mutable_parameters() = to_proto(parameters_);
 }
 
+// Inline features (srd-router: a shape stored on another shard).
+std::shared_ptr<const ShapeFeatures> ShapeService::inline_features(const v1::ShapeFeatures& proto, const char* role,
+                                                                   bool dense) const {
+  std::shared_ptr<const ShapeFeatures> features;
+  try {
+    features = std::make_shared<const ShapeFeatures>(from_proto(proto));
+  } catch (const Error& e) {  // from_proto reports a stored record's inconsistency as internal
+    throw invalid_argument(std::string(role) + ": inconsistent inline features: " + e.what());
+  }
+  if (!(features->parameters == parameters_))
+    throw Error(ErrorKind::kFailedPrecondition,
+                std::string(role) + ": the inline features were computed with other feature parameters");
+  if (dense) throw Error(ErrorKind::kFailedPrecondition, std::string(role) + ": inline features carry no dense data");
+  return features;
+}
+
 std::shared_ptr<const ShapeFeatures> ShapeService::resolve(const v1::ShapeRef& ref, const char* role, bool dense) const {
   if (ref.has_mesh()) {
     const PreparedMesh prepared = prepare_mesh(decode_mesh(ref.mesh(), limits_.max_vertices, role));
@@ -180,6 +196,7 @@ std::shared_ptr<const ShapeFeatures> ShapeService::resolve(const v1::ShapeRef& r
     options.dense_data = dense;
     return std::make_shared<const ShapeFeatures>(compute_features(prepared, options));
   }
+  if (ref.has_features()) return inline_features(ref.features(), role, dense);
   validate_shape_ref(ref, role);
   const EntryPtr entry = index_.find(ref.id());
   if (!entry) throw Error(ErrorKind::kNotFound, std::string(role) + ": no shape '" + ref.id() + "'");

@@ -60,6 +60,7 @@ class ShapeService {
 
   // A stored shape's features (kNotFound when absent, kFailedPrecondition for other parameters),
   // with its dense data when asked; or an inline mesh's, computed for this request.
+  std::shared_ptr<const ShapeFeatures> inline_features(const v1::ShapeFeatures& proto, const char* role, bool dense) const;
   std::shared_ptr<const ShapeFeatures> resolve(const v1::ShapeRef& ref, const char* role, bool dense) const;
   // The stored shapes of a Match's consensus_ids (features without dense data).
   std::vector<std::shared_ptr<const ShapeFeatures>> consensus_shapes(const v1::MatchRequest& request) const;

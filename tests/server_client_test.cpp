@@ -15,7 +15,7 @@
 #include "core/shapes.hpp"
 #include "server/server.hpp"
 #include "tests/server_fixtures.hpp"
-#include "tests/server_process.hpp"
+#include "tests/server_processes.hpp"
 
 namespace srd {
 namespace {

@@ -12,7 +12,7 @@
 #include "server/convert.hpp"
 #include "server/shape_store.hpp"
 #include "tests/server_fixtures.hpp"
-#include "tests/server_process.hpp"
+#include "tests/server_processes.hpp"
 
 namespace srd {
 namespace {

@@ -28,7 +28,7 @@
 #include "server/convert.hpp"
 #include "server/shape_store.hpp"
 #include "tests/server_fixtures.hpp"
-#include "tests/server_process.hpp"
+#include "tests/server_processes.hpp"
 
 namespace srd {
 namespace {
@@ -154,7 +154,7 @@ TEST(Soak, EightClientsThroughThreeKillNineRestartsLoseNothingAcknowledged) {
   const std::string db = dir.sub("db");
   const std::string listen = "127.0.0.1:" + std::to_string(free_port());
   const std::vector<std::string> extra = {"--max-in-flight", "16"};
-  test::ServerProcess server = test::start_server(db, extra, listen);
+  test::ServerProcess server = test::start_server(db, listen, extra);
 
   Ledger ledger;
   std::atomic<bool> stop = false;
@@ -171,7 +171,7 @@ TEST(Soak, EightClientsThroughThreeKillNineRestartsLoseNothingAcknowledged) {
     const double killed_s = since_start();
     EXPECT_EQ(test::wait_exit(server.pid, 30), 128 + SIGKILL);
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
-    server = test::start_server(db, extra, listen);
+    server = test::start_server(db, listen, extra);
     downtime_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - killed).count());
     outages.emplace_back(killed_s, since_start());
   }

@@ -11,7 +11,7 @@
 
 #include "server/auth.hpp"
 #include "tests/server_fixtures.hpp"
-#include "tests/server_process.hpp"
+#include "tests/server_processes.hpp"
 #include "tests/test_certificates.hpp"
 
 namespace srd {
@@ -87,7 +87,7 @@ class TlsProcess : public ::testing::Test {
   }
   test::ServerProcess start(const std::string& name, std::vector<std::string> extra,
                             const std::string& listen = "127.0.0.1:0") {
-    started_.push_back(test::start_server(dir_->sub(name), extra, listen));
+    started_.push_back(test::start_server(dir_->sub(name), listen, extra));
     return started_.back();
   }
 

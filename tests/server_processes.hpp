@@ -1,7 +1,8 @@
 #pragma once
-// The real binaries as child processes, shared by the process, client, TLS, soak and bad-input
-// tests: srd-server started with its port read from stdout ("listening HOST:PORT"), its exit
-// awaited, and the srd CLI (or any command) run with its exit code, stdout and stderr.
+// The real binaries as child processes (build/server/srd-server, srd-router): started on a given
+// address (127.0.0.1:0 by default), the bound one read from their "listening HOST:PORT" stdout
+// line; waited for with a bound; and the srd CLI (or any command) with its exit code, stdout and
+// stderr. Shared by the process, client, router, TLS, soak and bad-input tests and the benches.
 
 #include <poll.h>
 #include <signal.h>
@@ -25,15 +26,12 @@ struct ServerProcess {
   std::string address;
 };
 
-// Starts srd-server on `listen` with a store at `db` (2 workers, quiet, and `extra` arguments)
-// and reads "listening HOST:PORT" from its stdout; throws when it does not print it in 60 s.
-inline ServerProcess start_server(const std::string& db, const std::vector<std::string>& extra = {},
-                                  const std::string& listen = "127.0.0.1:0") {
-  const std::string binary = std::string(SRD_BINARY_DIR) + "/server/srd-server";
-  std::vector<std::string> args = {"srd-server", "--db", db, "--listen", listen, "--workers", "2", "--quiet"};
-  args.insert(args.end(), extra.begin(), extra.end());
+// Runs build/server/<binary> with `args` and reads "listening HOST:PORT" from its stdout (60 s at most).
+inline ServerProcess start_process(const std::string& binary, const std::vector<std::string>& args) {
+  const std::string path = std::string(SRD_BINARY_DIR) + "/server/" + binary;
   std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(const_cast<char*>(binary.c_str()));
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
   int out[2];
   if (pipe(out) != 0) throw std::runtime_error("pipe failed");
@@ -42,7 +40,7 @@ inline ServerProcess start_server(const std::string& db, const std::vector<std::
     dup2(out[1], STDOUT_FILENO);
     close(out[0]);
     close(out[1]);
-    execv(binary.c_str(), argv.data());
+    execv(path.c_str(), argv.data());
     _exit(127);
   }
   close(out[1]);
@@ -59,13 +57,20 @@ inline ServerProcess start_server(const std::string& db, const std::vector<std::
   if (line.rfind(prefix, 0) != 0) {
     kill(pid, SIGKILL);
     waitpid(pid, nullptr, 0);
-    throw std::runtime_error("srd-server did not start: '" + line + "'");
+    throw std::runtime_error(binary + " did not start: '" + line + "'");
   }
   return {pid, line.substr(prefix.size(), line.find('\n') - prefix.size())};
 }
 
-// The exit code of `pid` (128 + signal when killed), waiting up to `seconds`; -1 after a
-// SIGKILL when it did not exit in time.
+// srd-server on `listen` with a store at `db`, 2 workers, quiet, and `extra` options.
+inline ServerProcess start_server(const std::string& db, const std::string& listen = "127.0.0.1:0",
+                                  const std::vector<std::string>& extra = {}) {
+  std::vector<std::string> args = {"--db", db, "--listen", listen, "--workers", "2", "--quiet"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  return start_process("srd-server", args);
+}
+
+// The exit code (128 + signal when killed), or -1 after `seconds` (then it is killed).
 inline int wait_exit(pid_t pid, int seconds) {
   for (int i = 0; i < seconds * 20; ++i) {
     int status = 0;
@@ -75,6 +80,14 @@ inline int wait_exit(pid_t pid, int seconds) {
   kill(pid, SIGKILL);
   waitpid(pid, nullptr, 0);
   return -1;
+}
+
+// Kills a child still running (SIGKILL) and reaps it; for the tests' cleanup.
+inline void reap(ServerProcess& p) {
+  if (p.pid <= 0) return;
+  kill(p.pid, SIGKILL);
+  waitpid(p.pid, nullptr, 0);
+  p.pid = -1;
 }
 
 struct CliRun {
@@ -106,7 +119,8 @@ inline CliRun run_command(const std::string& command) {
   return r;
 }
 
-// The srd CLI of this build with `args`; `environment` ("NAME=value ...") prefixes the command.
+// The srd CLI of this build with `args` (a shell command line); `environment` ("NAME=value ...")
+// prefixes the command.
 inline CliRun srd_cli(const std::string& args, const std::string& environment = "") {
   return run_command((environment.empty() ? "" : environment + " ") + std::string(SRD_BINARY_DIR) + "/client/srd " + args);
 }
