@@ -134,11 +134,6 @@ Eigen::MatrixXd Cholesky::solve(const Eigen::MatrixXd& B) const {
 
 int Cholesky::rows() const { return state_->n; }
 bool Cholesky::is_supernodal() const { return state_->factor->is_super != 0; }
-double Cholesky::factor_nnz() const {
-  cholmod_common& c = state_->common;
-  return c.lnz;
-}
-
 Eigen::SparseMatrix<double> remove_row_column(const Eigen::SparseMatrix<double>& A, int r) {
   const int n = static_cast<int>(A.rows());
   std::vector<Eigen::Triplet<double>> triplets;

@@ -45,7 +45,6 @@ class Cholesky {
 
   int rows() const;
   bool is_supernodal() const;
-  double factor_nnz() const;  // nonzeros of the factor, for reports
 
  private:
   struct State;

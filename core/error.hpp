@@ -16,8 +16,6 @@ enum class ErrorKind {
   kInternal,           // a bug or a library failure
 };
 
-const char* error_kind_name(ErrorKind kind);
-
 class Error : public std::runtime_error {
  public:
   Error(ErrorKind kind, const std::string& message) : std::runtime_error(message), kind_(kind) {}

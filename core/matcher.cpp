@@ -19,28 +19,8 @@
 
 namespace srd {
 
-MatchMethod parse_match_method(const std::string& name) {
-  if (name == "paper") return MatchMethod::kPaper;
-  if (name == "exhaustive") return MatchMethod::kExhaustive;
-  if (name == "partial") return MatchMethod::kPartial;
-  throw invalid_argument("unknown match method '" + name + "' (use paper, exhaustive or partial)");
-}
-
-const char* match_method_name(MatchMethod method) {
-  switch (method) {
-    case MatchMethod::kPaper: return "paper";
-    case MatchMethod::kExhaustive: return "exhaustive";
-    case MatchMethod::kPartial: return "partial";
-  }
-  return "?";
-}
-
-Chirality parse_chirality(const std::string& name) {
-  if (name == "same") return Chirality::kSame;
-  if (name == "mirror") return Chirality::kMirror;
-  if (name == "any") return Chirality::kAny;
-  throw invalid_argument("unknown chirality '" + name + "' (same, mirror, any)");
-}
+// parse_match_method, match_method_name, parse_chirality, parse_tuple_set, tuple_set_name:
+// core/enum_names.cpp, from its name tables.
 
 std::vector<std::array<int, 4>> cyclic_tuples(int m) {
   std::vector<std::array<int, 4>> tuples;
@@ -62,14 +42,6 @@ std::vector<std::array<int, 4>> tuple_set(int m, TupleSet set) {
         }
   return tuples;
 }
-
-TupleSet parse_tuple_set(const std::string& name) {
-  if (name == "cyclic") return TupleSet::kCyclic;
-  if (name == "all") return TupleSet::kAll;
-  throw invalid_argument("unknown tuple set '" + name + "' (cyclic, all)");
-}
-
-const char* tuple_set_name(TupleSet set) { return set == TupleSet::kAll ? "all" : "cyclic"; }
 
 namespace {
 
@@ -139,19 +111,16 @@ double row_distance(const Eigen::MatrixXd& a, Eigen::Index i, const Eigen::Matri
   return (a.row(i) - b.row(j)).norm();
 }
 
-// Nearest target row for each source row, and the summed distance (Jain-Zhang's criterion).
-std::vector<int> nearest_rows(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y, double* total) {
+// Nearest target row for each source row.
+std::vector<int> nearest_rows(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y) {
   std::vector<int> nearest(x.rows());
-  double sum = 0;
   for (Eigen::Index i = 0; i < x.rows(); ++i) {
     double best = std::numeric_limits<double>::infinity();
     for (Eigen::Index j = 0; j < y.rows(); ++j) {
       const double d = (x.row(i) - y.row(j)).squaredNorm();
       if (d < best) best = d, nearest[i] = static_cast<int>(j);
     }
-    sum += std::sqrt(best);
   }
-  if (total != nullptr) *total = sum;
   return nearest;
 }
 
@@ -169,7 +138,7 @@ std::vector<int> sparse_map(const ShapeFeatures& source, const ShapeFeatures& ta
       for (Eigen::Index j = 0; j < yt.rows(); ++j) cost(i, j) = row_distance(xs, i, yt, j);
     image = min_cost_assignment(cost);
   } else {
-    image = nearest_rows(xs, yt, nullptr);
+    image = nearest_rows(xs, yt);
   }
   for (size_t i = 0; i < assignment.size(); ++i)
     if (assignment[i] >= 0) image[source.extreme[i]] = target.extreme[assignment[i]];

@@ -23,7 +23,10 @@
 namespace srd {
 
 struct SpectrumOptions {
-  // Number of eigenpairs, the constant one (λ₀ ≈ 0) included. 50 by measurement. Accuracy: HKS
+  // Number of eigenpairs, the constant one (λ₀ ≈ 0) included. This is the lower-level default of
+  // laplacian_spectrum on its own, sized for HKS times down to 0.1/λ₁; the shape features use 20
+  // (FeatureOptions::spectrum, core/features.hpp, with the measurement that picked it), which is
+  // the default of every command and of srd-server. Accuracy: HKS
   // truncated to k pairs against 200 pairs, max relative difference at t = 0.1/λ₁, 0.3/λ₁, 1/λ₁
   // on SHREC'07 human 8 (area 1): k = 20 1.8e-2, 7.7e-7, 0; k = 50 5.6e-7, 0, 0; on the
   // armadillo 292: k = 20 1.4e-1, 7.3e-4, 2e-12; k = 50 2.9e-3, 1.4e-9, 0. DESIGN §4's t = 1/λ₁

@@ -14,21 +14,7 @@
 
 namespace srd {
 
-SrdMetric parse_srd_metric(std::string_view name) {
-  if (name == "l1") return SrdMetric::kL1;
-  if (name == "l2") return SrdMetric::kL2;
-  if (name == "chi2") return SrdMetric::kChiSquared;
-  throw invalid_argument("unknown SRD metric '" + std::string(name) + "' (use l1, l2 or chi2)");
-}
-
-const char* srd_metric_name(SrdMetric metric) {
-  switch (metric) {
-    case SrdMetric::kL1: return "l1";
-    case SrdMetric::kL2: return "l2";
-    case SrdMetric::kChiSquared: return "chi2";
-  }
-  return "?";
-}
+// parse_srd_metric, srd_metric_name: core/enum_names.cpp.
 
 void validate(const SrdOptions& options) {
   if (options.bins < 2 || options.bins % 2 != 0 || options.bins > 64)
@@ -42,14 +28,6 @@ void validate(const SrdOptions& options) {
 
 double signed_angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& n) {
   return std::atan2(a.cross(b).dot(n), a.dot(b));
-}
-
-Eigen::VectorXd signed_angle_field(const FaceVectors& a, const FaceVectors& b,
-                                   const FaceVectors& normals) {
-  Eigen::VectorXd theta(a.rows());
-  for (Eigen::Index i = 0; i < a.rows(); ++i)
-    theta[i] = signed_angle(a.row(i), b.row(i), normals.row(i));
-  return theta;
 }
 
 int n_choose_4(int n) { return n < 4 ? 0 : n * (n - 1) * (n - 2) * (n - 3) / 24; }
@@ -114,6 +92,26 @@ namespace {
 int unordered_pair_index(int a, int b, int n) {
   if (a > b) std::swap(a, b);
   return a * (2 * n - a - 1) / 2 + (b - a - 1);
+}
+
+// The k × k joint histogram of (θ1, θ2) over the faces where both are defined (NaN: left out),
+// each face with its weight, normalised to sum 1 (all zero when every face is left out); the
+// faces left out are counted into `left_out` when given.
+Eigen::MatrixXd joint_histogram(const Eigen::VectorXd& theta1, const Eigen::VectorXd& theta2,
+                                const Eigen::VectorXd& weights, int k, bool soft, int* left_out = nullptr) {
+  Eigen::MatrixXd h = Eigen::MatrixXd::Zero(k, k);
+  int skipped = 0;
+  for (Eigen::Index f = 0; f < weights.size(); ++f) {
+    if (std::isnan(theta1[f]) || std::isnan(theta2[f])) {
+      ++skipped;
+      continue;
+    }
+    add_to_histogram(h, theta1[f], theta2[f], weights[f], soft);
+  }
+  const double total = h.sum();
+  if (total > 0) h /= total;
+  if (left_out) *left_out = skipped;
+  return h;
 }
 
 }  // namespace
@@ -234,18 +232,8 @@ Descriptor PairGradients::descriptor(int a, int b, int c, int d) const {
   const Eigen::VectorXd theta1 = angle_field(a, b, c, d);
   const Eigen::VectorXd theta2 = angle_field(a, c, b, d);
   const Eigen::VectorXd weights = face_weights(a, b, c, d);
-  const int k = options_.bins;
   Descriptor out;
-  out.histogram = Eigen::MatrixXd::Zero(k, k);
-  for (Eigen::Index f = 0; f < theta1.size(); ++f) {
-    if (std::isnan(theta1[f]) || std::isnan(theta2[f])) {
-      ++out.faces_left_out;
-      continue;
-    }
-    add_to_histogram(out.histogram, theta1[f], theta2[f], weights[f], options_.soft_bins);
-  }
-  const double total = out.histogram.sum();
-  if (total > 0) out.histogram /= total;
+  out.histogram = joint_histogram(theta1, theta2, weights, options_.bins, options_.soft_bins, &out.faces_left_out);
   return out;
 }
 
@@ -391,12 +379,7 @@ TupleDescriptors::TupleDescriptors(const PairGradients& gradients)
       for (int y = x + 1; y < 3; ++y) {
         const auto& t = tuple_of_base[base_index(x, y)];
         const Eigen::VectorXd weights = gradients.face_weights(t[0], t[1], t[2], t[3]);
-        Eigen::MatrixXd h = Eigen::MatrixXd::Zero(k, k);
-        for (Eigen::Index f = 0; f < weights.size(); ++f)
-          if (!std::isnan(theta[x][f]) && !std::isnan(theta[y][f]))
-            add_to_histogram(h, theta[x][f], theta[y][f], weights[f], soft);
-        const double total = h.sum();
-        if (total > 0) h /= total;
+        const Eigen::MatrixXd h = joint_histogram(theta[x], theta[y], weights, k, soft);
         float* out = histograms_.data() + (static_cast<size_t>(index) * 3 + base_index(x, y)) * k * k;
         for (int i = 0; i < k; ++i)
           for (int j = 0; j < k; ++j) out[i * k + j] = static_cast<float>(h(i, j));

@@ -21,17 +21,17 @@
 
 namespace srd {
 
-
 enum class SrdMetric { kL1, kL2, kChiSquared };
-SrdMetric parse_srd_metric(std::string_view name);  // "l1", "l2", "chi2"; throws otherwise
+// "l1", "l2", "chi2" (core/enum_names.hpp's table); parse throws kInvalidArgument otherwise.
+SrdMetric parse_srd_metric(std::string_view name);
 const char* srd_metric_name(SrdMetric metric);
 
 struct SrdOptions {
   int bins = 6;  // k, even (DESIGN §3: the mirror rule needs a bin edge at 0)
   // A face is left out of a histogram when any of the four gradients its two angles use is
   // shorter than this fraction of that pair field's median |∇f| (DESIGN §2). Gradients vanish on
-  // limbs without a source and at saddles, where their direction is noise. Measured in
-  // tests/srd_test.cpp (SignedAngle.ThresholdEffect).
+  // limbs without a source and at saddles, where their direction is noise. Tested in
+  // tests/srd_test.cpp (SrdOnHumanoid.ThresholdLeavesOutTheFacesBelowItsFractionOfTheMedian).
   double gradient_threshold = 1e-3;
   // Soft binning: a face's weight is split bilinearly between the bins whose centres bracket
   // its (θ1, θ2), circularly (bin k−1 and bin 0 are neighbours across ±π). Hard binning puts a
@@ -54,8 +54,6 @@ void validate(const SrdOptions& options);  // throws kInvalidArgument for odd or
 // θ_i = atan2(dot(cross(a_i, b_i), n_i), dot(a_i, b_i)) ∈ (−π, π]: the paper's eq. 2-3,
 // computed stably. Inputs need not be unit length.
 double signed_angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& n);
-Eigen::VectorXd signed_angle_field(const FaceVectors& a, const FaceVectors& b,
-                                   const FaceVectors& normals);
 
 // bin(θ) = min(k − 1, floor((θ + π) / (2π / k))), clamped to [0, k − 1].
 int angle_bin(double theta, int bins);

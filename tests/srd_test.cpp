@@ -1,11 +1,17 @@
 #include "core/srd.hpp"
 
+#include <algorithm>
 #include <numbers>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
 #include "core/error.hpp"
+#include "core/gradient.hpp"
+#include "core/harmonic.hpp"
+#include "core/laplacian.hpp"
 #include "core/shapes.hpp"
 #include "tests/test_meshes.hpp"
 
@@ -190,15 +196,49 @@ TEST_F(SrdOnHumanoid, CloseUnderReposingAndFarForTheSwappedTuple) {
   EXPECT_GT(d_swapped, 0.6);
 }
 
-TEST_F(SrdOnHumanoid, ThresholdLeavesOutMoreFacesAsItGrows) {
+// SrdOptions::gradient_threshold: a face is left out when one of the four gradients its angles
+// use, |∇f_ab|, |∇f_cd|, |∇f_ac|, |∇f_bd|, is at most threshold × that field's median over the
+// faces. The expected count is computed here from each pair's own Dirichlet solution
+// (harmonic_field_dirichlet, not the shared Green's functions the descriptor uses) and its face
+// gradients, so a descriptor that ignored or misapplied the threshold would miss it.
+TEST_F(SrdOnHumanoid, ThresholdLeavesOutTheFacesBelowItsFractionOfTheMedian) {
   const Humanoid h = posed({});
+  const std::array<int, 4> t = Tips(h).paper();
+  const SparseMatrix L = cotangent_laplacian(h.mesh);
+  std::vector<std::vector<double>> norms;  // pairs ab, cd, ac, bd
+  std::vector<double> medians;
+  for (const auto& [p, q] : {std::pair{t[0], t[1]}, {t[2], t[3]}, {t[0], t[2]}, {t[1], t[3]}}) {
+    const FaceVectors g = face_gradients(h.mesh, harmonic_field_dirichlet(L, p, q));
+    std::vector<double> n(g.rows());
+    for (Eigen::Index f = 0; f < g.rows(); ++f) n[f] = g.row(f).norm();
+    std::vector<double> sorted = n;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    medians.push_back(sorted[sorted.size() / 2]);
+    norms.push_back(std::move(n));
+  }
+  auto expected_left_out = [&](double threshold) {
+    int count = 0;
+    for (int f = 0; f < h.mesh.num_faces(); ++f) {
+      bool out = false;
+      for (int pair = 0; pair < 4; ++pair) out = out || !(norms[pair][f] > threshold * medians[pair]);
+      count += out;
+    }
+    return count;
+  };
   int previous = -1;
-  for (double threshold : {0.0, 1e-4, 1e-3, 1e-2, 1e-1}) {
-    const Descriptor d = tuple_descriptor(h.mesh, Tips(h).paper(), {6, threshold});
-    std::printf("threshold %g: %d of %d faces left out\n", threshold, d.faces_left_out, h.mesh.num_faces());
-    EXPECT_GE(d.faces_left_out, previous);
+  for (const double threshold : {1e-3, 1e-1}) {
+    const Descriptor d = tuple_descriptor(h.mesh, t, {6, threshold});
+    const int expected = expected_left_out(threshold);
+    std::printf("threshold %g: %d of %d faces left out (expected %d)\n", threshold, d.faces_left_out,
+                h.mesh.num_faces(), expected);
+    // The two solutions agree to 1e-8 (harmonic_test), so a face within rounding of the cut may
+    // fall either way; measured: none does.
+    EXPECT_NEAR(d.faces_left_out, expected, 2) << threshold;
+    EXPECT_GT(d.faces_left_out, previous);
     previous = d.faces_left_out;
   }
+  // Without the threshold only faces with a vanishing gradient would go: far fewer.
+  EXPECT_LT(tuple_descriptor(h.mesh, t, {6, 0.0}).faces_left_out, expected_left_out(1e-3) / 10);
 }
 
 TEST_F(SrdOnHumanoid, GradientWeightTrustsOnlyStrongGradientsAndIgnoresOrder) {
