@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "core/error.hpp"
+#include "core/field_count.hpp"
 #include "core/geodesic.hpp"
 #include "core/grounded_laplacian.hpp"
 #include "core/harmonic.hpp"
@@ -13,11 +14,48 @@
 
 namespace srd {
 
+// Every options struct a feature depends on, with the number of fields feature_parameters() reads
+// from it (FeatureParameters says which it leaves out and why). A new option fails here until it
+// is added to FeatureParameters (and its proto message) or to the list of fields left out.
+static_assert(field_count<SpectrumOptions>() == 6, "SpectrumOptions changed: update FeatureParameters");
+static_assert(field_count<SamplingOptions>() == 3, "SamplingOptions changed: update FeatureParameters");
+static_assert(field_count<EmbeddingOptions>() == 2, "EmbeddingOptions changed: update FeatureParameters");
+static_assert(field_count<SrdOptions>() == 4, "SrdOptions changed: update FeatureParameters");
+static_assert(field_count<FeatureOptions>() == 7, "FeatureOptions changed: update FeatureParameters");
+static_assert(field_count<FeatureParameters>() == 16, "FeatureParameters changed: update feature_parameters()");
+
 FeatureParameters feature_parameters(const FeatureOptions& o) {
-  return {o.srd.bins,         o.srd.gradient_threshold,         o.hks_time_factor,
-          o.spectrum.num_eigenpairs, o.sampling.target_sparse_points, o.sampling.max_extreme_points,
-          o.embedding.dimensions, o.srd.soft_bins, o.dense_data ? o.dense_basis : 0,
-          o.srd.gradient_weight};
+  return {.bins = o.srd.bins,
+          .gradient_threshold = o.srd.gradient_threshold,
+          .hks_time_factor = o.hks_time_factor,
+          .num_eigenpairs = o.spectrum.num_eigenpairs,
+          .target_sparse_points = o.sampling.target_sparse_points,
+          .max_extreme_points = o.sampling.max_extreme_points,
+          .embedding_dimensions = o.embedding.dimensions,
+          .soft_bins = o.srd.soft_bins,
+          .dense_basis = o.dense_data ? o.dense_basis : 0,
+          .gradient_weight = o.srd.gradient_weight,
+          .extreme_neighbours = o.sampling.extreme_neighbours,
+          .embedding_sigma = o.embedding.sigma,
+          .spectrum_shift = o.spectrum.shift,
+          .guard_eigenpairs = o.spectrum.guard_eigenpairs,
+          .lanczos_ncv = o.spectrum.ncv,
+          .lanczos_tolerance = o.spectrum.tolerance};
+}
+
+std::vector<std::pair<int, int>> input_vertex_pairs(const ShapeFeatures& source, const ShapeFeatures& target,
+                                                    const std::vector<std::pair<int, int>>& pairs) {
+  std::vector<std::pair<int, int>> out;
+  out.reserve(pairs.size());
+  for (const auto& [s, t] : pairs) out.emplace_back(source.input_vertex.at(s), target.input_vertex.at(t));
+  return out;
+}
+
+std::vector<int> input_vertex_dense_map(const ShapeFeatures& source, const ShapeFeatures& target,
+                                        const std::vector<int>& dense) {
+  std::vector<int> out(source.num_input_vertices, -1);
+  for (size_t v = 0; v < dense.size(); ++v) out[source.input_vertex.at(v)] = target.input_vertex.at(dense[v]);
+  return out;
 }
 
 ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOptions& options) {

@@ -10,6 +10,7 @@
 
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -49,7 +50,13 @@ struct FeatureOptions {
   int dense_basis = 0;
 };
 
-// The parameters that make two shapes' features comparable (the service refuses to mix others).
+// The parameters that make two shapes' features comparable (the service refuses to mix others):
+// every field of FeatureOptions that changes a feature's numbers, derived by feature_parameters()
+// alone. Left out: SpectrumOptions::max_iterations (a converged solve does not depend on it; it
+// only decides when to give up) and FeatureOptions::dense_data (whether the dense data is kept; it
+// enters as dense_basis = 0 without it). features.cpp checks at compile time (field_count) that
+// every options struct still has the fields counted here, and server/convert.cpp that the proto
+// message carries every field.
 struct FeatureParameters {
   int bins = 0;
   double gradient_threshold = 0;
@@ -59,8 +66,14 @@ struct FeatureParameters {
   int max_extreme_points = 0;
   int embedding_dimensions = 0;
   bool soft_bins = false;
-  int dense_basis = 0;
+  int dense_basis = 0;  // 0 without dense data
   double gradient_weight = 0;
+  int extreme_neighbours = 0;       // SamplingOptions
+  double embedding_sigma = 0;       // EmbeddingOptions::sigma
+  double spectrum_shift = 0;        // SpectrumOptions::shift
+  int guard_eigenpairs = 0;         // SpectrumOptions
+  int lanczos_ncv = 0;              // SpectrumOptions::ncv
+  double lanczos_tolerance = 0;     // SpectrumOptions::tolerance
   bool operator==(const FeatureParameters&) const = default;
 };
 FeatureParameters feature_parameters(const FeatureOptions& options);
@@ -120,6 +133,15 @@ struct ShapeFeatures {
   }
   int extreme_vertex(int i) const { return sparse[extreme[i]]; }
 };
+
+// Correspondences between two shapes' prepared vertices (the matcher's) in the ids of their input
+// files (ShapeFeatures::input_vertex; DESIGN §1): the CLI and the server answer in these.
+std::vector<std::pair<int, int>> input_vertex_pairs(const ShapeFeatures& source, const ShapeFeatures& target,
+                                                    const std::vector<std::pair<int, int>>& pairs);
+// A dense map (per source prepared vertex its target prepared vertex) per source INPUT vertex:
+// its target's input id, −1 for the input vertices the preparation dropped.
+std::vector<int> input_vertex_dense_map(const ShapeFeatures& source, const ShapeFeatures& target,
+                                        const std::vector<int>& dense);
 
 // The whole per-shape pipeline, one shape in one task (DESIGN §6). Throws srd::Error.
 ShapeFeatures compute_features(const PreparedMesh& mesh, const FeatureOptions& options = {});

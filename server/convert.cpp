@@ -1,8 +1,12 @@
 #include "server/convert.hpp"
 
+#include <array>
 #include <cmath>
+#include <optional>
 
+#include "core/enum_names.hpp"
 #include "core/error.hpp"
+#include "core/field_count.hpp"
 #include "core/mesh_io.hpp"
 
 namespace srd::server {
@@ -41,7 +45,56 @@ void check_ids(const std::vector<int>& ids, int bound, const char* what) {
                                             std::to_string(id) + " out of range " + std::to_string(bound));
 }
 
+// One table per enum pair: core value ↔ proto value, read both ways.
+template <class E, class P>
+struct ProtoValue {
+  E value;
+  P proto;
+};
+
+constexpr std::array<ProtoValue<MatchMethod, v1::MatchMethod>, 3> kMatchMethodProto = {{
+    {MatchMethod::kPaper, v1::MATCH_METHOD_PAPER},
+    {MatchMethod::kExhaustive, v1::MATCH_METHOD_EXHAUSTIVE},
+    {MatchMethod::kPartial, v1::MATCH_METHOD_PARTIAL},
+}};
+constexpr std::array<ProtoValue<SrdMetric, v1::SrdMetric>, 3> kSrdMetricProto = {{
+    {SrdMetric::kL1, v1::SRD_METRIC_L1},
+    {SrdMetric::kL2, v1::SRD_METRIC_L2},
+    {SrdMetric::kChiSquared, v1::SRD_METRIC_CHI_SQUARED},
+}};
+constexpr std::array<ProtoValue<Chirality, v1::Chirality>, 3> kChiralityProto = {{
+    {Chirality::kSame, v1::CHIRALITY_SAME},
+    {Chirality::kMirror, v1::CHIRALITY_MIRROR},
+    {Chirality::kAny, v1::CHIRALITY_ANY},
+}};
+constexpr std::array<ProtoValue<MeshFormat, v1::MeshFormat>, 3> kMeshFormatProto = {{
+    {MeshFormat::kOff, v1::MESH_FORMAT_OFF},
+    {MeshFormat::kObj, v1::MESH_FORMAT_OBJ},
+    {MeshFormat::kPly, v1::MESH_FORMAT_PLY},
+}};
+// Every core value has its proto value (the core name tables list every value).
+static_assert(kMatchMethodProto.size() == kMatchMethodNames.size());
+static_assert(kSrdMetricProto.size() == kSrdMetricNames.size());
+static_assert(kChiralityProto.size() == kChiralityNames.size());
+
+template <class E, class P, std::size_t N>
+P proto_value(const std::array<ProtoValue<E, P>, N>& table, E value) {
+  for (const auto& entry : table)
+    if (entry.value == value) return entry.proto;
+  throw Error(ErrorKind::kInternal, "a core enum value without a proto value");
+}
+
+template <class E, class P, std::size_t N>
+std::optional<E> core_value(const std::array<ProtoValue<E, P>, N>& table, P proto) {
+  for (const auto& entry : table)
+    if (entry.proto == proto) return entry.value;
+  return std::nullopt;
+}
+
 }  // namespace
+
+// A field added to FeatureParameters must be written and read here (and be in the proto message).
+static_assert(field_count<FeatureParameters>() == 16, "FeatureParameters changed: update its proto conversion");
 
 v1::FeatureParameters to_proto(const FeatureParameters& p) {
   v1::FeatureParameters out;
@@ -55,13 +108,34 @@ v1::FeatureParameters to_proto(const FeatureParameters& p) {
   out.set_soft_bins(p.soft_bins);
   out.set_dense_basis(p.dense_basis);
   out.set_gradient_weight(p.gradient_weight);
+  out.set_extreme_neighbours(p.extreme_neighbours);
+  out.set_embedding_sigma(p.embedding_sigma);
+  out.set_spectrum_shift(p.spectrum_shift);
+  out.set_guard_eigenpairs(p.guard_eigenpairs);
+  out.set_lanczos_ncv(p.lanczos_ncv);
+  out.set_lanczos_tolerance(p.lanczos_tolerance);
   return out;
 }
 
 FeatureParameters from_proto(const v1::FeatureParameters& p) {
-  return {p.bins(), p.gradient_threshold(), p.hks_time_factor(), p.num_eigenpairs(),
-          p.target_sparse_points(), p.max_extreme_points(), p.embedding_dimensions(), p.soft_bins(),
-          p.dense_basis(), p.gradient_weight()};
+  // Fields 11-16 came later: a record without them was computed with the options' defaults.
+  const FeatureParameters defaults = feature_parameters(FeatureOptions{});
+  return {.bins = p.bins(),
+          .gradient_threshold = p.gradient_threshold(),
+          .hks_time_factor = p.hks_time_factor(),
+          .num_eigenpairs = p.num_eigenpairs(),
+          .target_sparse_points = p.target_sparse_points(),
+          .max_extreme_points = p.max_extreme_points(),
+          .embedding_dimensions = p.embedding_dimensions(),
+          .soft_bins = p.soft_bins(),
+          .dense_basis = p.dense_basis(),
+          .gradient_weight = p.gradient_weight(),
+          .extreme_neighbours = p.has_extreme_neighbours() ? p.extreme_neighbours() : defaults.extreme_neighbours,
+          .embedding_sigma = p.has_embedding_sigma() ? p.embedding_sigma() : defaults.embedding_sigma,
+          .spectrum_shift = p.has_spectrum_shift() ? p.spectrum_shift() : defaults.spectrum_shift,
+          .guard_eigenpairs = p.has_guard_eigenpairs() ? p.guard_eigenpairs() : defaults.guard_eigenpairs,
+          .lanczos_ncv = p.has_lanczos_ncv() ? p.lanczos_ncv() : defaults.lanczos_ncv,
+          .lanczos_tolerance = p.has_lanczos_tolerance() ? p.lanczos_tolerance() : defaults.lanczos_tolerance};
 }
 
 v1::ShapeFeatures to_proto(const ShapeFeatures& f) {
@@ -173,43 +247,34 @@ void attach_dense(const v1::DenseData& dense, ShapeFeatures& f) {
 }
 
 Chirality from_proto(v1::Chirality chirality) {
-  switch (chirality) {
-    case v1::CHIRALITY_SAME: return Chirality::kSame;
-    case v1::CHIRALITY_MIRROR: return Chirality::kMirror;
-    case v1::CHIRALITY_ANY: return Chirality::kAny;
-    default: break;
-  }
+  if (const std::optional<Chirality> c = core_value(kChiralityProto, chirality)) return *c;
   throw invalid_argument("unknown chirality " + std::to_string(static_cast<int>(chirality)));
 }
 
-v1::Chirality to_proto(Chirality chirality) {
-  switch (chirality) {
-    case Chirality::kSame: return v1::CHIRALITY_SAME;
-    case Chirality::kMirror: return v1::CHIRALITY_MIRROR;
-    case Chirality::kAny: return v1::CHIRALITY_ANY;
-  }
-  throw Error(ErrorKind::kInternal, "unknown chirality");
+v1::Chirality to_proto(Chirality chirality) { return proto_value(kChiralityProto, chirality); }
+
+MeshFormat from_proto(v1::MeshFormat format, const std::string& name) {
+  if (const std::optional<MeshFormat> f = core_value(kMeshFormatProto, format)) return *f;
+  throw invalid_argument(name + ": mesh file without a format");
 }
+
+v1::MeshFormat to_proto(MeshFormat format) { return proto_value(kMeshFormatProto, format); }
 
 MatchOptions match_options_from_proto(const v1::MatchRequest& request) {
   MatchOptions options;
   options.method = request.exhaustive() ? MatchMethod::kExhaustive : MatchMethod::kPaper;
-  switch (request.method()) {
-    case v1::MATCH_METHOD_DEFAULT: break;
-    case v1::MATCH_METHOD_PAPER: options.method = MatchMethod::kPaper; break;
-    case v1::MATCH_METHOD_EXHAUSTIVE: options.method = MatchMethod::kExhaustive; break;
-    case v1::MATCH_METHOD_PARTIAL: options.method = MatchMethod::kPartial; break;
-    default: throw invalid_argument("unknown match method " + std::to_string(static_cast<int>(request.method())));
+  if (request.method() != v1::MATCH_METHOD_DEFAULT) {
+    const std::optional<MatchMethod> method = core_value(kMatchMethodProto, request.method());
+    if (!method) throw invalid_argument("unknown match method " + std::to_string(static_cast<int>(request.method())));
+    options.method = *method;
   }
   if (request.exhaustive() && options.method != MatchMethod::kExhaustive)
     throw invalid_argument(std::string("exhaustive is set but the method is ") + match_method_name(options.method));
   options.chirality = from_proto(request.chirality());
-  switch (request.metric()) {
-    case v1::SRD_METRIC_DEFAULT: break;
-    case v1::SRD_METRIC_L1: options.metric = SrdMetric::kL1; break;
-    case v1::SRD_METRIC_L2: options.metric = SrdMetric::kL2; break;
-    case v1::SRD_METRIC_CHI_SQUARED: options.metric = SrdMetric::kChiSquared; break;
-    default: throw invalid_argument("unknown SRD metric " + std::to_string(static_cast<int>(request.metric())));
+  if (request.metric() != v1::SRD_METRIC_DEFAULT) {
+    const std::optional<SrdMetric> metric = core_value(kSrdMetricProto, request.metric());
+    if (!metric) throw invalid_argument("unknown SRD metric " + std::to_string(static_cast<int>(request.metric())));
+    options.metric = *metric;
   }
   options.dense = request.dense();
   options.one_to_one_sparse = request.one_to_one_sparse();
@@ -221,17 +286,9 @@ MatchOptions match_options_from_proto(const v1::MatchRequest& request) {
 
 void set_match_options(const MatchOptions& options, v1::MatchRequest& request) {
   request.set_exhaustive(options.method == MatchMethod::kExhaustive);  // what servers before `method` read
-  switch (options.method) {
-    case MatchMethod::kPaper: request.set_method(v1::MATCH_METHOD_PAPER); break;
-    case MatchMethod::kExhaustive: request.set_method(v1::MATCH_METHOD_EXHAUSTIVE); break;
-    case MatchMethod::kPartial: request.set_method(v1::MATCH_METHOD_PARTIAL); break;
-  }
+  request.set_method(proto_value(kMatchMethodProto, options.method));
   request.set_chirality(to_proto(options.chirality));
-  switch (options.metric) {
-    case SrdMetric::kL1: request.set_metric(v1::SRD_METRIC_L1); break;
-    case SrdMetric::kL2: request.set_metric(v1::SRD_METRIC_L2); break;
-    case SrdMetric::kChiSquared: request.set_metric(v1::SRD_METRIC_CHI_SQUARED); break;
-  }
+  request.set_metric(proto_value(kSrdMetricProto, options.metric));
   request.set_dense(options.dense);
   request.set_one_to_one_sparse(options.one_to_one_sparse);
   request.set_orient_embedding(options.orient_embedding);
@@ -275,13 +332,7 @@ Mesh decode_mesh(const v1::Mesh& mesh, int max_vertices, const std::string& name
     }
     case v1::Mesh::kFile: {
       const v1::MeshFile& file = mesh.file();
-      MeshFormat format;
-      switch (file.format()) {
-        case v1::MESH_FORMAT_OFF: format = MeshFormat::kOff; break;
-        case v1::MESH_FORMAT_OBJ: format = MeshFormat::kObj; break;
-        case v1::MESH_FORMAT_PLY: format = MeshFormat::kPly; break;
-        default: throw invalid_argument(name + ": mesh file without a format");
-      }
+      const MeshFormat format = from_proto(file.format(), name);
       Mesh m = read_mesh_bytes(file.data(), format, file.name().empty() ? name : file.name()).mesh;
       if (m.num_vertices() > max_vertices)
         throw Error(ErrorKind::kResourceExhausted, name + ": " + std::to_string(m.num_vertices()) +

@@ -9,10 +9,13 @@
 #include "core/features.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh.hpp"
+#include "core/mesh_io.hpp"
 #include "srd/v1/srd.pb.h"
 
 namespace srd::server {
 
+// Fields a record written before they existed lacks (extreme_neighbours ... lanczos_tolerance)
+// read as the options' defaults, which is what such a record was computed with.
 v1::FeatureParameters to_proto(const FeatureParameters& parameters);
 FeatureParameters from_proto(const v1::FeatureParameters& parameters);
 
@@ -25,8 +28,11 @@ v1::DenseData dense_to_proto(const ShapeFeatures& features, const Mesh& prepared
 // Sets features.vertex_sparse_distances from `dense` (sizes checked against the features).
 void attach_dense(const v1::DenseData& dense, ShapeFeatures& features);
 
-Chirality from_proto(v1::Chirality chirality);  // kInvalidArgument for an unknown value
+// Enums from one table each (convert.cpp). kInvalidArgument for an unknown or unset proto value.
+Chirality from_proto(v1::Chirality chirality);
 v1::Chirality to_proto(Chirality chirality);
+MeshFormat from_proto(v1::MeshFormat format, const std::string& name);  // name: for the error message
+v1::MeshFormat to_proto(MeshFormat format);
 
 // The matcher options a MatchRequest carries; fields left unset keep MatchOptions' defaults.
 // kInvalidArgument for an unknown enum value, or `exhaustive` set beside another method. set_match_options writes every field it maps (the

@@ -292,20 +292,18 @@ class ShapeService {
       response.set_direct_support(c.consensus.direct_support);
     }
     response.set_match_ms(ms_since(start));
-    for (const auto& [s, t] : result.extreme) {
+    for (const auto& [s, t] : input_vertex_pairs(*source, *target, result.extreme)) {
       v1::Correspondence* c = response.add_extreme();
-      c->set_source(source->input_vertex[s]);
-      c->set_target(target->input_vertex[t]);
+      c->set_source(s);
+      c->set_target(t);
     }
-    for (const auto& [s, t] : result.sparse) {
+    for (const auto& [s, t] : input_vertex_pairs(*source, *target, result.sparse)) {
       v1::Correspondence* c = response.add_sparse();
-      c->set_source(source->input_vertex[s]);
-      c->set_target(target->input_vertex[t]);
+      c->set_source(s);
+      c->set_target(t);
     }
     if (request.dense()) {  // per source INPUT vertex, −1 for vertices the preparation dropped
-      std::vector<int> dense(source->num_input_vertices, -1);
-      for (int v = 0; v < static_cast<int>(result.dense.size()); ++v)
-        dense[source->input_vertex[v]] = target->input_vertex[result.dense[v]];
+      const std::vector<int> dense = input_vertex_dense_map(*source, *target, result.dense);
       response.mutable_dense()->Add(dense.begin(), dense.end());
     }
     response.set_cost(result.cost);

@@ -133,5 +133,59 @@ TEST(Convert, MatchOptionsRoundTripThroughTheRequest) {
   EXPECT_THROW(server::match_options_from_proto(old), Error);
 }
 
+// FeatureParameters carries every feature-changing option. A store written before fields 11-16
+// of the proto message existed has records without them: they read as the options' defaults (what
+// those records were computed with), so such a record still matches a default server.
+TEST(Convert, FeatureParametersWithoutTheLaterFieldsReadAsTheDefaults) {
+  const FeatureParameters defaults = feature_parameters(FeatureOptions{});
+  v1::FeatureParameters old;  // what the code before fields 11-16 wrote for the defaults
+  old.set_bins(defaults.bins);
+  old.set_gradient_threshold(defaults.gradient_threshold);
+  old.set_hks_time_factor(defaults.hks_time_factor);
+  old.set_num_eigenpairs(defaults.num_eigenpairs);
+  old.set_target_sparse_points(defaults.target_sparse_points);
+  old.set_max_extreme_points(defaults.max_extreme_points);
+  old.set_embedding_dimensions(defaults.embedding_dimensions);
+  old.set_soft_bins(defaults.soft_bins);
+  old.set_dense_basis(defaults.dense_basis);
+  old.set_gradient_weight(defaults.gradient_weight);
+  EXPECT_FALSE(old.has_extreme_neighbours());
+  EXPECT_TRUE(server::from_proto(old) == defaults);
+  // Through bytes, as the store holds it: parameters_match is this comparison (server.cpp).
+  v1::FeatureParameters parsed;
+  ASSERT_TRUE(parsed.ParseFromString(old.SerializeAsString()));
+  EXPECT_TRUE(server::from_proto(parsed) == defaults);
+
+  // Every field round-trips, and each of the options that used to be left out tells two
+  // parameter sets apart.
+  FeatureOptions other;
+  other.sampling.extreme_neighbours = 6;
+  other.embedding.sigma = 0.3;
+  other.spectrum.shift = -0.1;
+  other.spectrum.guard_eigenpairs = 15;
+  other.spectrum.ncv = 80;
+  other.spectrum.tolerance = 1e-8;
+  const FeatureParameters p = feature_parameters(other);
+  EXPECT_TRUE(server::from_proto(server::to_proto(p)) == p);
+  EXPECT_FALSE(p == defaults);
+  for (auto change : std::initializer_list<void (*)(FeatureOptions&)>{
+           [](FeatureOptions& o) { o.sampling.extreme_neighbours = 6; },
+           [](FeatureOptions& o) { o.embedding.sigma = 0.3; },
+           [](FeatureOptions& o) { o.spectrum.shift = -0.1; },
+           [](FeatureOptions& o) { o.spectrum.guard_eigenpairs = 15; },
+           [](FeatureOptions& o) { o.spectrum.ncv = 80; },
+           [](FeatureOptions& o) { o.spectrum.tolerance = 1e-8; }}) {
+    FeatureOptions o;
+    change(o);
+    EXPECT_FALSE(feature_parameters(o) == defaults);
+    EXPECT_FALSE(server::from_proto(server::to_proto(feature_parameters(o))) == defaults);
+  }
+  // Options that do not change the numbers do not: the dense data alone, the iteration limit.
+  FeatureOptions same;
+  same.spectrum.max_iterations = 5000;
+  same.dense_data = false;
+  EXPECT_TRUE(feature_parameters(same) == defaults);
+}
+
 }  // namespace
 }  // namespace srd
