@@ -3,10 +3,14 @@
 // parsing and throws srd::Error on bad input (main maps it to an exit code once).
 
 #include <cstdio>
+#include <map>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include "core/features.hpp"
 #include "core/matcher.hpp"
@@ -25,7 +29,7 @@ LoadedMesh load_mesh_file(const std::string& path);
 // kInvalidArgument when the file cannot be written.
 void write_text(const std::string& path, const std::string& text, std::FILE* otherwise);
 
-// The feature options a user may set (--bins, --soft-bins, --hks-time, ...): srd features, srd
+// The feature options a user may set (--bins, --binning, --hks-time, ...): srd features, srd
 // match and srd eval correspondence, where both shapes of a match get the same. Returns the
 // options added.
 std::vector<CLI::Option*> add_feature_options(CLI::App* cmd, FeatureOptions& options);
@@ -50,11 +54,47 @@ void add_rank_command(CLI::App& app);      // rank (the permutation test on one 
 void add_eval_commands(CLI::App& app);     // eval permutation, eval correspondence (SHREC'07)
 void add_service_commands(CLI::App& app);  // ingest, retrieve, list, get, delete, stats, health
 
+// What `srd match` reports, offline or from srd-server, correspondences in input vertex ids;
+// match_json writes it, one key set for both (the server does not send the embedding candidate's
+// signs and order, the candidate count nor the Jain-Zhang agreement: null there).
+struct ConsensusReport {
+  std::optional<std::string> through;  // the shape whose composition won; none: the direct one stood
+  int support = 0, direct_support = 0;
+};
+struct MatchReport {
+  std::string source, target;
+  MatchMethod method = MatchOptions{}.method;
+  std::vector<std::pair<int, int>> extreme, sparse;
+  std::optional<std::vector<int>> dense;  // per source input vertex, −1 where dropped; when asked
+  std::optional<std::vector<int>> signs, order;
+  double cost = 0, distortion = 0;
+  bool srd_decided = true, mirrored = false;
+  std::optional<int> candidates;
+  std::optional<bool> jain_zhang_choice_agrees;
+  int zoomout_start = 0;  // 0: not refined by ZoomOut
+  std::optional<ConsensusReport> consensus;  // when a consensus was asked (--through)
+  std::vector<std::string> warnings;
+  // Per part (source_features, target_features, match; from the server: match, its total) the
+  // stages' milliseconds.
+  std::map<std::string, std::map<std::string, double>> timings_ms;
+};
+
+// {"source", "target", "method", "extreme": [[s, t], ...], "sparse": [[s, t], ...], "dense" (when
+// asked), "signs", "order", "cost", "distortion", "srd_decided", "mirrored", "candidates",
+// "jain_zhang_choice_agrees", "zoomout_start" (when refined), "consensus": {"through", "support",
+// "direct_support"} (when asked), "warnings", "timings_ms"}.
+nlohmann::ordered_json match_json(const MatchReport& report);
+
 // srd match --server: a Match RPC on stored ids (or mesh files sent inline) with the matcher's
-// options and the stored ids of its consensus (`through`, may be empty); JSON like the offline
-// match, correspondences in input vertex ids.
-void run_remote_match(const std::string& server, const std::string& source, const std::string& target,
-                      const MatchOptions& options, const std::vector<std::string>& through,
-                      const std::string& out_path);
+// options and the stored ids of its consensus (`through`, may be empty).
+MatchReport remote_match(const std::string& server, const std::string& source, const std::string& target,
+                         const MatchOptions& options, const std::vector<std::string>& through);
+
+// --json on a command whose only output is JSON: accepted, changes nothing (the service commands'
+// --json switches from tables to JSON; every command takes the flag).
+void add_json_noop(CLI::App* cmd);
+
+// --binning hard|soft into SrdOptions::soft_bins (core/enum_names.hpp's table); the option added.
+CLI::Option* add_binning_option(CLI::App* cmd, bool& soft_bins);
 
 }  // namespace srd::cli

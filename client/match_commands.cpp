@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,7 @@
 
 #include "client/commands.hpp"
 #include "core/consensus.hpp"
+#include "core/enum_names.hpp"
 #include "core/error.hpp"
 #include "core/features.hpp"
 #include "core/matcher.hpp"
@@ -125,33 +127,18 @@ void write_correspondence_plys(const std::string& prefix, const FileFeatures& a,
 }
 
 struct MatchArgs {
-  std::string source, target, method = "paper", out, ply_out, metric = srd_metric_name(MatchOptions{}.metric), chirality = "same", server;
-  bool dense = false, one_to_one = false, zoomout = true, orient_embedding = MatchOptions{}.orient_embedding,
-       orient_zoomout = MatchOptions{}.orient_zoomout;
+  std::string source, target, out, ply_out, server;
+  std::string method = match_method_name(MatchOptions{}.method);
+  std::string metric = srd_metric_name(MatchOptions{}.metric);
+  std::string chirality = chirality_name(MatchOptions{}.chirality);
+  bool dense = MatchOptions{}.dense, one_to_one = MatchOptions{}.one_to_one_sparse, zoomout = MatchOptions{}.zoomout,
+       orient_embedding = MatchOptions{}.orient_embedding, orient_zoomout = MatchOptions{}.orient_zoomout;
   std::vector<std::string> through;  // consensus shapes: mesh files, or with --server stored ids
   FeatureOptions features;
   std::vector<CLI::Option*> local_only;  // options a match with --server cannot honour
 };
 
-void run_match(const MatchArgs& args) {
-  MatchOptions options;
-  options.method = parse_match_method(args.method);
-  options.metric = parse_srd_metric(args.metric);
-  options.chirality = parse_chirality(args.chirality);
-  options.dense = args.dense;
-  options.one_to_one_sparse = args.one_to_one;
-  options.orient_embedding = args.orient_embedding;
-  options.zoomout = args.zoomout;
-  options.orient_zoomout = args.orient_zoomout;
-  if (!args.server.empty()) {  // SOURCE and TARGET are stored ids (or files sent inline)
-    // The server computes features with its own parameters and has no mesh to colour.
-    for (const CLI::Option* option : args.local_only)
-      if (option->count() > 0)
-        throw invalid_argument(option->get_name(false, true) +
-                               " cannot be used with --server (the server's stored features apply; no mesh is read here)");
-    run_remote_match(args.server, args.source, args.target, options, args.through, args.out);
-    return;
-  }
+MatchReport offline_match(const MatchArgs& args, const MatchOptions& options) {
   const FeatureOptions& feature_options = args.features;
   FileFeatures a, b;
   // The shapes' pipelines are independent: one task each (DESIGN §6); the consensus shapes need
@@ -164,8 +151,8 @@ void run_match(const MatchArgs& args) {
     else if (i == -1) b = file_features(args.target, feature_options);
     else through[i] = file_features(args.through[i], through_options);
   });
+  MatchReport report;
   MatchResult r;
-  json consensus;
   if (through.empty()) {
     r = Matcher(options).match(a.features, b.features);
   } else {
@@ -173,52 +160,110 @@ void run_match(const MatchArgs& args) {
     for (const FileFeatures& x : through) collection.push_back(&x.features);
     ConsensusMatch c = consensus_match(a.features, b.features, collection, options);
     r = std::move(c.match);
-    consensus = {{"through", c.consensus.through < 0 ? json(nullptr) : json(args.through[c.consensus.through])},
-                 {"support", c.consensus.support}, {"direct_support", c.consensus.direct_support}};
+    report.consensus = ConsensusReport{
+        c.consensus.through < 0 ? std::nullopt : std::optional(args.through[c.consensus.through]),
+        c.consensus.support, c.consensus.direct_support};
   }
-  const auto& ia = a.features.input_vertex;
-  const auto& ib = b.features.input_vertex;
-  json extreme = json::array(), sparse = json::array();
-  for (const auto& [s, t] : r.extreme) extreme.push_back({ia[s], ib[t]});
-  for (const auto& [s, t] : r.sparse) sparse.push_back({ia[s], ib[t]});
-  json out = {{"source", args.source}, {"target", args.target}, {"method", args.method},
-              {"extreme", extreme}, {"sparse", sparse}};
-  if (args.dense) {
-    // Per input vertex of the source; vertices the repairs left out map to -1.
-    std::vector<int> dense(a.features.num_input_vertices, -1);
-    for (int v = 0; v < a.features.num_vertices; ++v) dense[ia[v]] = ib[r.dense[v]];
-    out["dense"] = dense;
-  }
+  report.source = args.source;
+  report.target = args.target;
+  report.method = options.method;
+  report.extreme = input_vertex_pairs(a.features, b.features, r.extreme);
+  report.sparse = input_vertex_pairs(a.features, b.features, r.sparse);
+  if (args.dense) report.dense = input_vertex_dense_map(a.features, b.features, r.dense);
   const MatchCandidate& chosen = r.chosen_candidate();
-  out["signs"] = chosen.signs;
-  out["order"] = chosen.order;
-  out["cost"] = r.cost;
-  out["distortion"] = r.distortion;
-  out["srd_decided"] = r.srd_decided;
-  out["candidates"] = r.candidates.size();
-  out["jain_zhang_choice_agrees"] = r.jain_zhang_choice == r.chosen;
-  if (r.zoomout_start > 0) out["zoomout_start"] = r.zoomout_start;
-  if (!consensus.is_null()) out["consensus"] = consensus;
-  json warnings = r.warnings;
-  for (const auto& w : a.features.warnings) warnings.push_back("source: " + w);
-  for (const auto& w : b.features.warnings) warnings.push_back("target: " + w);
-  out["warnings"] = warnings;
-  out["timings_ms"] = {{"source_features", timings_json(a.features.timings_ms)},
-                       {"target_features", timings_json(b.features.timings_ms)},
-                       {"match", timings_json(r.timings_ms)}};
+  report.signs = chosen.signs;
+  report.order = chosen.order;
+  report.cost = r.cost;
+  report.distortion = r.distortion;
+  report.srd_decided = r.srd_decided;
+  report.mirrored = chosen.mirrored;
+  report.candidates = static_cast<int>(r.candidates.size());
+  report.jain_zhang_choice_agrees = r.jain_zhang_choice == r.chosen;
+  report.zoomout_start = r.zoomout_start;
+  report.warnings = r.warnings;
+  for (const auto& w : a.features.warnings) report.warnings.push_back("source: " + w);
+  for (const auto& w : b.features.warnings) report.warnings.push_back("target: " + w);
+  report.timings_ms = {{"source_features", a.features.timings_ms},
+                       {"target_features", b.features.timings_ms},
+                       {"match", r.timings_ms}};
   if (!args.ply_out.empty()) write_correspondence_plys(args.ply_out, a, b, r);
-  write_text(args.out, out.dump(args.out.empty() ? 2 : -1) + "\n", stdout);
+  return report;
+}
+
+void run_match(const MatchArgs& args) {
+  MatchOptions options;
+  options.method = parse_match_method(args.method);
+  options.metric = parse_srd_metric(args.metric);
+  options.chirality = parse_chirality(args.chirality);
+  options.dense = args.dense;
+  options.one_to_one_sparse = args.one_to_one;
+  options.orient_embedding = args.orient_embedding;
+  options.zoomout = args.zoomout;
+  options.orient_zoomout = args.orient_zoomout;
+  MatchReport report;
+  if (!args.server.empty()) {  // SOURCE and TARGET are stored ids (or files sent inline)
+    // The server computes features with its own parameters and has no mesh to colour.
+    for (const CLI::Option* option : args.local_only)
+      if (option->count() > 0)
+        throw invalid_argument(option->get_name(false, true) +
+                               " cannot be used with --server (the server's stored features apply; no mesh is read here)");
+    report = remote_match(args.server, args.source, args.target, options, args.through);
+  } else {
+    report = offline_match(args, options);
+  }
+  write_text(args.out, match_json(report).dump(args.out.empty() ? 2 : -1) + "\n", stdout);
 }
 
 }  // namespace
+
+nlohmann::ordered_json match_json(const MatchReport& r) {
+  auto pairs = [](const std::vector<std::pair<int, int>>& p) {
+    json out = json::array();
+    for (const auto& [s, t] : p) out.push_back({s, t});
+    return out;
+  };
+  auto or_null = [](const auto& value) { return value ? json(*value) : json(nullptr); };
+  json out = {{"source", r.source}, {"target", r.target}, {"method", match_method_name(r.method)},
+              {"extreme", pairs(r.extreme)}, {"sparse", pairs(r.sparse)}};
+  if (r.dense) out["dense"] = *r.dense;
+  out["signs"] = or_null(r.signs);
+  out["order"] = or_null(r.order);
+  out["cost"] = r.cost;
+  out["distortion"] = r.distortion;
+  out["srd_decided"] = r.srd_decided;
+  out["mirrored"] = r.mirrored;
+  out["candidates"] = or_null(r.candidates);
+  out["jain_zhang_choice_agrees"] = or_null(r.jain_zhang_choice_agrees);
+  if (r.zoomout_start > 0) out["zoomout_start"] = r.zoomout_start;
+  if (r.consensus)
+    out["consensus"] = {{"through", or_null(r.consensus->through)},
+                        {"support", r.consensus->support},
+                        {"direct_support", r.consensus->direct_support}};
+  out["warnings"] = r.warnings;
+  json timings = json::object();
+  for (const auto& [part, stages] : r.timings_ms) timings[part] = timings_json(stages);
+  out["timings_ms"] = timings;
+  return out;
+}
+
+CLI::Option* add_binning_option(CLI::App* cmd, bool& soft_bins) {
+  return cmd
+      ->add_option_function<std::string>(
+          "--binning", [&soft_bins](const std::string& name) { soft_bins = parse_binning(name); },
+          "SRD histogram binning: soft (bilinear, circular across +-pi) or hard")
+      ->check(CLI::IsMember(enum_names(kBinningNames)))
+      ->default_str(binning_name(soft_bins));
+}
+
+void add_json_noop(CLI::App* cmd) {
+  cmd->add_flag("--json")->description("accepted and ignored: JSON is this command's only output");
+}
 
 std::vector<CLI::Option*> add_feature_options(CLI::App* cmd, FeatureOptions& o) {
   std::vector<CLI::Option*> added;
   auto add = [&](CLI::Option* option) { added.push_back(option); };
   add(cmd->add_option("--bins", o.srd.bins, "SRD bins k per angle (even)")->capture_default_str());
-  add(cmd->add_flag("--soft-bins,!--hard-bins", o.srd.soft_bins,
-                    "SRD binning: bilinear and circular across +-pi, or hard bins")
-          ->capture_default_str());
+  add(add_binning_option(cmd, o.srd.soft_bins));
   add(cmd->add_option("--gradient-threshold", o.srd.gradient_threshold,
                       "leave out faces whose gradient is below this fraction of the field's median")
           ->capture_default_str());
@@ -240,6 +285,7 @@ void add_match_commands(CLI::App& app) {
   auto options = std::make_shared<FeatureOptions>();
   features->add_option("MESH", *path, "mesh file")->required();
   add_feature_options(features, *options);
+  add_json_noop(features);
   features->callback([path, options] {
     std::printf("%s\n", features_json(file_features(*path, *options)).dump(2).c_str());
   });
@@ -253,11 +299,11 @@ void add_match_commands(CLI::App& app) {
   match->add_option("--method", args->method,
                     "paper (sign search by SRD), exhaustive (extremes first) or partial (extremes first, "
                     "some may stay unmatched)")
-      ->check(CLI::IsMember({"paper", "exhaustive", "partial"}))->capture_default_str();
-  match->add_option("--metric", args->metric, "SRD distance: l1, l2, chi2")
-      ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
-  match->add_option("--chirality", args->chirality, "same, mirror or any (DESIGN §3)")
-      ->check(CLI::IsMember({"same", "mirror", "any"}))->capture_default_str();
+      ->check(CLI::IsMember(enum_names(kMatchMethodNames)))->capture_default_str();
+  match->add_option("--metric", args->metric, "SRD distance: " + enum_choices(kSrdMetricNames))
+      ->check(CLI::IsMember(enum_names(kSrdMetricNames)))->capture_default_str();
+  match->add_option("--chirality", args->chirality, enum_choices(kChiralityNames) + " (DESIGN §3)")
+      ->check(CLI::IsMember(enum_names(kChiralityNames)))->capture_default_str();
   args->local_only = add_feature_options(match, args->features);
   match->add_flag("--one-to-one", args->one_to_one, "one-to-one sparse matching (Hungarian)");
   match->add_flag("--orient-embedding,!--no-orient-embedding", args->orient_embedding, kOrientEmbeddingHelp)
@@ -270,6 +316,7 @@ void add_match_commands(CLI::App& app) {
                     "shapes (mesh files; with --server stored ids), core/consensus.hpp")
       ->delimiter(',');
   match->add_option("--out", args->out, "write the JSON here instead of stdout");
+  add_json_noop(match);
   args->local_only.push_back(match->add_option("--ply-out", args->ply_out,
                                                "write PREFIXsource.ply and PREFIXtarget.ply coloured by correspondence"));
   match->callback([args] { run_match(*args); });

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "client/commands.hpp"
+#include "core/enum_names.hpp"
 #include "core/error.hpp"
 #include "core/grounded_laplacian.hpp"
 #include "core/harmonic.hpp"
@@ -281,14 +282,16 @@ void add_offline_commands(CLI::App& app) {
   auto* info = app.add_subcommand("info", "validate a mesh and print what was found and repaired (JSON)");
   auto info_path = std::make_shared<std::string>();
   info->add_option("MESH", *info_path, "mesh file (.off, .obj, .ply)")->required();
+  add_json_noop(info);
   info->callback([info_path] { run_info(*info_path); });
 
   auto* descriptor = app.add_subcommand("descriptor", "the SRD of one 4-tuple of vertices (JSON)");
   auto d_args = std::make_shared<TupleArgs>();
   auto metric = std::make_shared<std::string>(srd_metric_name(MatchOptions{}.metric));
   add_tuple_options(descriptor, *d_args);
-  descriptor->add_option("--metric", *metric, "distance for distance_to_mirror: l1, l2, chi2")
-      ->check(CLI::IsMember({"l1", "l2", "chi2"}))->capture_default_str();
+  descriptor->add_option("--metric", *metric, "distance for distance_to_mirror: " + enum_choices(kSrdMetricNames))
+      ->check(CLI::IsMember(enum_names(kSrdMetricNames)))->capture_default_str();
+  add_json_noop(descriptor);
   descriptor->callback([d_args, metric] { run_descriptor(*d_args, *metric); });
 
   auto* fields = app.add_subcommand("fields", "write the two signed angle fields of a tuple as coloured PLY");
@@ -296,6 +299,7 @@ void add_offline_commands(CLI::App& app) {
   auto out = std::make_shared<std::string>();
   add_tuple_options(fields, *f_args);
   fields->add_option("--out", *out, "PLY for field 1; field 2 goes beside it as NAME.field2.ply")->required();
+  add_json_noop(fields);
   fields->callback([f_args, out] { run_fields(*f_args, *out); });
 
   auto* generate = app.add_subcommand("generate", "write a generated shape (the project's ground truth) as PLY");
@@ -310,6 +314,7 @@ void add_offline_commands(CLI::App& app) {
   generate->add_option("--left-arm-scale", g_args->left_arm_scale,
                        "humanoid: left arm length / right arm length, in [0.5, 2] (not 1: a chiral body)")
       ->capture_default_str();
+  add_json_noop(generate);
   generate->callback([g_args] { run_generate(*g_args); });
 }
 

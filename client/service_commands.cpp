@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "client/commands.hpp"
+#include "core/enum_names.hpp"
 #include "core/error.hpp"
 #include "core/mesh_io.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -42,7 +43,7 @@ struct Connection {
 void add_connection_options(CLI::App* cmd, Connection& c) {
   cmd->add_option("--server", c.server, "srd-server address host:port")->capture_default_str();
   cmd->add_option("--timeout", c.timeout_s, "deadline per call, seconds")->capture_default_str();
-  cmd->add_flag("--json", c.json_out, "JSON output");
+  cmd->add_flag("--json", c.json_out, "JSON output instead of a table");
 }
 
 std::shared_ptr<grpc::Channel> channel(const Connection& c) {
@@ -90,15 +91,6 @@ bool is_mesh_file(const fs::path& p) {
   return ext == ".off" || ext == ".obj" || ext == ".ply";
 }
 
-v1::MeshFormat proto_format(MeshFormat f) {
-  switch (f) {
-    case MeshFormat::kOff: return v1::MESH_FORMAT_OFF;
-    case MeshFormat::kObj: return v1::MESH_FORMAT_OBJ;
-    case MeshFormat::kPly: return v1::MESH_FORMAT_PLY;
-  }
-  return v1::MESH_FORMAT_UNSPECIFIED;
-}
-
 v1::Mesh mesh_file_message(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(ErrorKind::kNotFound, "cannot open " + path);
@@ -106,7 +98,7 @@ v1::Mesh mesh_file_message(const std::string& path) {
   bytes << in.rdbuf();
   v1::Mesh mesh;
   mesh.mutable_file()->set_data(bytes.str());
-  mesh.mutable_file()->set_format(proto_format(mesh_format_from_path(path)));
+  mesh.mutable_file()->set_format(server::to_proto(mesh_format_from_path(path)));
   mesh.mutable_file()->set_name(fs::path(path).filename().string());
   return mesh;
 }
@@ -237,7 +229,7 @@ struct RetrieveArgs {
   std::string query;
   int k = 10;
   int rerank = 0;
-  std::string chirality = "same";
+  std::string chirality = chirality_name(MatchOptions{}.chirality);
   std::optional<double> distortion_weight;  // unset: the server's default
 };
 
@@ -401,9 +393,8 @@ void run_health(const Connection& c) {
 
 }  // namespace
 
-void run_remote_match(const std::string& server, const std::string& source, const std::string& target,
-                      const MatchOptions& options, const std::vector<std::string>& through,
-                      const std::string& out_path) {
+MatchReport remote_match(const std::string& server, const std::string& source, const std::string& target,
+                         const MatchOptions& options, const std::vector<std::string>& through) {
   Connection c;
   c.server = server;
   auto stub = v1::Srd::NewStub(channel(c));
@@ -414,22 +405,25 @@ void run_remote_match(const std::string& server, const std::string& source, cons
   for (const std::string& id : through) request.add_consensus_ids(id);
   v1::MatchResponse r;
   check(stub->Match(context(c).get(), request, &r), c, "match " + source + " " + target);
-  json extreme = json::array(), sparse = json::array();
-  for (const auto& p : r.extreme()) extreme.push_back({p.source(), p.target()});
-  for (const auto& p : r.sparse()) sparse.push_back({p.source(), p.target()});
-  json out = {{"source", source}, {"target", target}, {"server", server}, {"extreme", extreme}, {"sparse", sparse}};
-  if (options.dense) out["dense"] = std::vector<int>(r.dense().begin(), r.dense().end());
-  out["cost"] = r.cost();
-  out["distortion"] = r.distortion();
-  out["srd_decided"] = r.srd_decided();
-  if (r.zoomout_start() > 0) out["zoomout_start"] = r.zoomout_start();
-  out["mirrored"] = r.mirrored();
-  out["warnings"] = std::vector<std::string>(r.warnings().begin(), r.warnings().end());
-  out["match_ms"] = r.match_ms();
+  MatchReport report;
+  report.source = source;
+  report.target = target;
+  report.method = options.method;
+  for (const auto& p : r.extreme()) report.extreme.emplace_back(p.source(), p.target());
+  for (const auto& p : r.sparse()) report.sparse.emplace_back(p.source(), p.target());
+  if (options.dense) report.dense = std::vector<int>(r.dense().begin(), r.dense().end());
+  report.cost = r.cost();
+  report.distortion = r.distortion();
+  report.srd_decided = r.srd_decided();
+  report.mirrored = r.mirrored();
+  report.zoomout_start = r.zoomout_start();
   if (!through.empty())
-    out["consensus"] = {{"through", r.consensus_through().empty() ? json(nullptr) : json(r.consensus_through())},
-                        {"support", r.consensus_support()}, {"direct_support", r.direct_support()}};
-  write_text(out_path, out.dump(out_path.empty() ? 2 : -1) + "\n", stdout);
+    report.consensus = ConsensusReport{
+        r.consensus_through().empty() ? std::nullopt : std::optional(r.consensus_through()),
+        r.consensus_support(), r.direct_support()};
+  report.warnings.assign(r.warnings().begin(), r.warnings().end());
+  report.timings_ms["match"]["total"] = r.match_ms();
+  return report;
 }
 
 void add_service_commands(CLI::App& app) {
@@ -449,8 +443,8 @@ void add_service_commands(CLI::App& app) {
   retrieve->add_option("--distortion-weight", ra->distortion_weight,
                        "w in the score SRD cost + w * extreme distortion (default: the server's)")
       ->check(CLI::NonNegativeNumber);
-  retrieve->add_option("--chirality", ra->chirality, "same, mirror or any (DESIGN §3)")
-      ->check(CLI::IsMember({"same", "mirror", "any"}))->capture_default_str();
+  retrieve->add_option("--chirality", ra->chirality, enum_choices(kChiralityNames) + " (DESIGN §3)")
+      ->check(CLI::IsMember(enum_names(kChiralityNames)))->capture_default_str();
   add_connection_options(retrieve, ra->c);
   retrieve->callback([ra] { run_retrieve(*ra); });
 

@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 #include <pthread.h>
 
+#include "core/enum_names.hpp"
 #include "core/error.hpp"
 #include "server/server.hpp"
 
@@ -28,8 +29,11 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--dense-basis", options.features.dense_basis,
                  "eigenvectors kept per shape for the ZoomOut refinement of dense maps (0: none)")->capture_default_str();
-  app.add_flag("--soft-bins,!--hard-bins", options.features.srd.soft_bins,
-               "SRD binning: bilinear and circular across +-pi, or hard bins")->capture_default_str();
+  app.add_option_function<std::string>(
+         "--binning", [&options](const std::string& name) { options.features.srd.soft_bins = srd::parse_binning(name); },
+         "SRD histogram binning: soft (bilinear, circular across +-pi) or hard")
+      ->check(CLI::IsMember(srd::enum_names(srd::kBinningNames)))
+      ->default_str(srd::binning_name(options.features.srd.soft_bins));
   app.add_option("--gradient-weight", options.features.srd.gradient_weight,
                  "SRD: exponent of the faces' gradient-confidence weight (0: area only)")->capture_default_str();
   app.add_option("--hks-time", options.features.hks_time_factor, "HKS time of the sparse and extreme points, in units of 1/lambda_1")

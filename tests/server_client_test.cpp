@@ -84,7 +84,12 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   ASSERT_EQ(l1.exit_code, 0);
   EXPECT_GT(std::abs(nlohmann::json::parse(l1.out)["cost"].get<double>() - j["cost"].get<double>()), 1e-3);
   EXPECT_EQ(srd_cli("match rest posed --bins 8" + addr).exit_code, 3);
-  EXPECT_EQ(srd_cli("match rest posed --hard-bins" + addr).exit_code, 3);
+  EXPECT_EQ(srd_cli("match rest posed --binning hard" + addr).exit_code, 3);
+  EXPECT_EQ(srd_cli("match rest posed --binning medium" + addr).exit_code, 2);  // not a binning: usage
+  // JSON is the match's only output: --json is accepted and changes nothing but the timings.
+  CliRun json_flag = srd_cli("match rest posed --json" + addr);
+  ASSERT_EQ(json_flag.exit_code, 0);
+  EXPECT_EQ(nlohmann::json::parse(json_flag.out)["sparse"], j["sparse"]);
   // Collection consensus through stored shapes: the humanoids' assignments all agree, so the
   // direct one stands with the support of both candidates' five tips.
   CliRun through = srd_cli("match rest posed --method partial --through posed2" + addr);
@@ -98,7 +103,17 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   CliRun offline = srd_cli("match " + (meshes / "rest.ply").string() + " " + (meshes / "nested" / "posed.ply").string() +
                            " --method partial --through " + (meshes / "nested" / "posed2.ply").string());
   ASSERT_EQ(offline.exit_code, 0);
-  EXPECT_EQ(nlohmann::json::parse(offline.out)["consensus"], c);
+  const nlohmann::json offline_json = nlohmann::json::parse(offline.out);
+  EXPECT_EQ(offline_json["consensus"], c);
+  // One writer, one key set, offline and from the server.
+  auto keys = [](const nlohmann::json& object) {
+    std::set<std::string> out;
+    for (const auto& [key, value] : object.items()) out.insert(key);
+    return out;
+  };
+  EXPECT_EQ(keys(offline_json), keys(nlohmann::json::parse(through.out)));
+  EXPECT_EQ(offline_json["method"], "partial");
+  EXPECT_TRUE(nlohmann::json::parse(through.out)["signs"].is_null());  // not in a MatchResponse
 
   CliRun retrieve = srd_cli("retrieve rest -k 2 --chirality any --json" + addr);
   ASSERT_EQ(retrieve.exit_code, 0);
