@@ -17,8 +17,6 @@ enum class ErrorKind {
   kDataLoss,           // stored data that fails its checksum or does not parse (issue 19)
 };
 
-const char* error_kind_name(ErrorKind kind);
-
 class Error : public std::runtime_error {
  public:
   Error(ErrorKind kind, const std::string& message) : std::runtime_error(message), kind_(kind) {}

@@ -37,18 +37,16 @@ v1::ShapeSummary summary_of(const v1::IngestRequest& request, const ShapeFeature
 void set_match_response(const MatchResult& result, const ShapeFeatures& source, const ShapeFeatures& target,
                         bool dense, v1::MatchResponse& response) {
   auto add = [&](const std::vector<std::pair<int, int>>& pairs, auto* out) {
-    for (const auto& [s, t] : pairs) {
+    for (const auto& [s, t] : input_vertex_pairs(source, target, pairs)) {
       v1::Correspondence* c = out->Add();
-      c->set_source(source.input_vertex[s]);
-      c->set_target(target.input_vertex[t]);
+      c->set_source(s);
+      c->set_target(t);
     }
   };
   add(result.extreme, response.mutable_extreme());
   add(result.sparse, response.mutable_sparse());
   if (dense) {  // per source INPUT vertex, −1 for vertices the preparation dropped
-    std::vector<int> map(source.num_input_vertices, -1);
-    for (int v = 0; v < static_cast<int>(result.dense.size()); ++v)
-      map[source.input_vertex[v]] = target.input_vertex[result.dense[v]];
+    const std::vector<int> map = input_vertex_dense_map(source, target, result.dense);
     response.mutable_dense()->Add(map.begin(), map.end());
   }
   response.set_cost(result.cost);
