@@ -41,8 +41,6 @@ json report_json(const MeshReport& r) {
               {"boundary_loops", r.boundary_loops},
               {"euler_characteristic", r.euler_characteristic},
               {"genus", r.genus},
-              {"manifold", r.manifold},
-              {"orientable", r.orientable},
               {"closed", r.closed},
               {"flipped_orientation", r.flipped_orientation},
               {"repairs", r.repairs},

@@ -14,10 +14,14 @@
 // The result is normalised (area-weighted centroid at 0, total area 1) and outward-oriented
 // (positive enclosed signed volume; for an open mesh, the fan-closed volume).
 //
+// A report exists only for a mesh that passed: a non-manifold edge or a non-orientable surface
+// is an error, so the report has no such flags.
+//
 // Details:
-//   - Steps in order: checks, repeated-vertex faces, zero-area collapses (repeated until none
-//     is left, the threshold fixed from the first mean), components, edges (non-manifold
-//     check), orientation, normalisation. A clean mesh keeps its vertex ids and face order.
+//   - Steps in order (core/mesh_repair.hpp, one function each): checks, repeated-vertex faces,
+//     zero-area collapses (repeated until none is left, the threshold fixed from the first
+//     mean), components, edges (non-manifold check), orientation, boundary loops, outward
+//     orientation, normalisation. A clean mesh keeps its vertex ids and face order.
 //   - A collapse keeps the edge's vertex with the smaller input id, at its own position.
 //   - Orientation is made consistent per edge-connected patch by reversing the minority of
 //     faces; then each patch whose (fan-closed) volume is negative is reversed as a whole. A
@@ -44,8 +48,6 @@ struct MeshReport {
   int boundary_loops = 0;     // of the prepared mesh
   int euler_characteristic = 0;  // V − E + F of the prepared mesh
   int genus = 0;              // (2 − χ − boundary_loops) / 2, closed-up formula
-  bool manifold = true;
-  bool orientable = true;
   bool closed = true;         // no boundary edge
   bool flipped_orientation = false;  // faces were reversed to point outward
   double input_area = 0;      // in input units

@@ -3,6 +3,7 @@
 
 #include "core/mesh_check.hpp"
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -21,6 +22,7 @@
 
 #include "core/error.hpp"
 #include "core/mesh_io.hpp"
+#include "core/mesh_repair.hpp"
 
 namespace srd {
 namespace {
@@ -195,8 +197,6 @@ TEST(PrepareMesh, CleanClosedMeshKeepsIdsFacesAndReportsNothing) {
   EXPECT_EQ(report.euler_characteristic, 2);
   EXPECT_EQ(report.genus, 0);
   EXPECT_TRUE(report.closed);
-  EXPECT_TRUE(report.manifold);
-  EXPECT_TRUE(report.orientable);
   EXPECT_FALSE(report.flipped_orientation);
   EXPECT_EQ(prepared.mesh.faces, input.faces);
   for (int v = 0; v < 6; ++v) {
@@ -220,7 +220,7 @@ TEST(PrepareMesh, FaceWithRepeatedVertexIsDropped) {
 
 // Face (0, 2, 4) replaced by (0, 6, 4), (6, 2, 4) and the flat cap (0, 2, 6) with vertex 6 on
 // edge (0, 2), 0.4 of the way from vertex 0: closed, manifold, one zero-area face.
-TEST(PrepareMesh, ZeroAreaCapIsCollapsedAndTheSurfaceStaysClosed) {
+Mesh octahedron_with_flat_cap() {
   const Mesh octa = octahedron();
   Mesh mesh = octa;
   mesh.vertices.conservativeResize(7, 3);
@@ -229,7 +229,11 @@ TEST(PrepareMesh, ZeroAreaCapIsCollapsedAndTheSurfaceStaysClosed) {
   mesh.faces.row(0) << 0, 6, 4;
   mesh.faces.row(8) << 6, 2, 4;
   mesh.faces.row(9) << 0, 2, 6;
-  const PreparedMesh prepared = prepare_mesh(mesh);
+  return mesh;
+}
+
+TEST(PrepareMesh, ZeroAreaCapIsCollapsedAndTheSurfaceStaysClosed) {
+  const PreparedMesh prepared = prepare_mesh(octahedron_with_flat_cap());
   const MeshReport& report = prepared.report;
   ASSERT_EQ(report.repairs.size(), 1u) << report.repairs[0];
   EXPECT_NE(report.repairs[0].find("collapsed the shortest edge of 1 zero-area face (area < 1e-08 × mean face area; 9)"),
@@ -422,6 +426,108 @@ TEST(PrepareMesh, NormalisationGivesUnitAreaAndZeroCentroid) {
   EXPECT_EQ(same.mesh.vertices, input.vertices);
   EXPECT_EQ(same.scale, 1.0);
   EXPECT_EQ(same.centroid, Eigen::Vector3d::Zero());
+}
+
+// --- The steps of prepare_mesh one by one (core/mesh_repair.hpp), exact results.
+
+using internal::BoundaryLoop;
+using internal::MeshRepair;
+using internal::Triangle;
+
+std::vector<Triangle> triangles(const Mesh& mesh) {
+  std::vector<Triangle> out;
+  for (int f = 0; f < mesh.num_faces(); ++f) out.push_back({mesh.faces(f, 0), mesh.faces(f, 1), mesh.faces(f, 2)});
+  return out;
+}
+
+TEST(MeshRepairSteps, EdgeAdjacencyOfTheOctahedron) {
+  const Mesh octa = octahedron();
+  MeshRepair r(octa, {});
+  internal::edge_adjacency(r);
+  EXPECT_EQ(r.edges.num_edges, 12);
+  EXPECT_TRUE(r.edges.boundary.empty());
+  // Face 0 is (0, 2, 4): edge 0→2 is shared with face 4 (2, 0, 5), 2→4 with face 1 (2, 1, 4),
+  // 4→0 with face 3 (3, 0, 4); every neighbour runs the edge the other way.
+  EXPECT_EQ(std::vector<int>(r.edges.across.begin(), r.edges.across.begin() + 3), (std::vector<int>{4, 1, 3}));
+  EXPECT_EQ(std::count(r.edges.same_direction.begin(), r.edges.same_direction.end(), 1), 0);
+  for (int h = 0; h < 24; ++h) {
+    const int g = r.edges.across[h];
+    ASSERT_GE(g, 0);
+    EXPECT_NE(g, h / 3);
+    EXPECT_EQ(std::count(r.edges.across.begin() + 3 * g, r.edges.across.begin() + 3 * g + 3, h / 3), 1);
+  }
+}
+
+// Whichever face is flipped, the BFS seed (face 0) included, exactly that face is turned back.
+TEST(MeshRepairSteps, OrientConsistentlyReversesTheOneFlippedFace) {
+  for (const int flipped : {0, 5}) {
+    SCOPED_TRACE("flipped face " + std::to_string(flipped));
+    Mesh mesh = octahedron();
+    std::swap(mesh.faces(flipped, 1), mesh.faces(flipped, 2));
+    MeshRepair r(mesh, {});
+    internal::edge_adjacency(r);
+    EXPECT_EQ(std::count(r.edges.same_direction.begin(), r.edges.same_direction.end(), 1), 6);
+    internal::orient_consistently(r);
+    EXPECT_EQ(r.faces, triangles(octahedron()));
+    EXPECT_EQ(r.patches.size, std::vector<int>{8});
+    EXPECT_EQ(r.patches.of_face, std::vector<int>(8, 0));
+    EXPECT_EQ(r.report.repairs,
+              std::vector<std::string>{"reversed 1 face to make the orientation consistent with their neighbours"});
+  }
+}
+
+// open_cylinder(6, 2): rings of vertices 0-5 (z = 0), 6-11, 12-17 (z = 2). The bottom edges run
+// i → i+1 in faces 0, 2, ..., 10; the top ones 12+i+1 → 12+i in faces 13, 15, ..., 23.
+TEST(MeshRepairSteps, BoundaryLoopsOfAnOpenCylinder) {
+  const Mesh cylinder = open_cylinder(6, 2);
+  MeshRepair r(cylinder, {});
+  internal::edge_adjacency(r);
+  internal::orient_consistently(r);
+  internal::boundary_loops(r);
+  ASSERT_EQ(r.loops.size(), 2u);
+  const auto from = [](const BoundaryLoop& loop) {
+    std::vector<int> out;
+    for (const auto& edge : loop) out.push_back(edge.from);
+    return out;
+  };
+  const auto face = [](const BoundaryLoop& loop) {
+    std::vector<int> out;
+    for (const auto& edge : loop) out.push_back(edge.face);
+    return out;
+  };
+  EXPECT_EQ(from(r.loops[0]), (std::vector<int>{0, 1, 2, 3, 4, 5}));
+  EXPECT_EQ(face(r.loops[0]), (std::vector<int>{0, 2, 4, 6, 8, 10}));
+  EXPECT_EQ(from(r.loops[1]), (std::vector<int>{12, 17, 16, 15, 14, 13}));
+  EXPECT_EQ(face(r.loops[1]), (std::vector<int>{23, 21, 19, 17, 15, 13}));
+  for (const BoundaryLoop& loop : r.loops)
+    for (size_t e = 0; e < loop.size(); ++e) EXPECT_EQ(loop[e].to, loop[(e + 1) % loop.size()].from);
+  EXPECT_EQ(r.edges.num_edges, 6 * 2 * 3 + 6);
+}
+
+TEST(MeshRepairSteps, KeepLargestComponentKeepsTheOctahedronsFaces) {
+  const Mesh two = disjoint_union(tetrahedron(0.1, Eigen::Vector3d(5, 0, 0)), octahedron());
+  MeshRepair r(two, {});
+  internal::keep_largest_component(r);
+  std::vector<Triangle> expected = triangles(octahedron());
+  for (Triangle& t : expected)
+    for (int& v : t) v += 4;
+  EXPECT_EQ(r.faces, expected);
+  EXPECT_EQ(r.input_face, (std::vector<int>{4, 5, 6, 7, 8, 9, 10, 11}));
+  EXPECT_EQ(r.report.components, 2);
+  EXPECT_EQ(r.report.repairs, std::vector<std::string>{"kept the largest of 2 connected components by area "
+                                                       "(8 faces); dropped 1 component with 4 faces"});
+}
+
+// The cap of ZeroAreaCapIsCollapsedAndTheSurfaceStaysClosed: face 9 = (0, 2, 6) loses its
+// shortest edge (0, 6), which also empties face 0 = (0, 6, 4); face 8 = (6, 2, 4) becomes (0, 2, 4).
+TEST(MeshRepairSteps, CollapseZeroAreaFacesMergesIntoTheSmallerId) {
+  const Mesh capped = octahedron_with_flat_cap();
+  MeshRepair r(capped, {});
+  internal::collapse_zero_area_faces(r);
+  EXPECT_EQ(r.merged_into, (std::vector<int>{0, 1, 2, 3, 4, 5, 0}));
+  EXPECT_EQ(r.input_face, (std::vector<int>{1, 2, 3, 4, 5, 6, 7, 8}));
+  EXPECT_EQ(r.faces.back(), (Triangle{0, 2, 4}));
+  EXPECT_EQ(r.after_collapse, " (after collapsing 1 zero-area face)");
 }
 
 TEST(PrepareMesh, HundredThousandVertexMeshPreparesQuickly) {
