@@ -3,6 +3,7 @@
 #include "core/mesh_io.hpp"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <chrono>
 #include <cstdint>
@@ -97,6 +98,18 @@ const std::string kPlyFaceHeader = "element face 2\nproperty list uchar int vert
 
 // Binary little-endian PLY of the unit square with `face1` as the second face's indices and
 // `y1` as vertex 1's y; `cut` bytes removed from the end.
+// The format, the vertex count and the last vertex's position, every triangle and its file face.
+void expect_mesh_file(const MeshFile& file, MeshFormat format, int num_vertices, const Eigen::RowVector3d& last_vertex,
+                      const std::vector<std::array<int, 3>>& faces, const std::vector<int>& input_face) {
+  EXPECT_EQ(file.format, format);
+  ASSERT_EQ(file.mesh.num_vertices(), num_vertices);
+  EXPECT_EQ(file.mesh.vertices.row(num_vertices - 1), last_vertex);
+  ASSERT_EQ(file.mesh.num_faces(), static_cast<int>(faces.size()));
+  for (int f = 0; f < file.mesh.num_faces(); ++f)
+    EXPECT_EQ(file.mesh.faces.row(f), Eigen::RowVector3i(faces[f][0], faces[f][1], faces[f][2])) << "face " << f;
+  EXPECT_EQ(file.input_face, input_face);
+}
+
 std::string binary_square(int face1_last, float y1, size_t cut) {
   Bytes body(false);
   body.raw("ply\nformat binary_little_endian 1.0\n" + kPlyVertexHeader + kPlyFaceHeader +
@@ -269,14 +282,9 @@ TEST(MeshIo, OffWithCommentsCountsOnTheKeywordLineAndPolygons) {
       "4 0 1 2 3\n"
       "3 0 1 4 255 0 0   # a face colour, ignored\n";
   const MeshFile file = read_mesh_bytes(text, MeshFormat::kOff, "comments.off");
-  EXPECT_EQ(file.format, MeshFormat::kOff);
-  ASSERT_EQ(file.mesh.num_vertices(), 5);
-  EXPECT_EQ(file.mesh.vertices.row(4), Eigen::RowVector3d(0.5, 0.5, 1.0));
-  ASSERT_EQ(file.mesh.num_faces(), 3);
-  EXPECT_EQ(file.mesh.faces.row(0), Eigen::RowVector3i(0, 1, 2));  // the quad's fan
-  EXPECT_EQ(file.mesh.faces.row(1), Eigen::RowVector3i(0, 2, 3));
-  EXPECT_EQ(file.mesh.faces.row(2), Eigen::RowVector3i(0, 1, 4));
-  EXPECT_EQ(file.input_face, (std::vector<int>{0, 0, 1}));
+  // Faces 0 and 1 are the quad's fan.
+  expect_mesh_file(file, MeshFormat::kOff, 5, Eigen::RowVector3d(0.5, 0.5, 1.0), {{0, 1, 2}, {0, 2, 3}, {0, 1, 4}},
+                   {0, 0, 1});
 }
 
 TEST(MeshIo, OffVariantsWithPerVertexExtrasAreRead) {
@@ -312,14 +320,8 @@ TEST(MeshIo, ObjQuadsIndexFormsAndNegativeIndices) {
       "v 2 0 0\n"
       "l 1 2\n";
   const MeshFile file = read_mesh_bytes(text, MeshFormat::kObj, "square.obj");
-  EXPECT_EQ(file.format, MeshFormat::kObj);
-  ASSERT_EQ(file.mesh.num_vertices(), 5);
-  EXPECT_EQ(file.mesh.vertices.row(4), Eigen::RowVector3d(2, 0, 0));
-  ASSERT_EQ(file.mesh.num_faces(), 6);
-  const int expected[6][3] = {{0, 1, 2}, {0, 2, 3}, {0, 2, 3}, {0, 1, 2}, {0, 1, 2}, {0, 1, 4}};
-  for (int f = 0; f < 6; ++f)
-    EXPECT_EQ(file.mesh.faces.row(f), Eigen::RowVector3i(expected[f][0], expected[f][1], expected[f][2]));
-  EXPECT_EQ(file.input_face, (std::vector<int>{0, 0, 1, 2, 3, 4}));
+  expect_mesh_file(file, MeshFormat::kObj, 5, Eigen::RowVector3d(2, 0, 0),
+                   {{0, 1, 2}, {0, 2, 3}, {0, 2, 3}, {0, 1, 2}, {0, 1, 2}, {0, 1, 4}}, {0, 0, 1, 2, 3, 4});
 }
 
 TEST(MeshIo, AsciiPlySkipsOtherPropertiesAndElements) {
