@@ -15,6 +15,7 @@
 #include <Eigen/Geometry>
 #include <Eigen/SparseCore>
 
+#include "core/catmull_clark.hpp"
 #include "core/error.hpp"
 
 namespace srd {
@@ -190,17 +191,25 @@ constexpr double kNeckAxisY = 0.02;         // the neck rises from behind the to
 // The shoulder pivot lies between the torso wall and the shoulder ring, so that lowering the arm
 // swings that ring out and down instead of folding the armpit's quads flat against the torso.
 constexpr double kShoulderPivotX = 0.21;
-constexpr double kArmShoulderRingX = 0.290;  // the arm tube's first ring (kArm[0].x)
+constexpr double kArmShoulderRingX = 0.290;  // the arm tube's first ring (kArm[0].along)
 constexpr double kShoulderRestAngle = -kPi / 4;  // the zero pose lowers the T-pose arms 45°
 
-Cage build_cage() {
-  Cage cage;
-  const Eigen::Vector3d ex = Eigen::Vector3d::UnitX(), ey = Eigen::Vector3d::UnitY(),
-                        ez = Eigen::Vector3d::UnitZ();
+// Side 0 is the body's left (+x, its landmarks kLeftHand, kLeftFoot), side 1 its right (−x).
+double side_sign(int side) { return side == 0 ? 1.0 : -1.0; }
 
-  // Torso: a stack of 8-vertex rings, counter-clockwise seen from +z, starting at its right-front
-  // corner (its right is −x, its front −y). Side quad k of a row joins ring corners k and k+1:
-  // 0-2 front, 3 left side (+x), 4-6 back, 7 right side (−x).
+// The quads of the torso that the neck, the arms and the legs are extruded from.
+struct TorsoBases {
+  std::array<int, 8> top_row{};  // the top row's side quads: 3 (+x) and 7 (−x) carry the arms
+  int neck = -1;
+  int left_leg = -1;
+  int right_leg = -1;
+};
+
+// Torso: a stack of 8-vertex rings, counter-clockwise seen from +z, starting at its right-front
+// corner (its right is −x, its front −y). Side quad k of a row joins ring corners k and k+1:
+// 0-2 front, 3 left side (+x), 4-6 back, 7 right side (−x). Top and bottom are closed by three
+// quads each, the middle top one the neck's base, the outer bottom ones the legs'.
+TorsoBases add_torso(Cage& cage) {
   std::array<std::array<int, 8>, kTorsoLevels.size()> ring{};
   for (std::size_t l = 0; l < kTorsoLevels.size(); ++l) {
     const TorsoLevel& t = kTorsoLevels[l];
@@ -211,113 +220,134 @@ Cage build_cage() {
     for (int k = 0; k < 8; ++k)
       ring[l][k] = cage.add_vertex(Eigen::Vector3d(xs[k], ys[k], t.z), Rig{kTorso, kRigid});
   }
-  std::array<int, 8> top_row{};
+  TorsoBases bases;
   for (std::size_t l = 0; l + 1 < kTorsoLevels.size(); ++l)
     for (int k = 0; k < 8; ++k) {
       const int k1 = (k + 1) % 8;
-      if (l + 2 == kTorsoLevels.size()) top_row[k] = static_cast<int>(cage.quads.size());
+      if (l + 2 == kTorsoLevels.size()) bases.top_row[k] = static_cast<int>(cage.quads.size());
       cage.quads.push_back({ring[l][k], ring[l][k1], ring[l + 1][k1], ring[l + 1][k]});
     }
+  const auto add_quad = [&cage](const std::array<int, 4>& quad) {
+    cage.quads.push_back(quad);
+    return static_cast<int>(cage.quads.size()) - 1;
+  };
   const auto& top = ring.back();
   const auto& bottom = ring.front();
-  cage.quads.push_back({top[0], top[1], top[6], top[7]});
-  const int neck_base = static_cast<int>(cage.quads.size());
-  cage.quads.push_back({top[1], top[2], top[5], top[6]});
-  cage.quads.push_back({top[2], top[3], top[4], top[5]});
-  const int right_leg_base = static_cast<int>(cage.quads.size());
-  cage.quads.push_back({bottom[7], bottom[6], bottom[1], bottom[0]});
-  cage.quads.push_back({bottom[6], bottom[5], bottom[2], bottom[1]});
-  const int left_leg_base = static_cast<int>(cage.quads.size());
-  cage.quads.push_back({bottom[5], bottom[4], bottom[3], bottom[2]});
+  add_quad({top[0], top[1], top[6], top[7]});
+  bases.neck = add_quad({top[1], top[2], top[5], top[6]});
+  add_quad({top[2], top[3], top[4], top[5]});
+  bases.right_leg = add_quad({bottom[7], bottom[6], bottom[1], bottom[0]});
+  add_quad({bottom[6], bottom[5], bottom[2], bottom[1]});
+  bases.left_leg = add_quad({bottom[5], bottom[4], bottom[3], bottom[2]});
+  return bases;
+}
 
-  // Neck and head along +z; the neck joint ring (pivot) sits between neck and head.
-  {
-    auto at = [](double z) { return Eigen::Vector3d(0, kNeckAxisY, z); };
-    const Tube head = extrude_tube(cage, neck_base, ex, ey, kNeck,
-                                   {{at(1.515), 0.060, 0.067, kRigid},
-                                    {at(1.570), 0.062, 0.070, kHalfFirst},
-                                    {at(1.630), 0.095, 0.112, kFirst},
-                                    {at(1.705), 0.103, 0.119, kFirst},
-                                    {at(1.775), 0.081, 0.092, kFirst},
-                                    {at(1.830), 0.043, 0.052, kFirst}});
-    cage.tip_faces[static_cast<int>(Landmark::kHeadTop)] = head.cap;
-    cage.joints[kNeck][0] = {at(1.570), ey};  // tilt towards +x (axis = direction × motion)
-  }
+// Neck and head along +z; the neck joint ring (pivot) sits between neck and head.
+void add_head(Cage& cage, int neck_base) {
+  auto at = [](double z) { return Eigen::Vector3d(0, kNeckAxisY, z); };
+  const Tube head = extrude_tube(cage, neck_base, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), kNeck,
+                                 {{at(1.515), 0.060, 0.067, kRigid},
+                                  {at(1.570), 0.062, 0.070, kHalfFirst},
+                                  {at(1.630), 0.095, 0.112, kFirst},
+                                  {at(1.705), 0.103, 0.119, kFirst},
+                                  {at(1.775), 0.081, 0.092, kFirst},
+                                  {at(1.830), 0.043, 0.052, kFirst}});
+  cage.tip_faces[static_cast<int>(Landmark::kHeadTop)] = head.cap;
+  cage.joints[kNeck][0] = {at(1.570), Eigen::Vector3d::UnitY()};  // tilt towards +x (axis = direction × motion)
+}
 
-  // Arms along ±x at rest (T-pose). Cross-sections in (y, z); the hand is flat (thin along y).
-  struct ArmRing {
-    double x, hy, hz;
-    int level;
-  };
-  constexpr std::array<ArmRing, 9> kArm = {{
-      {kArmShoulderRingX, 0.060, 0.051, kHalfFirst},  // shoulder joint ring
-      {0.370, 0.050, 0.046, kFirst},
-      {0.450, 0.045, 0.042, kFirst},
-      {0.530, 0.040, 0.038, kFirstHalfSecond},  // elbow joint ring
-      {0.610, 0.038, 0.035, kFirstSecond},
-      {0.690, 0.034, 0.032, kFirstSecond},
-      {0.765, 0.026, 0.032, kFirstSecond},  // wrist
-      {0.845, 0.024, 0.038, kFirstSecond},  // palm
-      {0.925, 0.019, 0.029, kFirstSecond},  // finger tips (the hand's end cap)
-  }};
-  for (int side = 0; side < 2; ++side) {
-    const double s = side == 0 ? 1.0 : -1.0;  // +x: left arm
-    const int chain = side == 0 ? kLeftArm : kRightArm;
-    std::vector<Ring> rings;
-    for (const ArmRing& r : kArm)
-      rings.push_back({Eigen::Vector3d(s * r.x, kArmAxisY, kArmAxisZ), r.hy, r.hz, r.level});
-    const Tube arm = extrude_tube(cage, top_row[side == 0 ? 3 : 7], ey, ez, chain, rings);
-    cage.tip_faces[static_cast<int>(side == 0 ? Landmark::kLeftHand : Landmark::kRightHand)] = arm.cap;
-    // Axis = limb direction × motion direction: raise towards +z, bend the elbow towards −y.
-    cage.joints[chain][0] = {Eigen::Vector3d(s * kShoulderPivotX, kArmAxisY, kArmAxisZ), (s * ex).cross(ez)};
-    cage.joints[chain][1] = {Eigen::Vector3d(s * kArm[3].x, kArmAxisY, kArmAxisZ), (s * ex).cross(-ey)};
-    if (side == 0) {
-      // DESIGN §1 chirality: a thumb on the left hand only, on the palm segment's +z side (a
-      // T-pose palm faces forward, so the thumb points up), leaning towards the finger tips.
-      const int base = arm.side(7, /*along_w=*/true, 1.0);
-      Eigen::Vector3d c = Eigen::Vector3d::Zero();
-      for (int v : cage.quads[base]) c += cage.rest[v] / 4.0;
-      const Tube thumb = extrude_tube(
-          cage, base, ex, ey, chain,
-          {{c + Eigen::Vector3d(0.018, 0, 0.050), 0.030, 0.018, kFirstSecond}});
-      cage.thumb_face = thumb.cap;
-    }
-  }
+// A limb's cross-section along its axis: position on the axis, half-extents, rig level.
+struct LimbRing {
+  double along, hu, hw;
+  int level;
+};
 
-  // Legs along −z at rest, cross-sections in (x, y); the foot is extruded forward (−y) from the
-  // front face of the last (ankle-to-sole) segment.
-  struct LegRing {
-    double z, hx, hy;
-    int level;
-  };
-  constexpr double kLegAxisX = 0.1075;
-  constexpr std::array<LegRing, 8> kLeg = {{
-      {0.815, 0.058, 0.074, kHalfFirst},  // hip joint ring
-      {0.705, 0.058, 0.067, kFirst},
-      {0.600, 0.051, 0.058, kFirst},
-      {0.500, 0.046, 0.049, kFirstHalfSecond},  // knee joint ring
-      {0.390, 0.044, 0.049, kFirstSecond},
-      {0.270, 0.038, 0.042, kFirstSecond},
-      {0.140, 0.033, 0.037, kFirstSecond},  // ankle
-      {0.030, 0.039, 0.044, kFirstSecond},  // sole (heel) cap
-  }};
-  for (int side = 0; side < 2; ++side) {
-    const double s = side == 0 ? 1.0 : -1.0;
-    const int chain = side == 0 ? kLeftLeg : kRightLeg;
-    std::vector<Ring> rings;
-    for (const LegRing& r : kLeg) rings.push_back({Eigen::Vector3d(s * kLegAxisX, kLegAxisY, r.z), r.hx, r.hy, r.level});
-    const Tube leg = extrude_tube(cage, side == 0 ? left_leg_base : right_leg_base, ex, ey, chain, rings);
-    // Axis = (−z) × motion: swing the hip forward (−y), bend the knee back (+y).
-    cage.joints[chain][0] = {Eigen::Vector3d(s * kLegAxisX, kLegAxisY, kLeg[0].z), (-ez).cross(-ey)};
-    cage.joints[chain][1] = {Eigen::Vector3d(s * kLegAxisX, kLegAxisY, kLeg[3].z), (-ez).cross(ey)};
-    const int foot_base = leg.side(static_cast<int>(kLeg.size()) - 1, /*along_w=*/true, -1.0);
-    auto at = [&](double y, double z) { return Eigen::Vector3d(s * kLegAxisX, kLegAxisY + y, z); };
-    const Tube foot = extrude_tube(cage, foot_base, ex, ez, chain,
-                                   {{at(-0.125, 0.078), 0.046, 0.040, kFirstSecond},
-                                    {at(-0.205, 0.060), 0.044, 0.032, kFirstSecond},
-                                    {at(-0.275, 0.045), 0.036, 0.024, kFirstSecond}});
-    cage.tip_faces[static_cast<int>(side == 0 ? Landmark::kLeftFoot : Landmark::kRightFoot)] = foot.cap;
-  }
+// The rings of a limb whose axis point at `along` is axis(along).
+template <class Axis, std::size_t N>
+std::vector<Ring> limb_rings(const std::array<LimbRing, N>& rings, Axis axis) {
+  std::vector<Ring> out;
+  for (const LimbRing& r : rings) out.push_back({axis(r.along), r.hu, r.hw, r.level});
+  return out;
+}
+
+// Arms along ±x at rest (T-pose): x, then half-extents in (y, z); the hand is flat (thin along y).
+constexpr std::array<LimbRing, 9> kArm = {{
+    {kArmShoulderRingX, 0.060, 0.051, kHalfFirst},  // shoulder joint ring
+    {0.370, 0.050, 0.046, kFirst},
+    {0.450, 0.045, 0.042, kFirst},
+    {0.530, 0.040, 0.038, kFirstHalfSecond},  // elbow joint ring
+    {0.610, 0.038, 0.035, kFirstSecond},
+    {0.690, 0.034, 0.032, kFirstSecond},
+    {0.765, 0.026, 0.032, kFirstSecond},  // wrist
+    {0.845, 0.024, 0.038, kFirstSecond},  // palm
+    {0.925, 0.019, 0.029, kFirstSecond},  // finger tips (the hand's end cap)
+}};
+
+// DESIGN §1 chirality: a thumb on the left hand only, on the palm segment's +z side (a T-pose
+// palm faces forward, so the thumb points up), leaning towards the finger tips.
+void add_thumb(Cage& cage, const Tube& left_arm) {
+  const int base = left_arm.side(7, /*along_w=*/true, 1.0);
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (int v : cage.quads[base]) c += cage.rest[v] / 4.0;
+  const Tube thumb = extrude_tube(cage, base, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), kLeftArm,
+                                  {{c + Eigen::Vector3d(0.018, 0, 0.050), 0.030, 0.018, kFirstSecond}});
+  cage.thumb_face = thumb.cap;
+}
+
+void add_arm(Cage& cage, int side, int base) {
+  const Eigen::Vector3d ex = Eigen::Vector3d::UnitX(), ey = Eigen::Vector3d::UnitY(), ez = Eigen::Vector3d::UnitZ();
+  const double s = side_sign(side);
+  const int chain = side == 0 ? kLeftArm : kRightArm;
+  const auto axis = [s](double x) { return Eigen::Vector3d(s * x, kArmAxisY, kArmAxisZ); };
+  const Tube arm = extrude_tube(cage, base, ey, ez, chain, limb_rings(kArm, axis));
+  cage.tip_faces[static_cast<int>(side == 0 ? Landmark::kLeftHand : Landmark::kRightHand)] = arm.cap;
+  // Axis = limb direction × motion direction: raise towards +z, bend the elbow towards −y.
+  cage.joints[chain][0] = {Eigen::Vector3d(s * kShoulderPivotX, kArmAxisY, kArmAxisZ), (s * ex).cross(ez)};
+  cage.joints[chain][1] = {axis(kArm[3].along), (s * ex).cross(-ey)};
+  if (side == 0) add_thumb(cage, arm);
+}
+
+// Legs along −z at rest: z, then half-extents in (x, y).
+constexpr double kLegAxisX = 0.1075;
+constexpr std::array<LimbRing, 8> kLeg = {{
+    {0.815, 0.058, 0.074, kHalfFirst},  // hip joint ring
+    {0.705, 0.058, 0.067, kFirst},
+    {0.600, 0.051, 0.058, kFirst},
+    {0.500, 0.046, 0.049, kFirstHalfSecond},  // knee joint ring
+    {0.390, 0.044, 0.049, kFirstSecond},
+    {0.270, 0.038, 0.042, kFirstSecond},
+    {0.140, 0.033, 0.037, kFirstSecond},  // ankle
+    {0.030, 0.039, 0.044, kFirstSecond},  // sole (heel) cap
+}};
+
+// The leg, and the foot extruded forward (−y) from the front face of its last (ankle-to-sole)
+// segment.
+void add_leg(Cage& cage, int side, int base) {
+  const Eigen::Vector3d ex = Eigen::Vector3d::UnitX(), ey = Eigen::Vector3d::UnitY(), ez = Eigen::Vector3d::UnitZ();
+  const double s = side_sign(side);
+  const int chain = side == 0 ? kLeftLeg : kRightLeg;
+  const auto axis = [s](double z) { return Eigen::Vector3d(s * kLegAxisX, kLegAxisY, z); };
+  const Tube leg = extrude_tube(cage, base, ex, ey, chain, limb_rings(kLeg, axis));
+  // Axis = (−z) × motion: swing the hip forward (−y), bend the knee back (+y).
+  cage.joints[chain][0] = {axis(kLeg[0].along), (-ez).cross(-ey)};
+  cage.joints[chain][1] = {axis(kLeg[3].along), (-ez).cross(ey)};
+  const int foot_base = leg.side(static_cast<int>(kLeg.size()) - 1, /*along_w=*/true, -1.0);
+  auto at = [&](double y, double z) { return Eigen::Vector3d(s * kLegAxisX, kLegAxisY + y, z); };
+  const Tube foot = extrude_tube(cage, foot_base, ex, ez, chain,
+                                 {{at(-0.125, 0.078), 0.046, 0.040, kFirstSecond},
+                                  {at(-0.205, 0.060), 0.044, 0.032, kFirstSecond},
+                                  {at(-0.275, 0.045), 0.036, 0.024, kFirstSecond}});
+  cage.tip_faces[static_cast<int>(side == 0 ? Landmark::kLeftFoot : Landmark::kRightFoot)] = foot.cap;
+}
+
+// Box-modelled from the torso block: head, then arms (the left one's thumb after it), then legs
+// with their feet. The order fixes the cage's vertex and quad ids, and so the humanoid's.
+Cage build_cage() {
+  Cage cage;
+  const TorsoBases bases = add_torso(cage);
+  add_head(cage, bases.neck);
+  for (int side = 0; side < 2; ++side) add_arm(cage, side, bases.top_row[side == 0 ? 3 : 7]);
+  for (int side = 0; side < 2; ++side) add_leg(cage, side, side == 0 ? bases.left_leg : bases.right_leg);
   return cage;
 }
 
@@ -366,131 +396,6 @@ Eigen::Matrix<double, Eigen::Dynamic, 3> posed_cage(const Cage& cage, const Huma
   for (std::size_t i = 0; i < cage.rest.size(); ++i)
     out.row(static_cast<Eigen::Index>(i)) = transform[cage.rig[i].chain][cage.rig[i].level] * cage.rest[i];
   return out;
-}
-
-// ---------------------------------------------------------------------------------------------
-// Catmull-Clark subdivision as linear stencils. The new vertices are numbered old vertices first
-// (ids persist across levels), then one face point per quad (so the face point of quad f of the
-// previous level has id V + f), then one edge point per edge.
-
-using Stencil = Eigen::SparseMatrix<double, Eigen::RowMajor>;
-
-struct CatmullClarkStep {
-  Stencil stencil;  // fine positions = stencil · coarse positions
-  std::vector<std::array<int, 4>> quads;
-};
-
-// Appends weight w for column c to the row being built, merging a repeated column.
-void add_entry(std::vector<std::pair<int, double>>& row, int c, double w) {
-  for (auto& [col, weight] : row)
-    if (col == c) {
-      weight += w;
-      return;
-    }
-  row.emplace_back(c, w);
-}
-
-// One level on a closed manifold quad mesh. Half-edge h = 4f + k runs from corner k of quad f to
-// corner k + 1; the stencil rows are written straight into compressed row storage (the triplet
-// route spent most of its time in allocation and a transposing copy).
-CatmullClarkStep catmull_clark_step(int num_vertices, const std::vector<std::array<int, 4>>& quads) {
-  const int nv = num_vertices;
-  const int nf = static_cast<int>(quads.size());
-  const int nh = 4 * nf;
-  auto origin = [&](int h) { return quads[h / 4][h % 4]; };
-  auto target = [&](int h) { return quads[h / 4][(h + 1) % 4]; };
-
-  // Outgoing half-edges grouped by origin vertex; a vertex's valence is their count.
-  std::vector<int> first(nv + 1, 0);
-  for (int h = 0; h < nh; ++h) ++first[origin(h) + 1];
-  for (int v = 0; v < nv; ++v) first[v + 1] += first[v];
-  std::vector<int> outgoing(nh);
-  {
-    std::vector<int> fill(first.begin(), first.end() - 1);
-    for (int h = 0; h < nh; ++h) outgoing[fill[origin(h)]++] = h;
-  }
-  // Twins and edge ids, numbered by first half-edge (face order, then corner order).
-  std::vector<int> edge_of(nh, -1), twin(nh, -1), edge_half;
-  edge_half.reserve(nh / 2);
-  for (int h = 0; h < nh; ++h) {
-    if (edge_of[h] >= 0) continue;
-    const int a = origin(h), b = target(h);
-    int found = -1;
-    for (int i = first[b]; i < first[b + 1]; ++i)
-      if (target(outgoing[i]) == a) {
-        if (found >= 0) throw Error(ErrorKind::kInternal, "humanoid cage: non-manifold edge");
-        found = outgoing[i];
-      }
-    if (found < 0 || edge_of[found] >= 0)
-      throw Error(ErrorKind::kInternal, "humanoid cage: boundary or non-manifold edge");
-    edge_of[h] = edge_of[found] = static_cast<int>(edge_half.size());
-    twin[h] = found;
-    edge_half.push_back(h);
-  }
-  const int ne = static_cast<int>(edge_half.size());
-
-  std::vector<int> outer;
-  std::vector<int> inner;
-  std::vector<double> values;
-  outer.reserve(nv + nf + ne + 1);
-  inner.reserve(static_cast<std::size_t>(nv) * 9 + static_cast<std::size_t>(nf) * 4 +
-                static_cast<std::size_t>(ne) * 6);
-  values.reserve(inner.capacity());
-  outer.push_back(0);
-  std::vector<std::pair<int, double>> row;
-  auto flush = [&] {
-    std::sort(row.begin(), row.end());
-    for (const auto& [c, w] : row) {
-      inner.push_back(c);
-      values.push_back(w);
-    }
-    outer.push_back(static_cast<int>(inner.size()));
-    row.clear();
-  };
-  // Old vertex of valence n: (n − 2)/n · itself + 1/n² Σ edge neighbours + 1/n² Σ face points,
-  // which per incident corner (next, diagonal, previous) is 3/(4n²), 1/(4n²), 3/(4n²).
-  for (int v = 0; v < nv; ++v) {
-    const double n = first[v + 1] - first[v];
-    add_entry(row, v, (n - 2) / n + 1 / (4 * n));
-    for (int i = first[v]; i < first[v + 1]; ++i) {
-      const auto& q = quads[outgoing[i] / 4];
-      const int k = outgoing[i] % 4;
-      add_entry(row, q[(k + 1) % 4], 3 / (4 * n * n));
-      add_entry(row, q[(k + 2) % 4], 1 / (4 * n * n));
-      add_entry(row, q[(k + 3) % 4], 3 / (4 * n * n));
-    }
-    flush();
-  }
-  for (int f = 0; f < nf; ++f) {
-    for (int c : quads[f]) add_entry(row, c, 0.25);
-    flush();
-  }
-  // Edge point: mean of its two ends and the two face points: 3/8 per end, 1/16 per far corner.
-  for (int e = 0; e < ne; ++e) {
-    const int h = edge_half[e];
-    add_entry(row, origin(h), 0.375);
-    add_entry(row, target(h), 0.375);
-    for (int half : {h, twin[h]}) {
-      const auto& q = quads[half / 4];
-      const int k = half % 4;
-      add_entry(row, q[(k + 2) % 4], 1.0 / 16);
-      add_entry(row, q[(k + 3) % 4], 1.0 / 16);
-    }
-    flush();
-  }
-  CatmullClarkStep step;
-  step.stencil = Eigen::Map<const Stencil>(nv + nf + ne, nv, static_cast<Eigen::Index>(inner.size()),
-                                           outer.data(), inner.data(), values.data());
-  step.quads.reserve(4 * quads.size());
-  for (int f = 0; f < nf; ++f) {
-    const int face_point = nv + f;
-    for (int k = 0; k < 4; ++k) {
-      const int next_edge = nv + nf + edge_of[4 * f + k];
-      const int prev_edge = nv + nf + edge_of[4 * f + (k + 3) % 4];
-      step.quads.push_back({quads[f][k], next_edge, face_point, prev_edge});
-    }
-  }
-  return step;
 }
 
 // What a humanoid of a given subdivision level reuses across poses: the stencils and the
