@@ -39,8 +39,8 @@ Mesh plane_patch(int n, double size = 1.0);
 // 70° bends (level 3); 4.4% of the zero pose's triangles have an angle below 25°. Landmarks are face points of the end-cap quads, so their ids are the same at every
 // level (levels keep the coarser vertices' ids first).
 // Generation: the stencils and triangles of a level are built once per process (~20-40 ms at
-// level 3, ~100 ms at level 4) and cached; each further pose costs ~0.2 ms (level 3). Thread-safe
-// and deterministic.
+// level 3, ~100 ms at level 4) and cached; each further pose costs ~0.2 ms (level 3;
+// tests/shapes_bench measures both). Thread-safe and deterministic.
 enum class Landmark { kHeadTop = 0, kLeftHand, kRightHand, kLeftFoot, kRightFoot };
 inline constexpr int kNumLandmarks = 5;
 const char* landmark_name(Landmark landmark);  // "head_top", "left_hand", ...

@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <iostream>
@@ -234,35 +233,19 @@ std::vector<int> hop_distances(const Mesh& mesh, int source) {
 Eigen::Vector3d position(const Humanoid& h, int vertex) { return h.mesh.vertices.row(vertex); }
 Eigen::Vector3d position(const Humanoid& h, Landmark l) { return position(h, h.landmark(l)); }
 
-// ~40-60° bends at shoulders, elbows, hips and knees, plus a neck tilt.
-HumanoidPose bent_pose() {
-  HumanoidPose p;
-  p.left_shoulder = 50 * kDeg;
-  p.right_shoulder = -40 * kDeg;
-  p.left_elbow = 60 * kDeg;
-  p.right_elbow = 45 * kDeg;
-  p.left_hip = 50 * kDeg;
-  p.right_hip = -40 * kDeg;
-  p.left_knee = 60 * kDeg;
-  p.right_knee = 45 * kDeg;
-  p.neck = 20 * kDeg;
-  return p;
+// A pose from joint angles in degrees, in HumanoidPose's order.
+HumanoidPose pose_degrees(double left_shoulder, double right_shoulder, double left_elbow, double right_elbow,
+                          double left_hip, double right_hip, double left_knee, double right_knee, double neck) {
+  return {left_shoulder * kDeg, right_shoulder * kDeg, left_elbow * kDeg, right_elbow * kDeg, left_hip * kDeg,
+          right_hip * kDeg,     left_knee * kDeg,      right_knee * kDeg, neck * kDeg};
 }
 
-// Every joint at ~70°, the stated range free of self-intersections.
-HumanoidPose extreme_pose() {
-  HumanoidPose p;
-  p.left_shoulder = 70 * kDeg;
-  p.right_shoulder = 40 * kDeg;  // lowering 45°+ presses the arm against the torso
-  p.left_elbow = 70 * kDeg;
-  p.right_elbow = 70 * kDeg;
-  p.left_hip = 70 * kDeg;
-  p.right_hip = -40 * kDeg;
-  p.left_knee = 70 * kDeg;
-  p.right_knee = 70 * kDeg;
-  p.neck = -30 * kDeg;
-  return p;
-}
+// ~40-60° bends at shoulders, elbows, hips and knees, plus a neck tilt.
+HumanoidPose bent_pose() { return pose_degrees(50, -40, 60, 45, 50, -40, 60, 45, 20); }
+
+// Every joint at ~70°, the stated range free of self-intersections; the right shoulder only 40°,
+// since lowering 45°+ presses the arm against the torso.
+HumanoidPose extreme_pose() { return pose_degrees(70, 40, 70, 70, 70, -40, 70, 70, -30); }
 
 // ---- icosphere, torus, plane ------------------------------------------------------------------
 
@@ -657,25 +640,6 @@ TEST(Humanoid, DeterministicAcrossThreads) {
     EXPECT_EQ((r.mesh.vertices - again.mesh.vertices).cwiseAbs().maxCoeff(), 0.0);
     EXPECT_TRUE((r.mesh.faces.array() == again.mesh.faces.array()).all());
     EXPECT_EQ(r.landmarks, again.landmarks);
-  }
-}
-
-// Measured on the 2-core build machine while other builds ran: level 3 first call (builds and
-// caches the subdivision plan) 20-40 ms, each further pose ~0.2 ms; level 4 first call 80-150 ms,
-// further poses ~1 ms. Under ctest every test is its own process, so "first call" is cold there.
-TEST(Humanoid, GenerationTime) {
-  using clock = std::chrono::steady_clock;
-  auto ms = [](clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); };
-  for (int n : {3, 4}) {
-    const auto t0 = clock::now();
-    const Humanoid first = humanoid({.subdivisions = n, .pose = {}});
-    const auto t1 = clock::now();
-    const Humanoid again = humanoid({.subdivisions = n, .pose = bent_pose()});
-    const auto t2 = clock::now();
-    std::cout << "[measured] level " << n << ": " << first.mesh.num_vertices() << " vertices, first call "
-              << ms(t1 - t0) << " ms, next pose " << ms(t2 - t1) << " ms\n";
-    EXPECT_LT(ms(t1 - t0), n == 3 ? 100.0 : 1000.0);
-    EXPECT_LT(ms(t2 - t1), n == 3 ? 20.0 : 100.0);
   }
 }
 
