@@ -194,9 +194,6 @@ constexpr double kShoulderPivotX = 0.21;
 constexpr double kArmShoulderRingX = 0.290;  // the arm tube's first ring (kArm[0].along)
 constexpr double kShoulderRestAngle = -kPi / 4;  // the zero pose lowers the T-pose arms 45°
 
-// Side 0 is the body's left (+x, its landmarks kLeftHand, kLeftFoot), side 1 its right (−x).
-double side_sign(int side) { return side == 0 ? 1.0 : -1.0; }
-
 // The quads of the torso that the neck, the arms and the legs are extruded from.
 struct TorsoBases {
   std::array<int, 8> top_row{};  // the top row's side quads: 3 (+x) and 7 (−x) carry the arms
@@ -294,17 +291,16 @@ void add_thumb(Cage& cage, const Tube& left_arm) {
   cage.thumb_face = thumb.cap;
 }
 
-void add_arm(Cage& cage, int side, int base) {
+// The arm on the side of sign s (+1: the body's left, +x), chain kLeftArm or kRightArm.
+void add_arm(Cage& cage, double s, int chain, int base) {
   const Eigen::Vector3d ex = Eigen::Vector3d::UnitX(), ey = Eigen::Vector3d::UnitY(), ez = Eigen::Vector3d::UnitZ();
-  const double s = side_sign(side);
-  const int chain = side == 0 ? kLeftArm : kRightArm;
   const auto axis = [s](double x) { return Eigen::Vector3d(s * x, kArmAxisY, kArmAxisZ); };
   const Tube arm = extrude_tube(cage, base, ey, ez, chain, limb_rings(kArm, axis));
-  cage.tip_faces[static_cast<int>(side == 0 ? Landmark::kLeftHand : Landmark::kRightHand)] = arm.cap;
+  cage.tip_faces[static_cast<int>(chain == kLeftArm ? Landmark::kLeftHand : Landmark::kRightHand)] = arm.cap;
   // Axis = limb direction × motion direction: raise towards +z, bend the elbow towards −y.
   cage.joints[chain][0] = {Eigen::Vector3d(s * kShoulderPivotX, kArmAxisY, kArmAxisZ), (s * ex).cross(ez)};
   cage.joints[chain][1] = {axis(kArm[3].along), (s * ex).cross(-ey)};
-  if (side == 0) add_thumb(cage, arm);
+  if (chain == kLeftArm) add_thumb(cage, arm);
 }
 
 // Legs along −z at rest: z, then half-extents in (x, y).
@@ -320,12 +316,10 @@ constexpr std::array<LimbRing, 8> kLeg = {{
     {0.030, 0.039, 0.044, kFirstSecond},  // sole (heel) cap
 }};
 
-// The leg, and the foot extruded forward (−y) from the front face of its last (ankle-to-sole)
-// segment.
-void add_leg(Cage& cage, int side, int base) {
+// The leg on the side of sign s (chain kLeftLeg or kRightLeg), and the foot extruded forward
+// (−y) from the front face of its last (ankle-to-sole) segment.
+void add_leg(Cage& cage, double s, int chain, int base) {
   const Eigen::Vector3d ex = Eigen::Vector3d::UnitX(), ey = Eigen::Vector3d::UnitY(), ez = Eigen::Vector3d::UnitZ();
-  const double s = side_sign(side);
-  const int chain = side == 0 ? kLeftLeg : kRightLeg;
   const auto axis = [s](double z) { return Eigen::Vector3d(s * kLegAxisX, kLegAxisY, z); };
   const Tube leg = extrude_tube(cage, base, ex, ey, chain, limb_rings(kLeg, axis));
   // Axis = (−z) × motion: swing the hip forward (−y), bend the knee back (+y).
@@ -337,7 +331,7 @@ void add_leg(Cage& cage, int side, int base) {
                                  {{at(-0.125, 0.078), 0.046, 0.040, kFirstSecond},
                                   {at(-0.205, 0.060), 0.044, 0.032, kFirstSecond},
                                   {at(-0.275, 0.045), 0.036, 0.024, kFirstSecond}});
-  cage.tip_faces[static_cast<int>(side == 0 ? Landmark::kLeftFoot : Landmark::kRightFoot)] = foot.cap;
+  cage.tip_faces[static_cast<int>(chain == kLeftLeg ? Landmark::kLeftFoot : Landmark::kRightFoot)] = foot.cap;
 }
 
 // Box-modelled from the torso block: head, then arms (the left one's thumb after it), then legs
@@ -346,8 +340,10 @@ Cage build_cage() {
   Cage cage;
   const TorsoBases bases = add_torso(cage);
   add_head(cage, bases.neck);
-  for (int side = 0; side < 2; ++side) add_arm(cage, side, bases.top_row[side == 0 ? 3 : 7]);
-  for (int side = 0; side < 2; ++side) add_leg(cage, side, side == 0 ? bases.left_leg : bases.right_leg);
+  add_arm(cage, 1.0, kLeftArm, bases.top_row[3]);
+  add_arm(cage, -1.0, kRightArm, bases.top_row[7]);
+  add_leg(cage, 1.0, kLeftLeg, bases.left_leg);
+  add_leg(cage, -1.0, kRightLeg, bases.right_leg);
   return cage;
 }
 
