@@ -89,16 +89,6 @@ Eigen::Matrix<unsigned char, Eigen::Dynamic, 3> sparse_palette(int n) {
   return colors;
 }
 
-std::vector<int> nearest_sparse(const ShapeFeatures& s) {
-  std::vector<int> nearest(s.num_vertices);
-  for (int v = 0; v < s.num_vertices; ++v) {
-    Eigen::Index i;
-    s.vertex_sparse_distances.row(v).minCoeff(&i);
-    nearest[v] = static_cast<int>(i);
-  }
-  return nearest;
-}
-
 void write_correspondence_plys(const std::string& prefix, const FileFeatures& a, const FileFeatures& b,
                                const MatchResult& result) {
   const int n = static_cast<int>(a.features.sparse.size());

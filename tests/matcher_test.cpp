@@ -5,6 +5,8 @@
 #include <map>
 #include <numeric>
 #include <set>
+#include <string>
+#include <utility>
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -19,6 +21,17 @@
 
 namespace srd {
 namespace {
+
+// The kind and message of the srd::Error that f throws (kInternal and "" when it throws none).
+template <typename F>
+std::pair<ErrorKind, std::string> error_of(F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return {e.kind(), e.what()};
+  }
+  return {ErrorKind::kInternal, ""};
+}
 
 HumanoidPose bent() {
   HumanoidPose p;
@@ -383,10 +396,10 @@ TEST(Matcher, PartialAssignmentIsTheBestOfEveryPartialInjection) {
       }
     };
     visit(0);
-    double score = 0;
-    const std::vector<int> found =
-        best_partial_assignment(a, b, {.chirality = k.chirality, .distortion_weight = k.w, .unmatched_cost = k.lambda,
-                                       .hks_weight = k.u}, &score);
+    const PartialAssignment partial = best_partial_assignment(
+        a, b, SrdMetric::kChiSquared, k.chirality, {.distortion_weight = k.w, .unmatched_cost = k.lambda, .hks_weight = k.u});
+    const std::vector<int>& found = partial.assignment;
+    const double score = partial.score;
     std::printf("[ measured ] w %.1f, lambda %.2f, u %.1f: %d of %d extremes matched, score %.5f\n", k.w, k.lambda, k.u,
                 static_cast<int>(std::count_if(found.begin(), found.end(), [](int t) { return t >= 0; })), ns, score);
     EXPECT_NEAR(score, best, 1e-5 * std::max(1.0, best)) << "w " << k.w << " lambda " << k.lambda << " u " << k.u;
@@ -396,7 +409,16 @@ TEST(Matcher, PartialAssignmentIsTheBestOfEveryPartialInjection) {
   const MatchResult r = Matcher(MatchOptions{.method = MatchMethod::kPartial}).match(a, b);
   ASSERT_EQ(static_cast<int>(r.extreme.size()), std::min(ns, nt));
   for (const auto& [l, image] : landmark_map(rest(), posed, r)) EXPECT_EQ(l, image);
-  EXPECT_THROW(best_partial_assignment(a, b, {.max_points = 3}), Error);
+  // Bad options are a bad argument; features the search cannot run on (more extremes than
+  // max_points) a failed precondition.
+  EXPECT_EQ(error_of([&] { best_partial_assignment(a, b, SrdMetric::kChiSquared, Chirality::kSame, {.max_points = 3}); })
+                .first,
+            ErrorKind::kInvalidArgument);
+  ASSERT_GT(std::max(ns, nt), 4);
+  const auto [kind, message] =
+      error_of([&] { best_partial_assignment(a, b, SrdMetric::kChiSquared, Chirality::kSame, {.max_points = 4}); });
+  EXPECT_EQ(kind, ErrorKind::kFailedPrecondition) << message;
+  EXPECT_NE(message.find("needs 4 to 4 extreme points"), std::string::npos) << message;
 }
 
 // Two SHREC'07 meshes with their labels (prepared vertex ids), and how a match treats them.
@@ -484,7 +506,7 @@ TEST(Matcher, PartialAssignmentLeavesOutTheArmadilloExtremesTheOtherLacks) {
 TEST(Matcher, PartialAssignmentTellsTheMouthFromTheTailByTheirHks) {
   SRD_REQUIRE_SHREC();
   const ShrecPair pair(298, 291);
-  const MatchResult blind = pair.match({.method = MatchMethod::kPartial, .dense = true, .partial_hks_weight = 0});
+  const MatchResult blind = pair.match({.method = MatchMethod::kPartial, .dense = true, .partial = {.hks_weight = 0}});
   const MatchResult partial = pair.match({.method = MatchMethod::kPartial, .dense = true});
   const auto [br, bw] = pair.tally(blind);
   const auto [pr, pw] = pair.tally(partial);
@@ -563,8 +585,9 @@ TEST(Matcher, MatchWithAGivenAssignmentKeepsItAndRefusesBadOnes) {
   EXPECT_GT(r.cost, given.cost);  // the mean SRD distance of the swap's tuples
   std::printf("[ measured ] mean SRD distance per tuple: searched %.4f, hands swapped %.4f\n", given.cost, r.cost);
 
-  auto refused = [&](std::vector<int> assignment) {
-    EXPECT_THROW(Matcher(options).match(a, b, assignment), Error);
+  auto refused = [&](std::vector<int> assignment) {  // a malformed argument
+    const auto [kind, message] = error_of([&] { Matcher(options).match(a, b, assignment); });
+    EXPECT_EQ(kind, ErrorKind::kInvalidArgument) << message;
   };
   refused(std::vector<int>(a.num_extreme() + 1, -1));  // wrong size
   std::vector<int> bad = searched.extreme_assignment;
@@ -582,7 +605,44 @@ TEST(Matcher, RefusesFeaturesOfDifferentParameters) {
   FeatureOptions other;
   other.srd.bins = 8;
   const ShapeFeatures f = compute_features(prepare_mesh(humanoid().mesh), other);
-  EXPECT_THROW(Matcher().match(rest().features, f), Error);
+  // Valid features the match cannot run on: a failed precondition, as a dense map of features
+  // without dense data is.
+  const auto [kind, message] = error_of([&] { Matcher().match(rest().features, f); });
+  EXPECT_EQ(kind, ErrorKind::kFailedPrecondition) << message;
+  EXPECT_NE(message.find("different parameters"), std::string::npos) << message;
+  ShapeFeatures sparse_only = rest().features;
+  sparse_only.drop_dense_data();
+  EXPECT_EQ(error_of([&] { Matcher(MatchOptions{.dense = true}).match(rest().features, sparse_only); }).first,
+            ErrorKind::kFailedPrecondition);
+}
+
+// MatchOptions::validate, which the Matcher's constructor calls: one specific kInvalidArgument
+// per bad field, naming it.
+TEST(Matcher, OptionsValidateNamesEachBadField) {
+  EXPECT_NO_THROW(MatchOptions{}.validate());
+  EXPECT_NO_THROW(PartialAssignmentOptions{}.validate());
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::vector<std::pair<MatchOptions, std::string>> bad = {
+      {{.method = static_cast<MatchMethod>(7)}, "method"},
+      {{.metric = static_cast<SrdMetric>(7)}, "metric"},
+      {{.chirality = static_cast<Chirality>(7)}, "chirality"},
+      {{.tuples = static_cast<TupleSet>(7)}, "tuples"},
+      {{.degenerate_gap = -0.01}, "degenerate_gap"},
+      {{.degenerate_gap = nan}, "degenerate_gap"},
+      {{.dense_landmarks = 0}, "dense_landmarks"},
+      {{.max_exhaustive_points = 3}, "max_exhaustive_points"},
+      {{.max_exhaustive_points = kMaxExhaustivePoints + 1}, "max_exhaustive_points"},
+      {{.partial = {.distortion_weight = -1}}, "distortion_weight"},
+      {{.partial = {.unmatched_cost = nan}}, "unmatched_cost"},
+      {{.partial = {.hks_weight = -0.5}}, "hks_weight"},
+      {{.partial = {.max_points = 3}}, "max_points"},
+      {{.partial = {.max_points = kMaxPartialPoints + 1}}, "max_points"},
+  };
+  for (const auto& [options, field] : bad) {
+    const auto [kind, message] = error_of([&] { return Matcher(options).options(); });
+    EXPECT_EQ(kind, ErrorKind::kInvalidArgument) << field << ": " << message;
+    EXPECT_NE(message.find(field), std::string::npos) << field << ": " << message;
+  }
 }
 
 TEST(Matcher, CyclicTuplesFollowTheCanonicalOrder) {
