@@ -30,6 +30,13 @@ std::vector<std::array<int, 4>> tuple_set(int m, TupleSet set) {
   return tuples;
 }
 
+SourceTuples::SourceTuples(const TupleDescriptors& source, int m, TupleSet set) : tuples(tuple_set(m, set)) {
+  for (const auto& t : tuples) {
+    histograms.push_back(source.descriptor(t[0], t[1], t[2], t[3]));
+    mirrored.push_back(mirrored_descriptor(histograms.back()));
+  }
+}
+
 double tuple_cost(const SourceTuples& source, const TupleDescriptors& target, const std::vector<int>& assignment,
                   SrdMetric metric, Chirality chirality, bool* mirrored) {
   double same = 0, mirror = 0;
