@@ -24,7 +24,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(CHOLMOD REQUIRED)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
-# The service (DESIGN §6): gRPC callback API over an embedded RocksDB.
+# The service (docs/design.md §6): gRPC callback API over an embedded RocksDB.
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(RocksDB CONFIG REQUIRED)

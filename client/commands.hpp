@@ -19,7 +19,7 @@
 
 namespace srd::cli {
 
-// A mesh file read and prepared (DESIGN §1), with the time each step took.
+// A mesh file read and prepared (docs/design.md §1), with the time each step took.
 struct LoadedMesh {
   PreparedMesh prepared;
   double load_ms = 0, prepare_ms = 0;

@@ -1,4 +1,4 @@
-// srd eval permutation / srd eval correspondence: the paper's §6 on SHREC'07 (DESIGN §5). The
+// srd eval permutation / srd eval correspondence: the paper's §6 on SHREC'07 (docs/design.md §5). The
 // subcommands live in eval_permutation.cpp and eval_correspondence.cpp; the evaluation itself in
 // the srd_eval library (client/eval/).
 
@@ -24,7 +24,7 @@ void add_eval_output_options(CLI::App* cmd, std::string& data, std::string& out,
 }
 
 void add_eval_commands(CLI::App& app) {
-  auto* eval = app.add_subcommand("eval", "the paper's §6 evaluation on SHREC'07 (DESIGN §5)");
+  auto* eval = app.add_subcommand("eval", "the paper's §6 evaluation on SHREC'07 (docs/design.md §5)");
   eval->require_subcommand(1);
   add_eval_permutation_command(eval);
   add_eval_correspondence_command(eval);

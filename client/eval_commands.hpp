@@ -1,5 +1,5 @@
 #pragma once
-// srd eval's two subcommands (the paper's §6 on SHREC'07, DESIGN §5), each in its own file:
+// srd eval's two subcommands (the paper's §6 on SHREC'07, docs/design.md §5), each in its own file:
 // eval_permutation.cpp and eval_correspondence.cpp; eval_commands.cpp registers "eval" and
 // writes what they return.
 

@@ -1,4 +1,4 @@
-// srd eval correspondence: the KLF11 protocol on the BIM pairs of SHREC'07 (DESIGN §5), in
+// srd eval correspondence: the KLF11 protocol on the BIM pairs of SHREC'07 (docs/design.md §5), in
 // stages: the pairs of the chosen classes → every mesh loaded once (features; for targets the
 // evaluation geodesics) → for +consensus every pairwise extreme assignment of a class → every
 // pair matched by every method, its errors per label → per class and method the KLF11 summary,

@@ -1,4 +1,4 @@
-// srd eval permutation: the paper's §6 permutation test (its Figure 5) on SHREC'07 (DESIGN §5),
+// srd eval permutation: the paper's §6 permutation test (its Figure 5) on SHREC'07 (docs/design.md §5),
 // in stages: the point sets of every mesh → the ranking methods → the identity's rank for every
 // pair of a class → per-class JSON → the markdown tables.
 
@@ -63,7 +63,7 @@ std::vector<PermutationClass> selected_classes(const std::vector<std::string>& n
   return classes;
 }
 
-// Per-mesh work once, in parallel (DESIGN §6): one task per mesh.
+// Per-mesh work once, in parallel (docs/design.md §6): one task per mesh.
 std::vector<MeshPointSet> load_point_sets(const eval::ShrecData& data, const std::vector<PermutationClass>& classes,
                                           const eval::PointSetOptions& options) {
   std::vector<MeshPointSet> sets;

@@ -1,5 +1,5 @@
 #pragma once
-// The CLI's one mapping from core's error kinds to exit codes (DESIGN §6):
+// The CLI's one mapping from core's error kinds to exit codes (docs/design.md §6):
 // 0 ok, 1 internal, 2 usage, 3 bad input.
 
 #include "core/error.hpp"

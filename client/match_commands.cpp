@@ -132,7 +132,7 @@ struct MatchArgs {
 MatchReport offline_match(const MatchArgs& args, const MatchOptions& options) {
   const FeatureOptions& feature_options = args.features;
   FileFeatures a, b;
-  // The shapes' pipelines are independent: one task each (DESIGN §6); the consensus shapes need
+  // The shapes' pipelines are independent: one task each (docs/design.md §6); the consensus shapes need
   // no dense data.
   std::vector<FileFeatures> through(args.through.size());
   FeatureOptions through_options = feature_options;
@@ -294,7 +294,7 @@ void add_match_commands(CLI::App& app) {
       ->check(CLI::IsMember(enum_names(kMatchMethodNames)))->capture_default_str();
   match->add_option("--metric", args->metric, "SRD distance: " + enum_choices(kSrdMetricNames))
       ->check(CLI::IsMember(enum_names(kSrdMetricNames)))->capture_default_str();
-  match->add_option("--chirality", args->chirality, enum_choices(kChiralityNames) + " (DESIGN §3)")
+  match->add_option("--chirality", args->chirality, enum_choices(kChiralityNames) + " (docs/design.md §3)")
       ->check(CLI::IsMember(enum_names(kChiralityNames)))->capture_default_str();
   args->local_only = add_feature_options(match, args->features);
   match->add_flag("--one-to-one", args->one_to_one, "one-to-one sparse matching (Hungarian)");

@@ -182,7 +182,7 @@ void run_fields(const TupleArgs& args, const std::string& out_path) {
   const LoadedMesh loaded = load_mesh_file(args.mesh);
   const std::array<int, 4> tuple = mesh_tuple(loaded.prepared, args.tuple);
   const TupleFields fields = tuple_fields(loaded.prepared.mesh, tuple, options);
-  // Field 1: A[(a,b),(c,d)]; field 2: A[(a,c),(b,d)] (DESIGN §3).
+  // Field 1: A[(a,b),(c,d)]; field 2: A[(a,c),(b,d)] (docs/design.md §3).
   const Eigen::VectorXd theta1 = fields.gradients->angle_field(0, 1, 2, 3);
   const Eigen::VectorXd theta2 = fields.gradients->angle_field(0, 2, 1, 3);
   const Mesh mesh = in_input_coordinates(loaded.prepared);

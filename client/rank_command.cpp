@@ -1,4 +1,4 @@
-// srd rank: the permutation test (paper §6, DESIGN §5) on one pair of mesh files.
+// srd rank: the permutation test (paper §6, docs/design.md §5) on one pair of mesh files.
 
 #include <cstdio>
 #include <memory>

@@ -453,7 +453,7 @@ void add_service_commands(CLI::App& app) {
   retrieve->add_option("--distortion-weight", ra->distortion_weight,
                        "w in the score SRD cost + w * extreme distortion (default: the server's)")
       ->check(CLI::NonNegativeNumber);
-  retrieve->add_option("--chirality", ra->chirality, enum_choices(kChiralityNames) + " (DESIGN §3)")
+  retrieve->add_option("--chirality", ra->chirality, enum_choices(kChiralityNames) + " (docs/design.md §3)")
       ->check(CLI::IsMember(enum_names(kChiralityNames)))->capture_default_str();
   add_connection_options(retrieve, ra->c);
   retrieve->callback([ra] { run_retrieve(*ra); });

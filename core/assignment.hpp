@@ -1,5 +1,5 @@
 #pragma once
-// Minimum-cost assignment (the linear assignment problem) for the matcher (DESIGN §4): source
+// Minimum-cost assignment (the linear assignment problem) for the matcher (docs/design.md §4): source
 // extreme points to target extreme points by embedding distance, and sparse points one-to-one.
 
 #include <vector>

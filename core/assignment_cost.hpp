@@ -1,5 +1,5 @@
 #pragma once
-// What an extreme assignment costs (DESIGN §3): C(π), the summed SRD distances of the source's
+// What an extreme assignment costs (docs/design.md §3): C(π), the summed SRD distances of the source's
 // 4-tuples and their images, and the assignment's geodesic distortion. Both the matcher's searches
 // (sign search, exhaustive, partial) and its callers score assignments with these, so they live
 // apart from the searches.
@@ -19,13 +19,13 @@
 namespace srd {
 
 enum class Chirality {
-  kSame,    // compare H_s with H_t: orientation-preserving maps (DESIGN §3)
+  kSame,    // compare H_s with H_t: orientation-preserving maps (docs/design.md §3)
   kMirror,  // compare H_s with mirror(H_t): find the mirrored shape
   kAny,     // the smaller of the two, per candidate
 };
 Chirality parse_chirality(const std::string& name);  // "same", "mirror", "any"
 
-// Which ordered 4-tuples of the source's points C(π) sums over (DESIGN §3).
+// Which ordered 4-tuples of the source's points C(π) sums over (docs/design.md §3).
 enum class TupleSet {
   kCyclic,  // the paper's n cyclic tuples (e_i, e_i+1, e_i+2, e_i+3) in canonical order
   kAll,     // every 4-subset a < b < c < d with its three pair partitions: the tuples
@@ -34,7 +34,7 @@ enum class TupleSet {
 TupleSet parse_tuple_set(const std::string& name);  // "cyclic", "all"
 const char* tuple_set_name(TupleSet set);
 
-// DESIGN §3: the cyclic tuples T_i = (e_i, e_{i+1}, e_{i+2}, e_{i+3}) of m ≥ 4 points.
+// docs/design.md §3: the cyclic tuples T_i = (e_i, e_{i+1}, e_{i+2}, e_{i+3}) of m ≥ 4 points.
 std::vector<std::array<int, 4>> cyclic_tuples(int m);
 std::vector<std::array<int, 4>> tuple_set(int m, TupleSet set);  // empty for m < 4
 

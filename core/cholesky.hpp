@@ -51,7 +51,7 @@ class Cholesky {
   std::unique_ptr<State> state_;
 };
 
-// A with row and column r removed (DESIGN §2: the grounded Laplacian L_r is SPD on a connected
+// A with row and column r removed (docs/design.md §2: the grounded Laplacian L_r is SPD on a connected
 // mesh).
 Eigen::SparseMatrix<double> remove_row_column(const Eigen::SparseMatrix<double>& A, int r);
 

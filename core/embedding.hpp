@@ -1,5 +1,5 @@
 #pragma once
-// The spectral embedding of Jain and Zhang (2006) that DESIGN §4 (the paper's §5) matches sparse
+// The spectral embedding of Jain and Zhang (2006) that docs/design.md §4 (the paper's §5) matches sparse
 // points in: a Gaussian affinity of the sparse points' geodesic distances, its leading
 // eigenvectors without the constant-like first one, scaled by the square roots of their
 // eigenvalues.
@@ -10,7 +10,7 @@ namespace srd {
 
 struct EmbeddingOptions {
   int dimensions = 6;  // the paper's six non-constant leading eigenvectors
-  double sigma = 0;    // Gaussian width in distance units; 0: the median pairwise distance (DESIGN §4)
+  double sigma = 0;    // Gaussian width in distance units; 0: the median pairwise distance (docs/design.md §4)
 };
 
 struct SpectralEmbedding {

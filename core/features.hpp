@@ -1,5 +1,5 @@
 #pragma once
-// ShapeFeatures: everything a match needs, computed once per shape (DESIGN §4, §6). A plain value
+// ShapeFeatures: everything a match needs, computed once per shape (docs/design.md §4, §6). A plain value
 // type: the service stores it, and matching two ShapeFeatures recomputes nothing from the meshes.
 //
 // Data flow: prepared mesh → L, M → spectrum (shift-invert over CHOLMOD) → HKS at t = c/λ₁ →
@@ -24,18 +24,12 @@
 namespace srd {
 
 struct FeatureOptions {
-  // 20 eigenpairs: at t = 1/λ₁ the HKS terms past λ₂₀ weigh exp(−λ₂₀/λ₁), negligible (at the
-  // default 0.35/λ₁, core/spectrum.hpp measures the truncation at 0.3/λ₁: 7.7e-7 relative on human
-  // 8, 7.3e-4 on armadillo 292, against 200 pairs), and the
-  // extreme points of SHREC'07 models 1, 5, 8, 15 and 292 were identical with 15, 20, 30 and 50
-  // pairs, while the eigensolve's time grows with the count (README, features_bench).
+  // 20 eigenpairs: the HKS truncation at 0.3/λ₁ is below 1e-3 relative (core/spectrum.hpp), and
+  // the extreme points of SHREC'07 models 1, 5, 8, 15 and 292 are the same with 15 to 50 pairs,
+  // while the eigensolve's time grows with the count (docs/matcher.md, docs/speed.md).
   SpectrumOptions spectrum = {.num_eigenpairs = 20};
-  // HKS time t = hks_time_factor / λ₁. DESIGN §4's t = 1/λ₁ puts the extreme points at the five
-  // tips of the SHREC'07 humans, but smooths away smaller extremities: hands got 4-6 extreme points
-  // (5 fingers), armadillos a different 5-6 of their 8 (feet, hands, ears, snout, tail) per mesh.
-  // At 0.35/λ₁ hands get 6-7, armadillos 5-9, humans still their 5 tips, and KLF11 within 0.25
-  // (paper method) rose on 8 of the 11 BIM classes by +0.01 to +0.18 and fell by 0.004 on humans,
-  // fish and four-legs (docs/results_notes.md, change 8).
+  // HKS time t = hks_time_factor / λ₁. 0.35/λ₁ keeps the fingers and the armadillos' ears that
+  // 1/λ₁ smooths away (docs/design.md §4; the study is docs/results_notes.md, change 8).
   double hks_time_factor = 0.35;
   SamplingOptions sampling;
   EmbeddingOptions embedding;
@@ -80,7 +74,7 @@ FeatureParameters feature_parameters(const FeatureOptions& options);
 
 struct ShapeFeatures {
   FeatureParameters parameters;
-  // The prepared mesh and how it relates to the input file (DESIGN §1).
+  // The prepared mesh and how it relates to the input file (docs/design.md §1).
   int num_input_vertices = 0;
   int num_vertices = 0;
   int num_faces = 0;
@@ -98,7 +92,7 @@ struct ShapeFeatures {
   Eigen::MatrixXd sparse_distances;
   double sparse_radius = 0;
 
-  // Extreme points: positions into `sparse`, descending HKS (the canonical order of DESIGN §3).
+  // Extreme points: positions into `sparse`, descending HKS (the canonical order of docs/design.md §3).
   std::vector<int> extreme;
 
   // Jain-Zhang embedding of the sparse points (n × d) and its eigenvalues (descending).
@@ -135,7 +129,7 @@ struct ShapeFeatures {
 };
 
 // Correspondences between two shapes' prepared vertices (the matcher's) in the ids of their input
-// files (ShapeFeatures::input_vertex; DESIGN §1): the CLI and the server answer in these.
+// files (ShapeFeatures::input_vertex; docs/design.md §1): the CLI and the server answer in these.
 std::vector<std::pair<int, int>> input_vertex_pairs(const ShapeFeatures& source, const ShapeFeatures& target,
                                                     const std::vector<std::pair<int, int>>& pairs);
 // A dense map (per source prepared vertex its target prepared vertex) per source INPUT vertex:
@@ -143,7 +137,7 @@ std::vector<std::pair<int, int>> input_vertex_pairs(const ShapeFeatures& source,
 std::vector<int> input_vertex_dense_map(const ShapeFeatures& source, const ShapeFeatures& target,
                                         const std::vector<int>& dense);
 
-// The whole per-shape pipeline, one shape in one task (DESIGN §6). Throws srd::Error.
+// The whole per-shape pipeline, one shape in one task (docs/design.md §6). Throws srd::Error.
 ShapeFeatures compute_features(const PreparedMesh& mesh, const FeatureOptions& options = {});
 
 }  // namespace srd

@@ -39,7 +39,7 @@ double heat_time(const Mesh& mesh, double t_factor) {
     throw invalid_argument("HeatMethodDistance: t_factor must be positive and finite, got " +
                            std::to_string(t_factor));
   const double h = mean_edge_length(mesh);
-  return t_factor * h * h;  // Crane et al. 2013, §3.2.4: t = h² (DESIGN §4)
+  return t_factor * h * h;  // Crane et al. 2013, §3.2.4: t = h² (docs/design.md §4)
 }
 
 const SparseMatrix& checked_operators(const Mesh& mesh, const SparseMatrix& L,
@@ -73,7 +73,7 @@ HeatMethodDistance::HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L,
   for (int f = 0; f < mesh.num_faces(); ++f)
     if (!(areas[f] > 0.0))
       throw invalid_argument("HeatMethodDistance: face " + std::to_string(f) +
-                             " has zero area; repair the mesh first (DESIGN §1)");
+                             " has zero area; repair the mesh first (docs/design.md §1)");
   // −Gᵀ·diag(A)·X is the integrated divergence of a face field X (Crane et al.'s
   // ½ Σ cot θ₁ (e₁·X) + cot θ₂ (e₂·X)), since Gᵀ·diag(A)·G = L; keep Gᵀ·diag(A) once.
   Eigen::VectorXd weights(3 * mesh.num_faces());

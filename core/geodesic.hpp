@@ -1,5 +1,5 @@
 #pragma once
-// Geodesic distances (DESIGN §4): the heat method of Crane, Weischedel and Wardetzky (2013) as a
+// Geodesic distances (docs/design.md §4): the heat method of Crane, Weischedel and Wardetzky (2013) as a
 // solver class that factors in its constructor and answers many sources after
 // (geometry-central's HeatMethodDistanceSolver pattern), a one-shot free function beside it, and
 // exact graph (Dijkstra) distances for validation.
@@ -9,7 +9,7 @@
 //   2. X = −∇u / |∇u| per face;
 //   3. b_i = ½ Σ_faces cot θ₁ (e₁·X) + cot θ₂ (e₂·X), the integrated divergence at vertex i
 //      (e₁, e₂ the face's edges leaving i, θ₁, θ₂ the angles opposite them);
-//   4. L φ = −b (Crane's Laplacian is −L), solved with DESIGN §2's grounded factor L_r; Σ b = 0
+//   4. L φ = −b (Crane's Laplacian is −L), solved with docs/design.md §2's grounded factor L_r; Σ b = 0
 //      exactly, so the grounded solution solves the full system up to a constant;
 //   5. φ shifted so φ(s) = 0, negatives (numerical only) clamped to 0.
 // Not exact even on a plane: t smooths the distance (a rounded cone at the source) and the
@@ -39,7 +39,7 @@ class HeatMethodDistance {
  public:
   // Precomputes the per-face geometry, factors M + tL, and (when `poisson` is null) factors
   // its own grounded Laplacian. A shared `poisson` must come from the same L (for example the
-  // harmonic fields' factor, DESIGN §2: one factorization serves every Poisson solve). L and M
+  // harmonic fields' factor, docs/design.md §2: one factorization serves every Poisson solve). L and M
   // are cotangent_laplacian(mesh) and mass_matrix(mesh). Throws kInvalidArgument on mismatched
   // sizes or t_factor ≤ 0, kNotPositiveDefinite on a disconnected mesh.
   HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L, const SparseMatrix& M,

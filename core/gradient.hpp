@@ -1,6 +1,6 @@
 #pragma once
 // The per-face gradient of a piecewise-linear function (libigl's grad), shared by the SRD's
-// gradient fields (DESIGN §2) and the heat method's normalised gradient and divergence (§4).
+// gradient fields (docs/design.md §2) and the heat method's normalised gradient and divergence (§4).
 
 #include <Eigen/Core>
 

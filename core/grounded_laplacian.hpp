@@ -1,5 +1,5 @@
 #pragma once
-// GroundedLaplacian: the one factorization of DESIGN §2. The cotangent Laplacian L is singular
+// GroundedLaplacian: the one factorization of docs/design.md §2. The cotangent Laplacian L is singular
 // (constants are its kernel); removing the row and column of one ground vertex r leaves L_r,
 // SPD on a connected mesh. One CHOLMOD factorization of L_r then serves every Poisson solve on
 // the mesh: harmonic fields for all pairs of a source set, and the heat method's last step.
@@ -21,7 +21,7 @@ class GroundedLaplacian {
   // column with zero sum, L X = B holds exactly on the full mesh.
   Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const;
 
-  // Green's-function columns g_s with L g_s = e_s − e_r (DESIGN §2), one column per source, in
+  // Green's-function columns g_s with L g_s = e_s − e_r (docs/design.md §2), one column per source, in
   // ONE multi-column solve.
   Eigen::MatrixXd unit_solves(const std::vector<int>& sources) const;
 

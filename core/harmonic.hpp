@@ -1,5 +1,5 @@
 #pragma once
-// Harmonic fields for all pairs of a source set from ONE factorization (DESIGN §2).
+// Harmonic fields for all pairs of a source set from ONE factorization (docs/design.md §2).
 //
 // The paper solves L f = 0 on V∖{p, q} with f(p) = 0, f(q) = 1, one factorization per pair. Here
 // the grounded Laplacian is factored once; one multi-column solve gives g_s with

@@ -1,6 +1,6 @@
 #pragma once
 // Cotangent Laplacian and lumped mass matrix (libigl's cotmatrix / massmatrix, but with the sign
-// of DESIGN: L is positive semi-definite, rows sum to 0).
+// of docs/design.md: L is positive semi-definite, rows sum to 0).
 
 #include <Eigen/SparseCore>
 

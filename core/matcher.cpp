@@ -150,7 +150,7 @@ struct ExhaustiveSearch {
   }
 };
 
-// Landmark geodesic coordinates (DESIGN §4): each vertex is described by its geodesic distances
+// Landmark geodesic coordinates (docs/design.md §4): each vertex is described by its geodesic distances
 // to matched sparse points spread over the shape (farthest-point order from the first extreme);
 // a source vertex maps to the target vertex nearest in that space.
 std::vector<int> dense_map(const ShapeFeatures& source, const ShapeFeatures& target,
@@ -188,7 +188,7 @@ std::vector<int> dense_map(const ShapeFeatures& source, const ShapeFeatures& tar
 
 // ---- The stages of a match: each returns what it decided; Matcher::run strings them together.
 
-// Stage 1, the sign search (DESIGN §4): every candidate embedding (each near-degenerate order,
+// Stage 1, the sign search (docs/design.md §4): every candidate embedding (each near-degenerate order,
 // each sign vector), its extreme assignment by Hungarian on embedding distances and that
 // assignment's C(π); the candidate with the lowest C(π), or Jain-Zhang's when the SRD cannot
 // decide (fewer than 4 extremes a side: `tuples` then holds none).

@@ -1,5 +1,5 @@
 #pragma once
-// The matcher of the paper's §5 (DESIGN §4): Jain-Zhang embedding sign search decided by SRD,
+// The matcher of the paper's §5 (docs/design.md §4): Jain-Zhang embedding sign search decided by SRD,
 // the sparse correspondence in the winning embedding, and a dense map.
 //
 // A match reads two ShapeFeatures and nothing else: no mesh work. Thread-safe (a Matcher holds
@@ -52,7 +52,7 @@ struct MatchOptions {
   Chirality chirality = Chirality::kSame;
   TupleSet tuples = TupleSet::kCyclic;
   // Adjacent embedding eigenvectors whose eigenvalues are within this relative gap may come in
-  // either order: their swap is searched too (DESIGN §4).
+  // either order: their swap is searched too (docs/design.md §4).
   double degenerate_gap = 0.05;
   bool one_to_one_sparse = false;  // Hungarian instead of nearest neighbour for the sparse map
   bool dense = false;
@@ -90,7 +90,7 @@ struct MatchCandidate {
   std::vector<int> order;
   std::vector<int> signs;            // ±1 per embedding dimension
   std::vector<int> extreme_target;   // per used source extreme: its target extreme (position)
-  double srd_cost = 0;               // C(π), DESIGN §3
+  double srd_cost = 0;               // C(π), docs/design.md §3
   double embedding_cost = 0;         // Jain-Zhang's criterion: summed nearest-neighbour distance
   bool mirrored = false;             // chirality any: the mirror comparison was the smaller
   // With orient_embedding, for the candidates that give the winning assignment: the weighted mean

@@ -10,7 +10,7 @@ using Faces = Eigen::Matrix<int, Eigen::Dynamic, 3>;        // F × 3 0-based ve
 
 struct Mesh {
   Vertices vertices;
-  Faces faces;  // counter-clockwise seen from outside once oriented (DESIGN §1)
+  Faces faces;  // counter-clockwise seen from outside once oriented (docs/design.md §1)
 
   int num_vertices() const { return static_cast<int>(vertices.rows()); }
   int num_faces() const { return static_cast<int>(faces.rows()); }
@@ -23,7 +23,7 @@ double total_area(const Mesh& mesh);
 // Mean edge length over all face edges (each interior edge counted twice, which is harmless).
 double mean_edge_length(const Mesh& mesh);
 
-// DESIGN §1: x → −x with every face's vertex order reversed; the result is again outward-oriented.
+// docs/design.md §1: x → −x with every face's vertex order reversed; the result is again outward-oriented.
 Mesh mirrored(const Mesh& mesh);
 
 }  // namespace srd

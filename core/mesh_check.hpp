@@ -1,5 +1,5 @@
 #pragma once
-// Validation, repairs, normalisation and orientation of an input mesh (DESIGN §1).
+// Validation, repairs, normalisation and orientation of an input mesh (docs/design.md §1).
 //
 // Errors (throw srd::Error kInvalidArgument, nothing is computed): empty mesh, index out of
 // range, NaN/Inf coordinate, non-manifold edge (an edge with more than two faces, or two faces

@@ -125,7 +125,7 @@ class MeshBuilder {
   void add_vertex(const double (&xyz)[3]) { coordinates_.insert(coordinates_.end(), xyz, xyz + 3); }
   long long num_vertices() const { return static_cast<long long>(coordinates_.size() / 3); }
 
-  // DESIGN §1: polygons become the fan (0, i, i+1); every triangle remembers its file face.
+  // docs/design.md §1: polygons become the fan (0, i, i+1); every triangle remembers its file face.
   void add_polygon(const std::vector<int>& polygon, int input_face) {
     for (size_t i = 1; i + 1 < polygon.size(); ++i) {
       triangles_.insert(triangles_.end(), {polygon[0], polygon[i], polygon[i + 1]});

@@ -228,7 +228,7 @@ std::vector<double> fan_closed_volumes(const MeshRepair& r) {
 
 void reverse_face(Triangle& t) { std::swap(t[1], t[2]); }
 
-// Unreferenced vertices are ignored, but said so (DESIGN §1: nothing changes silently).
+// Unreferenced vertices are ignored, but said so (docs/design.md §1: nothing changes silently).
 void report_unreferenced_vertices(const Mesh& input, MeshReport& report) {
   std::vector<char> referenced(input.num_vertices(), 0);
   for (int f = 0; f < input.num_faces(); ++f)

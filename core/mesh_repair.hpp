@@ -87,7 +87,7 @@ void collapse_zero_area_faces(MeshRepair& r);
 void keep_largest_component(MeshRepair& r);
 // Groups the half-edges by undirected edge; an edge with more than two faces is an error.
 void edge_adjacency(MeshRepair& r);
-// BFS over faces across edges (DESIGN §1), then the minority of each patch is reversed, so the
+// BFS over faces across edges (docs/design.md §1), then the minority of each patch is reversed, so the
 // repair changes as few faces as possible; a conflict means the surface is not orientable.
 void orient_consistently(MeshRepair& r);
 // Directs the boundary edges along their faces and walks them into loops.

@@ -1,6 +1,6 @@
 #pragma once
 // Whether a map keeps the orientation its extreme assignment implies, judged point by point by
-// the tuples' signed angle fields (DESIGN §3) at the sparse points. A histogram (the SRD) cannot
+// the tuples' signed angle fields (docs/design.md §3) at the sparse points. A histogram (the SRD) cannot
 // see a map that sends a body's front to its back — it negates θ there, and the histograms of the
 // whole surface stay close — but the fields at corresponding points can. The matcher uses this to
 // choose among embeddings that give the same extreme assignment (MatchOptions::orient_embedding)

@@ -152,7 +152,7 @@ SparsePoints sparse_points(const Mesh& mesh, const Eigen::VectorXd& hks,
   if (options.extreme_neighbours < 1 || options.max_extreme_points < 0)
     throw invalid_argument("sparse_points: extreme_neighbours must be ≥ 1 and max_extreme_points ≥ 0");
 
-  // DESIGN §4: descending HKS; ties to the lower vertex id, so the cover is deterministic.
+  // docs/design.md §4: descending HKS; ties to the lower vertex id, so the cover is deterministic.
   std::vector<int> order(static_cast<size_t>(n));
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return hks[a] > hks[b]; });
@@ -197,7 +197,7 @@ SparsePoints sparse_points(const Mesh& mesh, const Eigen::VectorXd& hks,
   SparsePoints result;
   result.vertices = std::move(best);
   result.radius = best_radius;
-  // ONE multi-column heat-method solve for all sparse points (DESIGN §4, §6).
+  // ONE multi-column heat-method solve for all sparse points (docs/design.md §4, §6).
   result.vertex_distances = geodesics.distances(result.vertices);
   const Eigen::MatrixXd& from_sparse = result.vertex_distances;
   const Eigen::Index k = static_cast<Eigen::Index>(result.vertices.size());

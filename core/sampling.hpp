@@ -1,5 +1,5 @@
 #pragma once
-// Sparse and extreme points (DESIGN §4, the paper's §5).
+// Sparse and extreme points (docs/design.md §4, the paper's §5).
 //
 // Sparse points: visit the vertices in descending HKS order; a vertex not yet covered becomes a
 // sparse point and covers every vertex within distance r of it. r is chosen so that about
@@ -9,7 +9,7 @@
 // Two distances, for speed (one shape's features should take a fraction of a second on 11k
 // vertices). The cover, repeated for every trial radius, uses shortest paths along mesh edges,
 // each search stopped at r (EdgeDijkstra below), so a trial costs about O(V log V), a few ms —
-// instead of DESIGN §4's heat solve per chosen point. The n × n distances between the chosen
+// instead of a heat solve per chosen point (docs/design.md §4). The n × n distances between the chosen
 // points, which the extreme points and the embedding use, come from ONE multi-column heat-method
 // solve. Edge paths zig-zag: between the humanoid's sparse points heat / edge distance ranges
 // over [0.75, 1.01], so in true geodesic terms the cover's balls are up to 25% shorter across
@@ -28,8 +28,8 @@ namespace srd {
 
 struct SamplingOptions {
   int target_sparse_points = 100;  // the paper's "about 100"
-  int max_extreme_points = 12;     // DESIGN §4
-  int extreme_neighbours = 8;      // DESIGN §4: 8 geodesic-nearest put the extremes at the tips
+  int max_extreme_points = 12;     // docs/design.md §4
+  int extreme_neighbours = 8;      // docs/design.md §4: 8 geodesic-nearest put the extremes at the tips
 };
 
 struct SparsePoints {
@@ -39,7 +39,7 @@ struct SparsePoints {
   // (the heat method is not exactly symmetric), zero diagonal.
   Eigen::MatrixXd distances;
   // V × n: the heat-method distance of every vertex to each sparse point, the solve the matrix
-  // above is read from; kept because the dense map needs exactly it (DESIGN §4).
+  // above is read from; kept because the dense map needs exactly it (docs/design.md §4).
   Eigen::MatrixXd vertex_distances;
   // Positions into `vertices` of the extreme points, descending HKS, at most max_extreme_points.
   std::vector<int> extreme;
@@ -78,7 +78,7 @@ class EdgeDijkstra {
 // sparse_points leaves every vertex within radius, i.e. covering_radius(mesh, vertices) ≤ radius.
 double covering_radius(const Mesh& mesh, const std::vector<int>& centres);
 
-// DESIGN §4's sparse points. `hks` holds one value per vertex (the paper sorts by the HKS at one
+// docs/design.md §4's sparse points. `hks` holds one value per vertex (the paper sorts by the HKS at one
 // large time; FeatureOptions uses t = 0.35/λ₁), `geodesics` must belong to `mesh`. The radius is found
 // by a bracketing search on r (start from the area that many discs of a measured packing density
 // fill, then secant steps in log r against log count, which is about linear with slope −2); it

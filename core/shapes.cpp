@@ -280,7 +280,7 @@ constexpr std::array<LimbRing, 9> kArm = {{
     {0.925, 0.019, 0.029, kFirstSecond},  // finger tips (the hand's end cap)
 }};
 
-// DESIGN §1 chirality: a thumb on the left hand only, on the palm segment's +z side (a T-pose
+// docs/design.md §1 chirality: a thumb on the left hand only, on the palm segment's +z side (a T-pose
 // palm faces forward, so the thumb points up), leaning towards the finger tips.
 void add_thumb(Cage& cage, const Tube& left_arm) {
   const int base = left_arm.side(7, /*along_w=*/true, 1.0);

@@ -20,7 +20,7 @@ Mesh plane_patch(int n, double size = 1.0);
 
 // The articulated humanoid: torso, head, two arms, two legs as ONE closed manifold genus-0
 // mesh, with labelled landmark vertices. Its own left is +x (it faces −y, up is +z).
-// It is chiral on purpose (DESIGN §1): a thumb-like bump on the left hand only, so its mirror
+// It is chiral on purpose (docs/design.md §1): a thumb-like bump on the left hand only, so its mirror
 // is not merely another pose of it. And it is intrinsically front/back asymmetric, as a person
 // is (deep back and buttocks, shoulders rolled forward, hip joints in front of the buttocks, the
 // neck set back): the SRD is intrinsic, so a front/back symmetric body would give an SRD equal
@@ -62,7 +62,7 @@ struct HumanoidOptions {
   HumanoidPose pose;
   // Length of the left arm beyond its shoulder ring, relative to the right arm's, in [0.5, 2].
   // At 1 the body is bilaterally symmetric but for the thumb bump, so its mirror is congruent to
-  // a pose of itself (left/right swapped, DESIGN §1) and no descriptor can tell them apart;
+  // a pose of itself (left/right swapped, docs/design.md §1) and no descriptor can tell them apart;
   // other values make the body intrinsically chiral. Connectivity and ids do not change.
   double left_arm_scale = 1.0;
 };
@@ -82,7 +82,7 @@ struct Humanoid {
 // the joints). Throws kInvalidArgument for subdivisions outside [1, 5] or a non-finite angle.
 Humanoid humanoid(const HumanoidOptions& options = {});
 
-// DESIGN §1: mesh mirrored (x → −x, faces reversed) and left/right labels swapped, so the
+// docs/design.md §1: mesh mirrored (x → −x, faces reversed) and left/right labels swapped, so the
 // mirror's "left hand" is again the hand on its own left.
 Humanoid mirrored(const Humanoid& humanoid);
 

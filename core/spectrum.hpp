@@ -1,5 +1,5 @@
 #pragma once
-// Laplace-Beltrami spectrum and the heat kernel signature (DESIGN §4).
+// Laplace-Beltrami spectrum and the heat kernel signature (docs/design.md §4).
 //
 // The smallest eigenpairs of the generalized problem L φ = λ M φ (L the PSD cotangent Laplacian,
 // M the lumped diagonal mass) are computed with Spectra's Lanczos in shift-invert mode. The
@@ -29,7 +29,7 @@ struct SpectrumOptions {
   // the default of every command and of srd-server. Accuracy: HKS
   // truncated to k pairs against 200 pairs, max relative difference at t = 0.1/λ₁, 0.3/λ₁, 1/λ₁
   // on SHREC'07 human 8 (area 1): k = 20 1.8e-2, 7.7e-7, 0; k = 50 5.6e-7, 0, 0; on the
-  // armadillo 292: k = 20 1.4e-1, 7.3e-4, 2e-12; k = 50 2.9e-3, 1.4e-9, 0. DESIGN §4's t = 1/λ₁
+  // armadillo 292: k = 20 1.4e-1, 7.3e-4, 2e-12; k = 50 2.9e-3, 1.4e-9, 0. t = 1/λ₁ (docs/design.md §4)
   // needs about 20; 50 leaves room for shorter times. Cost on one core, 50 pairs (+ the guard
   // below, 60 computed), beside the CHOLMOD floor (bare factorization of the grounded Laplacian in
   // the same run): human 8, 11,015 vertices, 0.33 s against 0.03 s; icosphere(5), 10,242, 0.40-

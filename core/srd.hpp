@@ -1,6 +1,6 @@
 #pragma once
 // Gradient fields, signed angle fields and the Symmetry Robust Descriptor (paper §3-4,
-// DESIGN §2-3).
+// docs/design.md §2-3).
 //
 // Tuple (a, b, c, d): field 1 is the signed angle between ∇f_ab and ∇f_cd, field 2 between
 // ∇f_ac and ∇f_bd (the paper's "switching of the second and third points"). The SRD is the
@@ -27,9 +27,9 @@ SrdMetric parse_srd_metric(std::string_view name);
 const char* srd_metric_name(SrdMetric metric);
 
 struct SrdOptions {
-  int bins = 6;  // k, even (DESIGN §3: the mirror rule needs a bin edge at 0)
+  int bins = 6;  // k, even (docs/design.md §3: the mirror rule needs a bin edge at 0)
   // A face is left out of a histogram when any of the four gradients its two angles use is
-  // shorter than this fraction of that pair field's median |∇f| (DESIGN §2). Gradients vanish on
+  // shorter than this fraction of that pair field's median |∇f| (docs/design.md §2). Gradients vanish on
   // limbs without a source and at saddles, where their direction is noise. Tested in
   // tests/srd_test.cpp (SrdOnHumanoid.ThresholdLeavesOutTheFacesBelowItsFractionOfTheMedian).
   double gradient_threshold = 1e-3;
@@ -73,7 +73,7 @@ double descriptor_distance(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, S
 
 // Everything the SRDs of one source set need, computed once: the face normals and areas, and
 // the unit gradient of f_pq for every pair of sources with its keep mask. ∇f_pq is a positive
-// multiple of ∇g_q − ∇g_p (DESIGN §2), so one sparse product G · green serves all pairs.
+// multiple of ∇g_q − ∇g_p (docs/design.md §2), so one sparse product G · green serves all pairs.
 class PairGradients {
  public:
   PairGradients(const Mesh& mesh, const HarmonicFields& fields, const SrdOptions& options = {});
@@ -148,7 +148,7 @@ Descriptor tuple_descriptor(const Mesh& mesh, const std::array<int, 4>& tuple,
 
 namespace srd {
 
-// The SRD of every ordered 4-tuple of distinct points of a source set (DESIGN §3), stored as
+// The SRD of every ordered 4-tuple of distinct points of a source set (docs/design.md §3), stored as
 // three joint histograms per 4-subset and derived for each of its 24 orderings.
 //
 // A 4-subset {p0 < p1 < p2 < p3} has three pair partitions A = {p0p1|p2p3}, B = {p0p2|p1p3},

@@ -1,4 +1,4 @@
-# srd_proto: messages and service stubs generated into the build tree (STYLE: generated code goes
+# srd_proto: messages and service stubs generated into the build tree (docs/design.md §7: generated code goes
 # to the build tree only).
 set(SRD_PROTO_FILES ${CMAKE_CURRENT_SOURCE_DIR}/srd/v1/srd.proto
                     ${CMAKE_CURRENT_SOURCE_DIR}/grpc/health/v1/health.proto)

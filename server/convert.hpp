@@ -1,5 +1,5 @@
 #pragma once
-// The one place where core values and srd.v1 messages are converted (DESIGN §6: ShapeFeatures is
+// The one place where core values and srd.v1 messages are converted (docs/design.md §6: ShapeFeatures is
 // stored as a proto message). Matrices travel row-major. Decoding checks every size and throws
 // srd::Error (kInvalidArgument for what a client sent, kInternal for a stored record that is
 // inconsistent).

@@ -1,5 +1,5 @@
 #pragma once
-// The feature computations (DESIGN §6: one shape's pipeline in one task, many shapes in
+// The feature computations (docs/design.md §6: one shape's pipeline in one task, many shapes in
 // parallel): `workers` threads, each running its shapes inside its own one-slot task arena, so
 // a shape's TBB loops run on its thread (no oversubscription, and ingestion never takes the
 // threads of queries); a bounded count of computations running or queued (back-pressure).

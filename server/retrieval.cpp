@@ -29,7 +29,7 @@ double prefilter_distance(const GlobalDescriptor& q, const GlobalDescriptor& c, 
   double hks = (q.hks.head(slots) - c.hks.head(slots)).cwiseAbs().sum() + q.hks.tail(q.hks.size() - slots).cwiseAbs().sum() +
                c.hks.tail(c.hks.size() - slots).cwiseAbs().sum();
   const int k = q.bins;
-  double same = 0, mirror = 0;  // mirror: bin (i, j) ↔ (k−1−i, k−1−j), DESIGN §3
+  double same = 0, mirror = 0;  // mirror: bin (i, j) ↔ (k−1−i, k−1−j), docs/design.md §3
   for (int i = 0; i < k; ++i)
     for (int j = 0; j < k; ++j) {
       same += std::abs(q.srd_mean[i * k + j] - c.srd_mean[i * k + j]);

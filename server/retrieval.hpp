@@ -1,5 +1,5 @@
 #pragma once
-// The scores of Retrieve (DESIGN §3 retrieval), over core types only: a prefilter by a global
+// The scores of Retrieve (docs/design.md §3 retrieval), over core types only: a prefilter by a global
 // descriptor, then a rerank of the best candidates by the matcher's answer. ShapeService
 // (shape_service_retrieve.cpp) picks the candidates and encodes the answer; what decides the
 // ranking is here, so that it can move to core as it is.

@@ -1,5 +1,5 @@
 #pragma once
-// srd-server as an RAII object (STYLE: gRPC): construct with options and it serves (the bound
+// srd-server as an RAII object (docs/design.md §6-7): construct with options and it serves (the bound
 // port is readable, so tests listen on 127.0.0.1:0); destroy it and it shuts down gracefully —
 // no new calls, running ones get `shutdown_grace` to finish, queued feature computations drain.
 

@@ -1,4 +1,4 @@
-// ShapeService::retrieve, DESIGN §3 retrieval: prefilter every compatible stored shape by the
+// ShapeService::retrieve, docs/design.md §3 retrieval: prefilter every compatible stored shape by the
 // global descriptor, rerank the best candidates by the matcher's answer, ties by prefilter
 // distance, then id. The scores are server/retrieval.hpp's; this file picks the candidates and
 // encodes the answer.

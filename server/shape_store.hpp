@@ -1,5 +1,5 @@
 #pragma once
-// ShapeStore: the shapes of one srd-server in an embedded RocksDB (STYLE: RocksDB).
+// ShapeStore: the shapes of one srd-server in an embedded RocksDB (docs/design.md §7: RocksDB).
 //
 // Column families: "metadata" (schema_version, feature_parameters: the server's parameters at
 // the last open), "features" (id → ShapeRecord: summary and features without dense data) and

@@ -1,5 +1,5 @@
 #pragma once
-// The server's two error mappings, each in one place (DESIGN §6): RocksDB Status → srd::Error
+// The server's two error mappings, each in one place (docs/design.md §6): RocksDB Status → srd::Error
 // (the store throws), srd::Error kind → grpc::StatusCode (the handlers answer).
 
 #include <exception>

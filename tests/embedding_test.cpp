@@ -21,7 +21,7 @@
 namespace srd {
 namespace {
 
-// DESIGN §4's sparse-point distance matrix of a humanoid pose (HKS at t = 1/λ₁, 100 points).
+// docs/design.md §4's sparse-point distance matrix of a humanoid pose (HKS at t = 1/λ₁, 100 points).
 // 0: zero pose; 1, 2: bent (the poses of sampling_test); cached, about 1 s each.
 const Eigen::MatrixXd& humanoid_sparse_distances(int pose) {
   static std::map<int, Eigen::MatrixXd> cache;

@@ -1,7 +1,7 @@
 // Benchmarks of the matcher issue: per-stage features times, and the match of two precomputed
 // ShapeFeatures (median, p99; 1 and 2 threads).
 //
-// Floors, measured in the same run on the same mesh (DESIGN §6): the bare CHOLMOD factorization
+// Floors, measured in the same run on the same mesh (docs/design.md §6): the bare CHOLMOD factorization
 // of the grounded Laplacian plus the bare eigensolve (laplacian_spectrum with the features'
 // options). Counters: floor_ms and x_floor (this benchmark's CPU time / floor). Run
 // `build/tests/features_bench` (SRD_THREADS=2 for two threads); not part of ctest.

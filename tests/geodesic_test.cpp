@@ -51,7 +51,7 @@ ErrorStats error_stats(const Eigen::MatrixXd& D, Eigen::Index c, int num_vertice
   return s;
 }
 
-// DESIGN §4: the heat method is not exact; these are its measured errors with t = h².
+// docs/design.md §4: the heat method is not exact; these are its measured errors with t = h².
 // Unit-area icosphere(4): 2,562 vertices, h = 0.0213, radius R = 0.2823. The first rings are
 // excluded from the relative error: there t's smoothing rounds the distance cone. Worst over
 // all 2,562 sources, max relative error beyond d = 2h 6.9 %, 3h 4.4 %, 4h 3.5 %, 5h 3.0 %, 6h
@@ -159,7 +159,7 @@ TEST(HeatMethodDistance, MultiSourceColumnsEqualSingleSourceSolves) {
   EXPECT_EQ(solver.distances({}).cols(), 0);
 }
 
-// A grounded Laplacian shared with the harmonic fields (DESIGN §2), grounded anywhere, gives the
+// A grounded Laplacian shared with the harmonic fields (docs/design.md §2), grounded anywhere, gives the
 // same distances as the solver's own (grounded at 0): the ground only moves φ by a constant,
 // which step 5 removes. The one-shot function is the same computation.
 TEST(HeatMethodDistance, SharedGroundedLaplacianGivesSameDistances) {

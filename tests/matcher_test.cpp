@@ -101,7 +101,7 @@ TEST(Matcher, RecoversTheIdentityOnTheTipsOfAReposedCopy) {
 
 TEST(Matcher, MapsLeftToLeftOnTheMirrorWhereASymmetryBlindScoreIsAmbiguous) {
   // mirrored() swaps the labels: the mirror's left hand is on its own left. Matching
-  // label-to-label is orientation-preserving and must succeed (DESIGN §1).
+  // label-to-label is orientation-preserving and must succeed (docs/design.md §1).
   const Shape mirror = shape(mirrored(humanoid({3, bent()})));
   const MatchResult r = Matcher().match(rest().features, mirror.features);
   for (const auto& [from, to] : landmark_map(rest(), mirror, r))

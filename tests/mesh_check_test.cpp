@@ -1,4 +1,4 @@
-// Validation, repairs, orientation and normalisation (core/mesh_check.hpp, DESIGN §1).
+// Validation, repairs, orientation and normalisation (core/mesh_check.hpp, docs/design.md §1).
 // The meshes are built here, small and exact, so every expected count is known by hand.
 
 #include "core/mesh_check.hpp"

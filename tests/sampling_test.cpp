@@ -27,7 +27,7 @@ double ms_since(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
-// DESIGN §4's inputs of sparse_points, computed as the pipeline computes them: HKS at
+// docs/design.md §4's inputs of sparse_points, computed as the pipeline computes them: HKS at
 // t = 1/λ₁ with the default number of eigenpairs, one heat-method solver per shape.
 struct Sampled {
   Mesh mesh;
@@ -183,7 +183,7 @@ TEST(SparsePoints, DistancesAreSymmetricHeatGeodesics) {
   EXPECT_LT(high, 1.03);
 }
 
-// DESIGN §4: with HKS at t = 1/λ₁ and 8 neighbours, the humanoid's extreme points are exactly its
+// docs/design.md §4: with HKS at t = 1/λ₁ and 8 neighbours, the humanoid's extreme points are exactly its
 // five tips, in every pose and in the mirror. Measured: head and hands exactly at the landmark
 // vertex (distance 0), each foot 0.0028 from its landmark (the HKS maximum is the next vertex),
 // in all four cases.

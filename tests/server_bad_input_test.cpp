@@ -304,14 +304,9 @@ std::vector<Row> rows() {
        [] { return ingest(v1::Mesh{}); }},
       {"MatchWithoutSource", "RPC fields", "Match without a source", C::INVALID_ARGUMENT, "no source given",
        [] { return match([](v1::MatchRequest& m) { m.clear_source(); }); }},
-      {"MatchMethodDisagrees", "RPC fields", "Match method PARTIAL with exhaustive = true", C::INVALID_ARGUMENT,
-       "exhaustive is set but the method is partial",
-       [] {
-         return match([](v1::MatchRequest& m) {
-           m.set_method(v1::MATCH_METHOD_PARTIAL);
-           m.set_exhaustive(true);
-         });
-       }},
+      {"MatchMethodUnknown", "RPC fields", "Match method 8 (not in the enum)", C::INVALID_ARGUMENT,
+       "unknown match method 8",
+       [] { return match([](v1::MatchRequest& m) { m.set_method(static_cast<v1::MatchMethod>(8)); }); }},
       {"RetrieveKZero", "RPC fields", "Retrieve k = 0", C::INVALID_ARGUMENT, "k must be in [1, 100], got 0",
        [] { return retrieve_k(0); }},
       {"ListNegativePageSize", "RPC fields", "List page_size = -1", C::INVALID_ARGUMENT,

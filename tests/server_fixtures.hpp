@@ -89,7 +89,7 @@ struct NamedMesh {
   Mesh mesh;
 };
 
-// Poses for the humanoid class: rest and three re-posings (bends of 20-60°, DESIGN §1).
+// Poses for the humanoid class: rest and three re-posings (bends of 20-60°, docs/design.md §1).
 inline std::vector<HumanoidPose> test_poses() {
   return {HumanoidPose{},
           HumanoidPose{0.6, -0.4, 0.8, 0.5, 0.5, -0.3, 0.7, 0.2, 0.2},
@@ -98,7 +98,7 @@ inline std::vector<HumanoidPose> test_poses() {
 }
 
 // The generated retrieval set: `poses` humanoids (subdivision level 2, a chiral body: the left
-// arm 1.3× the right, DESIGN §1), their mirrors, two spheres (icosphere(3), one stretched) and
+// arm 1.3× the right, docs/design.md §1), their mirrors, two spheres (icosphere(3), one stretched) and
 // two tori.
 inline constexpr double kChiralLeftArm = 1.3;
 inline std::vector<NamedMesh> generated_set(int poses = 4) {

@@ -570,7 +570,7 @@ TEST_F(Retrieval, SameClassShapesFirst) {
   }
 }
 
-// DESIGN §1: a bilaterally symmetric body is congruent to its mirror through the left/right
+// docs/design.md §1: a bilaterally symmetric body is congruent to its mirror through the left/right
 // swap, so no descriptor can rank a mirror below the poses; the generated humanoid is chiral
 // (left arm 1.3× the right, test::kChiralLeftArm). With the SRD cost alone the mirrors still
 // scored like poses (42 of 96 pairs, chance: the swap maps the long arm to the short one

@@ -442,7 +442,7 @@ TEST(Humanoid, PosesKeepConnectivityLandmarksAndRigidSegments) {
   EXPECT_GT(position(tilted, Landmark::kHeadTop).x(), 0.05);
 }
 
-// DESIGN §1's deliberate chirality: a longer left arm, same ids, no self-intersection.
+// docs/design.md §1's deliberate chirality: a longer left arm, same ids, no self-intersection.
 TEST(Humanoid, LongerLeftArmKeepsIdsAndStretchesOnlyThatArm) {
   const Humanoid base = humanoid({.subdivisions = 2, .pose = bent_pose()});
   const Humanoid chiral = humanoid({.subdivisions = 2, .pose = bent_pose(), .left_arm_scale = 1.3});

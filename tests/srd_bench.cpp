@@ -2,7 +2,7 @@
 //
 // Every figure is printed beside its floor, measured in the same run on the same mesh: the bare
 // CHOLMOD analyze + factorize of the grounded cotangent Laplacian with the settings the code
-// uses (DESIGN §6). Counters: floor_ms (median of 5 bare factorizations) and x_floor (this
+// uses (docs/design.md §6). Counters: floor_ms (median of 5 bare factorizations) and x_floor (this
 // benchmark's mean time / floor). Not part of ctest; run `build/tests/srd_bench`.
 
 #include <algorithm>

@@ -26,7 +26,7 @@ inline Humanoid normalised(Humanoid h) {
   return h;
 }
 
-// Scaled to total area 1, the way the pipeline sees every mesh (DESIGN §1); for meshes centred
+// Scaled to total area 1, the way the pipeline sees every mesh (docs/design.md §1); for meshes centred
 // already (the icosphere), a scale is all it needs.
 inline Mesh unit_area(Mesh mesh) {
   mesh.vertices /= std::sqrt(total_area(mesh));

@@ -1,4 +1,4 @@
-# srd_eval: the paper's §6 evaluation (DESIGN §5) as a library of its own, linked by the srd CLI
+# srd_eval: the paper's §6 evaluation (docs/design.md §5) as a library of its own, linked by the srd CLI
 # and the tests — the permutation test and the hand handedness split (evaluation.hpp), ICD
 # (icd.hpp, the permutation test's baseline), the SHREC'07 / BIM readers (shrec.hpp), the
 # evaluation geodesics (exact_geodesic.hpp) and the KLF11 summaries (klf11.hpp). srd_core keeps

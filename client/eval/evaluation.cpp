@@ -64,7 +64,7 @@ PointSetData point_set_data(const Mesh& mesh, const std::vector<int>& points,
   PointSetData out;
   out.points = points;
   const SparseMatrix L = cotangent_laplacian(mesh), M = mass_matrix(mesh);
-  // DESIGN §2: one factorization for the harmonic fields and the heat method's Poisson step.
+  // docs/design.md §2: one factorization for the harmonic fields and the heat method's Poisson step.
   auto poisson = std::make_shared<const GroundedLaplacian>(L, points[0]);
   const HarmonicFields fields(*poisson, points);
   for (int k : options.bins) {

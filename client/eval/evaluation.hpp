@@ -1,5 +1,5 @@
 #pragma once
-// The permutation test of the paper's §6 (DESIGN §5): how well a score over a labelled point
+// The permutation test of the paper's §6 (docs/design.md §5): how well a score over a labelled point
 // set singles out the label-preserving correspondence among all n! permutations.
 //
 // For source points p_1 … p_n (label order) and target points q_1 … q_n, every permutation π of
@@ -11,7 +11,7 @@
 // The identity's rank is 1 + the number of OTHER permutations scoring ≤ the identity: ties count
 // against it, so a score that cannot tell two permutations apart never ranks first.
 //
-// Per mesh, ONE factorization of the grounded Laplacian (DESIGN §2) serves the harmonic fields of
+// Per mesh, ONE factorization of the grounded Laplacian (docs/design.md §2) serves the harmonic fields of
 // the n points (SRDs) and the Poisson step of the heat-method geodesics (GDD, ICD); the heat step
 // factors M + tL once. Multi-column solves: n columns each.
 
@@ -29,7 +29,7 @@
 
 namespace srd::eval {
 
-// DESIGN §5: the SHREC'07 classes of the permutation test, their labels (corrs/cK.info, in the
+// docs/design.md §5: the SHREC'07 classes of the permutation test, their labels (corrs/cK.info, in the
 // order the permutations act on) and meshes (human: all but 16 and 18, as BIM).
 struct PermutationClass {
   std::string name;
@@ -84,7 +84,7 @@ struct RankOptions {
   int bins = 6;  // must be one of the PointSetOptions::bins both sides were computed with
   SrdMetric metric = SrdMetric::kChiSquared;
   // SRD only: kSame scores orientation-preserving maps (the test's default); kMirror compares
-  // with the target's mirrored SRDs (a left hand against a right one, DESIGN §3).
+  // with the target's mirrored SRDs (a left hand against a right one, docs/design.md §3).
   Chirality chirality = Chirality::kSame;
   TupleSet tuples = TupleSet::kCyclic;  // SRD only: the tuples of C(π) (core/matcher.hpp)
 };

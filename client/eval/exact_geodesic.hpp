@@ -1,5 +1,5 @@
 #pragma once
-// Geodesic distances for the evaluation (DESIGN §5): the evaluation's own distances must be more
+// Geodesic distances for the evaluation (docs/design.md §5): the evaluation's own distances must be more
 // accurate than the method's heat-method geodesics.
 //
 // Exact: CGAL's

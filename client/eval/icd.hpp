@@ -1,7 +1,7 @@
 #pragma once
 // The intersection configuration descriptor (ICD) of Sun, Chen and Funkhouser, "Fuzzy geodesics
 // and consistent sparse correspondences for deformable shapes", SGP 2010 — the permutation
-// test's symmetry-blind baseline (DESIGN §5). Reconstructed from the paper's public description;
+// test's symmetry-blind baseline (docs/design.md §5). Reconstructed from the paper's public description;
 // the paper is not in shared/, so every choice below that the description leaves open is marked
 // GUESS and was made by us, not taken from the authors' code.
 //

@@ -1,6 +1,6 @@
 #pragma once
 // The KLF11 correspondence protocol (Kim, Lipman, Funkhouser, "Blended intrinsic maps", 2011;
-// DESIGN §5) on the BIM pairs: a map's error at a labelled source point is the geodesic distance
+// docs/design.md §5) on the BIM pairs: a map's error at a labelled source point is the geodesic distance
 // on the target (area 1) from the image of the point to the target's point of the same label.
 // A pair is flipped when the images lie closer, on average, to the labels' symmetric partners
 // (left for right) than to the labels themselves. Over a class the summary is the fraction of
