@@ -20,6 +20,26 @@ option(SRD_BUILD_BENCHMARKS "Build the Google Benchmark programs (not part of ct
 
 add_compile_options(-Wall -Wextra)
 
+# Sanitizer trees (.ci/sanitize, .ci/fuzz): everything, the project's code and its tests, built
+# with -fsanitize=<list>; a report aborts the run (no recovery), so ctest fails on the first one.
+set(SRD_SANITIZE "" CACHE STRING "Build with -fsanitize=<list>: address,undefined or thread (empty: none)")
+# libFuzzer targets (tests/fuzz, clang only): the code gets libFuzzer's coverage instrumentation
+# and ASan + UBSan; each target links -fsanitize=fuzzer.
+option(SRD_FUZZ "Build the libFuzzer targets of tests/fuzz (clang; .ci/fuzz)" OFF)
+if(SRD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SRD_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  if(NOT SRD_SANITIZE)
+    set(SRD_SANITIZE "address,undefined" CACHE STRING "" FORCE)
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(SRD_SANITIZE)
+  add_compile_options(-fsanitize=${SRD_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${SRD_SANITIZE})
+endif()
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(CHOLMOD REQUIRED)
 find_package(TBB REQUIRED)
@@ -35,6 +55,9 @@ find_package(RocksDB CONFIG REQUIRED)
 # server_bench, features of a 3.6k-vertex shape 3x faster, and ingest 1 -> 2 workers 1.86x
 # instead of 1.56x (README.md, the service).
 option(SRD_USE_TCMALLOC "Link the executables with gperftools' tcmalloc_minimal" ON)
+if(SRD_USE_TCMALLOC AND SRD_SANITIZE)
+  message(FATAL_ERROR "SRD_SANITIZE=${SRD_SANITIZE} replaces the allocator: -DSRD_USE_TCMALLOC=OFF")
+endif()
 add_library(srd_allocator INTERFACE)
 if(SRD_USE_TCMALLOC)
   find_library(TCMALLOC_MINIMAL_LIBRARY NAMES tcmalloc_minimal REQUIRED)
@@ -48,4 +71,7 @@ add_subdirectory(client)
 if(SRD_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(SRD_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
