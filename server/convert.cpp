@@ -34,6 +34,40 @@ Eigen::VectorXd get_vector(const Repeated& values) {
   return v;
 }
 
+[[noreturn]] void inconsistent(const std::string& what) {
+  throw Error(ErrorKind::kInternal, "stored features: " + what);
+}
+
+// The sizes compute_features gives, which the matcher relies on: an extreme point at most once,
+// at most 16 of them (TupleDescriptors' limit), the embedding's columns and eigenvalues as its
+// parameters say (the sign search enumerates 2^d candidates), and the tuple SRDs exactly of the
+// extreme points, with the parameters' bins, when there are 4 or more.
+void check_structure(const v1::ShapeFeatures& p) {
+  constexpr int kMaxExtreme = 16, kMaxEmbeddingDimensions = 16;
+  if (p.num_input_vertices() < 0 || p.num_vertices() < 0 || p.num_faces() < 0)
+    inconsistent("negative vertex or face count");
+  const int d = p.embedding_dimensions();
+  if (d < 0 || d > kMaxEmbeddingDimensions || d != p.parameters().embedding_dimensions())
+    inconsistent("embedding_dimensions " + std::to_string(d) + ", the parameters say " +
+                 std::to_string(p.parameters().embedding_dimensions()) + " (at most " +
+                 std::to_string(kMaxEmbeddingDimensions) + ")");
+  if (p.embedding_eigenvalues_size() != d)
+    inconsistent(std::to_string(p.embedding_eigenvalues_size()) + " embedding eigenvalues for " +
+                 std::to_string(d) + " dimensions");
+  const int m = p.extreme_size();
+  if (m > kMaxExtreme) inconsistent(std::to_string(m) + " extreme points, at most " + std::to_string(kMaxExtreme));
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < i; ++j)
+      if (p.extreme(i) == p.extreme(j)) inconsistent("extreme point " + std::to_string(p.extreme(i)) + " twice");
+  const bool tuples = m >= 4;
+  if (p.tuple_srd_points() != (tuples ? m : 0) || (tuples && p.tuple_srd_bins() != p.parameters().bins()) ||
+      (!tuples && p.tuple_srd_bins() != 0))
+    inconsistent("tuple SRDs of " + std::to_string(p.tuple_srd_points()) + " points with " +
+                 std::to_string(p.tuple_srd_bins()) + " bins for " + std::to_string(m) + " extreme points");
+  if (!tuples && (p.sparse_normals_size() > 0 || p.sparse_gradients_size() > 0))
+    inconsistent("sparse gradients without tuple SRDs");
+}
+
 void check_ids(const std::vector<int>& ids, int bound, const char* what) {
   for (int id : ids)
     if (id < 0 || id >= bound)
@@ -96,6 +130,7 @@ v1::ShapeFeatures to_proto(const ShapeFeatures& f) {
 }
 
 ShapeFeatures from_proto(const v1::ShapeFeatures& p) {
+  check_structure(p);
   ShapeFeatures f;
   f.parameters = from_proto(p.parameters());
   f.num_input_vertices = p.num_input_vertices();

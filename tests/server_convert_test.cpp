@@ -1,0 +1,111 @@
+// Decoding stored ShapeFeatures (server/convert.hpp): an inconsistent record is refused with
+// srd::Error (kInternal: the store holds something compute_features cannot have written), before
+// the matcher indexes one array by another's size (issue 19, found by reading the matcher for
+// tests/fuzz/features_fuzz.cpp; the fuzzer's own findings are the byte strings below).
+
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "core/error.hpp"
+#include "core/matcher.hpp"
+#include "server/convert.hpp"
+#include "srd/v1/srd.pb.h"
+
+namespace srd {
+namespace {
+
+// The smallest consistent record: 5 sparse points (all of the 5 vertices), 4 of them extreme,
+// a 2-dimensional embedding, the tuple SRDs of the one 4-subset (3 histograms of 6 × 6 bins).
+v1::ShapeFeatures small_record() {
+  v1::ShapeFeatures p;
+  p.mutable_parameters()->set_bins(6);
+  p.mutable_parameters()->set_embedding_dimensions(2);
+  p.set_num_input_vertices(5);
+  p.set_num_vertices(5);
+  p.set_num_faces(6);
+  for (int i = 0; i < 3; ++i) p.add_centroid(0);
+  p.set_scale(1);
+  for (int i = 0; i < 5; ++i) {
+    p.add_input_vertex(i);
+    p.add_sparse(i);
+    p.add_sparse_hks(1.0 - 0.1 * i);
+    for (int j = 0; j < 5; ++j) p.add_sparse_distances(i == j ? 0.0 : 1.0);
+    p.add_embedding(0.1 * i);
+    p.add_embedding(-0.2 * i);
+  }
+  p.add_embedding_eigenvalues(2);
+  p.add_embedding_eigenvalues(1);
+  p.set_embedding_dimensions(2);
+  for (int i = 0; i < 4; ++i) p.add_extreme(i);
+  p.set_tuple_srd_points(4);
+  p.set_tuple_srd_bins(6);
+  for (int i = 0; i < 3 * 36; ++i) p.add_tuple_srd_histograms(1.0f / 36);
+  return p;
+}
+
+void expect_refused(const v1::ShapeFeatures& record, const std::string& words) {
+  try {
+    server::from_proto(record);
+    ADD_FAILURE() << "decoded; expected an error with '" << words << "'";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kInternal) << e.what();
+    EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+  }
+}
+
+TEST(ConvertFeatures, ConsistentRecordDecodesAndMatchesItself) {
+  const ShapeFeatures f = server::from_proto(small_record());
+  EXPECT_EQ(f.num_extreme(), 4);
+  EXPECT_EQ(f.tuple_srds.num_points(), 4);
+  EXPECT_EQ(f.embedding.cols(), 2);
+  const MatchResult r = Matcher().match(f, f);
+  EXPECT_TRUE(r.srd_decided);
+  EXPECT_EQ(r.extreme.size(), 4u);
+}
+
+TEST(ConvertFeatures, InconsistentRecordsAreRefusedByName) {
+  v1::ShapeFeatures r = small_record();
+  r.set_tuple_srd_points(5);  // more tuple points than extreme points
+  r.clear_tuple_srd_histograms();
+  for (int i = 0; i < 5 * 3 * 36; ++i) r.add_tuple_srd_histograms(0);
+  expect_refused(r, "tuple SRDs of 5 points with 6 bins for 4 extreme points");
+
+  r = small_record();
+  r.set_tuple_srd_bins(4);  // other bins than the parameters'
+  r.clear_tuple_srd_histograms();
+  for (int i = 0; i < 3 * 16; ++i) r.add_tuple_srd_histograms(0);
+  expect_refused(r, "with 4 bins for 4 extreme points");
+
+  r = small_record();
+  r.add_extreme(4);  // 5 extremes, tuple SRDs of 4: the matcher would rank subsets past the table
+  expect_refused(r, "tuple SRDs of 4 points with 6 bins for 5 extreme points");
+
+  r = small_record();
+  r.mutable_extreme()->RemoveLast();  // 3 extremes (SRD cannot decide), yet a table of 4
+  expect_refused(r, "tuple SRDs of 4 points with 6 bins for 3 extreme points");
+
+  r = small_record();
+  r.set_extreme(3, 1);  // a point twice
+  expect_refused(r, "extreme point 1 twice");
+
+  r = small_record();
+  r.set_embedding_dimensions(40);  // 2^40 sign candidates; the parameters say 2
+  expect_refused(r, "embedding_dimensions 40, the parameters say 2");
+
+  r = small_record();
+  r.mutable_parameters()->set_embedding_dimensions(31);
+  r.set_embedding_dimensions(31);  // 1 << 31 overflows the sign loop
+  expect_refused(r, "embedding_dimensions 31, the parameters say 31 (at most 16)");
+
+  r = small_record();
+  r.add_embedding_eigenvalues(0.5);  // 3 eigenvalues for 2 dimensions: the order search reads 3
+  expect_refused(r, "3 embedding eigenvalues for 2 dimensions");
+
+  r = small_record();
+  r.set_num_faces(-1);
+  expect_refused(r, "negative vertex or face count");
+}
+
+}  // namespace
+}  // namespace srd
