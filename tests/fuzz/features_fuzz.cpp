@@ -16,16 +16,15 @@
 #include "core/shapes.hpp"
 #include "server/convert.hpp"
 #include "srd/v1/srd.pb.h"
+#include "tests/fuzz/fuzz_options.hpp"
 
 namespace {
 
-// A humanoid of 906 vertices (subdivision level 1) with the server's default feature options:
-// the fuzz seeds (fuzz_seeds) are records computed with the same options, so their parameters
-// agree and the matcher gets past its compatibility check.
+// A humanoid of 906 vertices (subdivision level 1) with fuzz::feature_options(), as the seed
+// records of fuzz_seeds.
 const srd::ShapeFeatures& valid_shape() {
   static const srd::ShapeFeatures* features = [] {
-    srd::FeatureOptions options;
-    options.dense_data = false;
+    const srd::FeatureOptions options = srd::fuzz::feature_options();
     const srd::Humanoid h = srd::humanoid({.subdivisions = 1, .pose = {}, .left_arm_scale = 1.3});
     return new srd::ShapeFeatures(srd::compute_features(srd::prepare_mesh(h.mesh), options));
   }();

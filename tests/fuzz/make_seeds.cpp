@@ -26,6 +26,7 @@
 #include "core/shapes.hpp"
 #include "server/convert.hpp"
 #include "srd/v1/srd.pb.h"
+#include "tests/fuzz/fuzz_options.hpp"
 
 namespace fs = std::filesystem;
 using srd::Mesh;
@@ -161,13 +162,12 @@ int main(int argc, char** argv) {
   }
 
   // Features of generated shapes with the options of fuzz_features' valid shape.
-  srd::FeatureOptions options;
-  options.dense_data = false;
+  const srd::FeatureOptions options = srd::fuzz::feature_options();
   const srd::Humanoid rest = srd::humanoid({.subdivisions = 1, .pose = {}, .left_arm_scale = 1.3});
   const srd::Humanoid posed = srd::humanoid(
       {.subdivisions = 1, .pose = {0.6, -0.4, 0.8, 0.5, 0.5, -0.3, 0.7, 0.2, 0.2}, .left_arm_scale = 1.3});
   const std::pair<std::string, Mesh> feature_shapes[] = {
-      {"posed", posed.mesh}, {"mirror", srd::mirrored(rest).mesh}, {"torus", srd::torus(24, 8)}};
+      {"posed", posed.mesh}, {"mirror", srd::mirrored(rest).mesh}, {"sphere", srd::icosphere(2)}};
   int selector = 0;
   for (const auto& [name, m] : feature_shapes) {
     srd::v1::ShapeRecord record;

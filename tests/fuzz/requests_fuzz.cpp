@@ -3,7 +3,7 @@
 // small shapes) called through a gRPC stub. The first byte picks the RPC, the rest is the
 // request message. Every answer is a status; the server crashing, a sanitizer report in one
 // of its threads, or a call outliving its deadline (libFuzzer's -timeout) is a bug.
-// The limits are small (max_vertices 5000, k ≤ 10) so a valid mesh costs milliseconds.
+// The limits are small (max_vertices 5000, k ≤ 10, 30 sparse points) so a valid mesh is cheap.
 
 #include <chrono>
 #include <cstddef>
@@ -18,6 +18,7 @@
 #include "server/convert.hpp"
 #include "server/server.hpp"
 #include "srd/v1/srd.grpc.pb.h"
+#include "tests/fuzz/fuzz_options.hpp"
 #include "tests/server_fixtures.hpp"
 
 namespace {
@@ -41,6 +42,8 @@ Fixture& fixture() {
     o.max_consensus_ids = 4;
     o.max_rerank = 8;
     o.shutdown_grace = std::chrono::milliseconds(100);
+    o.features = srd::fuzz::feature_options();  // 30 sparse points: an ingest costs less
+    o.features.dense_data = true;               // so that dense matches are reachable
     fx->server = std::make_unique<srd::server::Server>(o);
     fx->stub = srd::test::stub_for(fx->server->address());
     // The stored shapes the requests can name: "a", "b" (a pose of it), "c" (its mirror).
