@@ -1,7 +1,10 @@
 // Decoding stored ShapeFeatures (server/convert.hpp): an inconsistent record is refused with
 // srd::Error (kInternal: the store holds something compute_features cannot have written), before
 // the matcher indexes one array by another's size (issue 19, found by reading the matcher for
-// tests/fuzz/features_fuzz.cpp; the fuzzer's own findings are the byte strings below).
+// tests/fuzz/features_fuzz.cpp). Before these checks, one eigenvalue for a 2-dimensional embedding
+// read past the vector in the matcher's order search (an Eigen assertion with assertions on, a heap
+// read past the end in Release); 5 extremes with a table of 4 failed only deep in the match
+// ("tuple point 4 out of range").
 
 #include <string>
 
@@ -78,7 +81,7 @@ TEST(ConvertFeatures, InconsistentRecordsAreRefusedByName) {
   expect_refused(r, "with 4 bins for 4 extreme points");
 
   r = small_record();
-  r.add_extreme(4);  // 5 extremes, tuple SRDs of 4: the matcher would rank subsets past the table
+  r.add_extreme(4);  // 5 extremes, tuple SRDs of 4
   expect_refused(r, "tuple SRDs of 4 points with 6 bins for 5 extreme points");
 
   r = small_record();
@@ -99,8 +102,12 @@ TEST(ConvertFeatures, InconsistentRecordsAreRefusedByName) {
   expect_refused(r, "embedding_dimensions 31, the parameters say 31 (at most 16)");
 
   r = small_record();
-  r.add_embedding_eigenvalues(0.5);  // 3 eigenvalues for 2 dimensions: the order search reads 3
+  r.add_embedding_eigenvalues(0.5);  // 3 eigenvalues for 2 dimensions
   expect_refused(r, "3 embedding eigenvalues for 2 dimensions");
+
+  r = small_record();
+  r.mutable_embedding_eigenvalues()->RemoveLast();  // 1 for 2: the order search read past it
+  expect_refused(r, "1 embedding eigenvalues for 2 dimensions");
 
   r = small_record();
   r.set_num_faces(-1);
