@@ -9,17 +9,10 @@
 #include <grpcpp/support/channel_arguments.h>
 
 #include "core/error.hpp"
+#include "server/serve.hpp"
 
 namespace srd::cli {
 namespace {
-
-std::string read_file(const std::string& path, const std::string& what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(ErrorKind::kNotFound, "cannot read " + what + " " + path);
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
-  return bytes.str();
-}
 
 // Adds the bearer token to every call's metadata.
 class BearerTokenPlugin final : public grpc::MetadataCredentialsPlugin {
@@ -49,7 +42,7 @@ void add_channel_options(CLI::App* cmd, ChannelOptions& o) {
 
 std::string client_token(const ChannelOptions& o) {
   if (!o.token_file.empty()) {
-    std::istringstream in(read_file(o.token_file, "token file"));
+    std::istringstream in(server::read_config_file(o.token_file, "token file"));
     std::string line;
     while (std::getline(in, line)) {
       const size_t begin = line.find_first_not_of(" \t\r");
@@ -77,10 +70,10 @@ std::shared_ptr<grpc::Channel> make_channel(const std::string& address, const Ch
   if (o.tls_cert_file.empty() != o.tls_key_file.empty())
     throw invalid_argument("mutual TLS needs both --tls-cert and --tls-key");
   grpc::SslCredentialsOptions ssl;
-  ssl.pem_root_certs = read_file(o.tls_ca_file, "TLS CA");
+  ssl.pem_root_certs = server::read_config_file(o.tls_ca_file, "TLS CA");
   if (!o.tls_cert_file.empty()) {
-    ssl.pem_cert_chain = read_file(o.tls_cert_file, "TLS client certificate");
-    ssl.pem_private_key = read_file(o.tls_key_file, "TLS client key");
+    ssl.pem_cert_chain = server::read_config_file(o.tls_cert_file, "TLS client certificate");
+    ssl.pem_private_key = server::read_config_file(o.tls_key_file, "TLS client key");
   }
   std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::SslCredentials(ssl);
   if (!token.empty())

@@ -56,14 +56,18 @@ Eigen::MatrixXd GroundedLaplacian::solve(const Eigen::MatrixXd& B) const {
   if (B.rows() != n)
     throw invalid_argument("right-hand side has " + std::to_string(B.rows()) + " rows, mesh has " +
                            std::to_string(n) + " vertices");
+  // Blocks of zero rows are skipped: Eigen's block of an empty matrix offsets a null pointer
+  // (UBSan: the ground vertex first or last, or no right-hand side).
+  const int above = r, below = n - 1 - r;
   Eigen::MatrixXd reduced(n - 1, B.cols());
-  reduced.topRows(r) = B.topRows(r);
-  reduced.bottomRows(n - 1 - r) = B.bottomRows(n - 1 - r);
+  if (B.cols() == 0) return Eigen::MatrixXd::Zero(n, 0);
+  if (above > 0) reduced.topRows(above) = B.topRows(above);
+  if (below > 0) reduced.bottomRows(below) = B.bottomRows(below);
   const Eigen::MatrixXd x = factor_.solve(reduced);
   Eigen::MatrixXd X(n, B.cols());
-  X.topRows(r) = x.topRows(r);
+  if (above > 0) X.topRows(above) = x.topRows(above);
   X.row(r).setZero();
-  X.bottomRows(n - 1 - r) = x.bottomRows(n - 1 - r);
+  if (below > 0) X.bottomRows(below) = x.bottomRows(below);
   return X;
 }
 

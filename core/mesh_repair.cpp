@@ -441,6 +441,10 @@ void area_and_centroid(MeshRepair& r) {
   }
   if (!(r.area > 0)) throw invalid_argument("mesh has zero area");
   r.centroid /= r.area;
+  // A finite area can still hide coordinates whose area-weighted sum overflows (a vertex at 1e180
+  // on a unit-sized face, found by fuzzing): the normalised mesh would not be finite.
+  if (!std::isfinite(r.area) || !r.centroid.allFinite())
+    throw invalid_argument("mesh coordinates are too large: the area-weighted centroid overflows a double");
 }
 
 void orient_outward(MeshRepair& r) {

@@ -49,13 +49,43 @@ def read_ply(path):
         elif words[0] == "property":
             elements[-1][2].append(words[1:])
     if fmt == "ascii":
-        return read_ascii(data[end:].decode("ascii").split(), elements)
+        return read_elements(AsciiReader(data[end:].decode("ascii").split()), elements)
     if fmt != "binary_little_endian":
         sys.exit(f"{path}: unsupported PLY format {fmt}")
-    return read_binary(data, end, elements)
+    return read_elements(BinaryReader(data, end), elements)
 
 
-def read_binary(data, offset, elements):
+class BinaryReader:
+    def __init__(self, data, offset):
+        self.data, self.offset = data, offset
+
+    def scalar(self, kind):
+        t = "<" + PLY_TYPES[kind]
+        (value,) = struct.unpack_from(t, self.data, self.offset)
+        self.offset += struct.calcsize(t)
+        return value
+
+    def values(self, kind, n):
+        t = "<%d%s" % (n, PLY_TYPES[kind])
+        out = struct.unpack_from(t, self.data, self.offset)
+        self.offset += struct.calcsize(t)
+        return out
+
+
+class AsciiReader:
+    def __init__(self, words):
+        self.words, self.i = words, 0
+
+    def scalar(self, kind):
+        self.i += 1
+        return float(self.words[self.i - 1])
+
+    def values(self, kind, n):
+        self.i += n
+        return tuple(int(w) for w in self.words[self.i - n:self.i])
+
+
+def read_elements(reader, elements):
     out = {}
     for name, count, props in elements:
         rows = []
@@ -63,35 +93,9 @@ def read_binary(data, offset, elements):
             row = []
             for p in props:
                 if p[0] == "list":
-                    (n,) = struct.unpack_from("<" + PLY_TYPES[p[1]], data, offset)
-                    offset += struct.calcsize(PLY_TYPES[p[1]])
-                    t = "<%d%s" % (n, PLY_TYPES[p[2]])
-                    row.append(struct.unpack_from(t, data, offset))
-                    offset += struct.calcsize(t)
+                    row.append(reader.values(p[2], int(reader.scalar(p[1]))))
                 else:
-                    t = "<" + PLY_TYPES[p[0]]
-                    row.append(struct.unpack_from(t, data, offset)[0])
-                    offset += struct.calcsize(t)
-            rows.append(row)
-        out[name] = (props, rows)
-    return unpack(out)
-
-
-def read_ascii(words, elements):
-    out = {}
-    i = 0
-    for name, count, props in elements:
-        rows = []
-        for _ in range(count):
-            row = []
-            for p in props:
-                if p[0] == "list":
-                    n = int(words[i])
-                    row.append(tuple(int(w) for w in words[i + 1:i + 1 + n]))
-                    i += 1 + n
-                else:
-                    row.append(float(words[i]))
-                    i += 1
+                    row.append(reader.scalar(p[0]))
             rows.append(row)
         out[name] = (props, rows)
     return unpack(out)

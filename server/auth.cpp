@@ -12,6 +12,7 @@
 #include <openssl/x509.h>
 
 #include "core/error.hpp"
+#include "server/serve.hpp"
 #include "server/server.hpp"
 
 namespace srd::server {
@@ -20,14 +21,6 @@ namespace {
 constexpr size_t kMinTokenLength = 16;
 constexpr size_t kMaxTokenLength = 4096;
 constexpr const char* kOpenPathPrefix = "/grpc.health.v1.Health/";
-
-std::string read_file(const std::string& path, const std::string& what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(ErrorKind::kNotFound, "cannot read " + what + " " + path);
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
-  return bytes.str();
-}
 
 std::string trimmed(const std::string& s) {
   const size_t begin = s.find_first_not_of(" \t\r");
@@ -66,7 +59,7 @@ std::unique_ptr<EVP_PKEY, KeyFree> parse_private_key(const std::string& pem, con
 }  // namespace
 
 std::vector<std::string> read_token_file(const std::string& path) {
-  std::istringstream in(read_file(path, "token file"));
+  std::istringstream in(read_config_file(path, "token file"));
   std::vector<std::string> tokens;
   std::string line;
   for (int number = 1; std::getline(in, line); ++number) {
@@ -152,8 +145,8 @@ std::shared_ptr<grpc::ServerCredentials> server_credentials(const ServerOptions&
   }
   if (options.tls_cert_file.empty() || options.tls_key_file.empty())
     throw invalid_argument("TLS needs both --tls-cert and --tls-key");
-  const std::string cert_pem = read_file(options.tls_cert_file, "TLS certificate");
-  const std::string key_pem = read_file(options.tls_key_file, "TLS key");
+  const std::string cert_pem = read_config_file(options.tls_cert_file, "TLS certificate");
+  const std::string key_pem = read_config_file(options.tls_key_file, "TLS key");
   const auto cert = parse_certificate(cert_pem, options.tls_cert_file);
   const auto key = parse_private_key(key_pem, options.tls_key_file);
   if (X509_check_private_key(cert.get(), key.get()) != 1)
@@ -163,7 +156,7 @@ std::shared_ptr<grpc::ServerCredentials> server_credentials(const ServerOptions&
   grpc::SslServerCredentialsOptions ssl;
   ssl.pem_key_cert_pairs.push_back({key_pem, cert_pem});
   if (!options.tls_client_ca_file.empty()) {
-    ssl.pem_root_certs = read_file(options.tls_client_ca_file, "TLS client CA");
+    ssl.pem_root_certs = read_config_file(options.tls_client_ca_file, "TLS client CA");
     parse_certificate(ssl.pem_root_certs, options.tls_client_ca_file);
     ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
   }

@@ -7,12 +7,14 @@
 #include <csignal>
 #include <cstdio>
 #include <exception>
+#include <memory>
 
 #include <CLI/CLI.hpp>
 #include <pthread.h>
 
 #include "core/enum_names.hpp"
 #include "core/error.hpp"
+#include "server/serve.hpp"
 #include "server/server.hpp"
 
 int main(int argc, char** argv) {
@@ -61,26 +63,6 @@ int main(int argc, char** argv) {
   }
   options.log_requests = !quiet;
 
-  // Block the signals in every thread (gRPC's and TBB's inherit the mask), wait for them here.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  try {
-    srd::server::Server server(options);
-    std::printf("listening %s\n", server.address().c_str());
-    std::fflush(stdout);
-    int signal = 0;
-    sigwait(&signals, &signal);
-    std::fprintf(stderr, "srd-server: %s, draining\n", signal == SIGTERM ? "SIGTERM" : "SIGINT");
-  } catch (const srd::Error& e) {
-    std::fprintf(stderr, "srd-server: %s\n", e.what());
-    return 1;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "srd-server: internal error: %s\n", e.what());
-    return 1;
-  }
-  std::fprintf(stderr, "srd-server: stopped\n");
-  return 0;
+  return srd::server::serve_until_signal("srd-server",
+                                         [&] { return std::make_unique<srd::server::Server>(options); });
 }

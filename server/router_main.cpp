@@ -5,6 +5,7 @@
 #include <csignal>
 #include <cstdio>
 #include <exception>
+#include <memory>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
@@ -12,6 +13,7 @@
 
 #include "core/error.hpp"
 #include "server/router.hpp"
+#include "server/serve.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"srd-router: one srd.v1.Srd service over several srd-server shards (rendezvous placement by id)"};
@@ -45,12 +47,7 @@ int main(int argc, char** argv) {
   options.read_deadline = std::chrono::milliseconds(read_ms);
   options.write_deadline = std::chrono::milliseconds(write_ms);
 
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  try {
+  return srd::server::serve_until_signal("srd-router", [&] {
     if (shards.empty() == shard_template.empty())
       throw srd::invalid_argument("give the shards by --shards or by --shard-template with --shard-count");
     if (!shards.empty()) {
@@ -59,19 +56,6 @@ int main(int argc, char** argv) {
     } else {
       options.shards = srd::server::expand_shard_template(shard_template, shard_count);
     }
-    srd::server::Router router(options);
-    std::printf("listening %s\n", router.address().c_str());
-    std::fflush(stdout);
-    int signal = 0;
-    sigwait(&signals, &signal);
-    std::fprintf(stderr, "srd-router: %s, draining\n", signal == SIGTERM ? "SIGTERM" : "SIGINT");
-  } catch (const srd::Error& e) {
-    std::fprintf(stderr, "srd-router: %s\n", e.what());
-    return 1;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "srd-router: internal error: %s\n", e.what());
-    return 1;
-  }
-  std::fprintf(stderr, "srd-router: stopped\n");
-  return 0;
+    return std::make_unique<srd::server::Router>(options);
+  });
 }

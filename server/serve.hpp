@@ -1,0 +1,57 @@
+#pragma once
+// The main loop shared by srd-server and srd-router: block SIGTERM and SIGINT in every thread
+// (gRPC's and TBB's threads inherit the mask), start the service, print "listening HOST:PORT" on
+// stdout (tests and scripts read the bound port from it), wait for a signal, and return, which
+// destroys the service: a graceful drain (docs/design.md §6). Errors are one line on stderr.
+
+#include <pthread.h>
+
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "core/error.hpp"
+
+namespace srd::server {
+
+// `start()` returns the running service (anything with address()); the exit code: 0 after a
+// signal, 1 when it failed. Call before starting any thread.
+template <class Start>
+int serve_until_signal(const char* program, Start start) {
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  try {
+    auto service = start();
+    std::printf("listening %s\n", service->address().c_str());
+    std::fflush(stdout);
+    int signal = 0;
+    sigwait(&signals, &signal);
+    std::fprintf(stderr, "%s: %s, draining\n", program, signal == SIGTERM ? "SIGTERM" : "SIGINT");
+  } catch (const Error& e) {
+    std::fprintf(stderr, "%s: %s\n", program, e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: internal error: %s\n", program, e.what());
+    return 1;
+  }
+  std::fprintf(stderr, "%s: stopped\n", program);
+  return 0;
+}
+
+// The bytes of a file the service or its client is configured with (certificates, keys, tokens);
+// kNotFound naming `what` and the path when it cannot be read.
+inline std::string read_config_file(const std::string& path, const std::string& what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(ErrorKind::kNotFound, "cannot read " + what + " " + path);
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  return bytes.str();
+}
+
+}  // namespace srd::server
