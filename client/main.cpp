@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   srd::cli::add_service_commands(app);
   srd::cli::add_rank_command(app);
   srd::cli::add_eval_commands(app);
+  srd::cli::add_help_examples(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

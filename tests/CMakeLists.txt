@@ -55,3 +55,7 @@ endif()
 add_test(NAME deploy.podman_cluster COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/podman_test.sh)
 set_tests_properties(deploy.podman_cluster PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 5400
                      ENVIRONMENT "SRD_DATA_DIR=${SRD_DATA_DIR}")
+
+# The tutorial cannot rot: every sh block of docs/getting-started.md runs against this build.
+add_test(NAME Docs.GettingStarted COMMAND bash ${CMAKE_SOURCE_DIR}/docs/run_tutorial.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(Docs.GettingStarted PROPERTIES TIMEOUT 600)

@@ -118,3 +118,22 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
 
 }  // namespace
 }  // namespace srd
+
+namespace srd {
+namespace {
+
+// Every command's --help ends with examples (client/examples.cpp), the top level's too.
+TEST(ClientCli, EveryCommandsHelpEndsWithExamples) {
+  for (const char* command : {"", "info", "descriptor", "fields", "generate", "features", "match", "ingest",
+                              "retrieve", "list", "get", "delete", "stats", "health", "rank", "eval",
+                              "eval permutation", "eval correspondence"}) {
+    const test::CliRun run = test::srd_cli(std::string(command) + " --help");
+    EXPECT_EQ(run.exit_code, 0) << command;
+    const size_t at = run.out.rfind("\nExamples:\n");
+    ASSERT_NE(at, std::string::npos) << "srd " << command << " --help has no examples";
+    EXPECT_NE(run.out.find("  srd ", at), std::string::npos) << command;
+  }
+}
+
+}  // namespace
+}  // namespace srd
