@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <exception>
 #include <memory>
+#include <optional>
 
 #include <CLI/CLI.hpp>
 #include <pthread.h>
@@ -55,12 +56,7 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_flag("--insecure", options.insecure, "allow a plaintext listen on a non-loopback address");
   bool quiet = false;
-  app.add_flag("--quiet", quiet, "no per-request log lines");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
+  if (const std::optional<int> exit_code = srd::server::parse_flags(app, argc, argv, quiet)) return *exit_code;
   options.log_requests = !quiet;
 
   return srd::server::serve_until_signal("srd-server",

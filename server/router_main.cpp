@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <exception>
 #include <memory>
+#include <optional>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
@@ -37,12 +38,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--stream-window", options.stream_window, "IngestStream items in flight per shard")->capture_default_str();
   bool quiet = false;
-  app.add_flag("--quiet", quiet, "no per-request log lines");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
+  if (const std::optional<int> exit_code = srd::server::parse_flags(app, argc, argv, quiet)) return *exit_code;
   options.log_requests = !quiet;
   options.read_deadline = std::chrono::milliseconds(read_ms);
   options.write_deadline = std::chrono::milliseconds(write_ms);

@@ -11,7 +11,10 @@
 #include <exception>
 #include <fstream>
 #include <sstream>
+#include <optional>
 #include <string>
+
+#include <CLI/CLI.hpp>
 
 #include "core/error.hpp"
 
@@ -42,6 +45,18 @@ int serve_until_signal(const char* program, Start start) {
   }
   std::fprintf(stderr, "%s: stopped\n", program);
   return 0;
+}
+
+// Parses a main's flags with `--quiet` added (no per-request log lines, into `quiet`); an exit code
+// when the program must stop instead: 0 after --help, 2 for a usage error.
+inline std::optional<int> parse_flags(CLI::App& app, int argc, char** argv, bool& quiet) {
+  app.add_flag("--quiet", quiet, "no per-request log lines");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  return std::nullopt;
 }
 
 // The bytes of a file the service or its client is configured with (certificates, keys, tokens);

@@ -166,6 +166,13 @@ std::string text_file(const std::string& name, const std::string& text) {
   return test::write_file(world().dir.sub(name), text);
 }
 
+// A TLS server whose --auth-token-file `name`.txt holds `tokens`.
+grpc::Status start_with_token_file(const std::string& name, const std::string& tokens) {
+  server::ServerOptions o = world().tls_options(name);
+  o.auth_token_file = text_file(name + ".txt", tokens);
+  return start(o);
+}
+
 // --- the table -----------------------------------------------------------------------------
 
 struct Row {
@@ -357,25 +364,13 @@ std::vector<Row> rows() {
        }},
       {"TokenFileEmpty", "tokens", "--auth-token-file with only a comment", C::INVALID_ARGUMENT,
        "holds no token (one per line; '#' starts a comment)",
-       [] {
-         server::ServerOptions o = world().tls_options("empty-tokens");
-         o.auth_token_file = text_file("empty-tokens.txt", "# nothing\n\n");
-         return start(o);
-       }},
+       [] { return start_with_token_file("empty-tokens", "# nothing\n\n"); }},
       {"TokenFileShortToken", "tokens", "--auth-token-file holding a 5-character token", C::INVALID_ARGUMENT,
        "line 1: a token has 16 to 4096 characters, this one 5",
-       [] {
-         server::ServerOptions o = world().tls_options("short-tokens");
-         o.auth_token_file = text_file("short-tokens.txt", "abcde\n");
-         return start(o);
-       }},
+       [] { return start_with_token_file("short-tokens", "abcde\n"); }},
       {"TokenFileSpace", "tokens", "--auth-token-file with a space inside a token", C::INVALID_ARGUMENT,
        "line 2: a token is printable ASCII without spaces",
-       [] {
-         server::ServerOptions o = world().tls_options("space-tokens");
-         o.auth_token_file = text_file("space-tokens.txt", "# ok\nabcdefgh ijklmnopqrstu\n");
-         return start(o);
-       }},
+       [] { return start_with_token_file("space-tokens", "# ok\nabcdefgh ijklmnopqrstu\n"); }},
       {"TokenWithoutTls", "tokens", "--auth-token-file without --tls-cert", C::FAILED_PRECONDITION,
        "token authentication needs TLS (--tls-cert, --tls-key): a bearer token over plaintext can be read on the wire",
        [] {
