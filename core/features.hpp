@@ -24,7 +24,8 @@
 namespace srd {
 
 struct FeatureOptions {
-  // 20 eigenpairs: the HKS truncation at 0.3/λ₁ is below 1e-3 relative (core/spectrum.hpp), and
+  // 20 eigenpairs: the HKS truncation at 0.3/λ₁ is below 1e-3 relative (docs/results_notes.md,
+  // "The spectrum"), and
   // the extreme points of SHREC'07 models 1, 5, 8, 15 and 292 are the same with 15 to 50 pairs,
   // while the eigensolve's time grows with the count (docs/matcher.md, docs/speed.md).
   SpectrumOptions spectrum = {.num_eigenpairs = 20};

@@ -26,17 +26,8 @@ struct SpectrumOptions {
   // Number of eigenpairs, the constant one (λ₀ ≈ 0) included. This is the lower-level default of
   // laplacian_spectrum on its own, sized for HKS times down to 0.1/λ₁; the shape features use 20
   // (FeatureOptions::spectrum, core/features.hpp, with the measurement that picked it), which is
-  // the default of every command and of srd-server. Accuracy: HKS
-  // truncated to k pairs against 200 pairs, max relative difference at t = 0.1/λ₁, 0.3/λ₁, 1/λ₁
-  // on SHREC'07 human 8 (area 1): k = 20 1.8e-2, 7.7e-7, 0; k = 50 5.6e-7, 0, 0; on the
-  // armadillo 292: k = 20 1.4e-1, 7.3e-4, 2e-12; k = 50 2.9e-3, 1.4e-9, 0. t = 1/λ₁ (docs/design.md §4)
-  // needs about 20; 50 leaves room for shorter times. Cost on one core, 50 pairs (+ the guard
-  // below, 60 computed), beside the CHOLMOD floor (bare factorization of the grounded Laplacian in
-  // the same run): human 8, 11,015 vertices, 0.33 s against 0.03 s; icosphere(5), 10,242, 0.40-
-  // 0.51 s; armadillo 292, 21,774, 0.75-0.85 s against 0.09 s. 100 pairs: 0.85 s and 1.6-2.3 s
-  // (the machine was shared; the ranges are run-to-run). Spectra's Lanczos reorthogonalisation
-  // (O(V·ncv²) memory traffic) dominates, not the CHOLMOD solves (0.45 ms and 1.0 ms each, about
-  // 150 of them for 50 pairs).
+  // the default of every command and of srd-server. 50 pairs keep the HKS truncation below 1e-6
+  // down to 0.3/λ₁ on SHREC'07 human 8 (measurements: docs/results_notes.md, "The spectrum").
   int num_eigenpairs = 50;
   // σ = shift / area, area = Σ M_ii: eigenvalues scale as 1/area, so the shift is given in area-1
   // units and the convergence is the same whatever the mesh's scale. Negative so L − σM is SPD;
