@@ -25,9 +25,8 @@ namespace srd {
 
 struct FeatureOptions {
   // 20 eigenpairs: the HKS truncation at 0.3/λ₁ is below 1e-3 relative (docs/results_notes.md,
-  // "The spectrum"), and
-  // the extreme points of SHREC'07 models 1, 5, 8, 15 and 292 are the same with 15 to 50 pairs,
-  // while the eigensolve's time grows with the count (docs/matcher.md, docs/speed.md).
+  // "The spectrum"), the extreme points of SHREC'07 models 1, 5, 8, 15 and 292 are the same with
+  // 15 to 50 pairs, and the eigensolve's time grows with the count (docs/matcher.md, docs/speed.md).
   SpectrumOptions spectrum = {.num_eigenpairs = 20};
   // HKS time t = hks_time_factor / λ₁. 0.35/λ₁ keeps the fingers and the armadillos' ears that
   // 1/λ₁ smooths away (docs/design.md §4; the study is docs/results_notes.md, change 8).
