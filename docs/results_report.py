@@ -195,7 +195,7 @@ read in place. Wall time of this run: permutation test {read('permutation.time')
 Every unordered pair of a class (humans: BIM's 18 models), all 120 permutations of the target's
 five labelled points; the identity's rank counts ties against it. SRD = `{primary}` (k bins,
 metric), chirality same; `srd_mirror` compares with the target's mirrored SRDs (for hands).
-Hands are split by the handedness test of `core/evaluation.hpp` (`hand_handedness`).
+Hands are split by the handedness test of `client/eval/evaluation.hpp` (`hand_handedness`).
 
 {read('permutation.md')}
 
@@ -227,7 +227,7 @@ feature computations + the match (as for two new shapes); BIM's is its files' `T
 {klf11_figures}
 
 Evaluation geodesics: Dijkstra on a Steiner graph with {corr['steiner_points_per_edge']} points per edge
-(`client/exact_geodesic.hpp`), checked against CGAL's exact polyhedral geodesics in the same run
+(`client/eval/exact_geodesic.hpp`), checked against CGAL's exact polyhedral geodesics in the same run
 on {len(validation)} target meshes (table above); on the unit-area sphere against the great circle in
 `tests/exact_geodesic_test.cpp`.
 
