@@ -4,6 +4,7 @@
 // flagged partial answers and UNAVAILABLE writes, kill -9 of a shard mid-ingest losing no
 // acknowledged shape. Every call has a deadline, every child is reaped.
 
+#include <algorithm>
 #include <signal.h>
 
 #include <chrono>
@@ -554,6 +555,25 @@ TEST(RouterFaults, KillNineOfAShardMidIngestLosesNoAcknowledgedShape) {
   shards[victim] = test::start_server(dir.sub("shard" + std::to_string(victim)), names[victim]);
   ASSERT_TRUE(await_serving(router.address, true));
   auto stub = test::stub_for(router.address);
+  // The router's channel to the restarted shard leaves its reconnect backoff (at most 1 s) on its
+  // own; until then a forwarded call fails fast with UNAVAILABLE. Wait for it on one of the
+  // victim's acknowledged shapes (10 s at most), then every acknowledged shape must be there.
+  const auto victim_id = std::find_if(acknowledged.begin(), acknowledged.end(),
+                                      [&](const std::string& id) { return server::owner_of(names, id) == victim; });
+  ASSERT_NE(victim_id, acknowledged.end());
+  bool reached = false;
+  for (int attempt = 0; attempt < 100 && !reached; ++attempt) {
+    v1::GetRequest get;
+    get.set_id(*victim_id);
+    v1::GetResponse got;
+    const grpc::Status s = stub->Get(context().get(), get, &got);
+    reached = s.ok();
+    if (!reached) {
+      ASSERT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  }
+  ASSERT_TRUE(reached) << "the router did not reach the restarted shard in 10 s";
   for (const auto& id : acknowledged) {
     v1::GetRequest get;
     get.set_id(id);
