@@ -639,7 +639,7 @@ TEST(Matcher, OptionsValidateNamesEachBadField) {
       {{.partial = {.max_points = kMaxPartialPoints + 1}}, "max_points"},
   };
   for (const auto& [options, field] : bad) {
-    const auto [kind, message] = error_of([&] { return Matcher(options).options(); });
+    const auto [kind, message] = error_of([&o = options] { return Matcher(o).options(); });  // clang 14: no binding captures
     EXPECT_EQ(kind, ErrorKind::kInvalidArgument) << field << ": " << message;
     EXPECT_NE(message.find(field), std::string::npos) << field << ": " << message;
   }
