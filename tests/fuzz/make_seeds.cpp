@@ -221,7 +221,7 @@ int main(int argc, char** argv) {
     write(out / "requests" / "retrieve-id", with_selector(2, r));
     r.set_chirality(srd::v1::CHIRALITY_ANY);
     r.set_rerank(3);
-    r.set_distortion_weight(1.0);
+    r.set_rerank_distortion_weight(1.0);
     write(out / "requests" / "retrieve-any", with_selector(2, r));
     r.mutable_query()->mutable_mesh()->mutable_file()->set_data(off_text(small));
     r.mutable_query()->mutable_mesh()->mutable_file()->set_format(srd::v1::MESH_FORMAT_OFF);
