@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "core/features.hpp"
-#include "server/retrieval.hpp"
+#include "core/retrieval.hpp"
 #include "srd/v1/srd.pb.h"
 
 namespace srd::server {

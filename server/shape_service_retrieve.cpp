@@ -1,13 +1,13 @@
 // ShapeService::retrieve, docs/design.md §3 retrieval: prefilter every compatible stored shape by the
 // global descriptor, rerank the best candidates by the matcher's answer, ties by prefilter
-// distance, then id. The scores are server/retrieval.hpp's; this file picks the candidates and
+// distance, then id. The scores are core/retrieval.hpp's; this file picks the candidates and
 // encodes the answer.
 
 #include <algorithm>
 
 #include "core/error.hpp"
 #include "server/convert.hpp"
-#include "server/retrieval.hpp"
+#include "core/retrieval.hpp"
 #include "server/shape_service.hpp"
 
 namespace srd::server {

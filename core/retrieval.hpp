@@ -1,8 +1,8 @@
 #pragma once
 // The scores of Retrieve (docs/design.md §3 retrieval), over core types only: a prefilter by a global
-// descriptor, then a rerank of the best candidates by the matcher's answer. ShapeService
-// (shape_service_retrieve.cpp) picks the candidates and encodes the answer; what decides the
-// ranking is here, so that it can move to core as it is.
+// descriptor, then a rerank of the best candidates by the matcher's answer. srd-server's
+// ShapeService (server/shape_service_retrieve.cpp) picks the candidates and encodes the answer;
+// what decides the ranking is here, shared with the evaluation.
 
 #include <limits>
 #include <vector>
@@ -12,7 +12,7 @@
 #include "core/features.hpp"
 #include "core/matcher.hpp"
 
-namespace srd::server {
+namespace srd {
 
 // What the prefilter compares, computed once per stored shape.
 struct GlobalDescriptor {
@@ -46,4 +46,4 @@ struct RerankScore {
 std::vector<RerankScore> rerank(const ShapeFeatures& query, const std::vector<const ShapeFeatures*>& candidates,
                                 Chirality chirality, double rerank_distortion_weight);
 
-}  // namespace srd::server
+}  // namespace srd

@@ -1,11 +1,11 @@
-#include "server/retrieval.hpp"
+#include "core/retrieval.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 #include <tbb/parallel_for.h>
 
-namespace srd::server {
+namespace srd {
 
 GlobalDescriptor global_descriptor(const ShapeFeatures& f, const FeatureParameters& parameters) {
   GlobalDescriptor d;
@@ -58,4 +58,4 @@ std::vector<RerankScore> rerank(const ShapeFeatures& query, const std::vector<co
   return scores;
 }
 
-}  // namespace srd::server
+}  // namespace srd
