@@ -3,6 +3,7 @@
 // parsing and throws srd::Error on bad input (main maps it to an exit code once).
 
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <optional>
 #include <string>
@@ -72,6 +73,7 @@ struct MatchReport {
   std::optional<std::vector<int>> signs, order;
   double cost = 0, distortion = 0;
   bool srd_decided = true, mirrored = false;
+  double chirality_margin = std::numeric_limits<double>::quiet_NaN();  // NaN: not decided
   std::optional<int> candidates;
   std::optional<bool> jain_zhang_choice_agrees;
   int zoomout_start = 0;  // 0: not refined by ZoomOut
@@ -83,7 +85,8 @@ struct MatchReport {
 };
 
 // {"source", "target", "method", "extreme": [[s, t], ...], "sparse": [[s, t], ...], "dense" (when
-// asked), "signs", "order", "cost", "distortion", "srd_decided", "mirrored", "candidates",
+// asked), "signs", "order", "cost", "distortion", "srd_decided", "mirrored", "chirality_margin"
+// (null when not decided), "candidates",
 // "jain_zhang_choice_agrees", "zoomout_start" (when refined), "consensus": {"through", "support",
 // "direct_support"} (when asked), "warnings", "timings_ms"}.
 nlohmann::ordered_json match_json(const MatchReport& report);

@@ -168,6 +168,7 @@ MatchReport offline_match(const MatchArgs& args, const MatchOptions& options) {
   report.distortion = r.distortion;
   report.srd_decided = r.srd_decided;
   report.mirrored = chosen.mirrored;
+  report.chirality_margin = r.chirality_margin;
   report.candidates = static_cast<int>(r.candidates.size());
   report.jain_zhang_choice_agrees = r.jain_zhang_choice == r.chosen;
   report.zoomout_start = r.zoomout_start;
@@ -223,6 +224,7 @@ nlohmann::ordered_json match_json(const MatchReport& r) {
   out["distortion"] = r.distortion;
   out["srd_decided"] = r.srd_decided;
   out["mirrored"] = r.mirrored;
+  out["chirality_margin"] = std::isfinite(r.chirality_margin) ? nlohmann::ordered_json(r.chirality_margin) : nlohmann::ordered_json();
   out["candidates"] = or_null(r.candidates);
   out["jain_zhang_choice_agrees"] = or_null(r.jain_zhang_choice_agrees);
   if (r.zoomout_start > 0) out["zoomout_start"] = r.zoomout_start;

@@ -251,7 +251,8 @@ void run_retrieve(const RetrieveArgs& args) {
       hits.push_back({{"id", h.id()}, {"score", std::isinf(h.score()) ? json(nullptr) : json(h.score())},
                       {"srd_cost", std::isinf(h.srd_cost()) ? json(nullptr) : json(h.srd_cost())},
                       {"distortion", h.distortion()}, {"prefilter_distance", h.prefilter_distance()},
-                      {"mirrored", h.mirrored()}});
+                      {"mirrored", h.mirrored()},
+                      {"chirality_margin", h.has_chirality_margin() ? nlohmann::ordered_json(h.chirality_margin()) : nlohmann::ordered_json()}});
     std::printf("%s\n", json{{"query", args.query}, {"chirality", args.chirality}, {"hits", hits},
                              {"considered", response.considered()}, {"reranked", response.reranked()},
                              {"incompatible", response.incompatible()}, {"partial", response.partial()},
@@ -426,6 +427,7 @@ MatchReport remote_match(const std::string& server, const ChannelOptions& securi
   report.distortion = r.distortion();
   report.srd_decided = r.srd_decided();
   report.mirrored = r.mirrored();
+  if (r.has_chirality_margin()) report.chirality_margin = r.chirality_margin();
   report.zoomout_start = r.zoomout_start();
   if (!through.empty())
     report.consensus = ConsensusReport{

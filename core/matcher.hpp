@@ -112,6 +112,10 @@ struct MatchResult {
   bool srd_decided = true;                  // false when fewer than 4 extreme points on a side
   int jain_zhang_choice = -1;               // the candidate Jain-Zhang's own criterion picks
   int zoomout_start = 0;                    // the basis size the kept ZoomOut run started from (0: none)
+  // The handedness decision (chosen_candidate().mirrored) and its confidence: the gap between the
+  // best orientation-preserving and the best orientation-reversing candidate; NaN when the match
+  // did not decide it (chirality other than kAny, or !srd_decided).
+  double chirality_margin = std::numeric_limits<double>::quiet_NaN();
   std::vector<std::string> warnings;
   // Milliseconds per stage: "sign_search", "exhaustive" or "partial" (those methods, without a
   // given assignment), "orient_embedding" (when it chose), "sparse_map", "dense_map", "zoomout", "total".

@@ -54,6 +54,7 @@ std::vector<RerankScore> rerank(const ShapeFeatures& query, const std::vector<co
     s.distortion = r.distortion;
     s.score = s.srd_cost + rerank_distortion_weight * s.distortion;
     s.mirrored = r.chosen_candidate().mirrored;
+    s.chirality_margin = r.chirality_margin;
   });
   return scores;
 }

@@ -39,6 +39,7 @@ struct RerankScore {
   double srd_cost = std::numeric_limits<double>::infinity();
   double distortion = 0;
   bool mirrored = false;  // kAny: the mirrored comparison was the smaller
+  double chirality_margin = std::numeric_limits<double>::quiet_NaN();  // MatchResult::chirality_margin
 };
 
 // The query matched against every candidate (the matcher's defaults with `chirality`), in

@@ -54,6 +54,7 @@ void set_match_response(const MatchResult& result, const ShapeFeatures& source, 
   response.set_srd_decided(result.srd_decided);
   response.set_zoomout_start(result.zoomout_start);
   response.set_mirrored(result.chosen_candidate().mirrored);
+  if (std::isfinite(result.chirality_margin)) response.set_chirality_margin(result.chirality_margin);
   for (const auto& w : result.warnings) response.add_warnings(w);
 }
 

@@ -4,6 +4,7 @@
 // encodes the answer.
 
 #include <algorithm>
+#include <cmath>
 
 #include "core/error.hpp"
 #include "server/convert.hpp"
@@ -60,6 +61,7 @@ void ShapeService::retrieve(const v1::RetrieveRequest& request, v1::RetrieveResp
     hit->set_score(c.rerank.score);
     hit->set_prefilter_distance(c.prefilter);
     hit->set_mirrored(c.rerank.mirrored);
+    if (std::isfinite(c.rerank.chirality_margin)) hit->set_chirality_margin(c.rerank.chirality_margin);
     hit->set_srd_cost(c.rerank.srd_cost);
     hit->set_distortion(c.rerank.distortion);
   }
