@@ -6,7 +6,7 @@ target_include_directories(srd_convert PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_convert PUBLIC srd_core srd_proto)
 find_package(OpenSSL REQUIRED)  # TLS key checks, SHA-256 and CRYPTO_memcmp of the tokens (server/auth)
 add_library(srd_server STATIC
-  status.cpp shape_store.cpp request_stats.cpp feature_pool.cpp shape_index.cpp
+  status.cpp shape_store.cpp request_stats.cpp feature_pool.cpp ann_index.cpp shape_index.cpp
   request_validation.cpp shape_service.cpp shape_service_retrieve.cpp callback_service.cpp auth.cpp server.cpp)
 target_include_directories(srd_server PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_server PUBLIC srd_core srd_convert srd_proto gRPC::grpc++ gRPC::grpc++_reflection

@@ -246,6 +246,28 @@ ShapeFeatures from_proto(const v1::ShapeFeatures& p) {
   return f;
 }
 
+v1::IndexRecord index_record(const v1::ShapeSummary& summary, const ShapeFeatures& features) {
+  v1::IndexRecord out;
+  *out.mutable_summary() = summary;
+  *out.mutable_parameters() = to_proto(features.parameters);
+  const GlobalDescriptor d = global_descriptor(features, features.parameters);
+  out.set_descriptor_bins(d.bins);
+  out.mutable_descriptor_hks()->Add(d.hks.data(), d.hks.data() + d.hks.size());
+  out.mutable_descriptor_srd_mean()->Add(d.srd_mean.data(), d.srd_mean.data() + d.srd_mean.size());
+  return out;
+}
+
+GlobalDescriptor descriptor_of(const v1::IndexRecord& record) {
+  GlobalDescriptor d;
+  d.bins = record.descriptor_bins();
+  if (d.bins < 0 || record.descriptor_srd_mean_size() != d.bins * d.bins)
+    inconsistent("index record of " + record.summary().id() + ": " + std::to_string(record.descriptor_srd_mean_size()) +
+                 " SRD means for " + std::to_string(d.bins) + " bins");
+  d.hks = get_vector(record.descriptor_hks());
+  d.srd_mean = get_vector(record.descriptor_srd_mean());
+  return d;
+}
+
 v1::TriangleMesh to_proto(const Mesh& mesh) {
   v1::TriangleMesh out;
   put_row_major(mesh.vertices, out.mutable_vertices());

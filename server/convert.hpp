@@ -8,6 +8,7 @@
 
 #include "core/features.hpp"
 #include "core/matcher.hpp"
+#include "core/retrieval.hpp"
 #include "core/mesh.hpp"
 #include "core/mesh_io.hpp"
 #include "srd/v1/srd.pb.h"
@@ -22,6 +23,12 @@ FeatureParameters from_proto(const v1::FeatureParameters& parameters);
 // Everything but the dense data (vertex_sparse_distances), which goes to DenseData.
 v1::ShapeFeatures to_proto(const ShapeFeatures& features);
 ShapeFeatures from_proto(const v1::ShapeFeatures& features);
+
+// A stored shape's index record: its summary, its features' parameters and the global descriptor
+// of the features described with those parameters (at ingest, the server's). descriptor_of reads
+// the descriptor back (kInternal when its sizes are inconsistent).
+v1::IndexRecord index_record(const v1::ShapeSummary& summary, const ShapeFeatures& features);
+GlobalDescriptor descriptor_of(const v1::IndexRecord& record);
 
 v1::TriangleMesh to_proto(const Mesh& mesh);
 v1::DenseData dense_to_proto(const ShapeFeatures& features, const Mesh& prepared);

@@ -45,6 +45,15 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--sparse-points", options.features.sampling.target_sparse_points, "about this many sparse points")
       ->capture_default_str();
+  int64_t block_cache_mb = options.store.block_cache_bytes >> 20;
+  app.add_option("--block-cache-mb", block_cache_mb,
+                 "RocksDB block cache (MB) through which Match and Retrieve read the stored features")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--ann-threshold", options.index.ann_threshold,
+                 "compatible shapes from which Retrieve's prefilter asks the HNSW graph instead of scanning")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--ann-ef", options.index.ann.ef_search, "HNSW search list size (recall against time)")
+      ->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--tls-cert", options.tls_cert_file, "PEM certificate (chain) of the server: serve TLS")
       ->check(CLI::ExistingFile);
   app.add_option("--tls-key", options.tls_key_file, "PEM private key of --tls-cert")->check(CLI::ExistingFile);
@@ -58,6 +67,7 @@ int main(int argc, char** argv) {
   bool quiet = false;
   if (const std::optional<int> exit_code = srd::server::parse_flags(app, argc, argv, quiet)) return *exit_code;
   options.log_requests = !quiet;
+  options.store.block_cache_bytes = block_cache_mb << 20;
 
   return srd::server::serve_until_signal("srd-server",
                                          [&] { return std::make_unique<srd::server::Server>(options); });

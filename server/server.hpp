@@ -8,6 +8,8 @@
 #include <string>
 
 #include "core/features.hpp"
+#include "server/shape_index.hpp"
+#include "server/shape_store.hpp"
 
 namespace srd::server {
 
@@ -33,6 +35,8 @@ struct ServerOptions {
   // 20 SHREC'07 hands and their mirrors the SRD alone separates hands by chirality in 60% of
   // pairs, 55% at w = 2 (README.md, the service).
   double rerank_distortion_weight = 2.0;
+  StoreOptions store;   // the block cache and write buffers (server/shape_store.hpp)
+  IndexOptions index;   // the prefilter's exact scan / HNSW threshold (server/shape_index.hpp)
   // Transport security (server/auth.hpp): PEM files; no certificate serves plaintext, which a
   // listen beyond loopback refuses unless `insecure`. A client CA requires and verifies client
   // certificates (mutual TLS); a token file makes every call but the health check carry

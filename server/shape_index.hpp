@@ -1,52 +1,97 @@
 #pragma once
-// The in-memory index of the stored shapes: what List, Match and Retrieve read (features
-// without dense data, and the Retrieve prefilter's descriptor), loaded from the store at start
-// and kept in step with it by ShapeService. Thread-safe: readers share, writers exclude; entries
-// are immutable and shared, so a reader keeps its entry after a replace or delete.
+// The in-memory index of the stored shapes (docs/design.md §7.3): what List and the Retrieve
+// prefilter read — each shape's summary, whether it was computed with the server's parameters,
+// and its global descriptor — about 2 KB a shape with the ANN graph (measured in docs/scale.md).
+// The features themselves stay in the store and are read on demand (ShapeService). Loaded from
+// the store's index records at start and kept in step with it by ShapeService.
+//
+// The prefilter: an exact scan of every compatible entry below IndexOptions::ann_threshold
+// compatible shapes, an HNSW graph's candidates (server/ann_index.hpp) at or above it; either way
+// the candidates are ranked by core prefilter_distance (doubles), ties by id.
+//
+// Thread-safe: readers share, writers exclude; entries are immutable and shared, so a reader
+// keeps its entry after a replace or delete.
 
 #include <cstdint>
 #include <map>
 #include <memory>
 #include <shared_mutex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/features.hpp"
 #include "core/retrieval.hpp"
+#include "server/ann_index.hpp"
 #include "srd/v1/srd.pb.h"
 
 namespace srd::server {
 
 struct IndexEntry {
   v1::ShapeSummary summary;     // with parameters_match = compatible
-  ShapeFeatures features;       // without dense data
   bool compatible = false;      // computed with the server's parameters
   GlobalDescriptor descriptor;  // the Retrieve prefilter's (global_descriptor)
 };
 using EntryPtr = std::shared_ptr<const IndexEntry>;
 
+struct IndexOptions {
+  // Compatible shapes from which the prefilter asks the ANN graph instead of scanning every one.
+  // 20,000: an exact scan of them takes about as long as one rerank match (docs/scale.md).
+  int64_t ann_threshold = 20000;
+  // The graph proposes max(ann_oversample · count, count + 64) candidates per search.
+  int ann_oversample = 2;
+  AnnOptions ann;
+};
+
 class ShapeIndex {
  public:
-  // `parameters`: the server's, which decide `compatible` and the descriptors.
-  explicit ShapeIndex(const FeatureParameters& parameters) : parameters_(parameters) {}
+  // `parameters`: the server's, which decide `compatible` and the vector the graph holds.
+  ShapeIndex(const FeatureParameters& parameters, const IndexOptions& options = {});
+  ~ShapeIndex();
 
-  // An entry for a shape (not yet in the index).
-  EntryPtr make_entry(v1::ShapeSummary summary, ShapeFeatures features) const;
+  // An entry for a stored shape's index record (not yet in the index).
+  EntryPtr make_entry(const v1::IndexRecord& record) const;
 
   EntryPtr find(const std::string& id) const;  // null when absent
   void put(EntryPtr entry);                    // under entry->summary.id(), replacing
+  // Many entries at once (start-up): the graph, when the compatible count reaches the threshold,
+  // built once in parallel.
+  void put_all(std::vector<EntryPtr> entries);
   void erase(const std::string& id);
   int64_t size() const;
   // Up to `size` summaries after id `after` (from the first when empty), in id order, with the
   // next page token (the last id) when more follow, and the total.
   void page(const std::string& after, int size, v1::ListResponse& out) const;
-  // Every entry, in id order.
-  std::vector<EntryPtr> entries() const;
+
+  struct Prefiltered {
+    std::vector<std::pair<EntryPtr, double>> candidates;  // by prefilter distance, then id
+    int considered = 0;    // compatible entries other than `exclude_id`
+    int incompatible = 0;  // entries computed with other parameters (other than `exclude_id`)
+    bool approximate = false;  // the graph proposed them
+  };
+  // The `count` compatible entries nearest `query` by prefilter_distance under `chirality`,
+  // `exclude_id` left out. exact=true scans whatever the size (scale_bench's recall reference).
+  Prefiltered prefilter(const GlobalDescriptor& query, Chirality chirality, const std::string& exclude_id, int count,
+                        bool exact = false) const;
+  bool ann_active() const;  // the graph is built (it is kept from then on)
+  int64_t ann_memory_bytes() const;
 
  private:
+  struct Stored {
+    EntryPtr entry;
+    uint32_t slot = 0;  // its label in the graph
+  };
+  void put_locked(EntryPtr entry);
+  void build_ann_locked();
+
   const FeatureParameters parameters_;
+  const IndexOptions options_;
   mutable std::shared_mutex mutex_;
-  std::map<std::string, EntryPtr> entries_;
+  std::map<std::string, Stored> entries_;
+  std::vector<EntryPtr> slots_;  // label → entry (null: free)
+  std::vector<uint32_t> free_slots_;
+  int64_t compatible_ = 0;
+  std::unique_ptr<AnnIndex> ann_;  // null until the compatible count first reaches the threshold
 };
 
 }  // namespace srd::server

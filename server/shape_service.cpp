@@ -1,6 +1,7 @@
 #include "server/shape_service.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -11,6 +12,11 @@
 #include "core/mesh_check.hpp"
 #include "core/stopwatch.hpp"
 #include "server/convert.hpp"
+
+#include <malloc.h>
+
+// gperftools' C entry point, present when the binary links tcmalloc (srd_allocator).
+extern "C" void MallocExtension_ReleaseFreeMemory() __attribute__((weak));
 
 namespace srd::server {
 namespace {
@@ -62,21 +68,35 @@ void set_match_response(const MatchResult& result, const ShapeFeatures& source, 
 
 ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
     : options_(options), limits_(options), parameters_(feature_parameters(options.features)), store_(store),
-      index_(parameters_) {
+      index_(parameters_, options.index) {
   if (!(store_.parameters() == parameters_))
     throw invalid_argument("the store was opened with other feature parameters than the service's");
   const double w = options_.rerank_distortion_weight;
   if (!(w >= 0 && std::isfinite(w))) throw invalid_argument("rerank_distortion_weight must be finite and not negative");
-  store_.for_each([&](const v1::ShapeRecord& record) {
-    index_.put(index_.make_entry(record.summary(), from_proto(record.features())));
+  const auto start = Clock::now();
+  std::vector<EntryPtr> entries;
+  store_.for_each_index([&](const v1::IndexRecord& record) {
+    try {
+      entries.push_back(index_.make_entry(record));
+    } catch (const Error& e) {  // an inconsistent index record: left out, like one that does not parse
+      std::fprintf(stderr, "srd-server: the index record of %s is left out: %s\n", record.summary().id().c_str(),
+                   e.what());
+    }
   });
+  const size_t loaded = entries.size();
+  index_.put_all(std::move(entries));
+  load_ms_ = ms_since(start);
+  if (options_.log_requests)
+    std::fprintf(stderr, "srd-server: %zu shapes indexed in %.0f ms (%s prefilter)\n", loaded, load_ms_,
+                 index_.ann_active() ? "HNSW" : "exact");
   if (store_.previous_parameters() && !(*store_.previous_parameters() == parameters_))
     std::fprintf(stderr, "srd-server: the store's shapes were computed with other feature parameters; "
                          "they are reported FAILED_PRECONDITION until re-ingested\n");
 }
 
 ShapeService::ShapeService(const ServerOptions& options)
-    : ShapeService(std::make_unique<ShapeStore>(options.db_path, feature_parameters(options.features)), options) {}
+    : ShapeService(std::make_unique<ShapeStore>(options.db_path, feature_parameters(options.features), options.store),
+                   options) {}
 
 ShapeService::ShapeService(std::unique_ptr<ShapeStore> owned, const ServerOptions& options)
     : ShapeService(*owned, options) {
@@ -99,16 +119,25 @@ bool ShapeService::ingest_precheck(const v1::IngestRequest& request, v1::IngestR
 
 void ShapeService::ingest(const v1::IngestRequest& request, v1::IngestResponse& response) {
   if (ingest_precheck(request, response)) return;
+  // The feature computation's memory goes back to the system when the last ingest running ends
+  // (RSS after an ingest: docs/scale.md).
+  struct Running {
+    std::atomic<int>& count;
+    explicit Running(std::atomic<int>& c) : count(c) { ++count; }
+    ~Running() {
+      if (--count == 0) release_free_memory();
+    }
+  } running(ingests_running_);
   const auto start = Clock::now();
   const PreparedMesh prepared = prepare_mesh(decode_mesh(request.mesh(), limits_.max_vertices, request.id()));
   ShapeFeatures features = compute_features(prepared, options_.features);
   v1::ShapeRecord record;
   *record.mutable_summary() = summary_of(request, features, ms_since(start));
   *record.mutable_features() = to_proto(features);
-  store_.put(record, dense_to_proto(features, prepared.mesh));
+  const v1::IndexRecord index = index_record(record.summary(), features);
+  store_.put(record, index, dense_to_proto(features, prepared.mesh));
   for (const auto& w : features.warnings) response.add_warnings(w);
-  features.drop_dense_data();  // the index keeps no dense data
-  EntryPtr entry = index_.make_entry(record.summary(), std::move(features));
+  EntryPtr entry = index_.make_entry(index);
   *response.mutable_summary() = entry->summary;
   index_.put(std::move(entry));
 }
@@ -202,12 +231,26 @@ std::shared_ptr<const ShapeFeatures> ShapeService::resolve(const v1::ShapeRef& r
   if (!entry->compatible)
     throw Error(ErrorKind::kFailedPrecondition,
                 std::string(role) + " '" + ref.id() + "' was computed with other feature parameters");
-  if (!dense) return std::shared_ptr<const ShapeFeatures>(entry, &entry->features);
+  std::shared_ptr<ShapeFeatures> features = stored_features(ref.id(), role);
+  if (!dense) return features;
   std::optional<v1::DenseData> data = store_.get_dense(ref.id());
   if (!data) throw Error(ErrorKind::kNotFound, std::string(role) + ": no dense data for '" + ref.id() + "'");
-  auto features = std::make_shared<ShapeFeatures>(entry->features);
   attach_dense(*data, *features);
   return features;
+}
+
+std::shared_ptr<ShapeFeatures> ShapeService::stored_features(const std::string& id, const char* role) const {
+  std::optional<v1::ShapeRecord> record = store_.get(id);
+  // Deleted since the index answered: as if the index had not had it.
+  if (!record) throw Error(ErrorKind::kNotFound, std::string(role) + ": no shape '" + id + "'");
+  return std::make_shared<ShapeFeatures>(from_proto(record->features()));
+}
+
+void release_free_memory() {
+  if (&MallocExtension_ReleaseFreeMemory != nullptr)
+    MallocExtension_ReleaseFreeMemory();  // tcmalloc (srd_allocator)
+  else
+    malloc_trim(0);  // glibc
 }
 
 }  // namespace srd::server

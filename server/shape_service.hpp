@@ -6,12 +6,15 @@
 // a ShapeStore and calls it directly, no sockets; srd-server's Server owns one with its store.
 //
 // Ingest validates (request_validation.hpp), computes the features on the calling thread,
-// stores them as one synced batch, then indexes them. Match and Retrieve read the index (dense
-// data from the store when a dense map is asked); an inline mesh's features are computed for
-// the request only. The files: shape_service.cpp (ingest, get, list, delete, match, stats),
+// stores them as one synced batch, then indexes them. The index holds summaries and prefilter
+// descriptors only (server/shape_index.hpp): Match and Retrieve read the features of the shapes
+// they compare from the store, through its block cache (and dense data when a dense map is
+// asked); an inline mesh's features are computed for the request only. The files: shape_service.cpp (ingest, get, list, delete, match, stats),
 // shape_service_retrieve.cpp (retrieve).
 
+#include <atomic>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "core/features.hpp"
@@ -50,6 +53,9 @@ class ShapeService {
   void retrieve(const v1::RetrieveRequest& request, v1::RetrieveResponse& response) const;
   // What the service knows of the Stats answer: stored shapes and the feature parameters.
   void stats(v1::StatsResponse& response) const;
+  // The milliseconds the constructor took to load the index from the store.
+  double load_ms() const { return load_ms_; }
+  const ShapeIndex& index() const { return index_; }
 
   // True when the request names an inline mesh (features computed here: pool work).
   static bool needs_features(const v1::MatchRequest& r) { return r.source().has_mesh() || r.target().has_mesh(); }
@@ -62,6 +68,8 @@ class ShapeService {
   // with its dense data when asked; or an inline mesh's, computed for this request.
   std::shared_ptr<const ShapeFeatures> inline_features(const v1::ShapeFeatures& proto, const char* role, bool dense) const;
   std::shared_ptr<const ShapeFeatures> resolve(const v1::ShapeRef& ref, const char* role, bool dense) const;
+  // A stored shape's features read from the store (kNotFound when absent, kDataLoss when damaged).
+  std::shared_ptr<ShapeFeatures> stored_features(const std::string& id, const char* role) const;
   // The stored shapes of a Match's consensus_ids (features without dense data).
   std::vector<std::shared_ptr<const ShapeFeatures>> consensus_shapes(const v1::MatchRequest& request) const;
 
@@ -71,6 +79,12 @@ class ShapeService {
   std::unique_ptr<ShapeStore> owned_store_;  // null when the store is the caller's
   ShapeStore& store_;
   ShapeIndex index_;
+  double load_ms_ = 0;
+  std::atomic<int> ingests_running_{0};
 };
+
+// Hands the allocator's free pages back to the system (tcmalloc's ReleaseFreeMemory when linked,
+// glibc's malloc_trim otherwise).
+void release_free_memory();
 
 }  // namespace srd::server

@@ -5,6 +5,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+
+#include <tbb/parallel_for.h>
 
 #include "core/error.hpp"
 #include "server/convert.hpp"
@@ -27,26 +30,40 @@ void ShapeService::retrieve(const v1::RetrieveRequest& request, v1::RetrieveResp
     double prefilter = 0;
     RerankScore rerank;
   };
-  std::vector<Candidate> candidates;
-  int incompatible = 0;
-  for (EntryPtr& entry : index_.entries()) {
-    if (entry->summary.id() == query_id) continue;
-    if (!entry->compatible) { ++incompatible; continue; }
-    const double prefilter = prefilter_distance(query_descriptor, entry->descriptor, chirality);
-    candidates.push_back({std::move(entry), prefilter, {}});
-  }
-  response.set_considered(static_cast<int>(candidates.size()));
-  response.set_incompatible(incompatible);
   auto by_prefilter = [](const Candidate& a, const Candidate& b) {
     return a.prefilter != b.prefilter ? a.prefilter < b.prefilter : a.entry->summary.id() < b.entry->summary.id();
   };
-  std::sort(candidates.begin(), candidates.end(), by_prefilter);
+  // The index's prefilter: the best candidates by prefilter distance, ties by id (an exact scan,
+  // or the HNSW graph's candidates beyond its threshold: server/shape_index.hpp).
   const int wanted = request.rerank() > 0 ? request.rerank() : std::max(4 * request.k(), 32);
-  const int reranked = std::min({wanted, options_.max_rerank, static_cast<int>(candidates.size())});
-  candidates.resize(reranked);
+  ShapeIndex::Prefiltered prefiltered =
+      index_.prefilter(query_descriptor, chirality, query_id, std::min(wanted, options_.max_rerank));
+  std::vector<Candidate> candidates;
+  for (auto& [entry, distance] : prefiltered.candidates) candidates.push_back({std::move(entry), distance, {}});
+  response.set_considered(prefiltered.considered);
+  response.set_incompatible(prefiltered.incompatible);
 
+  // Their features from the store (block cache), in parallel. A candidate deleted since the
+  // prefilter, or whose stored features are damaged (DATA_LOSS when asked by id), is left out.
+  std::vector<std::shared_ptr<const ShapeFeatures>> loaded(candidates.size());
+  tbb::parallel_for(0, static_cast<int>(candidates.size()), [&](int i) {
+    try {
+      loaded[i] = stored_features(candidates[i].entry->summary.id(), "candidate");
+    } catch (const Error& e) {
+      if (e.kind() != ErrorKind::kNotFound && e.kind() != ErrorKind::kDataLoss) throw;
+      std::fprintf(stderr, "srd-server: retrieve leaves out %s: %s\n", candidates[i].entry->summary.id().c_str(),
+                   e.what());
+    }
+  });
   std::vector<const ShapeFeatures*> features;
-  for (const Candidate& c : candidates) features.push_back(&c.entry->features);
+  size_t kept = 0;
+  for (size_t i = 0; i < candidates.size(); ++i)
+    if (loaded[i]) {
+      candidates[kept++] = std::move(candidates[i]);
+      features.push_back(loaded[i].get());
+    }
+  candidates.resize(kept);
+  const int reranked = static_cast<int>(kept);
   const std::vector<RerankScore> scores = rerank(*query, features, chirality, weight);
   for (int i = 0; i < reranked; ++i) candidates[i].rerank = scores[i];
   std::sort(candidates.begin(), candidates.end(), [&](const Candidate& a, const Candidate& b) {

@@ -2,8 +2,11 @@
 
 #include <cstdio>
 
+#include <rocksdb/cache.h>
 #include <rocksdb/db.h>
+#include <rocksdb/metadata.h>
 #include <rocksdb/options.h>
+#include <rocksdb/table.h>
 #include <rocksdb/write_batch.h>
 
 #include "core/error.hpp"
@@ -51,38 +54,70 @@ std::optional<Message> read(rocksdb::DB& db, rocksdb::ColumnFamilyHandle* family
   return parse<Message>(value, what);
 }
 
+// Every shape family reads through the one block cache; `compression` for all its levels.
+rocksdb::ColumnFamilyOptions family_options(const std::shared_ptr<rocksdb::Cache>& cache,
+                                            rocksdb::CompressionType compression) {
+  rocksdb::ColumnFamilyOptions options;
+  rocksdb::BlockBasedTableOptions table;
+  table.block_cache = cache;
+  options.table_factory.reset(rocksdb::NewBlockBasedTableFactory(table));
+  options.compression = compression;
+  options.bottommost_compression = compression;
+  return options;
+}
+
+constexpr const char* kIndexFormatKey = "index_format";
+constexpr int kMigrationBatch = 256;  // index records per (unsynced) batch; the version is written last, synced
+
 }  // namespace
 
-ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& parameters) : parameters_(parameters) {
+ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& parameters, const StoreOptions& store_options)
+    : parameters_(parameters) {
+  if (store_options.block_cache_bytes < 0 || store_options.write_buffer_bytes <= 0)
+    throw invalid_argument("store: the block cache must not be negative and the write buffer positive");
+  block_cache_ = rocksdb::NewLRUCache(static_cast<size_t>(store_options.block_cache_bytes));
   rocksdb::DBOptions options;
   options.create_if_missing = true;
   options.create_missing_column_families = true;
   options.paranoid_checks = true;
-  std::vector<rocksdb::ColumnFamilyDescriptor> families = {
-      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
+  options.db_write_buffer_size = static_cast<size_t>(store_options.write_buffer_bytes);
+  const auto lz4 = family_options(block_cache_, rocksdb::kLZ4Compression);
+  const auto zstd = family_options(block_cache_, rocksdb::kZSTD);
+  std::vector<rocksdb::ColumnFamilyDescriptor> families = {{rocksdb::kDefaultColumnFamilyName, {}},
+                                                           {"metadata", {}},
+                                                           {"features", lz4},
+                                                           {"meshes", zstd},
+                                                           {"index", lz4}};
   std::vector<rocksdb::ColumnFamilyHandle*> handles;
   rocksdb::DB* db = nullptr;
   check(rocksdb::DB::Open(options, path, families, &handles, &db), "open " + path);
   db_.reset(db);
-  default_ = handles[0], metadata_ = handles[1], features_ = handles[2], meshes_ = handles[3];
+  default_ = handles[0], metadata_ = handles[1], features_ = handles[2], meshes_ = handles[3], index_ = handles[4];
 
   try {  // the metadata: on any failure close what was opened, then report
     std::string value;
     const rocksdb::Status schema = db_->Get({}, metadata_, kSchemaKey, &value);
+    bool rebuild_index = false;
     if (!schema.IsNotFound()) {
       check(schema, "read schema version");
-      if (value != std::to_string(kSchemaVersion)) {
+      if (value != "1" && value != std::to_string(kSchemaVersion)) {
         const std::string found = value;
         throw Error(ErrorKind::kFailedPrecondition, "store " + path + " has schema version " + found +
                                                         ", this server writes " + std::to_string(kSchemaVersion));
       }
+      opened_schema_version_ = std::stoi(value);
       const rocksdb::Status p = db_->Get({}, metadata_, kParametersKey, &value);
       check(p, "read feature parameters");
       previous_parameters_ = from_proto(parse<v1::FeatureParameters>(value, "feature parameters"));
+      const rocksdb::Status f = db_->Get({}, metadata_, kIndexFormatKey, &value);
+      if (!f.IsNotFound()) check(f, "read index format");
+      rebuild_index = f.IsNotFound() || value != kIndexFormat;
     }
+    if (rebuild_index) migrate(path);
     rocksdb::WriteBatch batch;
     check(batch.Put(metadata_, kSchemaKey, std::to_string(kSchemaVersion)), "batch schema version");
     check(batch.Put(metadata_, kParametersKey, to_proto(parameters).SerializeAsString()), "batch parameters");
+    check(batch.Put(metadata_, kIndexFormatKey, kIndexFormat), "batch index format");
     check(db_->Write(synced(), &batch), "write metadata");
   } catch (...) {
     close();
@@ -90,10 +125,52 @@ ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& paramet
   }
 }
 
+// The index family rebuilt from the features family: its old keys deleted, then one index
+// record per features record that parses and decodes (the others are left out with a line, and
+// read as kDataLoss). The caller writes the schema version after, synced: a crash before it
+// leaves the old version, and the next open migrates again.
+void ShapeStore::migrate(const std::string& path) {
+  std::fprintf(stderr, "srd store: %s: building the index records (schema version %d -> %d)\n", path.c_str(),
+               opened_schema_version_, kSchemaVersion);
+  rocksdb::WriteBatch batch;
+  auto flush = [&](bool force) {
+    if (batch.Count() == 0 || (!force && batch.Count() < kMigrationBatch)) return;
+    check(db_->Write(force ? synced() : rocksdb::WriteOptions(), &batch), "write index records");
+    batch.Clear();
+  };
+  for (const std::string& id : keys(index_)) {
+    check(batch.Delete(index_, id), "batch delete index record");
+    flush(false);
+  }
+  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator(verified(), features_));
+  for (it->SeekToFirst(); it->Valid(); it->Next()) {
+    const std::string id = it->key().ToString();
+    v1::ShapeRecord record;
+    std::optional<v1::IndexRecord> index;
+    if (record.ParseFromString(it->value().ToString())) {
+      try {
+        index = index_record(record.summary(), from_proto(record.features()));
+      } catch (const Error& e) {
+        std::fprintf(stderr, "srd store: the stored features of %s are inconsistent (%s): left out\n", id.c_str(),
+                     e.what());
+      }
+    } else {
+      std::fprintf(stderr, "srd store: the stored features of %s do not parse: left out (DATA_LOSS when read)\n",
+                   id.c_str());
+    }
+    if (!index) continue;
+    check(batch.Put(index_, id, index->SerializeAsString()), "batch index record of " + id);
+    ++migrated_records_;
+    flush(false);
+  }
+  check(it->status(), "iterate features");
+  flush(true);
+}
+
 void ShapeStore::close() noexcept {
   if (!db_) return;
   // A destructor cannot throw: a failed close is reported, and loses nothing already synced.
-  for (auto* h : {default_, metadata_, features_, meshes_}) {
+  for (auto* h : {default_, metadata_, features_, meshes_, index_}) {
     const rocksdb::Status s = db_->DestroyColumnFamilyHandle(h);
     if (!s.ok()) std::fprintf(stderr, "srd store: closing a column family: %s\n", s.ToString().c_str());
   }
@@ -104,12 +181,24 @@ void ShapeStore::close() noexcept {
 
 ShapeStore::~ShapeStore() { close(); }
 
+void ShapeStore::put(const v1::ShapeRecord& record, const v1::IndexRecord& index, const v1::DenseData& dense) {
+  put_batch({Shape{record, index, dense}});
+}
+
 void ShapeStore::put(const v1::ShapeRecord& record, const v1::DenseData& dense) {
-  const std::string& id = record.summary().id();
+  put(record, index_record(record.summary(), from_proto(record.features())), dense);
+}
+
+void ShapeStore::put_batch(const std::vector<Shape>& shapes) {
   rocksdb::WriteBatch batch;
-  check(batch.Put(features_, id, record.SerializeAsString()), "batch features of " + id);
-  check(batch.Put(meshes_, id, dense.SerializeAsString()), "batch mesh of " + id);
-  check(db_->Write(synced(), &batch), "write " + id);
+  for (const Shape& shape : shapes) {
+    const std::string& id = shape.record.summary().id();
+    if (shape.index.summary().id() != id) throw Error(ErrorKind::kInternal, "store: index record of another id than " + id);
+    check(batch.Put(features_, id, shape.record.SerializeAsString()), "batch features of " + id);
+    check(batch.Put(index_, id, shape.index.SerializeAsString()), "batch index record of " + id);
+    check(batch.Put(meshes_, id, shape.dense.SerializeAsString()), "batch mesh of " + id);
+  }
+  check(db_->Write(synced(), &batch), shapes.size() == 1 ? "write " + shapes[0].record.summary().id() : "write shapes");
 }
 
 std::optional<v1::ShapeRecord> ShapeStore::get(const std::string& id) const {
@@ -133,6 +222,7 @@ bool ShapeStore::remove(const std::string& id) {
   rocksdb::WriteBatch batch;
   check(batch.Delete(features_, id), "batch delete features of " + id);
   check(batch.Delete(meshes_, id), "batch delete mesh of " + id);
+  check(batch.Delete(index_, id), "batch delete index record of " + id);
   check(db_->Write(synced(), &batch), "delete " + id);
   return true;
 }
@@ -159,7 +249,39 @@ std::vector<std::string> ShapeStore::keys(rocksdb::ColumnFamilyHandle* family) c
   return out;
 }
 
+void ShapeStore::for_each_index(const std::function<void(const v1::IndexRecord&)>& visit) const {
+  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator(verified(), index_));
+  v1::IndexRecord record;
+  for (it->SeekToFirst(); it->Valid(); it->Next()) {
+    if (!record.ParseFromArray(it->value().data(), static_cast<int>(it->value().size()))) {
+      std::fprintf(stderr, "srd store: the index record of %s does not parse: left out\n", it->key().ToString().c_str());
+      continue;
+    }
+    visit(record);
+  }
+  check(it->status(), "iterate index");
+}
+
 std::vector<std::string> ShapeStore::feature_ids() const { return keys(features_); }
 std::vector<std::string> ShapeStore::mesh_ids() const { return keys(meshes_); }
+std::vector<std::string> ShapeStore::index_ids() const { return keys(index_); }
+
+int64_t ShapeStore::family_bytes(const std::string& family) const {
+  rocksdb::ColumnFamilyHandle* handle = family == "index"      ? index_
+                                        : family == "features" ? features_
+                                        : family == "meshes"   ? meshes_
+                                                               : nullptr;
+  if (!handle) throw invalid_argument("store: no shape family '" + family + "'");
+  rocksdb::ColumnFamilyMetaData meta;
+  db_->GetColumnFamilyMetaData(handle, &meta);
+  return static_cast<int64_t>(meta.size);
+}
+
+void ShapeStore::compact() {
+  for (auto* h : {features_, meshes_, index_}) {
+    check(db_->Flush({}, h), "flush");
+    check(db_->CompactRange({}, h, nullptr, nullptr), "compact");
+  }
+}
 
 }  // namespace srd::server

@@ -23,6 +23,7 @@ endforeach()
 if(SRD_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   file(GLOB SRD_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
+  list(FILTER SRD_BENCH_SOURCES EXCLUDE REGEX "/scale_bench\\.cpp$")  # its own main, below
   foreach(src ${SRD_BENCH_SOURCES})
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
@@ -59,3 +60,10 @@ set_tests_properties(deploy.podman_cluster PROPERTIES SKIP_RETURN_CODE 77 TIMEOU
 # The tutorial cannot rot: every sh block of docs/getting-started.md runs against this build.
 add_test(NAME Docs.GettingStarted COMMAND bash ${CMAKE_SOURCE_DIR}/docs/run_tutorial.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(Docs.GettingStarted PROPERTIES TIMEOUT 600)
+
+# build/tests/scale_bench --shapes N [--json]: srd-server at N stored shapes (docs/scale.md). Not
+# in ctest: a measurement, minutes long at 100k shapes.
+add_executable(scale_bench scale_bench.cpp)
+target_link_libraries(scale_bench PRIVATE srd_server srd_allocator)
+target_compile_definitions(scale_bench PRIVATE SRD_DATA_DIR="${SRD_DATA_DIR}" SRD_BINARY_DIR="${CMAKE_BINARY_DIR}")
+add_dependencies(scale_bench srd-server)

@@ -1,6 +1,6 @@
 // A damaged store (issue 19): a copy of a real store with bytes flipped in one SST data block of
-// the meshes family, and a features record that does not parse. The shapes they hold answer
-// DATA_LOSS; the server starts and keeps serving every other shape.
+// the meshes or the features family, and a features record that does not parse. The shapes they
+// hold answer DATA_LOSS; the server starts and keeps serving every other shape.
 
 #include <cstdio>
 #include <filesystem>
@@ -51,7 +51,7 @@ grpc::Status get(v1::Srd::Stub& stub, const std::string& id) {
 // The SST files of column family `family` in the store at `db`, with their smallest keys.
 std::vector<rocksdb::LiveFileMetaData> family_files(const std::string& db, const std::string& family) {
   std::vector<rocksdb::ColumnFamilyDescriptor> families = {
-      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
+      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}, {"index", {}}};
   std::vector<rocksdb::ColumnFamilyHandle*> handles;
   rocksdb::DB* raw = nullptr;
   const rocksdb::Status s = rocksdb::DB::OpenForReadOnly({}, db, families, &handles, &raw);
@@ -69,7 +69,7 @@ std::vector<rocksdb::LiveFileMetaData> family_files(const std::string& db, const
 // Writes an unparsable value for `id` straight into the features family.
 void write_garbage_record(const std::string& db, const std::string& id) {
   std::vector<rocksdb::ColumnFamilyDescriptor> families = {
-      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
+      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}, {"index", {}}};
   std::vector<rocksdb::ColumnFamilyHandle*> handles;
   rocksdb::DB* raw = nullptr;
   ASSERT_TRUE(rocksdb::DB::Open({}, db, families, &handles, &raw).ok());
@@ -152,10 +152,10 @@ TEST(StoreCorruption, DamagedShapesAnswerDataLossTheOthersServe) {
   EXPECT_TRUE(match(*test::stub_for(original.address()), "alpha", "beta", true).ok());
 }
 
-// A damaged block of the features family is read when the index is loaded: the server refuses
-// to start with kDataLoss naming it (the iterator cannot step past a block it cannot read, and a
-// silently partial index would answer NOT_FOUND for shapes that exist).
-TEST(StoreCorruption, DamagedFeaturesBlockStopsTheStartWithDataLoss) {
+// Start-up reads the index family alone (schema 2), so a damaged block of the features family
+// no longer stops it: the shape it holds is listed, answers DATA_LOSS when its features are read
+// (Get, Match), and is left out of Retrieve's candidates; every other shape serves.
+TEST(StoreCorruption, DamagedFeaturesBlockAnswersDataLossTheOthersServe) {
   test::TempDir dir;
   const std::string db = dir.sub("db");
   {
@@ -164,19 +164,36 @@ TEST(StoreCorruption, DamagedFeaturesBlockStopsTheStartWithDataLoss) {
   }
   {
     server::Server server(test::quiet_options(db));
-    ingest(*test::stub_for(server.address()), "beta", torus(40, 14, 1.0, 0.3));
+    auto stub = test::stub_for(server.address());
+    ingest(*stub, "beta", torus(40, 14, 1.0, 0.3));
+    ingest(*stub, "gamma", humanoid({.subdivisions = 1, .pose = {}}).mesh);
   }
   { server::Server flush(test::quiet_options(db)); }
   flip_bytes(alpha_file(db, "features"), 1000);
-  try {
-    server::Server server(test::quiet_options(db));
-    ADD_FAILURE() << "the server started on a damaged features block";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.kind(), ErrorKind::kDataLoss);
-    EXPECT_NE(std::string(e.what()).find("store: iterate features: Corruption: block checksum mismatch"),
-              std::string::npos)
-        << e.what();
-  }
+
+  server::Server server(test::quiet_options(db));
+  auto stub = test::stub_for(server.address());
+  const grpc::Status got = get(*stub, "alpha");
+  EXPECT_EQ(got.error_code(), grpc::StatusCode::DATA_LOSS) << got.error_message();
+  EXPECT_NE(got.error_message().find("store: read features of alpha: Corruption"), std::string::npos)
+      << got.error_message();
+  std::printf("get of alpha: %s\n", got.error_message().c_str());
+  const grpc::Status matched = match(*stub, "alpha", "beta", false);
+  EXPECT_EQ(matched.error_code(), grpc::StatusCode::DATA_LOSS) << matched.error_message();
+  EXPECT_TRUE(get(*stub, "beta").ok());
+  EXPECT_TRUE(match(*stub, "gamma", "beta", true).ok());
+  v1::ListResponse list;
+  ASSERT_TRUE(stub->List(context().get(), {}, &list).ok());
+  EXPECT_EQ(list.total(), 3);  // alpha is listed: its index record is whole
+  v1::RetrieveRequest retrieve;
+  retrieve.mutable_query()->set_id("beta");
+  retrieve.set_k(5);
+  v1::RetrieveResponse retrieved;
+  const grpc::Status r = stub->Retrieve(context().get(), retrieve, &retrieved);
+  ASSERT_TRUE(r.ok()) << r.error_message();
+  EXPECT_EQ(retrieved.considered(), 2);
+  ASSERT_EQ(retrieved.hits_size(), 1);  // alpha left out of the rerank
+  EXPECT_EQ(retrieved.hits(0).id(), "gamma");
 }
 
 }  // namespace

@@ -1,13 +1,22 @@
-// ShapeStore on a temporary directory: records whole in both families, removal of both,
-// reopening, a store held by another opener.
+// ShapeStore on a temporary directory: records whole in the three shape families, removal of
+// all, reopening, a store held by another opener, the migration of a schema-1 store (the layout
+// the code before the index family wrote, made here with RocksDB directly). ShapeIndex: the HNSW
+// prefilter against the exact scan, with deletes and replaces.
+
+#include <algorithm>
+#include <random>
+#include <set>
 
 #include <gtest/gtest.h>
+#include <rocksdb/db.h>
 
 #include "core/error.hpp"
 #include "core/features.hpp"
 #include "core/mesh_check.hpp"
 #include "core/shapes.hpp"
 #include "server/convert.hpp"
+#include "server/shape_index.hpp"
+#include "server/shape_service.hpp"
 #include "server/shape_store.hpp"
 #include "tests/server_fixtures.hpp"
 
@@ -52,10 +61,227 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   EXPECT_EQ(back.dense_basis, features.dense_basis);
   EXPECT_EQ(back.vertex_mass, features.vertex_mass);
   EXPECT_EQ(back.parameters.dense_basis, 12);
+  // The index record: the summary and the descriptor of the features.
+  EXPECT_EQ(store.index_ids(), std::vector<std::string>{"s"});
+  int visited = 0;
+  store.for_each_index([&](const v1::IndexRecord& index) {
+    ++visited;
+    EXPECT_EQ(index.summary().id(), "s");
+    const GlobalDescriptor want = global_descriptor(features, parameters);
+    const GlobalDescriptor got = server::descriptor_of(index);
+    EXPECT_EQ(got.bins, want.bins);
+    EXPECT_EQ(got.hks, want.hks);
+    EXPECT_EQ(got.srd_mean, want.srd_mean);
+  });
+  EXPECT_EQ(visited, 1);
   EXPECT_TRUE(store.remove("s"));
   EXPECT_FALSE(store.remove("s"));
   EXPECT_TRUE(store.feature_ids().empty());
   EXPECT_TRUE(store.mesh_ids().empty());
+  EXPECT_TRUE(store.index_ids().empty());
+}
+
+// A store as the schema-1 code wrote it: four families (no index), schema_version "1", RocksDB's
+// default options (Snappy), one ShapeRecord and DenseData per shape, plus one record that does
+// not parse.
+void write_schema1_store(const std::string& path, const FeatureParameters& parameters,
+                         const std::vector<std::pair<v1::ShapeRecord, v1::DenseData>>& shapes) {
+  rocksdb::DBOptions options;
+  options.create_if_missing = true;
+  options.create_missing_column_families = true;
+  std::vector<rocksdb::ColumnFamilyDescriptor> families = {
+      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
+  std::vector<rocksdb::ColumnFamilyHandle*> handles;
+  rocksdb::DB* db = nullptr;
+  ASSERT_TRUE(rocksdb::DB::Open(options, path, families, &handles, &db).ok());
+  ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "1").ok());
+  ASSERT_TRUE(db->Put({}, handles[1], "feature_parameters", server::to_proto(parameters).SerializeAsString()).ok());
+  for (const auto& [record, dense] : shapes) {
+    ASSERT_TRUE(db->Put({}, handles[2], record.summary().id(), record.SerializeAsString()).ok());
+    ASSERT_TRUE(db->Put({}, handles[3], record.summary().id(), dense.SerializeAsString()).ok());
+  }
+  ASSERT_TRUE(db->Put({}, handles[2], "zz-garbage", std::string("\x0a\xff\x01", 3)).ok());
+  for (auto* h : handles) ASSERT_TRUE(db->DestroyColumnFamilyHandle(h).ok());
+  ASSERT_TRUE(db->Close().ok());
+  delete db;
+}
+
+TEST(ShapeStore, SchemaOneStoreIsMigratedAndServesAsBefore) {
+  test::TempDir dir;
+  const FeatureOptions options;
+  const FeatureParameters parameters = feature_parameters(options);
+  std::vector<std::pair<v1::ShapeRecord, v1::DenseData>> shapes;
+  std::vector<ShapeFeatures> computed;
+  for (const auto& [id, mesh] : std::vector<std::pair<std::string, Mesh>>{
+           {"human", humanoid({.subdivisions = 1, .pose = {}}).mesh}, {"torus", torus(40, 14, 1.0, 0.3)}}) {
+    const PreparedMesh prepared = prepare_mesh(mesh);
+    computed.push_back(compute_features(prepared, options));
+    v1::ShapeRecord record;
+    record.mutable_summary()->set_id(id);
+    record.mutable_summary()->set_num_vertices(computed.back().num_vertices);
+    *record.mutable_features() = server::to_proto(computed.back());
+    shapes.emplace_back(record, server::dense_to_proto(computed.back(), prepared.mesh));
+  }
+  const std::string db = dir.sub("db");
+  write_schema1_store(db, parameters, shapes);
+  {
+    server::ShapeStore store(db, parameters);
+    EXPECT_EQ(store.opened_schema_version(), 1);
+    EXPECT_EQ(store.migrated_records(), 2);  // the garbage record is left out
+    EXPECT_EQ(store.index_ids(), (std::vector<std::string>{"human", "torus"}));
+    EXPECT_EQ(store.feature_ids(), (std::vector<std::string>{"human", "torus", "zz-garbage"}));
+    store.for_each_index([&](const v1::IndexRecord& index) {
+      const int i = index.summary().id() == "human" ? 0 : 1;
+      EXPECT_EQ(index.summary().num_vertices(), computed[i].num_vertices);
+      EXPECT_EQ(server::descriptor_of(index).srd_mean, global_descriptor(computed[i], parameters).srd_mean);
+    });
+    // The service over the migrated store: the records and the dense data as written.
+    server::ServerOptions service_options;
+    service_options.log_requests = false;
+    server::ShapeService service(store, service_options);
+    v1::ListResponse list;
+    service.list({}, list);
+    ASSERT_EQ(list.total(), 2);
+    EXPECT_TRUE(list.shapes(0).parameters_match());
+    v1::MatchRequest match;
+    match.mutable_source()->set_id("human");
+    match.mutable_target()->set_id("human");
+    match.set_dense(true);
+    v1::MatchResponse matched;
+    service.match(match, matched);
+    const MatchResult direct = Matcher(server::match_options_from_proto(match)).match(computed[0], computed[0]);
+    EXPECT_EQ(matched.cost(), direct.cost);
+    EXPECT_EQ(matched.dense_size(), computed[0].num_input_vertices);
+    try {
+      v1::GetRequest get;
+      get.set_id("zz-garbage");
+      v1::GetResponse got;
+      service.get(get, got);
+      ADD_FAILURE() << "a garbage record was read";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::kDataLoss) << e.what();
+    }
+  }
+  server::ShapeStore again(db, parameters);  // migrated once
+  EXPECT_EQ(again.opened_schema_version(), 2);
+  EXPECT_EQ(again.migrated_records(), 0);
+  EXPECT_EQ(again.index_ids().size(), 2u);
+}
+
+TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
+  test::TempDir dir;
+  const FeatureParameters parameters = feature_parameters(FeatureOptions{});
+  write_schema1_store(dir.sub("db"), parameters, {});
+  {  // made newer by hand
+    std::vector<rocksdb::ColumnFamilyDescriptor> families = {
+        {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
+    std::vector<rocksdb::ColumnFamilyHandle*> handles;
+    rocksdb::DB* db = nullptr;
+    ASSERT_TRUE(rocksdb::DB::Open({}, dir.sub("db"), families, &handles, &db).ok());
+    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "3").ok());
+    for (auto* h : handles) ASSERT_TRUE(db->DestroyColumnFamilyHandle(h).ok());
+    delete db;
+  }
+  try {
+    server::ShapeStore store(dir.sub("db"), parameters);
+    FAIL() << "a newer schema was opened";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kFailedPrecondition);
+    EXPECT_NE(std::string(e.what()).find("schema version 3"), std::string::npos) << e.what();
+  }
+}
+
+// Index records with random descriptors of the default parameters' sizes: HKS slots decreasing
+// in [0, 1), SRD means a histogram summing to 3 (as the tuple SRDs' three histograms do).
+v1::IndexRecord random_record(const std::string& id, const FeatureParameters& p, std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(0, 1);
+  ShapeFeatures f;
+  f.parameters = p;
+  v1::IndexRecord r;
+  r.mutable_summary()->set_id(id);
+  *r.mutable_parameters() = server::to_proto(p);
+  r.set_descriptor_bins(p.bins);
+  std::vector<double> hks(p.max_extreme_points);
+  for (double& h : hks) h = u(rng);
+  std::sort(hks.rbegin(), hks.rend());
+  for (double h : hks) r.add_descriptor_hks(h);
+  std::vector<double> srd(p.bins * p.bins);
+  double sum = 0;
+  for (double& x : srd) sum += (x = u(rng) * u(rng));
+  for (double x : srd) r.add_descriptor_srd_mean(3 * x / sum);
+  return r;
+}
+
+std::vector<std::string> ids_of(const server::ShapeIndex::Prefiltered& p) {
+  std::vector<std::string> out;
+  for (const auto& [entry, distance] : p.candidates) out.push_back(entry->summary.id());
+  return out;
+}
+
+// The fraction of the exact scan's candidates the graph's answer holds, over `queries`.
+double recall(const server::ShapeIndex& index, const std::vector<GlobalDescriptor>& queries, Chirality chirality,
+              int count) {
+  int found = 0, wanted = 0;
+  for (const GlobalDescriptor& q : queries) {
+    const auto exact = index.prefilter(q, chirality, "", count, true);
+    const auto approximate = index.prefilter(q, chirality, "", count);
+    EXPECT_TRUE(approximate.approximate);
+    EXPECT_EQ(approximate.considered, exact.considered);
+    const std::vector<std::string> a = ids_of(approximate), e = ids_of(exact);
+    const std::set<std::string> got(a.begin(), a.end());
+    for (const std::string& id : e) found += static_cast<int>(got.count(id));
+    wanted += static_cast<int>(e.size());
+    // What both hold is ranked alike, with the same (exact) distances.
+    for (size_t i = 0; i < std::min(a.size(), e.size()) && a[i] == e[i]; ++i)
+      EXPECT_EQ(approximate.candidates[i].second, exact.candidates[i].second);
+  }
+  return static_cast<double>(found) / wanted;
+}
+
+TEST(ShapeIndex, GraphCandidatesMatchTheExactScanThroughDeletesAndReplaces) {
+  const FeatureParameters p = feature_parameters(FeatureOptions{});
+  server::IndexOptions options;
+  options.ann_threshold = 500;
+  server::ShapeIndex index(p, options);
+  std::mt19937 rng(17);
+  std::vector<server::EntryPtr> entries;
+  for (int i = 0; i < 2000; ++i) entries.push_back(index.make_entry(random_record("s" + std::to_string(i), p, rng)));
+  index.put_all(entries);
+  ASSERT_TRUE(index.ann_active());
+  std::vector<GlobalDescriptor> queries;
+  for (int i = 0; i < 40; ++i) queries.push_back(server::descriptor_of(random_record("q", p, rng)));
+  for (Chirality c : {Chirality::kSame, Chirality::kMirror, Chirality::kAny}) {
+    const double r = recall(index, queries, c, 40);
+    std::printf("recall of 40 candidates among 2000, chirality %d: %.4f\n", static_cast<int>(c), r);
+    EXPECT_GE(r, 0.99);
+  }
+  // A stored shape as the query is left out of its own candidates.
+  const auto self = index.prefilter(entries[5]->descriptor, Chirality::kSame, "s5", 10);
+  EXPECT_EQ(self.considered, 1999);
+  for (const std::string& id : ids_of(self)) EXPECT_NE(id, "s5");
+
+  // Delete 500, replace 300 with new descriptors (one of them onto a query), add 300.
+  for (int i = 0; i < 500; ++i) index.erase("s" + std::to_string(i));
+  for (int i = 1000; i < 1300; ++i) index.put(index.make_entry(random_record("s" + std::to_string(i), p, rng)));
+  v1::IndexRecord near = random_record("s1100", p, rng);
+  near.clear_descriptor_hks();
+  for (double h : queries[0].hks) near.add_descriptor_hks(h);
+  near.clear_descriptor_srd_mean();
+  for (double x : queries[0].srd_mean) near.add_descriptor_srd_mean(x);
+  index.put(index.make_entry(near));
+  for (int i = 2000; i < 2300; ++i) index.put(index.make_entry(random_record("s" + std::to_string(i), p, rng)));
+  EXPECT_EQ(index.size(), 1800);
+  for (Chirality c : {Chirality::kSame, Chirality::kAny}) {
+    const double r = recall(index, queries, c, 40);
+    std::printf("after deletes and replaces, chirality %d: %.4f\n", static_cast<int>(c), r);
+    EXPECT_GE(r, 0.99);
+  }
+  const auto first = index.prefilter(queries[0], Chirality::kSame, "", 40);
+  ASSERT_FALSE(first.candidates.empty());
+  EXPECT_EQ(first.candidates[0].first->summary.id(), "s1100");  // the replaced vector is found
+  EXPECT_EQ(first.candidates[0].second, 0.0);
+  for (const std::string& id : ids_of(first)) EXPECT_GE(std::stoi(id.substr(1)), 500) << id << " was deleted";
+  EXPECT_EQ(first.considered, 1800);
 }
 
 TEST(ShapeStore, SecondOpenOfAHeldStoreIsFailedPrecondition) {

@@ -1,0 +1,69 @@
+#pragma once
+// The Retrieve prefilter's approximate nearest neighbours (docs/design.md §7.3): an HNSW graph
+// (hnswlib, Debian libhnswlib-dev) over one fixed-size float vector per shape, L1 distance.
+//
+// The adapter from the prefilter's descriptor to that vector is prefilter_vector() alone: today
+// core GlobalDescriptor (the extreme points' HKS zero-padded to max_extreme_points slots, then the
+// k² SRD means) flattened to floats, whose L1 distance is core prefilter_distance's for kSame.
+// kMirror is the same distance with the query's SRD part reflected (bin (i, j) ↔ (k−1−i, k−1−j),
+// an involution, so |Pq − c| = |q − Pc|): mirrored_query(). kAny is the union of both searches.
+// When the descriptor changes, these two functions change (and ShapeStore::kIndexFormat).
+//
+// The graph only proposes candidates: ShapeIndex recomputes the exact prefilter distance of each
+// (core prefilter_distance, doubles) and ranks by it, so an answer differs from the exact scan's
+// only when a true candidate is missing from the graph's list (recall, measured in scale_bench).
+//
+// Thread-safety: search() concurrently with itself; put() and erase() exclusive of everything
+// (ShapeIndex holds the lock). Labels are the caller's (ShapeIndex's slots); a deleted label is
+// marked, and putting it again replaces its vector and unmarks it.
+
+#include <cstdint>
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include "core/features.hpp"
+#include "core/retrieval.hpp"
+
+namespace srd::server {
+
+struct AnnOptions {
+  int m = 16;                 // graph degree (hnswlib M; level 0 has 2M)
+  int ef_construction = 200;  // candidate list while inserting
+  int ef_search = 256;        // candidate list while searching, at least the count asked
+};
+
+// The vector of `descriptor` with the server's parameters: max_extreme_points + bins² floats.
+int prefilter_dimensions(const FeatureParameters& parameters);
+std::vector<float> prefilter_vector(const GlobalDescriptor& descriptor, const FeatureParameters& parameters);
+// The query vector whose L1 distance to a candidate's is the kMirror prefilter distance.
+std::vector<float> mirrored_query(const std::vector<float>& query, const FeatureParameters& parameters);
+
+class AnnIndex {
+ public:
+  AnnIndex(int dimensions, const AnnOptions& options, int64_t capacity = 1024);
+  ~AnnIndex();
+  AnnIndex(const AnnIndex&) = delete;
+  AnnIndex& operator=(const AnnIndex&) = delete;
+
+  // Inserts or replaces `label`'s vector (dimensions floats). Grows the capacity as needed.
+  void put(uint32_t label, const float* vector);
+  // Inserts new labels in parallel (TBB), into an index that holds none of them: start-up.
+  void build(const std::vector<uint32_t>& labels, const std::vector<const float*>& vectors);
+  // Marks `label` deleted (no-op when absent or already deleted).
+  void erase(uint32_t label);
+  // Up to `count` labels nearest `query` (L1), nearest first, with their float distances.
+  std::vector<std::pair<float, uint32_t>> search(const float* query, int count) const;
+  int64_t size() const;  // live labels
+  int dimensions() const { return dimensions_; }
+  // Bytes of the graph and its vectors (hnswlib's allocation; measurement).
+  int64_t memory_bytes() const;
+
+ private:
+  struct Impl;
+  const int dimensions_;
+  const AnnOptions options_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace srd::server

@@ -1,0 +1,334 @@
+// scale_bench --shapes N [--json]: one srd-server node at N stored shapes (docs/scale.md).
+//
+// 1. Base features: the generated humanoid in 4 poses (left arm 1.3×) and their mirrors, a
+//    sphere and a torus, and the first --shrec SHREC'07 meshes by model number (when the data is
+//    there), computed without dense data.
+// 2. N records, record i a copy of base i mod B with documented perturbations (seeded by i):
+//    every sparse point's HKS scaled by one factor 1 + 0.05·g (g standard normal; the order of
+//    the points is kept), and every tuple-SRD histogram's cell c scaled by 1 + 0.2·g_c (36 factors
+//    per record, clamped at 0.05), so each record has its own prefilter descriptor and its own
+//    rerank costs. No dense data (Retrieve never reads it). Written through ShapeStore::put_batch
+//    (the real store API; 64 shapes per synced batch), with their index records.
+// 3. The prefilter's recall in process: the store's index records loaded into a ShapeIndex, and
+//    for --recall-queries stored shapes the HNSW graph's 40 candidates (Retrieve k = 10's count)
+//    against the exact scan's.
+// 4. srd-server started on the store: start-up time (spawn to "listening"), RSS; Retrieve k = 10
+//    of --queries stored ids from one client (p50, p99); then 8 clients for --seconds (qps).
+// The last line with --json: one object with shapes, startup_s, rss_mb, retrieve_p50_ms,
+// retrieve_p99_ms, qps_8_clients (and the other figures measured).
+
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <grpcpp/grpcpp.h>
+#include <tbb/parallel_for.h>
+
+#include "core/features.hpp"
+#include "core/mesh_check.hpp"
+#include "core/mesh_io.hpp"
+#include "core/retrieval.hpp"
+#include "core/shapes.hpp"
+#include "server/convert.hpp"
+#include "server/shape_index.hpp"
+#include "server/shape_store.hpp"
+#include "srd/v1/srd.grpc.pb.h"
+
+namespace fs = std::filesystem;
+using namespace srd;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+double rss_mb(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return -1;
+}
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
+}
+
+struct Base {
+  std::string name;
+  ShapeFeatures features;
+};
+
+std::vector<Base> base_features(int shrec) {
+  std::vector<std::pair<std::string, Mesh>> meshes;
+  for (int p = 0; p < 4; ++p) {
+    HumanoidOptions o;
+    o.subdivisions = 2;
+    o.left_arm_scale = 1.3;
+    o.pose.left_shoulder = 0.3 * p, o.pose.right_elbow = 0.4 * p, o.pose.left_knee = 0.2 * p;
+    const Humanoid h = humanoid(o);
+    meshes.emplace_back("humanoid-" + std::to_string(p), h.mesh);
+    meshes.emplace_back("humanoid-" + std::to_string(p) + "-mirror", mirrored(h).mesh);
+  }
+  meshes.emplace_back("sphere", icosphere(3));
+  meshes.emplace_back("torus", torus(40, 14, 1.0, 0.3));
+  const fs::path dir = fs::path(SRD_DATA_DIR) / "shrec07" / "meshes";
+  for (int model = 1; model <= 400 && shrec > 0; ++model) {
+    const fs::path f = dir / (std::to_string(model) + ".off");
+    if (!fs::exists(f)) continue;
+    meshes.emplace_back("shrec-" + std::to_string(model), read_mesh(f.string()));
+    --shrec;
+  }
+  std::vector<Base> out(meshes.size());
+  FeatureOptions options;
+  options.dense_data = false;
+  tbb::parallel_for(size_t{0}, meshes.size(), [&](size_t i) {
+    out[i] = {meshes[i].first, compute_features(prepare_mesh(meshes[i].second), options)};
+  });
+  return out;
+}
+
+// Record i: base i mod B, perturbed as the header says.
+server::ShapeStore::Shape perturbed(const std::vector<Base>& bases, int64_t i) {
+  const Base& base = bases[static_cast<size_t>(i % static_cast<int64_t>(bases.size()))];
+  std::mt19937_64 rng(static_cast<uint64_t>(i) * 0x9E3779B97F4A7C15ull + 17);
+  std::normal_distribution<double> g(0, 1);
+  ShapeFeatures f = base.features;
+  const double hks = std::max(0.5, 1 + 0.05 * g(rng));
+  f.sparse_hks *= hks;
+  if (f.tuple_srds.bins() > 0) {
+    const int cells = f.tuple_srds.bins() * f.tuple_srds.bins();
+    std::vector<float> factor(static_cast<size_t>(cells));
+    for (float& x : factor) x = static_cast<float>(std::max(0.05, 1 + 0.2 * g(rng)));
+    std::vector<float> h = f.tuple_srds.histograms();
+    for (size_t j = 0; j < h.size(); ++j) h[j] *= factor[j % static_cast<size_t>(cells)];
+    f.tuple_srds = TupleDescriptors(f.tuple_srds.num_points(), f.tuple_srds.bins(), std::move(h));
+  }
+  server::ShapeStore::Shape s;
+  char id[32];
+  std::snprintf(id, sizeof id, "s%08lld", static_cast<long long>(i));
+  v1::ShapeSummary& summary = *s.record.mutable_summary();
+  summary.set_id(id);
+  summary.set_source_name(base.name);
+  summary.set_num_input_vertices(f.num_input_vertices);
+  summary.set_num_vertices(f.num_vertices);
+  summary.set_num_faces(f.num_faces);
+  summary.set_num_sparse(static_cast<int>(f.sparse.size()));
+  summary.set_num_extreme(f.num_extreme());
+  summary.set_parameters_match(true);
+  *s.record.mutable_features() = server::to_proto(f);
+  s.index = server::index_record(summary, f);
+  return s;
+}
+
+struct Process {
+  pid_t pid = -1;
+  std::string address;
+};
+
+Process start_server(const std::string& db, const std::vector<std::string>& extra, int timeout_s) {
+  const std::string path = std::string(SRD_BINARY_DIR) + "/server/srd-server";
+  std::vector<std::string> args = {"srd-server", "--db", db, "--listen", "127.0.0.1:0", "--quiet"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  int out[2];
+  if (pipe(out) != 0) throw std::runtime_error("pipe failed");
+  const pid_t pid = fork();
+  if (pid == 0) {
+    dup2(out[1], STDOUT_FILENO);
+    close(out[0]);
+    close(out[1]);
+    execv(path.c_str(), argv.data());
+    _exit(127);
+  }
+  close(out[1]);
+  std::string line;
+  pollfd p{out[0], POLLIN, 0};
+  while (line.find('\n') == std::string::npos && poll(&p, 1, timeout_s * 1000) > 0) {
+    char buf[256];
+    const ssize_t n = read(out[0], buf, sizeof buf);
+    if (n <= 0) break;
+    line.append(buf, n);
+  }
+  close(out[0]);
+  if (line.rfind("listening ", 0) != 0) {
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+    throw std::runtime_error("srd-server did not start: '" + line + "'");
+  }
+  return {pid, line.substr(10, line.find('\n') - 10)};
+}
+
+int64_t directory_bytes(const fs::path& dir) {
+  int64_t total = 0;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) total += static_cast<int64_t>(e.file_size());
+  return total;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"scale_bench: srd-server at N stored shapes (docs/scale.md)"};
+  int64_t shapes = 10000;
+  bool json = false, keep = false, reuse = false;
+  std::string db;
+  int shrec = 40, queries = 300, recall_queries = 200, seconds = 10, clients = 8;
+  std::vector<std::string> server_flags;
+  app.add_option("--shapes", shapes, "stored shapes")->check(CLI::PositiveNumber);
+  app.add_flag("--json", json, "last line: one JSON object");
+  app.add_option("--db", db, "store directory (default: a temporary one, removed after)");
+  app.add_flag("--keep", keep, "keep the store");
+  app.add_flag("--reuse", reuse, "use the store at --db as it is (made by an earlier --keep run)");
+  app.add_option("--shrec", shrec, "SHREC'07 meshes among the bases (first by model number)");
+  app.add_option("--queries", queries, "sequential Retrieve calls (p50, p99)");
+  app.add_option("--recall-queries", recall_queries, "stored shapes whose candidates are checked");
+  app.add_option("--seconds", seconds, "duration of the concurrent run");
+  app.add_option("--clients", clients, "concurrent clients");
+  app.add_option("--server-flag", server_flags, "extra srd-server flag (repeatable)");
+  CLI11_PARSE(app, argc, argv);
+
+  const bool temporary = db.empty();
+  if (temporary) db = (fs::temp_directory_path() / ("srd-scale-" + std::to_string(getpid()))).string();
+  const FeatureParameters parameters = feature_parameters(FeatureOptions{});
+  double ingest_s = 0;
+  int bases_count = 0;
+  if (!reuse) {
+    fs::remove_all(db);
+    auto t = Clock::now();
+    const std::vector<Base> bases = base_features(shrec);
+    bases_count = static_cast<int>(bases.size());
+    std::fprintf(stderr, "%d bases in %.1f s\n", bases_count, seconds_since(t));
+    t = Clock::now();
+    server::ShapeStore store(db, parameters);
+    constexpr int kBatch = 64;
+    std::vector<server::ShapeStore::Shape> batch(kBatch);
+    for (int64_t i = 0; i < shapes; i += kBatch) {
+      const int n = static_cast<int>(std::min<int64_t>(kBatch, shapes - i));
+      batch.resize(static_cast<size_t>(n));
+      tbb::parallel_for(0, n, [&](int j) { batch[static_cast<size_t>(j)] = perturbed(bases, i + j); });
+      store.put_batch(batch);
+      if ((i / kBatch) % 200 == 0) std::fprintf(stderr, "\r%lld shapes written", static_cast<long long>(i + n));
+    }
+    ingest_s = seconds_since(t);
+    std::fprintf(stderr, "\r%lld shapes written in %.1f s\n", static_cast<long long>(shapes), ingest_s);
+  }
+
+  // The prefilter's recall, in process.
+  double recall = -1, index_load_s = 0;
+  {
+    server::ShapeStore store(db, parameters);
+    auto t = Clock::now();
+    server::ShapeIndex index(parameters);
+    std::vector<server::EntryPtr> entries;
+    store.for_each_index([&](const v1::IndexRecord& r) { entries.push_back(index.make_entry(r)); });
+    shapes = static_cast<int64_t>(entries.size());
+    index.put_all(entries);
+    index_load_s = seconds_since(t);
+    std::fprintf(stderr, "index of %lld loaded in %.2f s (%s), graph %.1f MB\n", static_cast<long long>(shapes),
+                 index_load_s, index.ann_active() ? "HNSW" : "exact", index.ann_memory_bytes() / 1048576.0);
+    if (index.ann_active()) {
+      std::mt19937 rng(7);
+      int found = 0, wanted = 0;
+      for (int q = 0; q < recall_queries; ++q) {
+        const server::EntryPtr& e = entries[rng() % entries.size()];
+        for (Chirality c : {Chirality::kSame, Chirality::kAny}) {
+          const auto exact = index.prefilter(e->descriptor, c, e->summary.id(), 40, true);
+          const auto approx = index.prefilter(e->descriptor, c, e->summary.id(), 40);
+          std::set<std::string> got;
+          for (const auto& [entry, d] : approx.candidates) got.insert(entry->summary.id());
+          for (const auto& [entry, d] : exact.candidates) found += static_cast<int>(got.count(entry->summary.id()));
+          wanted += static_cast<int>(exact.candidates.size());
+        }
+      }
+      recall = static_cast<double>(found) / wanted;
+      std::fprintf(stderr, "recall of the graph's 40 candidates against the exact scan: %.4f\n", recall);
+    }
+  }
+  const int64_t disk = directory_bytes(db);
+
+  auto t = Clock::now();
+  Process server = start_server(db, server_flags, 600);
+  const double startup_s = seconds_since(t);
+  const double rss_start = rss_mb(server.pid);
+  std::fprintf(stderr, "srd-server up in %.2f s, RSS %.0f MB\n", startup_s, rss_start);
+
+  auto channel = grpc::CreateChannel(server.address, grpc::InsecureChannelCredentials());
+  auto stub = v1::Srd::NewStub(channel);
+  auto retrieve = [&](v1::Srd::Stub& s, int64_t i) {
+    char id[32];
+    std::snprintf(id, sizeof id, "s%08lld", static_cast<long long>(i));
+    v1::RetrieveRequest r;
+    r.mutable_query()->set_id(id);
+    r.set_k(10);
+    v1::RetrieveResponse response;
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    const grpc::Status st = s.Retrieve(&ctx, r, &response);
+    if (!st.ok()) throw std::runtime_error("Retrieve " + std::string(id) + ": " + st.error_message());
+    return response.hits_size();
+  };
+  std::mt19937_64 rng(11);
+  for (int i = 0; i < 5; ++i) retrieve(*stub, static_cast<int64_t>(rng() % shapes));  // warm-up
+  std::vector<double> ms;
+  for (int q = 0; q < queries; ++q) {
+    const auto s = Clock::now();
+    retrieve(*stub, static_cast<int64_t>(rng() % shapes));
+    ms.push_back(seconds_since(s) * 1000);
+  }
+  const double p50 = percentile(ms, 0.5), p99 = percentile(ms, 0.99);
+  std::fprintf(stderr, "Retrieve k=10, one client: p50 %.2f ms, p99 %.2f ms\n", p50, p99);
+
+  std::atomic<int64_t> done{0};
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> threads;
+  const auto c0 = Clock::now();
+  for (int c = 0; c < clients; ++c)
+    threads.emplace_back([&, c] {
+      auto own = v1::Srd::NewStub(grpc::CreateChannel(server.address, grpc::InsecureChannelCredentials()));
+      std::mt19937_64 r(100 + c);
+      while (!stop) {
+        retrieve(*own, static_cast<int64_t>(r() % shapes));
+        ++done;
+      }
+    });
+  std::this_thread::sleep_for(std::chrono::seconds(seconds));
+  stop = true;
+  for (auto& th : threads) th.join();
+  const double qps = done / seconds_since(c0);
+  const double rss_end = rss_mb(server.pid);
+  std::fprintf(stderr, "%d clients: %.1f Retrieve/s; RSS after %.0f MB\n", clients, qps, rss_end);
+  kill(server.pid, SIGTERM);
+  waitpid(server.pid, nullptr, 0);
+  if (temporary && !keep) fs::remove_all(db);
+
+  if (!json) {
+    std::printf("%lld shapes: start-up %.2f s, RSS %.0f MB, Retrieve k=10 p50 %.2f ms p99 %.2f ms, %.1f qps with %d clients\n",
+                static_cast<long long>(shapes), startup_s, rss_start, p50, p99, qps, clients);
+    return 0;
+  }
+  std::printf(
+      "{\"shapes\": %lld, \"startup_s\": %.3f, \"rss_mb\": %.1f, \"retrieve_p50_ms\": %.3f, \"retrieve_p99_ms\": %.3f, "
+      "\"qps_8_clients\": %.2f, \"clients\": %d, \"rss_after_queries_mb\": %.1f, \"recall_40\": %.4f, "
+      "\"index_load_s\": %.3f, \"disk_mb\": %.1f, \"disk_kb_per_shape\": %.1f, \"write_s\": %.1f, \"bases\": %d}\n",
+      static_cast<long long>(shapes), startup_s, rss_start, p50, p99, qps, clients, rss_end, recall, index_load_s,
+      disk / 1048576.0, disk / 1024.0 / static_cast<double>(shapes), ingest_s, bases_count);
+  return 0;
+}
