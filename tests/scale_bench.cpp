@@ -18,6 +18,7 @@
 // retrieve_p99_ms, qps_8_clients (and the other figures measured).
 
 #include <poll.h>
+#include <time.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -30,6 +31,7 @@
 #include <fstream>
 #include <random>
 #include <set>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -56,11 +58,32 @@ namespace {
 
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
+// This thread's CPU time (ms): the stage costs below stay meaningful on a loaded machine.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
+}
+
 double rss_mb(pid_t pid) {
   std::ifstream status("/proc/" + std::to_string(pid) + "/status");
   for (std::string line; std::getline(status, line);)
     if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
   return -1;
+}
+
+// The CPU seconds a process has used (user + system, /proc/PID/stat fields 14 and 15).
+double process_cpu_s(pid_t pid) {
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string all((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
+  std::istringstream rest(all.substr(all.rfind(')') + 2));
+  std::string field;
+  double utime = 0, stime = 0;
+  for (int i = 3; i <= 15 && rest >> field; ++i) {
+    if (i == 14) utime = std::stod(field);
+    if (i == 15) stime = std::stod(field);
+  }
+  return (utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
 }
 
 double percentile(std::vector<double> v, double p) {
@@ -233,6 +256,7 @@ int main(int argc, char** argv) {
 
   // The prefilter's recall, in process.
   double recall = -1, index_load_s = 0;
+  std::vector<double> stage_ms(4, 0.0);
   {
     server::ShapeStore store(db, parameters);
     auto t = Clock::now();
@@ -261,6 +285,35 @@ int main(int argc, char** argv) {
       recall = static_cast<double>(found) / wanted;
       std::fprintf(stderr, "recall of the graph's 40 candidates against the exact scan: %.4f\n", recall);
     }
+    // Where one Retrieve's time goes, in process, single-threaded, in CPU time: the prefilter, reading and
+    // decoding the 40 candidates' features, and the rerank's 40 matches.
+    std::mt19937 rng(3);
+    std::vector<double> prefilter_ms, read_ms, decode_ms, rerank_ms;
+    for (int q = 0; q < 20; ++q) {
+      const server::EntryPtr& e = entries[rng() % entries.size()];
+      const ShapeFeatures query = server::from_proto(store.get(e->summary.id())->features());
+      double s0 = thread_cpu_ms();
+      const auto pre = index.prefilter(e->descriptor, Chirality::kSame, e->summary.id(), 40);
+      prefilter_ms.push_back(thread_cpu_ms() - s0);
+      s0 = thread_cpu_ms();
+      std::vector<v1::ShapeRecord> records;
+      for (const auto& [entry, d] : pre.candidates) records.push_back(*store.get(entry->summary.id()));
+      read_ms.push_back(thread_cpu_ms() - s0);
+      s0 = thread_cpu_ms();
+      std::vector<ShapeFeatures> decoded;
+      for (const auto& r : records) decoded.push_back(server::from_proto(r.features()));
+      decode_ms.push_back(thread_cpu_ms() - s0);
+      std::vector<const ShapeFeatures*> pointers;
+      for (const auto& f : decoded) pointers.push_back(&f);
+      // The matches one at a time on this thread (rerank() of one candidate runs inline).
+      s0 = thread_cpu_ms();
+      for (const ShapeFeatures* f : pointers) rerank(query, {f}, Chirality::kSame, 2.0);
+      rerank_ms.push_back(thread_cpu_ms() - s0);
+    }
+    stage_ms = {percentile(prefilter_ms, 0.5), percentile(read_ms, 0.5), percentile(decode_ms, 0.5),
+                percentile(rerank_ms, 0.5)};
+    std::fprintf(stderr, "one Retrieve, medians (CPU ms, one thread): prefilter %.2f, read 40 records %.2f, decode %.2f, "
+                         "rerank 40 matches %.2f\n", stage_ms[0], stage_ms[1], stage_ms[2], stage_ms[3]);
   }
   const int64_t disk = directory_bytes(db);
 
@@ -288,13 +341,16 @@ int main(int argc, char** argv) {
   std::mt19937_64 rng(11);
   for (int i = 0; i < 5; ++i) retrieve(*stub, static_cast<int64_t>(rng() % shapes));  // warm-up
   std::vector<double> ms;
+  const double cpu0 = process_cpu_s(server.pid);
   for (int q = 0; q < queries; ++q) {
     const auto s = Clock::now();
     retrieve(*stub, static_cast<int64_t>(rng() % shapes));
     ms.push_back(seconds_since(s) * 1000);
   }
+  const double server_cpu_ms = (process_cpu_s(server.pid) - cpu0) * 1000 / std::max(queries, 1);
   const double p50 = percentile(ms, 0.5), p99 = percentile(ms, 0.99);
-  std::fprintf(stderr, "Retrieve k=10, one client: p50 %.2f ms, p99 %.2f ms\n", p50, p99);
+  std::fprintf(stderr, "Retrieve k=10, one client: p50 %.2f ms, p99 %.2f ms; server CPU %.1f ms a call\n", p50, p99,
+               server_cpu_ms);
 
   std::atomic<int64_t> done{0};
   std::atomic<bool> stop{false};
@@ -319,6 +375,8 @@ int main(int argc, char** argv) {
   waitpid(server.pid, nullptr, 0);
   if (temporary && !keep) fs::remove_all(db);
 
+  double load = 0;
+  if (std::ifstream l("/proc/loadavg"); l) l >> load;
   if (!json) {
     std::printf("%lld shapes: start-up %.2f s, RSS %.0f MB, Retrieve k=10 p50 %.2f ms p99 %.2f ms, %.1f qps with %d clients\n",
                 static_cast<long long>(shapes), startup_s, rss_start, p50, p99, qps, clients);
@@ -327,8 +385,10 @@ int main(int argc, char** argv) {
   std::printf(
       "{\"shapes\": %lld, \"startup_s\": %.3f, \"rss_mb\": %.1f, \"retrieve_p50_ms\": %.3f, \"retrieve_p99_ms\": %.3f, "
       "\"qps_8_clients\": %.2f, \"clients\": %d, \"rss_after_queries_mb\": %.1f, \"recall_40\": %.4f, "
-      "\"index_load_s\": %.3f, \"disk_mb\": %.1f, \"disk_kb_per_shape\": %.1f, \"write_s\": %.1f, \"bases\": %d}\n",
+      "\"index_load_s\": %.3f, \"disk_mb\": %.1f, \"disk_kb_per_shape\": %.1f, \"write_s\": %.1f, \"bases\": %d, "
+      "\"prefilter_ms\": %.3f, \"read_ms\": %.2f, \"decode_ms\": %.2f, \"rerank_ms\": %.2f, \"load_average\": %.2f, \"server_cpu_ms_per_retrieve\": %.2f}\n",
       static_cast<long long>(shapes), startup_s, rss_start, p50, p99, qps, clients, rss_end, recall, index_load_s,
-      disk / 1048576.0, disk / 1024.0 / static_cast<double>(shapes), ingest_s, bases_count);
+      disk / 1048576.0, disk / 1024.0 / static_cast<double>(shapes), ingest_s, bases_count, stage_ms[0], stage_ms[1],
+      stage_ms[2], stage_ms[3], load, server_cpu_ms);
   return 0;
 }
