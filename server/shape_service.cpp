@@ -83,12 +83,8 @@ ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
                    e.what());
     }
   });
-  const size_t loaded = entries.size();
   index_.put_all(std::move(entries));
-  load_ms_ = ms_since(start);
-  if (options_.log_requests)
-    std::fprintf(stderr, "srd-server: %zu shapes indexed in %.0f ms (%s prefilter)\n", loaded, load_ms_,
-                 index_.ann_active() ? "HNSW" : "exact");
+  load_ms_ = ms_since(start);  // no line here: srd-server's refusals must stay one line
   if (store_.previous_parameters() && !(*store_.previous_parameters() == parameters_))
     std::fprintf(stderr, "srd-server: the store's shapes were computed with other feature parameters; "
                          "they are reported FAILED_PRECONDITION until re-ingested\n");
