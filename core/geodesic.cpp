@@ -75,10 +75,33 @@ HeatMethodDistance::HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L,
       throw invalid_argument("HeatMethodDistance: face " + std::to_string(f) +
                              " has zero area; repair the mesh first (docs/design.md §1)");
   // −Gᵀ·diag(A)·X is the integrated divergence of a face field X (Crane et al.'s
-  // ½ Σ cot θ₁ (e₁·X) + cot θ₂ (e₂·X)), since Gᵀ·diag(A)·G = L; keep Gᵀ·diag(A) once.
+  // ½ Σ cot θ₁ (e₁·X) + cot θ₂ (e₂·X)), since Gᵀ·diag(A)·G = L.
   Eigen::VectorXd weights(3 * mesh.num_faces());
   for (int f = 0; f < mesh.num_faces(); ++f) weights.segment<3>(3 * f).setConstant(areas[f]);
-  divergence_ = SparseMatrix(gradient_.transpose()) * weights.asDiagonal();
+  const SparseMatrix divergence = SparseMatrix(gradient_.transpose()) * weights.asDiagonal();
+  // Per face: its vertices in ascending order, G's three rows and Gᵀ·diag(A)'s three columns on
+  // them (each has exactly these three entries: every face has positive area).
+  const Eigen::SparseMatrix<double, Eigen::RowMajor> rows = gradient_;
+  faces_.resize(static_cast<size_t>(mesh.num_faces()));
+  for (int f = 0; f < mesh.num_faces(); ++f) {
+    FaceOperator& face = faces_[static_cast<size_t>(f)];
+    for (int k = 0; k < 3; ++k) {
+      const int row = 3 * f + k;
+      if (rows.outerIndexPtr()[row + 1] - rows.outerIndexPtr()[row] != 3 ||
+          divergence.outerIndexPtr()[row + 1] - divergence.outerIndexPtr()[row] != 3)
+        throw Error(ErrorKind::kInternal, "HeatMethodDistance: face " + std::to_string(f) +
+                                              " does not have three gradient entries");
+      for (int i = 0; i < 3; ++i) {
+        const int p = rows.outerIndexPtr()[row] + i, q = divergence.outerIndexPtr()[row] + i;
+        if (k == 0) face.vertex[i] = rows.innerIndexPtr()[p];
+        if (rows.innerIndexPtr()[p] != face.vertex[i] || divergence.innerIndexPtr()[q] != face.vertex[i])
+          throw Error(ErrorKind::kInternal, "HeatMethodDistance: face " + std::to_string(f) +
+                                                "'s gradient and divergence entries are not on its vertices");
+        face.gradient[k][i] = rows.valuePtr()[p];
+        face.divergence[k][i] = divergence.valuePtr()[q];
+      }
+    }
+  }
 }
 
 Eigen::MatrixXd HeatMethodDistance::distances(const std::vector<int>& sources) const {
@@ -90,20 +113,15 @@ Eigen::MatrixXd HeatMethodDistance::distances(const std::vector<int>& sources) c
   for (Eigen::Index c = 0; c < S; ++c) delta(sources[static_cast<size_t>(c)], c) = 1.0;
   const Eigen::MatrixXd u = heat_.solve(delta);
 
-  // Steps 2-4: X = −∇u/|∇u| per face (one sparse product for all columns), then with this
-  // project's PSD L, L φ = −(integrated divergence of X) = Gᵀ·diag(A)·X, solved with the grounded
-  // factor (sign checked in tests/geodesic_test.cpp: distances grow away from the source).
-  Eigen::MatrixXd X = gradient_ * u;  // 3F × S
+  // Steps 2-4: X = −∇u/|∇u| per face, then with this project's PSD L, L φ = −(integrated
+  // divergence of X) = Gᵀ·diag(A)·X, solved with the grounded factor (sign checked in
+  // tests/geodesic_test.cpp: distances grow away from the source). Steps 2 and 3 run fused, one
+  // column at a time (integrated_divergence): the 3F × S field X never exists.
+  Eigen::MatrixXd b(num_vertices_, S);
   tbb::parallel_for(Eigen::Index{0}, S, [&](Eigen::Index c) {
-    for (Eigen::Index f = 0; f < X.rows(); f += 3) {
-      auto g = X.col(c).segment<3>(f);
-      const double norm = g.norm();
-      // u underflows to exactly 0 only far beyond the heat's reach: no direction, no flux.
-      if (norm > 0.0) g /= -norm;
-      else g.setZero();
-    }
+    integrated_divergence(u.col(c).data(), b.col(c).data());
   });
-  Eigen::MatrixXd phi = poisson_->solve(divergence_ * X);
+  Eigen::MatrixXd phi = poisson_->solve(b);
 
   // Step 5: φ(s) = 0; what remains negative is rounding and smoothing near s.
   for (Eigen::Index c = 0; c < S; ++c) {
@@ -112,6 +130,36 @@ Eigen::MatrixXd HeatMethodDistance::distances(const std::vector<int>& sources) c
     col = col.cwiseMax(0.0);
   }
   return phi;
+}
+
+// Per face f: X_f = G_f u (the face's three rows of G), X_f ← −X_f/|X_f| (0 where u has no
+// gradient), then b += X_f scattered through the face's three columns of Gᵀ·diag(A). The
+// arithmetic is that of the sparse products G·u and (Gᵀ·diag(A))·X of the unfused form, term for
+// term and in the same order: Eigen's column-major sparse × dense product accumulates X(k) from 0
+// over G's columns (vertices) in ascending order — the face's sorted vertices here — and b(i) over
+// the columns k of Gᵀ·diag(A) in ascending order — the faces in order here. So the result is
+// bitwise the unfused one (checked on the SHREC'07 meshes 1, 2, 5, 8, 15, 292 and the generated
+// shapes, docs/speed.md), at a fraction of its memory traffic: those products walked rows of
+// column-major matrices with strides of V and 3F doubles, and X (3F × S, 53 MB for SHREC'07
+// model 8 and 100 sources) went through memory twice.
+void HeatMethodDistance::integrated_divergence(const double* u, double* b) const {
+  std::fill(b, b + num_vertices_, 0.0);
+  for (const FaceOperator& face : faces_) {
+    const double u0 = u[face.vertex[0]], u1 = u[face.vertex[1]], u2 = u[face.vertex[2]];
+    Eigen::Vector3d g;
+    for (int k = 0; k < 3; ++k)
+      g[k] = ((0.0 + face.gradient[k][0] * u0) + face.gradient[k][1] * u1) + face.gradient[k][2] * u2;
+    const double norm = g.norm();
+    // u underflows to exactly 0 only far beyond the heat's reach: no direction, no flux.
+    if (norm > 0.0) g /= -norm;
+    else g.setZero();
+    // The face's vertices are distinct: each b(i) takes its three terms in k order in a register.
+    for (int i = 0; i < 3; ++i) {
+      double sum = b[face.vertex[i]];
+      for (int k = 0; k < 3; ++k) sum += face.divergence[k][i] * g[k];
+      b[face.vertex[i]] = sum;
+    }
+  }
 }
 
 Eigen::MatrixXd heat_geodesic_distances(const Mesh& mesh, const std::vector<int>& sources,

@@ -57,9 +57,20 @@ class HeatMethodDistance {
   const SparseMatrix& gradient() const { return gradient_; }  // G of core/gradient.hpp
 
  private:
+  // b = Gᵀ·diag(A)·(−∇u/|∇u|) for one column u (V doubles each).
+  void integrated_divergence(const double* u, double* b) const;
+
+  // One face's share of G and Gᵀ·diag(A): its vertices in ascending order, gradient[k][i] =
+  // G(3f + k, vertex[i]), divergence[k][i] = (Gᵀ·diag(A))(vertex[i], 3f + k).
+  struct FaceOperator {
+    int vertex[3];
+    double gradient[3][3];
+    double divergence[3][3];
+  };
+
   int num_vertices_;
   SparseMatrix gradient_;    // G, 3F × V (core/gradient.hpp)
-  SparseMatrix divergence_;  // Gᵀ·diag(A), V × 3F
+  std::vector<FaceOperator> faces_;
   double t_;
   Cholesky heat_;
   std::shared_ptr<const GroundedLaplacian> poisson_;

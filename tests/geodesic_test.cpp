@@ -176,6 +176,44 @@ TEST(HeatMethodDistance, SharedGroundedLaplacianGivesSameDistances) {
   EXPECT_LT((own - one_shot).cwiseAbs().maxCoeff(), 1e-12 * own.maxCoeff());
 }
 
+// Steps 2-4 run fused per column (HeatMethodDistance::integrated_divergence); the result is
+// bitwise that of the plain form below — sparse products with G and Gᵀ·diag(A) on the whole
+// 3F × S field — which is what the project computed before (docs/speed.md, "Whole features").
+TEST(HeatMethodDistance, FusedDivergenceIsBitwiseTheSparseProducts) {
+  const Mesh mesh = testing::normalised(humanoid({2, {}}).mesh);
+  const Operators ops(mesh);
+  const HeatMethodDistance solver(mesh, ops.L, ops.M);
+  const std::vector<int> sources = {0, 5, 17, 2000, mesh.num_vertices() - 1};
+  const Eigen::MatrixXd D = solver.distances(sources);
+
+  SparseMatrix heat = ops.M + solver.time() * ops.L;
+  heat.makeCompressed();
+  Eigen::MatrixXd delta = Eigen::MatrixXd::Zero(mesh.num_vertices(), 5);
+  for (int c = 0; c < 5; ++c) delta(sources[c], c) = 1.0;
+  const Eigen::MatrixXd u = Cholesky(heat).solve(delta);
+  Eigen::MatrixXd X = solver.gradient() * u;
+  for (Eigen::Index c = 0; c < X.cols(); ++c)
+    for (Eigen::Index f = 0; f < X.rows(); f += 3) {
+      auto g = X.col(c).segment<3>(f);
+      const double norm = g.norm();
+      if (norm > 0.0) g /= -norm;
+      else g.setZero();
+    }
+  const Eigen::VectorXd areas = face_areas(mesh);
+  Eigen::VectorXd weights(3 * mesh.num_faces());
+  for (int f = 0; f < mesh.num_faces(); ++f) weights.segment<3>(3 * f).setConstant(areas[f]);
+  const SparseMatrix divergence = SparseMatrix(solver.gradient().transpose()) * weights.asDiagonal();
+  Eigen::MatrixXd phi = solver.poisson().solve(divergence * X);
+  for (int c = 0; c < 5; ++c) {
+    auto col = phi.col(c);
+    col.array() -= col[sources[c]];
+    col = col.cwiseMax(0.0);
+  }
+  ASSERT_EQ(D.rows(), phi.rows());
+  ASSERT_EQ(D.cols(), phi.cols());
+  EXPECT_EQ((D.array() != phi.array()).count(), 0);
+}
+
 // d(a, b) and d(b, a) come from different heat solves and are not equal. Measured over the 190
 // pairs of 20 vertices on the humanoid (14,466 vertices when measured, h = 0.0093):
 // max |d_ab − d_ba| = 0.99 h; relative to max(d_ab, d_ba): max 6.6 % (a pair 6.8 h apart, the
