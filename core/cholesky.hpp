@@ -29,24 +29,56 @@ struct CholeskyOptions {
   CholeskyMethod method = CholeskyMethod::kSimplicial;
 };
 
+class CholeskyAnalysis;
+
 class Cholesky {
  public:
   // Factors A, symmetric positive definite; only its lower triangle is read. Throws
   // srd::Error kNotPositiveDefinite naming the failing column when A is not SPD.
   explicit Cholesky(const Eigen::SparseMatrix<double>& A, const CholeskyOptions& options = {});
+  // The same factorization from an analysis of A's pattern done once (CholeskyAnalysis): only the
+  // numeric factorization runs. Bitwise the factor that Cholesky(A, analysis's options) computes:
+  // CHOLMOD's analysis depends on the pattern alone. Throws kInvalidArgument when A's pattern
+  // (sizes, column pointers, row indices) is not the analysed one.
+  Cholesky(const Eigen::SparseMatrix<double>& A, const CholeskyAnalysis& analysis);
   ~Cholesky();
   Cholesky(Cholesky&&) noexcept;
   Cholesky& operator=(Cholesky&&) noexcept;
   Cholesky(const Cholesky&) = delete;
   Cholesky& operator=(const Cholesky&) = delete;
 
-  // X = A⁻¹ B for all columns of B in one CHOLMOD call. Thread-safe (serialised per object).
+  // X = A⁻¹ B. Thread-safe. Columns go to CHOLMOD in blocks of 4 (see cholesky.cpp); more than
+  // one block are solved in parallel TBB tasks, each with its own CHOLMOD workspace, and the
+  // blocks are the same whatever the thread count, so X is too.
   Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const;
 
   int rows() const;
   bool is_supernodal() const;
 
  private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+// CHOLMOD's symbolic analysis of one sparsity pattern: the fill-reducing ordering (AMD), the
+// elimination tree and the factor's column counts — about as long as the numeric factorization
+// itself on the meshes here (docs/speed.md). Matrices with the same pattern share it: L − σM
+// (the spectrum's shift-invert) and M + tL (the heat method's first step) both have the pattern
+// of the cotangent Laplacian L (docs/design.md §6, "One analysis").
+class CholeskyAnalysis {
+ public:
+  explicit CholeskyAnalysis(const Eigen::SparseMatrix<double>& A, const CholeskyOptions& options = {});
+  ~CholeskyAnalysis();
+  CholeskyAnalysis(const CholeskyAnalysis&) = delete;
+  CholeskyAnalysis& operator=(const CholeskyAnalysis&) = delete;
+
+  // A has the analysed pattern: the same size and the same compressed column pointers and row
+  // indices (values are not looked at).
+  bool same_pattern(const Eigen::SparseMatrix<double>& A) const;
+  int rows() const;
+
+ private:
+  friend class Cholesky;
   struct State;
   std::unique_ptr<State> state_;
 };

@@ -3,9 +3,13 @@
 #include <algorithm>
 #include <chrono>
 #include <memory>
+#include <optional>
+
+#include <tbb/parallel_invoke.h>
 
 #include "core/error.hpp"
 #include "core/field_count.hpp"
+#include "core/cholesky.hpp"
 #include "core/geodesic.hpp"
 #include "core/grounded_laplacian.hpp"
 #include "core/harmonic.hpp"
@@ -76,34 +80,57 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   out.warnings = prepared.report.warnings;
   for (const std::string& repair : prepared.report.repairs) out.warnings.push_back("repaired: " + repair);
 
+  const Clock::time_point start = Clock::now();
   StageTimer timer(out.timings_ms);
   const SparseMatrix L = cotangent_laplacian(mesh);
   const SparseMatrix M = mass_matrix(mesh);
   timer.stage("operators");
+  // One symbolic analysis of L's pattern serves the spectrum's L − σM and the heat method's
+  // M + tL (core/cholesky.hpp; docs/design.md §6, "One analysis").
+  const CholeskyAnalysis analysis(L);
+  timer.stage("analysis");
 
+  // The spectrum and HKS on one side, the two factorizations of the geodesics on the other: they
+  // are independent, and TBB runs them on two threads when it has them (docs/speed.md). Their
+  // timings are each branch's own; with two threads they overlap, and "total" is the wall clock.
   const int basis = out.parameters.dense_basis;  // 0 without dense data
-  SpectrumOptions spectrum_options = options.spectrum;
-  spectrum_options.num_eigenpairs = std::max(spectrum_options.num_eigenpairs, basis);
-  Spectrum spectrum = laplacian_spectrum(L, M, spectrum_options);
-  if (basis > 0) {
-    out.dense_basis = spectrum.eigenvectors.leftCols(basis).cast<float>();
-    out.vertex_mass = M.diagonal().cast<float>();
-  }
-  const int k = options.spectrum.num_eigenpairs;  // the HKS's pairs, whatever the basis
-  spectrum.eigenvalues.conservativeResize(k);
-  spectrum.eigenvectors.conservativeResize(Eigen::NoChange, k);
-  out.eigenvalues = spectrum.eigenvalues;
-  timer.stage("spectrum");
-  out.hks_time = options.hks_time_factor / spectrum.eigenvalues[1];
-  const Eigen::VectorXd hks = heat_kernel_signature(spectrum, out.hks_time);
-  timer.stage("hks");
+  Eigen::VectorXd hks;
+  std::shared_ptr<const GroundedLaplacian> poisson;
+  std::optional<HeatMethodDistance> geodesics;
+  double spectrum_ms = 0, hks_ms = 0, factorizations_ms = 0;
+  tbb::parallel_invoke(
+      [&] {
+        Clock::time_point t0 = Clock::now();
+        SpectrumOptions spectrum_options = options.spectrum;
+        spectrum_options.num_eigenpairs = std::max(spectrum_options.num_eigenpairs, basis);
+        Spectrum spectrum = laplacian_spectrum(L, M, spectrum_options, &analysis);
+        if (basis > 0) {
+          out.dense_basis = spectrum.eigenvectors.leftCols(basis).cast<float>();
+          out.vertex_mass = M.diagonal().cast<float>();
+        }
+        const int k = options.spectrum.num_eigenpairs;  // the HKS's pairs, whatever the basis
+        spectrum.eigenvalues.conservativeResize(k);
+        spectrum.eigenvectors.conservativeResize(Eigen::NoChange, k);
+        out.eigenvalues = spectrum.eigenvalues;
+        spectrum_ms = ms_since(t0);
+        t0 = Clock::now();
+        out.hks_time = options.hks_time_factor / spectrum.eigenvalues[1];
+        hks = heat_kernel_signature(spectrum, out.hks_time);
+        hks_ms = ms_since(t0);
+      },
+      [&] {
+        const Clock::time_point t0 = Clock::now();
+        // One grounded factorization serves the heat method's Poisson step and the harmonic fields.
+        poisson = std::make_shared<const GroundedLaplacian>(L, 0);
+        geodesics.emplace(mesh, L, M, poisson, 1.0, &analysis);
+        factorizations_ms = ms_since(t0);
+      });
+  out.timings_ms["spectrum"] = spectrum_ms;
+  out.timings_ms["hks"] = hks_ms;
+  out.timings_ms["factorizations"] = factorizations_ms;
+  timer.stage("spectrum_and_factorizations");
 
-  // One grounded factorization serves the heat method's Poisson step and the harmonic fields.
-  const auto poisson = std::make_shared<const GroundedLaplacian>(L, 0);
-  const HeatMethodDistance geodesics(mesh, L, M, poisson);
-  timer.stage("factorizations");
-
-  const SparsePoints sparse = sparse_points(mesh, hks, geodesics, options.sampling);
+  const SparsePoints sparse = sparse_points(mesh, hks, *geodesics, options.sampling);
   out.sparse = sparse.vertices;
   out.sparse_radius = sparse.radius;
   out.sparse_distances = sparse.distances;
@@ -122,7 +149,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
     for (int i = 0; i < out.num_extreme(); ++i) sources[i] = out.extreme_vertex(i);
     const HarmonicFields fields(*poisson, sources);
     timer.stage("harmonic_fields");
-    const PairGradients gradients(mesh, geodesics.gradient(), fields, options.srd);
+    const PairGradients gradients(mesh, geodesics->gradient(), fields, options.srd);
     out.tuple_srds = TupleDescriptors(gradients);
     out.sparse_gradients = point_gradients(mesh, gradients, out.sparse);
     timer.stage("srds");
@@ -132,9 +159,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   }
 
   if (options.dense_data) out.vertex_sparse_distances = sparse.vertex_distances.cast<float>();
-  double total = 0;
-  for (const auto& [name, ms] : out.timings_ms) total += ms;
-  out.timings_ms["total"] = total;
+  out.timings_ms["total"] = ms_since(start);
   return out;
 }
 

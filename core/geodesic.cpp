@@ -28,10 +28,11 @@ void check_sources(const std::vector<int>& sources, int num_vertices, const char
                              std::to_string(num_vertices) + " vertices");
 }
 
-SparseMatrix heat_operator(const SparseMatrix& L, const SparseMatrix& M, double t) {
+Cholesky heat_factor(const SparseMatrix& L, const SparseMatrix& M, double t,
+                     const CholeskyAnalysis* analysis) {
   SparseMatrix A = M + t * L;
   A.makeCompressed();
-  return A;
+  return analysis != nullptr ? Cholesky(A, *analysis) : Cholesky(A);
 }
 
 double heat_time(const Mesh& mesh, double t_factor) {
@@ -59,11 +60,11 @@ const SparseMatrix& checked_operators(const Mesh& mesh, const SparseMatrix& L,
 HeatMethodDistance::HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L,
                                        const SparseMatrix& M,
                                        std::shared_ptr<const GroundedLaplacian> poisson,
-                                       double t_factor)
+                                       double t_factor, const CholeskyAnalysis* analysis)
     : num_vertices_(mesh.num_vertices()),
       gradient_(gradient_operator(mesh)),
       t_(heat_time(mesh, t_factor)),
-      heat_(heat_operator(checked_operators(mesh, L, M), M, t_)),
+      heat_(heat_factor(checked_operators(mesh, L, M), M, t_, analysis)),
       poisson_(poisson ? std::move(poisson) : std::make_shared<const GroundedLaplacian>(L)) {
   if (poisson_->num_vertices() != num_vertices_)
     throw invalid_argument("HeatMethodDistance: the grounded Laplacian has " +

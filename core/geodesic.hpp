@@ -42,9 +42,11 @@ class HeatMethodDistance {
   // harmonic fields' factor, docs/design.md §2: one factorization serves every Poisson solve). L and M
   // are cotangent_laplacian(mesh) and mass_matrix(mesh). Throws kInvalidArgument on mismatched
   // sizes or t_factor ≤ 0, kNotPositiveDefinite on a disconnected mesh.
+  // `analysis`, when given, is a CholeskyAnalysis of L's pattern (which M + tL has): M + tL is
+  // then only factorized numerically, with the same result (core/cholesky.hpp).
   HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L, const SparseMatrix& M,
                      std::shared_ptr<const GroundedLaplacian> poisson = nullptr,
-                     double t_factor = 1.0);
+                     double t_factor = 1.0, const CholeskyAnalysis* analysis = nullptr);
 
   // V × |sources|: column c holds the distance from sources[c] to every vertex, in the mesh's
   // length units. ONE multi-column solve for the heat step and ONE for the Poisson step, however

@@ -25,8 +25,8 @@ class ShiftInvertOperator {
  public:
   using Scalar = double;
 
-  ShiftInvertOperator(const SparseMatrix& L, const Eigen::VectorXd& mass)
-      : L_(L), mass_(mass), sqrt_mass_(mass.cwiseSqrt()), rhs_(mass.size(), 1) {}
+  ShiftInvertOperator(const SparseMatrix& L, const Eigen::VectorXd& mass, const CholeskyAnalysis* analysis)
+      : L_(L), mass_(mass), sqrt_mass_(mass.cwiseSqrt()), rhs_(mass.size(), 1), analysis_(analysis) {}
 
   Eigen::Index rows() const { return mass_.size(); }
   Eigen::Index cols() const { return mass_.size(); }
@@ -36,7 +36,8 @@ class ShiftInvertOperator {
     // L's diagonal is structurally present (L_ii = Σ weights), so this keeps the pattern.
     for (Eigen::Index i = 0; i < shifted.outerSize(); ++i)
       shifted.coeffRef(i, i) -= sigma * mass_[i];
-    factor_ = std::make_unique<Cholesky>(shifted);
+    factor_ = analysis_ != nullptr ? std::make_unique<Cholesky>(shifted, *analysis_)
+                                   : std::make_unique<Cholesky>(shifted);
   }
 
   void perform_op(const double* x_in, double* y_out) const {
@@ -50,6 +51,7 @@ class ShiftInvertOperator {
   const Eigen::VectorXd& mass_;
   Eigen::VectorXd sqrt_mass_;
   mutable Eigen::MatrixXd rhs_;  // reused so a Lanczos step allocates only CHOLMOD's result
+  const CholeskyAnalysis* analysis_;  // of L's pattern, or null
   std::unique_ptr<Cholesky> factor_;
 };
 
@@ -79,7 +81,7 @@ Eigen::VectorXd checked_lumped_mass(const SparseMatrix& L, const SparseMatrix& M
 }  // namespace
 
 Spectrum laplacian_spectrum(const SparseMatrix& L, const SparseMatrix& M,
-                            const SpectrumOptions& options) {
+                            const SpectrumOptions& options, const CholeskyAnalysis* analysis) {
   const Eigen::VectorXd mass = checked_lumped_mass(L, M);
   const int n = static_cast<int>(mass.size());
   const int k = options.num_eigenpairs;
@@ -107,7 +109,7 @@ Spectrum laplacian_spectrum(const SparseMatrix& L, const SparseMatrix& M,
 
   // σ in area-1 units (spectrum.hpp): eigenvalues scale as 1/area.
   const double sigma = options.shift / mass.sum();
-  ShiftInvertOperator op(L, mass);
+  ShiftInvertOperator op(L, mass, analysis);
   Spectra::SymEigsShiftSolver<ShiftInvertOperator> eigs(op, nev, ncv, sigma);
   eigs.init();  // Spectra's fixed-seed start vector: the result is deterministic
   const Eigen::Index converged =

@@ -22,6 +22,8 @@
 
 namespace srd {
 
+class CholeskyAnalysis;
+
 struct SpectrumOptions {
   // Number of eigenpairs, the constant one (λ₀ ≈ 0) included. This is the lower-level default of
   // laplacian_spectrum on its own, sized for HKS times down to 0.1/λ₁; the shape features use 20
@@ -66,8 +68,11 @@ struct Spectrum {
 // Deterministic: Spectra's fixed-seed initial vector is used. Throws srd::Error
 // kInvalidArgument for bad sizes or options, kNotPositiveDefinite when L − σM cannot be
 // factored, kInternal when Lanczos does not converge within options.max_iterations.
+// `analysis`, when given, is a CholeskyAnalysis of L's pattern (which L − σM has): the shifted
+// operator is then only factorized numerically, with the same result (core/cholesky.hpp).
 Spectrum laplacian_spectrum(const SparseMatrix& L, const SparseMatrix& M,
-                            const SpectrumOptions& options = {});
+                            const SpectrumOptions& options = {},
+                            const CholeskyAnalysis* analysis = nullptr);
 
 // Heat kernel signature k_t(x) = Σ_i exp(−λ_i t) φ_i(x)² over the pairs in `spectrum`, t > 0.
 Eigen::VectorXd heat_kernel_signature(const Spectrum& spectrum, double t);

@@ -8,6 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
+#include "core/cholesky.hpp"
 #include "core/error.hpp"
 #include "core/shapes.hpp"
 #include "tests/test_meshes.hpp"
@@ -32,6 +33,23 @@ double max_relative_residual(const Spectrum& s, const SparseMatrix& L, const Spa
   for (Eigen::Index i = 1; i < R.cols(); ++i)
     worst = std::max(worst, R.col(i).norm() / (s.eigenvalues[i] * M_phi.col(i).norm()));
   return worst;
+}
+
+// With a CholeskyAnalysis of L's pattern (core/features.cpp shares one with the heat method) the
+// spectrum is bitwise the one from a fresh analysis: only the symbolic work is skipped.
+TEST(LaplacianSpectrum, SharedAnalysisGivesBitwiseTheSameSpectrum) {
+  const Mesh mesh = unit_area(humanoid({2, {}}).mesh);
+  const Operators ops(mesh);
+  SpectrumOptions options;
+  options.num_eigenpairs = 20;
+  const CholeskyAnalysis analysis(ops.L);
+  const Spectrum fresh = laplacian_spectrum(ops.L, ops.M, options);
+  const Spectrum shared = laplacian_spectrum(ops.L, ops.M, options, &analysis);
+  EXPECT_EQ((fresh.eigenvalues.array() != shared.eigenvalues.array()).count(), 0);
+  EXPECT_EQ((fresh.eigenvectors.array() != shared.eigenvectors.array()).count(), 0);
+  EXPECT_EQ(fresh.num_operations, shared.num_operations);
+  const CholeskyAnalysis other(remove_row_column(ops.L, 0));
+  EXPECT_THROW(laplacian_spectrum(ops.L, ops.M, options, &other), Error);
 }
 
 // The unit-area sphere has radius R = 1/sqrt(4π), so λ = l(l+1)/R² = l(l+1)·4π with
