@@ -3,8 +3,12 @@
 //
 // Floors, measured in the same run on the same mesh (docs/design.md §6): the bare CHOLMOD factorization
 // of the grounded Laplacian plus the bare eigensolve (laplacian_spectrum with the features'
-// options). Counters: floor_ms and x_floor (this benchmark's CPU time / floor). Run
-// `build/tests/features_bench` (SRD_THREADS=2 for two threads); not part of ctest.
+// options): counters floor_ms and x_floor. And the bare factorization alone as the scale issue
+// states it, Laplacian + analyze + factorize (cotangent_laplacian, GroundedLaplacian): counters
+// bare_factorization_ms and x_bare_factorization, the features' target being ≤ 5×. The features
+// benchmarks time the wall clock (two threads shorten it, not the CPU time) and the floors
+// their median wall clock on the main thread. Run `build/tests/features_bench` (SRD_THREADS=2
+// for two threads); not part of ctest.
 
 #include <algorithm>
 #include <chrono>
@@ -32,19 +36,19 @@
 namespace srd {
 namespace {
 
-double cpu_ms() {
+double wall_ms() {
   timespec ts;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  clock_gettime(CLOCK_MONOTONIC, &ts);
   return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
 template <class F>
-double median_cpu_ms(F&& f, int repeats = 5) {
+double median_ms(F&& f, int repeats = 5) {
   std::vector<double> t;
   for (int i = 0; i < repeats; ++i) {
-    const double start = cpu_ms();
+    const double start = wall_ms();
     f();
-    t.push_back(cpu_ms() - start);
+    t.push_back(wall_ms() - start);
   }
   std::nth_element(t.begin(), t.begin() + repeats / 2, t.end());
   return t[repeats / 2];
@@ -53,7 +57,7 @@ double median_cpu_ms(F&& f, int repeats = 5) {
 struct BenchShape {
   std::string name;
   PreparedMesh prepared;
-  double factorization_ms = 0, eigensolve_ms = 0;
+  double factorization_ms = 0, eigensolve_ms = 0, bare_factorization_ms = 0;
   ShapeFeatures features;
   double floor_ms() const { return factorization_ms + eigensolve_ms; }
 };
@@ -61,21 +65,35 @@ struct BenchShape {
 std::vector<std::unique_ptr<BenchShape>>& shapes() {
   static std::vector<std::unique_ptr<BenchShape>> all = [] {
     std::vector<std::unique_ptr<BenchShape>> out;
+    // SRD_FEATURES_SHAPES=shrec_8,shrec_292 keeps only those shapes (the floors of all of them,
+    // torus_100k's above all, take minutes to measure on a loaded machine).
+    const char* only = std::getenv("SRD_FEATURES_SHAPES");
+    const auto wanted = [&](const std::string& name) {
+      if (only == nullptr) return true;
+      const std::string list = "," + std::string(only) + ",";
+      return list.find("," + name + ",") != std::string::npos;
+    };
     auto add = [&](std::string name, const Mesh& mesh) {
+      if (!wanted(name)) return;
       auto s = std::make_unique<BenchShape>();
       s->name = std::move(name);
       s->prepared = prepare_mesh(mesh);
       const SparseMatrix L = cotangent_laplacian(s->prepared.mesh), M = mass_matrix(s->prepared.mesh);
-      s->factorization_ms = median_cpu_ms([&] { GroundedLaplacian g(L, 0); benchmark::DoNotOptimize(&g); });
+      s->factorization_ms = median_ms([&] { GroundedLaplacian g(L, 0); benchmark::DoNotOptimize(&g); });
+      s->bare_factorization_ms = median_ms([&] {
+        const SparseMatrix laplacian = cotangent_laplacian(s->prepared.mesh);
+        GroundedLaplacian g(laplacian, 0);
+        benchmark::DoNotOptimize(&g);
+      });
       const FeatureOptions options;
-      s->eigensolve_ms = median_cpu_ms([&] { benchmark::DoNotOptimize(laplacian_spectrum(L, M, options.spectrum)); }, 3);
+      s->eigensolve_ms = median_ms([&] { benchmark::DoNotOptimize(laplacian_spectrum(L, M, options.spectrum)); }, 3);
       s->features = compute_features(s->prepared, options);
       out.push_back(std::move(s));
     };
-    add("torus_10k", torus(125, 80));
-    add("torus_20k", torus(200, 100));
-    add("torus_100k", torus(500, 200));
-    add("humanoid_L3", humanoid({3, {}}).mesh);
+    if (wanted("torus_10k")) add("torus_10k", torus(125, 80));
+    if (wanted("torus_20k")) add("torus_20k", torus(200, 100));
+    if (wanted("torus_100k")) add("torus_100k", torus(500, 200));
+    if (wanted("humanoid_L3")) add("humanoid_L3", humanoid({3, {}}).mesh);
     for (int id : {8, 292, 1, 2}) {
       const std::string path = std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(id) + ".off";
       if (std::filesystem::exists(path)) add("shrec_" + std::to_string(id), read_mesh(path));
@@ -97,6 +115,10 @@ void floor_counters(benchmark::State& state, const BenchShape& s) {
   state.counters["floor_ms"] = s.floor_ms();
   state.counters["x_floor"] = benchmark::Counter(1e-3 * s.floor_ms() * static_cast<double>(state.iterations()),
                                                  benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["bare_factorization_ms"] = s.bare_factorization_ms;
+  state.counters["x_bare_factorization"] =
+      benchmark::Counter(1e-3 * s.bare_factorization_ms * static_cast<double>(state.iterations()),
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
 // The whole per-shape pipeline; each stage's mean CPU ms as a counter.
@@ -144,9 +166,10 @@ void BM_Match(benchmark::State& state, const BenchShape* a, const BenchShape* b,
 void register_all() {
   for (const auto& owned : shapes()) {
     const BenchShape* s = owned.get();
-    benchmark::RegisterBenchmark(("Features/" + s->name).c_str(), BM_Features, s)->Unit(benchmark::kMillisecond)->MinTime(1.0);
+    benchmark::RegisterBenchmark(("Features/" + s->name).c_str(), BM_Features, s)
+        ->Unit(benchmark::kMillisecond)->MinTime(1.0)->UseRealTime();
     benchmark::RegisterBenchmark(("FeaturesWithoutDenseData/" + s->name).c_str(), BM_FeaturesWithoutDenseData, s)
-        ->Unit(benchmark::kMillisecond)->MinTime(1.0);
+        ->Unit(benchmark::kMillisecond)->MinTime(1.0)->UseRealTime();
   }
   std::pair<const char*, const char*> pairs[] = {{"shrec_1", "shrec_2"}, {"shrec_8", "shrec_292"}, {"humanoid_L3", "humanoid_L3"}};
   for (const auto& [x, y] : pairs) {
