@@ -42,9 +42,11 @@ class HeatMethodDistance {
   // harmonic fields' factor, docs/design.md §2: one factorization serves every Poisson solve). L and M
   // are cotangent_laplacian(mesh) and mass_matrix(mesh). Throws kInvalidArgument on mismatched
   // sizes or t_factor ≤ 0, kNotPositiveDefinite on a disconnected mesh.
+  // `analysis`, when given, is a CholeskyAnalysis of L's pattern (which M + tL has): M + tL is
+  // then only factorized numerically, with the same result (core/cholesky.hpp).
   HeatMethodDistance(const Mesh& mesh, const SparseMatrix& L, const SparseMatrix& M,
                      std::shared_ptr<const GroundedLaplacian> poisson = nullptr,
-                     double t_factor = 1.0);
+                     double t_factor = 1.0, const CholeskyAnalysis* analysis = nullptr);
 
   // V × |sources|: column c holds the distance from sources[c] to every vertex, in the mesh's
   // length units. ONE multi-column solve for the heat step and ONE for the Poisson step, however
@@ -57,9 +59,20 @@ class HeatMethodDistance {
   const SparseMatrix& gradient() const { return gradient_; }  // G of core/gradient.hpp
 
  private:
+  // b = Gᵀ·diag(A)·(−∇u/|∇u|) for one column u (V doubles each).
+  void integrated_divergence(const double* u, double* b) const;
+
+  // One face's share of G and Gᵀ·diag(A): its vertices in ascending order, gradient[k][i] =
+  // G(3f + k, vertex[i]), divergence[k][i] = (Gᵀ·diag(A))(vertex[i], 3f + k).
+  struct FaceOperator {
+    int vertex[3];
+    double gradient[3][3];
+    double divergence[3][3];
+  };
+
   int num_vertices_;
   SparseMatrix gradient_;    // G, 3F × V (core/gradient.hpp)
-  SparseMatrix divergence_;  // Gᵀ·diag(A), V × 3F
+  std::vector<FaceOperator> faces_;
   double t_;
   Cholesky heat_;
   std::shared_ptr<const GroundedLaplacian> poisson_;
