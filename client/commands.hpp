@@ -74,6 +74,7 @@ struct MatchReport {
   double cost = 0, distortion = 0;
   bool srd_decided = true, mirrored = false;
   double chirality_margin = std::numeric_limits<double>::quiet_NaN();  // NaN: not decided
+  double orientation_consistency = std::numeric_limits<double>::quiet_NaN();  // the flip detector; NaN: not measured
   std::optional<int> candidates;
   std::optional<bool> jain_zhang_choice_agrees;
   int zoomout_start = 0;  // 0: not refined by ZoomOut
@@ -86,7 +87,7 @@ struct MatchReport {
 
 // {"source", "target", "method", "extreme": [[s, t], ...], "sparse": [[s, t], ...], "dense" (when
 // asked), "signs", "order", "cost", "distortion", "srd_decided", "mirrored", "chirality_margin"
-// (null when not decided), "candidates",
+// (null when not decided), "orientation_consistency" (the flip detector; null when not measured), "candidates",
 // "jain_zhang_choice_agrees", "zoomout_start" (when refined), "consensus": {"through", "support",
 // "direct_support"} (when asked), "warnings", "timings_ms"}.
 nlohmann::ordered_json match_json(const MatchReport& report);

@@ -428,6 +428,7 @@ MatchReport remote_match(const std::string& server, const ChannelOptions& securi
   report.srd_decided = r.srd_decided();
   report.mirrored = r.mirrored();
   if (r.has_chirality_margin()) report.chirality_margin = r.chirality_margin();
+  if (r.has_orientation_consistency()) report.orientation_consistency = r.orientation_consistency();
   report.zoomout_start = r.zoomout_start();
   if (!through.empty())
     report.consensus = ConsensusReport{

@@ -12,6 +12,7 @@
 
 #include "core/assignment.hpp"
 #include "core/error.hpp"
+#include "core/orientation_consistency.hpp"
 #include "core/stopwatch.hpp"
 #include "core/zoomout.hpp"
 
@@ -582,6 +583,9 @@ MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& targe
       result.timings_ms["zoomout"] = ms_since(t4);
     }
   }
+  const auto t5 = Clock::now();  // 7. The flip detector on the final map.
+  result.orientation_consistency = match_orientation_consistency(source, target, result, options_.chirality).consistency;
+  result.timings_ms["orientation_consistency"] = ms_since(t5);
   result.timings_ms["total"] = ms_since(start);
   return result;
 }

@@ -116,9 +116,13 @@ struct MatchResult {
   // best orientation-preserving and the best orientation-reversing candidate; NaN when the match
   // did not decide it (chirality other than kAny, or !srd_decided).
   double chirality_margin = std::numeric_limits<double>::quiet_NaN();
+  // The flip detector on the final map (core/orientation_consistency.hpp): in [0, 1], 1 when the
+  // map keeps every signed angle of the assignment's tuples, 0 when it reverses them (a
+  // left-right flip); NaN when not measured (no sparse gradients, fewer than 4 assigned extremes).
+  double orientation_consistency = std::numeric_limits<double>::quiet_NaN();
   std::vector<std::string> warnings;
   // Milliseconds per stage: "sign_search", "exhaustive" or "partial" (those methods, without a
-  // given assignment), "orient_embedding" (when it chose), "sparse_map", "dense_map", "zoomout", "total".
+  // given assignment), "orient_embedding" (when it chose), "sparse_map", "dense_map", "zoomout", "orientation_consistency", "total".
   std::map<std::string, double> timings_ms;
 
   const MatchCandidate& chosen_candidate() const { return candidates.at(chosen); }
