@@ -7,6 +7,9 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <limits>
+#include <queue>
+#include <functional>
 #include <string>
 #include <unordered_map>
 #include <utility>
@@ -377,6 +380,14 @@ Eigen::Matrix<double, Eigen::Dynamic, 3> posed_cage(const Cage& cage, const Huma
   angles[kRightArm] = {kShoulderRestAngle + pose.right_shoulder, pose.right_elbow};
   angles[kLeftLeg] = {pose.left_hip, pose.left_knee};
   angles[kRightLeg] = {pose.right_hip, pose.right_knee};
+  // The out-of-plane turns: about the lateral axis at the shoulders (forward: −y for an arm
+  // below its shoulder), about the front/back axis at the hips (toward the midline).
+  std::array<double, kNumChains> turns{};
+  std::array<Eigen::Vector3d, kNumChains> turn_axes{};
+  turns[kLeftArm] = pose.left_arm_swing, turns[kRightArm] = pose.right_arm_swing;
+  turns[kLeftLeg] = pose.left_leg_cross, turns[kRightLeg] = -pose.right_leg_cross;
+  turn_axes[kLeftArm] = turn_axes[kRightArm] = Eigen::Vector3d(-1, 0, 0);
+  turn_axes[kLeftLeg] = turn_axes[kRightLeg] = Eigen::Vector3d(0, 1, 0);
   std::array<std::array<Eigen::Affine3d, kNumLevels>, kNumChains> transform;
   for (int c = 0; c < kNumChains; ++c) {
     const auto& j = cage.joints[c];
@@ -385,6 +396,11 @@ Eigen::Matrix<double, Eigen::Dynamic, 3> posed_cage(const Cage& cage, const Huma
     t[kRigid] = Eigen::Affine3d::Identity();
     t[kHalfFirst] = rotation_about(j[0], a[0] / 2);
     t[kFirst] = rotation_about(j[0], a[0]);
+    if (turns[c] != 0) {  // only then: a zero turn leaves the transforms bit-identical
+      const Joint turn{j[0].pivot, turn_axes[c]};
+      t[kHalfFirst] = rotation_about(turn, turns[c] / 2) * t[kHalfFirst];
+      t[kFirst] = rotation_about(turn, turns[c]) * t[kFirst];
+    }
     t[kFirstHalfSecond] = t[kFirst] * rotation_about(j[1], a[1] / 2);
     t[kFirstSecond] = t[kFirst] * rotation_about(j[1], a[1]);
   }
@@ -551,7 +567,8 @@ Humanoid humanoid(const HumanoidOptions& options) {
                            "], got " + std::to_string(options.subdivisions));
   const HumanoidPose& p = options.pose;
   for (double angle : {p.left_shoulder, p.right_shoulder, p.left_elbow, p.right_elbow, p.left_hip,
-                       p.right_hip, p.left_knee, p.right_knee, p.neck})
+                       p.right_hip, p.left_knee, p.right_knee, p.neck, p.left_arm_swing, p.right_arm_swing,
+                       p.left_leg_cross, p.right_leg_cross})
     if (!std::isfinite(angle)) throw invalid_argument("humanoid: pose angles must be finite");
   if (!(options.left_arm_scale >= 0.5 && options.left_arm_scale <= 2))
     throw invalid_argument("humanoid: left_arm_scale must be in [0.5, 2]");
@@ -574,6 +591,81 @@ Humanoid mirrored(const Humanoid& humanoid) {
   std::swap(out.landmarks[static_cast<int>(Landmark::kLeftHand)], out.landmarks[static_cast<int>(Landmark::kRightHand)]);
   std::swap(out.landmarks[static_cast<int>(Landmark::kLeftFoot)], out.landmarks[static_cast<int>(Landmark::kRightFoot)]);
   out.thumb_tip = humanoid.thumb_tip;
+  return out;
+}
+
+HumanoidPose named_pose(const std::string& name) {
+  constexpr double kDegree = 3.14159265358979323846 / 180;
+  HumanoidPose p;
+  if (name == "sitting") {
+    p.left_hip = p.right_hip = 85 * kDegree;
+    p.left_knee = p.right_knee = 90 * kDegree;
+    p.left_shoulder = p.right_shoulder = -30 * kDegree;
+    p.left_elbow = p.right_elbow = 70 * kDegree;
+  } else if (name == "crouching") {
+    p.left_hip = p.right_hip = 70 * kDegree;
+    p.left_knee = p.right_knee = 120 * kDegree;
+    p.left_arm_swing = p.right_arm_swing = 60 * kDegree;
+    p.left_elbow = p.right_elbow = 20 * kDegree;
+  } else if (name == "crossed") {
+    p.left_leg_cross = p.right_leg_cross = 18 * kDegree;
+    p.left_arm_swing = p.right_arm_swing = 80 * kDegree;
+    p.left_elbow = p.right_elbow = 100 * kDegree;
+  } else {
+    throw invalid_argument("humanoid pose '" + name + "' is not sitting, crouching or crossed");
+  }
+  return p;
+}
+
+CutHumanoid cut_landmarks(const Humanoid& humanoid, const std::vector<Landmark>& cut, double radius) {
+  if (!(std::isfinite(radius) && radius > 0))
+    throw invalid_argument("cut_landmarks: radius must be positive and finite, got " + std::to_string(radius));
+  const Mesh& mesh = humanoid.mesh;
+  const int n = mesh.num_vertices();
+  std::vector<std::vector<std::pair<int, double>>> edges(n);
+  for (int f = 0; f < mesh.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = mesh.faces(f, k), b = mesh.faces(f, (k + 1) % 3);
+      const double length = (mesh.vertices.row(a) - mesh.vertices.row(b)).norm();
+      edges[a].emplace_back(b, length);
+      edges[b].emplace_back(a, length);
+    }
+  // Dijkstra from every cut landmark at once, no farther than the radius.
+  std::vector<double> distance(n, std::numeric_limits<double>::infinity());
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  for (Landmark l : cut) {
+    const int i = static_cast<int>(l);
+    if (i < 0 || i >= kNumLandmarks) throw invalid_argument("cut_landmarks: landmark " + std::to_string(i) + " out of range");
+    distance[humanoid.landmarks[i]] = 0;
+    queue.emplace(0.0, humanoid.landmarks[i]);
+  }
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d > distance[v]) continue;
+    for (const auto& [w, length] : edges[v])
+      if (d + length < distance[w] && d + length <= radius) distance[w] = d + length, queue.emplace(d + length, w);
+  }
+  std::vector<int> new_id(n, -1);
+  std::vector<std::array<int, 3>> faces;
+  for (int f = 0; f < mesh.num_faces(); ++f) {
+    bool removed = false;
+    for (int k = 0; k < 3; ++k) removed |= distance[mesh.faces(f, k)] <= radius;
+    if (!removed) faces.push_back({mesh.faces(f, 0), mesh.faces(f, 1), mesh.faces(f, 2)});
+  }
+  CutHumanoid out;
+  std::vector<char> used(n, 0);
+  for (const auto& face : faces)
+    for (int v : face) used[v] = 1;
+  for (int v = 0; v < n; ++v)
+    if (used[v]) new_id[v] = static_cast<int>(out.kept_vertex.size()), out.kept_vertex.push_back(v);
+  out.mesh.vertices.resize(static_cast<Eigen::Index>(out.kept_vertex.size()), 3);
+  for (size_t i = 0; i < out.kept_vertex.size(); ++i)
+    out.mesh.vertices.row(static_cast<Eigen::Index>(i)) = mesh.vertices.row(out.kept_vertex[i]);
+  out.mesh.faces.resize(static_cast<Eigen::Index>(faces.size()), 3);
+  for (size_t f = 0; f < faces.size(); ++f)
+    for (int k = 0; k < 3; ++k) out.mesh.faces(static_cast<Eigen::Index>(f), k) = new_id[faces[f][k]];
   return out;
 }
 

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <string>
+#include <vector>
 
 #include "core/mesh.hpp"
 
@@ -55,7 +56,21 @@ struct HumanoidPose {
   double left_hip = 0, right_hip = 0;            // swing the leg forward (+) / back (−)
   double left_knee = 0, right_knee = 0;          // bend back
   double neck = 0;                               // tilt the head sideways
+  // Out-of-plane turns at the shoulders and hips (issue 22's unseen poses), applied after the
+  // bends above about the same pivots; at 0 (the default) the pose is bit-identical to one
+  // without them.
+  double left_arm_swing = 0, right_arm_swing = 0;  // swing the arm forward (+) about the lateral axis
+  double left_leg_cross = 0, right_leg_cross = 0;  // swing the leg toward (+) / across the midline
 };
+
+// The unseen-pose test set's poses (issue 22; never used to choose a parameter): "sitting"
+// (thighs forward 85°, knees 90°, arms lowered with the elbows bent 70°), "crouching" (thighs
+// 70°, knees 120°, arms swung forward 60°), "crossed" (each leg turned 18° across the midline, so
+// the shins cross; arms swung forward 80°, elbows bent 100°). They are intrinsic bends like any
+// other — the connectivity is the same; crossed limbs pass through each other, which the
+// intrinsic features do not see — but beyond the ±70° of the tests' poses. Throws
+// kInvalidArgument for another name.
+HumanoidPose named_pose(const std::string& name);
 
 struct HumanoidOptions {
   int subdivisions = 3;  // in [1, 5]; each level multiplies the face count by 4
@@ -85,5 +100,16 @@ Humanoid humanoid(const HumanoidOptions& options = {});
 // docs/design.md §1: mesh mirrored (x → −x, faces reversed) and left/right labels swapped, so the
 // mirror's "left hand" is again the hand on its own left.
 Humanoid mirrored(const Humanoid& humanoid);
+
+// An open-boundary variant (issue 22: scans come without hands and feet): the mesh without every
+// face that has a vertex within `radius` (shortest path along edges, so the same vertices in
+// every pose) of one of the `cut` landmarks, and without the vertices left unreferenced; each
+// cut opens one boundary loop. kept_vertex[i]: the humanoid's id of vertex i. Throws
+// kInvalidArgument for a radius not positive or not finite, or a landmark out of range.
+struct CutHumanoid {
+  Mesh mesh;
+  std::vector<int> kept_vertex;
+};
+CutHumanoid cut_landmarks(const Humanoid& humanoid, const std::vector<Landmark>& cut, double radius);
 
 }  // namespace srd

@@ -19,6 +19,7 @@
 #include <gtest/gtest.h>
 
 #include "core/error.hpp"
+#include "core/mesh_check.hpp"
 #include "core/srd.hpp"
 #include "tests/test_meshes.hpp"
 
@@ -641,6 +642,81 @@ TEST(Humanoid, DeterministicAcrossThreads) {
     EXPECT_TRUE((r.mesh.faces.array() == again.mesh.faces.array()).all());
     EXPECT_EQ(r.landmarks, again.landmarks);
   }
+}
+
+}  // namespace
+}  // namespace srd
+
+// ---- issue 22: the unseen poses and the open-boundary variants -------------------------------
+
+namespace srd {
+namespace {
+
+TEST(Humanoid, OutOfPlaneTurnsMoveOnlyTheirLimbAndTheRightWay) {
+  const Humanoid zero = humanoid({.subdivisions = 2, .pose = {}});
+  HumanoidPose swing;
+  swing.left_arm_swing = 0.6;
+  const Humanoid swung = humanoid({.subdivisions = 2, .pose = swing});
+  // Forward is −y: the left hand comes forward, the right hand stays exactly where it was.
+  EXPECT_LT(position(swung, Landmark::kLeftHand).y(), position(zero, Landmark::kLeftHand).y() - 0.2);
+  EXPECT_EQ(position(swung, Landmark::kRightHand), position(zero, Landmark::kRightHand));
+  EXPECT_EQ(position(swung, Landmark::kLeftFoot), position(zero, Landmark::kLeftFoot));
+  HumanoidPose cross;
+  cross.left_leg_cross = cross.right_leg_cross = 0.3;
+  const Humanoid crossed = humanoid({.subdivisions = 2, .pose = cross});
+  // Toward the midline: each foot's x moves toward 0 (and past it: the legs cross).
+  EXPECT_LT(position(crossed, Landmark::kLeftFoot).x(), position(zero, Landmark::kLeftFoot).x() - 0.2);
+  EXPECT_GT(position(crossed, Landmark::kRightFoot).x(), position(zero, Landmark::kRightFoot).x() + 0.2);
+  EXPECT_EQ(position(crossed, Landmark::kHeadTop), position(zero, Landmark::kHeadTop));
+  // A turn is rigid on the limb: the hand's shape is unchanged.
+  const double d0 = (position(zero, zero.thumb_tip) - position(zero, Landmark::kLeftHand)).norm();
+  EXPECT_NEAR((position(swung, swung.thumb_tip) - position(swung, Landmark::kLeftHand)).norm(), d0, 1e-12);
+  // Mirror-symmetric turns give a left-right symmetric body (but for the thumb): the feet at ±x.
+  EXPECT_NEAR(position(crossed, Landmark::kLeftFoot).x(), -position(crossed, Landmark::kRightFoot).x(), 1e-9);
+}
+
+TEST(Humanoid, NamedPosesShareConnectivityAndRefuseOtherNames) {
+  const Humanoid zero = humanoid({.subdivisions = 2, .pose = {}});
+  for (const char* name : {"sitting", "crouching", "crossed"}) {
+    const Humanoid h = humanoid({.subdivisions = 2, .pose = named_pose(name)});
+    ASSERT_EQ(h.mesh.num_vertices(), zero.mesh.num_vertices()) << name;
+    EXPECT_TRUE((h.mesh.faces.array() == zero.mesh.faces.array()).all()) << name;
+    EXPECT_GT((position(h, Landmark::kLeftFoot) - position(zero, Landmark::kLeftFoot)).norm() +
+                  (position(h, Landmark::kLeftHand) - position(zero, Landmark::kLeftHand)).norm(),
+              0.3)
+        << name;
+  }
+  // Sitting: the feet come forward (−y) and up, the knees bent back under.
+  const Humanoid sitting = humanoid({.subdivisions = 2, .pose = named_pose("sitting")});
+  EXPECT_LT(position(sitting, Landmark::kLeftFoot).y(), position(zero, Landmark::kLeftFoot).y() - 0.2);
+  EXPECT_GT(position(sitting, Landmark::kLeftFoot).z(), position(zero, Landmark::kLeftFoot).z() + 0.2);
+  EXPECT_THROW(named_pose("lying"), Error);
+  HumanoidPose bad;
+  bad.right_leg_cross = std::nan("");
+  EXPECT_THROW(humanoid({.subdivisions = 2, .pose = bad}), Error);
+}
+
+TEST(Humanoid, CutLandmarksOpensOneBoundaryLoopPerCut) {
+  const Humanoid h = humanoid({.subdivisions = 2, .pose = {}});
+  const CutHumanoid cut = cut_landmarks(
+      h, {Landmark::kLeftHand, Landmark::kRightHand, Landmark::kLeftFoot, Landmark::kRightFoot}, 0.12);
+  // Every kept vertex is the humanoid's vertex at the same place; the four tips are gone.
+  ASSERT_EQ(static_cast<int>(cut.kept_vertex.size()), cut.mesh.num_vertices());
+  for (int v = 0; v < cut.mesh.num_vertices(); ++v)
+    ASSERT_EQ(Eigen::Vector3d(cut.mesh.vertices.row(v)), position(h, cut.kept_vertex[v]));
+  for (Landmark l : {Landmark::kLeftHand, Landmark::kRightHand, Landmark::kLeftFoot, Landmark::kRightFoot})
+    EXPECT_EQ(std::count(cut.kept_vertex.begin(), cut.kept_vertex.end(), h.landmark(l)), 0);
+  EXPECT_EQ(std::count(cut.kept_vertex.begin(), cut.kept_vertex.end(), h.landmark(Landmark::kHeadTop)), 1);
+  // Measured at level 2: 3,618 → 3,178 vertices (each cut ~110 vertices).
+  EXPECT_LT(cut.mesh.num_vertices(), h.mesh.num_vertices() - 4 * 50);
+  EXPECT_GT(cut.mesh.num_vertices(), h.mesh.num_vertices() - 4 * 200);
+  // Four boundary loops, one component, genus 0, every face oriented as before.
+  const PreparedMesh prepared = prepare_mesh(cut.mesh);
+  EXPECT_EQ(prepared.report.boundary_loops, 4);
+  EXPECT_EQ(prepared.report.components, 1);
+  EXPECT_EQ(prepared.report.genus, 0);
+  EXPECT_THROW(cut_landmarks(h, {Landmark::kLeftHand}, 0), Error);
+  EXPECT_THROW(cut_landmarks(h, {static_cast<Landmark>(7)}, 0.1), Error);
 }
 
 }  // namespace
