@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <memory>
@@ -26,9 +27,11 @@
 #include "core/consensus.hpp"
 #include "core/error.hpp"
 #include "core/features.hpp"
+#include "core/flip_repair.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
+#include "core/orientation_consistency.hpp"
 
 namespace srd::cli {
 namespace {
@@ -52,14 +55,16 @@ struct CorrespondenceArgs {
   int zoomout = 40;  // ZoomOut's last basis size for the methods with "+zoomout"
 };
 
-// "method[:chirality][+consensus][+zoomout]": paper, exhaustive, partial, paper:any,
-// partial+consensus, paper+zoomout, ... (chirality same by default; +consensus checks each pair's
-// extreme assignment against its compositions through the other meshes of the class,
-// core/consensus.hpp; +zoomout refines the dense map, core/zoomout.hpp).
+// "method[:chirality][+consensus][+zoomout][+repair]": paper, exhaustive, partial, paper:any,
+// partial+consensus, paper+zoomout, paper+repair, ... (chirality same by default; +consensus
+// checks each pair's extreme assignment against its compositions through the other meshes of the
+// class, core/consensus.hpp; +zoomout refines the dense map, core/zoomout.hpp; +repair tries the
+// flip repair's alternatives on a flagged match, core/flip_repair.hpp — always made and recorded
+// per pair, so the detector's threshold can be studied from the JSON).
 struct MethodSpec {
   MatchMethod method;
   Chirality chirality;
-  bool consensus = false, refine = false;
+  bool consensus = false, refine = false, repair = false;
 };
 
 MethodSpec parse_method_spec(const std::string& name) {
@@ -71,9 +76,10 @@ MethodSpec parse_method_spec(const std::string& name) {
   while (plus != std::string::npos) {
     const size_t next = name.find('+', plus + 1);
     const std::string modifier = name.substr(plus + 1, next == std::string::npos ? std::string::npos : next - plus - 1);
-    bool& flag = modifier == "consensus" ? spec.consensus : spec.refine;
-    if ((modifier != "consensus" && modifier != "zoomout") || flag)
-      throw invalid_argument("--methods: '" + name + "': '+" + modifier + "' is not +consensus or +zoomout, or comes twice");
+    bool& flag = modifier == "consensus" ? spec.consensus : modifier == "repair" ? spec.repair : spec.refine;
+    if ((modifier != "consensus" && modifier != "zoomout" && modifier != "repair") || flag)
+      throw invalid_argument("--methods: '" + name + "': '+" + modifier +
+                             "' is not +consensus, +zoomout or +repair, or comes twice");
     flag = true;
     plus = next;
   }
@@ -209,7 +215,30 @@ struct PairOutcome {
   double match_seconds = 0;
   // +consensus: the mesh whose composition replaced the direct assignment (−1: none), the supports.
   int consensus_through = -1, consensus_support = 0, direct_support = 0;
+  // The flip detector on the kept map: dense (the match's orientation_consistency) and on its
+  // sparse map alone (what a match without a dense map reports).
+  OrientationConsistency dense_consistency, sparse_consistency;
+  // +repair: whether the direct match was flagged, the candidate kept (−1: none), and every
+  // candidate tried with its detector value and its own KLF11 errors.
+  struct Alternative {
+    std::string origin;
+    int rank = 0;
+    double consistency = 0, sparse_consistency = 0;
+    eval::PairErrors errors;
+  };
+  bool repair = false, flagged = false;
+  int kept = -1;
+  eval::PairErrors direct_errors;
+  OrientationConsistency direct_dense_consistency;
+  std::vector<Alternative> alternatives;
 };
+
+// The detector on a match's sparse map alone (the dense map set aside).
+OrientationConsistency sparse_only(const ShapeFeatures& source, const ShapeFeatures& target, MatchResult r,
+                                   Chirality chirality) {
+  r.dense.clear();
+  return match_orientation_consistency(source, target, r, chirality);
+}
 
 // The +consensus match of s → t: the direct assignment checked against its compositions through
 // every other mesh of the class. Its own pairwise matches count in its time.
@@ -242,13 +271,31 @@ PairOutcome match_pair(int s, int t, int method, const std::vector<MethodSpec>& 
   options.dense = true;
   options.zoomout = spec.refine;  // the basis is in the features when any method refines
   PairOutcome o;
+  const ShapeFeatures &fs = meshes.at(s).features, &ft = meshes.at(t).features;
+  auto errors_of = [&](const MatchResult& r) {
+    return eval::pair_errors(r.dense, meshes.at(s).labels, meshes.at(t).label_distances, symmetric_label);
+  };
   const auto t0 = Clock::now();
-  const MatchResult r = spec.consensus ? consensus_match(Matcher(options), s, t, meshes, consensus, method, o)
-                                       : Matcher(options).match(meshes.at(s).features, meshes.at(t).features);
+  MatchResult r = spec.consensus ? consensus_match(Matcher(options), s, t, meshes, consensus, method, o)
+                                 : Matcher(options).match(fs, ft);
+  if (spec.repair) {
+    o.repair = true;
+    o.direct_errors = errors_of(r);
+    o.direct_dense_consistency = match_orientation_consistency(fs, ft, r, options.chirality);
+    FlipRepair repaired = repair_flips(fs, ft, options, std::move(r), {}, {}, /*always_try=*/true);
+    o.flagged = repaired.flagged;
+    o.kept = repaired.kept;
+    for (const RepairCandidate& c : repaired.candidates)
+      o.alternatives.push_back({c.origin, c.rank, c.consistency(),
+                                sparse_only(fs, ft, c.match, options.chirality).consistency, errors_of(c.match)});
+    r = std::move(repaired.match);
+  }
   o.source = s;
   o.target = t;
   o.match_seconds += seconds_since(t0);
-  o.errors = eval::pair_errors(r.dense, meshes.at(s).labels, meshes.at(t).label_distances, symmetric_label);
+  o.errors = errors_of(r);
+  o.dense_consistency = match_orientation_consistency(fs, ft, r, options.chirality);
+  o.sparse_consistency = sparse_only(fs, ft, r, options.chirality);
   return o;
 }
 
@@ -292,6 +339,24 @@ json outcome_json(const PairOutcome& o, bool consensus) {
     j["consensus_through"] = o.consensus_through;
     j["consensus_support"] = o.consensus_support;
     j["direct_support"] = o.direct_support;
+  }
+  auto number = [](double x) { return std::isfinite(x) ? json(x) : json(); };
+  j["orientation_consistency"] = number(o.dense_consistency.consistency);
+  j["sparse_orientation_consistency"] = number(o.sparse_consistency.consistency);
+  j["angle_agreement"] = number(o.dense_consistency.agreement);
+  if (o.repair) {
+    json alternatives = json::array();
+    for (const auto& a : o.alternatives)
+      alternatives.push_back({{"origin", a.origin}, {"rank", a.rank}, {"orientation_consistency", number(a.consistency)},
+                              {"sparse_orientation_consistency", number(a.sparse_consistency)},
+                              {"mean_error", a.errors.mean_error}, {"mean_symmetric_error", a.errors.mean_symmetric_error},
+                              {"flipped", a.errors.flipped}});
+    j["repair"] = {{"flagged", o.flagged}, {"kept", o.kept},
+                   {"direct", {{"orientation_consistency", number(o.direct_dense_consistency.consistency)},
+                               {"mean_error", o.direct_errors.mean_error},
+                               {"mean_symmetric_error", o.direct_errors.mean_symmetric_error},
+                               {"flipped", o.direct_errors.flipped}}},
+                   {"alternatives", alternatives}};
   }
   return j;
 }
@@ -450,7 +515,8 @@ void add_eval_correspondence_command(CLI::App* eval) {
   corr->add_option("--methods", args->methods,
                    "paper, exhaustive, partial, each optionally :same, :mirror or :any (the matcher's chirality; "
                    "default same), then optionally +consensus (each pair's extreme assignment checked against its "
-                   "compositions through the class's other meshes) and +zoomout (ZoomOut refinement of the dense map)")
+                   "compositions through the class's other meshes), +zoomout (ZoomOut refinement of the dense map) and +repair "
+                   "(the flip repair on a flagged match, core/flip_repair.hpp; its candidates recorded per pair)")
       ->delimiter(',')->capture_default_str();
   add_feature_options(corr, args->features);
   corr->add_option("--max-extreme-points", args->features.sampling.max_extreme_points,
