@@ -707,7 +707,7 @@ TEST(Humanoid, CutLandmarksOpensOneBoundaryLoopPerCut) {
   for (Landmark l : {Landmark::kLeftHand, Landmark::kRightHand, Landmark::kLeftFoot, Landmark::kRightFoot})
     EXPECT_EQ(std::count(cut.kept_vertex.begin(), cut.kept_vertex.end(), h.landmark(l)), 0);
   EXPECT_EQ(std::count(cut.kept_vertex.begin(), cut.kept_vertex.end(), h.landmark(Landmark::kHeadTop)), 1);
-  // Measured at level 2: 3,618 → 3,178 vertices (each cut ~110 vertices).
+  // Each cut removes a hand or a foot: between 50 and 200 vertices of the 3,618 at level 2.
   EXPECT_LT(cut.mesh.num_vertices(), h.mesh.num_vertices() - 4 * 50);
   EXPECT_GT(cut.mesh.num_vertices(), h.mesh.num_vertices() - 4 * 200);
   // Four boundary loops, one component, genus 0, every face oriented as before.
