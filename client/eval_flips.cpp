@@ -107,7 +107,7 @@ struct TestSet {
   std::string name;
   std::vector<SetShape> shapes;
   std::vector<std::pair<int, int>> pairs;
-  std::function<std::pair<bool, double>(int, int, const std::vector<int>&)> judge;  // s, t, dense (prepared)
+  std::function<std::pair<bool, double>(const std::vector<SetShape>&, int, int, const std::vector<int>&)> judge;  // shapes, s, t, dense (prepared)
 };
 
 // ---- poses
@@ -152,7 +152,7 @@ TestSet poses_set(const FlipsArgs& args) {
     for (int b = 0; b < static_cast<int>(set.shapes.size()); ++b)
       if (a != b) set.pairs.emplace_back(a, b);
   const double height = x.col(2).maxCoeff() - x.col(2).minCoeff();
-  set.judge = [&shapes = set.shapes, x, reflection, height](int s, int t, const std::vector<int>& dense) {
+  set.judge = [x, reflection, height](const std::vector<SetShape>& shapes, int s, int t, const std::vector<int>& dense) {
     double error = 0, symmetric = 0;
     for (size_t v = 0; v < dense.size(); ++v) {
       const int truth = shapes[s].original[v], image = shapes[t].original[dense[v]];
@@ -209,7 +209,7 @@ TestSet remeshed_set(const FlipsArgs& args, const eval::ShrecData& data, double 
   });
   for (const auto& [s, t] : bim) set.pairs.emplace_back(index[s], index[t]);
   auto symmetric = std::make_shared<std::vector<int>>(data.symmetric_label(1));
-  set.judge = [&shapes = set.shapes, symmetric](int s, int t, const std::vector<int>& dense) {
+  set.judge = [symmetric](const std::vector<SetShape>& shapes, int s, int t, const std::vector<int>& dense) {
     const eval::PairErrors e = eval::pair_errors(dense, shapes[s].labels, shapes[t].label_distances, *symmetric);
     return std::pair<bool, double>{e.flipped, e.mean_error};
   };
@@ -235,14 +235,14 @@ PairResult match_pair(const TestSet& set, int p, const Method& method) {
     r = Matcher(options).match(fs, ft);
   }
   if (method.repair) {
-    out.direct_flipped = set.judge(s, t, r.dense).first;
+    out.direct_flipped = set.judge(set.shapes, s, t, r.dense).first;
     FlipRepair repaired = repair_flips(fs, ft, options, std::move(r));
     out.flagged = repaired.flagged;
     out.kept = repaired.kept;
     r = std::move(repaired.match);
   }
   out.consistency = r.orientation_consistency;
-  std::tie(out.flipped, out.mean_error) = set.judge(s, t, r.dense);
+  std::tie(out.flipped, out.mean_error) = set.judge(set.shapes, s, t, r.dense);
   if (!method.repair) out.direct_flipped = out.flipped;
   return out;
 }
