@@ -37,9 +37,12 @@ SourceTuples::SourceTuples(const TupleDescriptors& source, int m, TupleSet set) 
   }
 }
 
-double tuple_cost(const SourceTuples& source, const TupleDescriptors& target, const std::vector<int>& assignment,
-                  SrdMetric metric, Chirality chirality, bool* mirrored) {
+namespace {
+
+ChiralCosts costs(const SourceTuples& source, const TupleDescriptors& target, const std::vector<int>& assignment,
+                  SrdMetric metric, Chirality chirality, int* counted) {
   double same = 0, mirror = 0;
+  int n = 0;
   Eigen::MatrixXd h;
   for (size_t i = 0; i < source.tuples.size(); ++i) {
     const auto& t = source.tuples[i];
@@ -50,7 +53,22 @@ double tuple_cost(const SourceTuples& source, const TupleDescriptors& target, co
     // isometry of every metric here.
     if (chirality != Chirality::kMirror) same += descriptor_distance(source.histograms[i], h, metric);
     if (chirality != Chirality::kSame) mirror += descriptor_distance(source.mirrored[i], h, metric);
+    ++n;
   }
+  if (counted != nullptr) *counted = n;
+  return {same, mirror};
+}
+
+}  // namespace
+
+ChiralCosts chiral_tuple_costs(const SourceTuples& source, const TupleDescriptors& target,
+                               const std::vector<int>& assignment, SrdMetric metric, int* counted) {
+  return costs(source, target, assignment, metric, Chirality::kAny, counted);
+}
+
+double tuple_cost(const SourceTuples& source, const TupleDescriptors& target, const std::vector<int>& assignment,
+                  SrdMetric metric, Chirality chirality, bool* mirrored) {
+  const auto [same, mirror] = costs(source, target, assignment, metric, chirality, nullptr);
   const bool use_mirror = chirality == Chirality::kMirror || (chirality == Chirality::kAny && mirror < same);
   if (mirrored != nullptr) *mirrored = use_mirror;
   return use_mirror ? mirror : same;

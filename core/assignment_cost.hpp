@@ -54,6 +54,15 @@ struct SourceTuples {
 double tuple_cost(const SourceTuples& source, const TupleDescriptors& target, const std::vector<int>& assignment,
                   SrdMetric metric, Chirality chirality, bool* mirrored);
 
+// Both totals of tuple_cost at once: Σ d(SRD_s, SRD_t) (orientation-preserving) and
+// Σ d(mirror(SRD_s), SRD_t) (orientation-reversing) over the same tuples; `counted` (when given)
+// is how many tuples had all their points assigned.
+struct ChiralCosts {
+  double same = 0, mirror = 0;
+};
+ChiralCosts chiral_tuple_costs(const SourceTuples& source, const TupleDescriptors& target,
+                               const std::vector<int>& assignment, SrdMetric metric, int* counted = nullptr);
+
 // C(π) = Σ_i d(SRD_source(T_i), SRD_target(π(T_i))) over the tuples (cyclic by default) of the
 // first `assignment.size()` source extremes; `assignment[i]` is the target extreme of source extreme i.
 double srd_assignment_cost(const TupleDescriptors& source, const TupleDescriptors& target,
