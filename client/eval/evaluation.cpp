@@ -85,15 +85,14 @@ PointSetData point_set_data(const Mesh& mesh, const std::vector<int>& points,
   return out;
 }
 
-double hand_handedness(const Mesh& mesh, int palm, int little_junction, int fore_junction, int middle_junction) {
-  for (int v : {palm, little_junction, fore_junction, middle_junction})
-    if (v < 0 || v >= mesh.num_vertices()) throw invalid_argument("hand vertex " + std::to_string(v) + " out of range");
+Eigen::Vector3d ring_normal(const Mesh& mesh, int vertex) {
+  if (vertex < 0 || vertex >= mesh.num_vertices()) throw invalid_argument("vertex " + std::to_string(vertex) + " out of range");
   const Faces& F = mesh.faces;
   const auto normals = face_normals(mesh);
   const Eigen::VectorXd areas = face_areas(mesh);
-  // The palm vertex's 2-ring: faces touching it, then faces touching their vertices.
+  // The vertex's 2-ring: faces touching it, then faces touching their vertices.
   std::vector<char> ring(mesh.num_vertices(), 0);
-  ring[palm] = 1;
+  ring[vertex] = 1;
   for (int step = 0; step < 2; ++step) {
     std::vector<char> next = ring;
     for (Eigen::Index f = 0; f < F.rows(); ++f)
@@ -104,10 +103,25 @@ double hand_handedness(const Mesh& mesh, int palm, int little_junction, int fore
   Eigen::Vector3d n = Eigen::Vector3d::Zero();
   for (Eigen::Index f = 0; f < F.rows(); ++f)
     if (ring[F(f, 0)] && ring[F(f, 1)] && ring[F(f, 2)]) n += areas[f] * normals.row(f).transpose();
-  n.normalize();
+  return n.normalized();
+}
+
+double hand_handedness(const Mesh& mesh, int palm, int little_junction, int fore_junction, int middle_junction) {
+  for (int v : {palm, little_junction, fore_junction, middle_junction})
+    if (v < 0 || v >= mesh.num_vertices()) throw invalid_argument("hand vertex " + std::to_string(v) + " out of range");
+  const Eigen::Vector3d n = ring_normal(mesh, palm);
   auto x = [&](int v) -> Eigen::Vector3d { return mesh.vertices.row(v).transpose(); };
   const Eigen::Vector3d across = x(fore_junction) - x(little_junction), along = x(middle_junction) - x(palm);
   return across.cross(along).dot(n) / (across.norm() * along.norm());
+}
+
+double palm_frame_handedness(const Mesh& mesh, int palm, int thumb_tip, int little_tip) {
+  for (int v : {palm, thumb_tip, little_tip})
+    if (v < 0 || v >= mesh.num_vertices()) throw invalid_argument("hand vertex " + std::to_string(v) + " out of range");
+  const Eigen::Vector3d n = ring_normal(mesh, palm);
+  auto x = [&](int v) -> Eigen::Vector3d { return mesh.vertices.row(v).transpose(); };
+  const Eigen::Vector3d thumb = x(thumb_tip) - x(palm), little = x(little_tip) - x(palm);
+  return thumb.cross(little).dot(n) / (thumb.norm() * little.norm());
 }
 
 int rank_with_ties_against(const std::vector<double>& scores, int index) {

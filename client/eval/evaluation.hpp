@@ -41,6 +41,7 @@ const std::vector<PermutationClass>& permutation_classes();  // human, hand, arm
 // The hand labels of the handedness split (corrs/c10.info), in hand_handedness's order.
 struct HandLabels {
   static constexpr int kPalm = 12, kLittleJunction = 2, kForeJunction = 8, kMiddleJunction = 6;
+  static constexpr int kThumbTip = 11, kForeTip = 9, kMiddleTip = 7, kRingTip = 5, kLittleTip = 3;
 };
 
 enum class PermutationMethod { kSrd, kIcd, kGdd };
@@ -105,6 +106,16 @@ PermutationRanking rank_permutations(const PointSetData& source, const PointSetD
 // y up), fingers up, its thumb side is on the right, so across ≈ +x, along ≈ +y and
 // across × along ≈ +z; its mirror, a left hand, gives < 0. Near 0 the test cannot decide.
 double hand_handedness(const Mesh& mesh, int palm, int little_junction, int fore_junction, int middle_junction);
+
+// The outward unit normal at `vertex`: the area-weighted mean of the face normals of its 2-ring
+// (faces all of whose vertices are within two edges of it) on an outward-oriented mesh.
+Eigen::Vector3d ring_normal(const Mesh& mesh, int vertex);
+
+// Handedness of a hand by issue 15's palm frame, from its finger TIPS: the sign of
+// ((thumb − palm) × (little − palm)) · n, n = ring_normal at the palm centre, returned normalised
+// by |thumb − palm| |little − palm|, in [−1, 1]. Same convention as hand_handedness: a right hand
+// (palm towards the viewer, fingers up, thumb on the right) gives > 0, its mirror < 0.
+double palm_frame_handedness(const Mesh& mesh, int palm, int thumb_tip, int little_tip);
 
 // 1 + the number of entries other than `index` with score ≤ scores[index].
 int rank_with_ties_against(const std::vector<double>& scores, int index);
