@@ -186,6 +186,19 @@ std::vector<int> dense_map(const ShapeFeatures& source, const ShapeFeatures& tar
 }
 
 
+// The mean over the assigned source extremes of |log HKS_s(e) − log HKS_t(π(e))|: the
+// protrusions' sizes (best_partial_assignment's HKS term).
+double hks_difference(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>& assignment) {
+  double sum = 0;
+  int n = 0;
+  for (size_t i = 0; i < assignment.size(); ++i) {
+    if (assignment[i] < 0) continue;
+    const double hs = source.sparse_hks[source.extreme[i]], ht = target.sparse_hks[target.extreme[assignment[i]]];
+    if (hs > 0 && ht > 0) sum += std::abs(std::log(hs) - std::log(ht)), ++n;
+  }
+  return n > 0 ? sum / n : 0.0;
+}
+
 // ---- The stages of a match: each returns what it decided; Matcher::run strings them together.
 
 // Stage 1, the sign search (docs/design.md §4): every candidate embedding (each near-degenerate order,
@@ -221,9 +234,20 @@ SignSearch sign_search(const ShapeFeatures& source, const ShapeFeatures& target,
     for (int i = 0; i < m; ++i)
       for (int j = 0; j < nt; ++j) cost(i, j) = row_distance(xs, source.extreme[i], yt, target.extreme[j]);
     c.extreme_target = m > 0 ? min_cost_assignment(cost) : std::vector<int>{};
-    if (srd_decided)
+    if (srd_decided && options.chirality == Chirality::kAny) {
+      int counted = 0;
+      const ChiralCosts both = chiral_tuple_costs(tuples, target.tuple_srds, c.extreme_target, options.metric, &counted);
+      const double shared = options.chirality_distortion_weight * extreme_distortion(source, target, c.extreme_target) +
+                            options.chirality_hks_weight * hks_difference(source, target, c.extreme_target);
+      c.same_cost = both.same, c.mirror_cost = both.mirror;
+      c.same_score = both.same / std::max(counted, 1) + shared;
+      c.mirror_score = both.mirror / std::max(counted, 1) + shared;
+      c.mirrored = c.mirror_score < c.same_score;
+      c.srd_cost = c.mirrored ? both.mirror : both.same;
+    } else if (srd_decided) {
       c.srd_cost = tuple_cost(tuples, target.tuple_srds, c.extreme_target, options.metric, options.chirality,
                               &c.mirrored);
+    }
   });
   embedding_costs(xs, target.embedding, candidates);
   auto argmin = [&](auto key) {  // ties: the lower index
@@ -233,7 +257,10 @@ SignSearch sign_search(const ShapeFeatures& source, const ShapeFeatures& target,
     return best;
   };
   out.jain_zhang_choice = argmin([](const MatchCandidate& c) { return c.embedding_cost; });
-  out.chosen = srd_decided ? argmin([](const MatchCandidate& c) { return c.srd_cost; }) : out.jain_zhang_choice;
+  if (!srd_decided) out.chosen = out.jain_zhang_choice;
+  else if (options.chirality == Chirality::kAny)  // the decision score of the comparison it won
+    out.chosen = argmin([](const MatchCandidate& c) { return std::min(c.same_score, c.mirror_score); });
+  else out.chosen = argmin([](const MatchCandidate& c) { return c.srd_cost; });
   return out;
 }
 
@@ -246,6 +273,10 @@ struct AssignmentDecision {
   int chosen = -1;
   std::vector<int> winners;
   std::vector<std::string> warnings;
+  // Chirality kAny: the decision and the best cost under each comparison (MatchResult::chirality_margin).
+  bool mirrored = false;
+  double best_same = std::numeric_limits<double>::quiet_NaN();
+  double best_mirror = std::numeric_limits<double>::quiet_NaN();
 };
 
 // The sign search's answer; the winners are the candidates that give its assignment.
@@ -254,6 +285,11 @@ AssignmentDecision sign_search_assignment(const SignSearch& search) {
   AssignmentDecision out{chosen.extreme_target, chosen.srd_cost, search.chosen, {}, {}};
   for (size_t i = 0; i < search.candidates.size(); ++i)
     if (search.candidates[i].extreme_target == out.assignment) out.winners.push_back(static_cast<int>(i));
+  out.mirrored = chosen.mirrored;
+  for (const MatchCandidate& c : search.candidates) {  // NaN unless kAny: fmin keeps the number
+    out.best_same = std::fmin(out.best_same, c.same_score);
+    out.best_mirror = std::fmin(out.best_mirror, c.mirror_score);
+  }
   return out;
 }
 
@@ -291,10 +327,16 @@ AssignmentDecision given_assignment(const ShapeFeatures& source, const ShapeFeat
                                     const SignSearch& search, int m, const std::vector<int>& given,
                                     const MatchOptions& options) {
   const int assigned = static_cast<int>(std::count_if(given.begin(), given.end(), [](int t) { return t >= 0; }));
-  const double cost = tuple_cost(SourceTuples(source.tuple_srds, source.num_extreme(), TupleSet::kAll),
-                                 target.tuple_srds, given, options.metric, options.chirality, nullptr) /
-                      (assigned * (assigned - 1) * (assigned - 2) * (assigned - 3) / 8.0);  // 3 · C(r, 4) tuples
-  return most_consistent(source, target, search.candidates, m, given, cost);
+  const SourceTuples all(source.tuple_srds, source.num_extreme(), TupleSet::kAll);
+  const double tuples = assigned * (assigned - 1) * (assigned - 2) * (assigned - 3) / 8.0;  // 3 · C(r, 4)
+  bool mirrored = false;
+  const double cost = tuple_cost(all, target.tuple_srds, given, options.metric, options.chirality, &mirrored) / tuples;
+  AssignmentDecision out = most_consistent(source, target, search.candidates, m, given, cost);
+  if (options.chirality == Chirality::kAny) {
+    const ChiralCosts both = chiral_tuple_costs(all, target.tuple_srds, given, options.metric);
+    out.mirrored = mirrored, out.best_same = both.same / tuples, out.best_mirror = both.mirror / tuples;
+  }
+  return out;
 }
 
 // MatchMethod::kExhaustive: the injective assignment of the first m source extremes with the
@@ -309,10 +351,23 @@ AssignmentDecision exhaustive_assignment(const ShapeFeatures& source, const Shap
                            " extreme points; the sign search's answer is used");
     return out;
   }
-  ExhaustiveSearch exhaustive{tuples, target.tuple_srds, options.metric, options.chirality, m, nt,
-                              std::vector<int>(m, -1), {}, std::vector<char>(nt, 0)};
-  exhaustive.run(0);
-  return most_consistent(source, target, search.candidates, m, std::move(exhaustive.best), exhaustive.best_cost);
+  auto best = [&](Chirality chirality) {
+    ExhaustiveSearch exhaustive{tuples, target.tuple_srds, options.metric, chirality, m, nt,
+                                std::vector<int>(m, -1), {}, std::vector<char>(nt, 0)};
+    exhaustive.run(0);
+    return exhaustive;
+  };
+  if (options.chirality != Chirality::kAny) {
+    ExhaustiveSearch found = best(options.chirality);
+    return most_consistent(source, target, search.candidates, m, std::move(found.best), found.best_cost);
+  }
+  // kAny: each comparison searched on its own (each prunes by its own bound), the better kept.
+  ExhaustiveSearch same = best(Chirality::kSame), mirror = best(Chirality::kMirror);
+  const bool mirrored = mirror.best_cost < same.best_cost;
+  ExhaustiveSearch& won = mirrored ? mirror : same;
+  AssignmentDecision out = most_consistent(source, target, search.candidates, m, std::move(won.best), won.best_cost);
+  out.mirrored = mirrored, out.best_same = same.best_cost, out.best_mirror = mirror.best_cost;
+  return out;
 }
 
 // Whether MatchMethod::kPartial's search runs (4 to partial.max_points extremes a side); the
@@ -333,9 +388,16 @@ AssignmentDecision partial_assignment(const ShapeFeatures& source, const ShapeFe
                            " extreme points; the sign search's answer is used");
     return out;
   }
-  const PartialAssignment best =
-      best_partial_assignment(source, target, options.metric, options.chirality, options.partial);
+  // kAny: each comparison searched on its own, the better kept.
+  const bool any = options.chirality == Chirality::kAny;
+  const PartialAssignment first = best_partial_assignment(source, target, options.metric,
+                                                          any ? Chirality::kSame : options.chirality, options.partial);
+  PartialAssignment mirror;
+  if (any) mirror = best_partial_assignment(source, target, options.metric, Chirality::kMirror, options.partial);
+  const bool mirrored = any && mirror.score < first.score;
+  const PartialAssignment& best = mirrored ? mirror : first;
   AssignmentDecision out = most_consistent(source, target, search.candidates, m, best.assignment, best.score);
+  if (any) out.mirrored = mirrored, out.best_same = first.score, out.best_mirror = mirror.score;
   const int left_out = static_cast<int>(std::count(best.assignment.begin(), best.assignment.end(), -1));
   if (left_out > 0) out.warnings.push_back(std::to_string(left_out) + " source extreme points left unmatched");
   return out;
@@ -446,6 +508,12 @@ ZoomOutRun refine_by_zoomout(const ShapeFeatures& source, const ShapeFeatures& t
   return {functional_to_pointwise(maps[best], source_basis, target_basis), starts[best]};
 }
 
+// MatchResult::chirality_margin from the best orientation-preserving and orientation-reversing costs.
+double chirality_margin(double same, double mirror) {
+  const double sum = same + mirror;
+  return sum > 0 ? std::abs(same - mirror) / sum : 0.0;
+}
+
 void require(bool ok, const std::string& message) {
   if (!ok) throw invalid_argument("match option " + message);
 }
@@ -463,6 +531,10 @@ void MatchOptions::validate() const {
           "tuples is " + std::to_string(static_cast<int>(tuples)) + ", not a TupleSet");
   require(std::isfinite(degenerate_gap) && degenerate_gap >= 0,
           "degenerate_gap is " + std::to_string(degenerate_gap) + "; it must be finite and ≥ 0");
+  require(std::isfinite(chirality_distortion_weight) && chirality_distortion_weight >= 0,
+          "chirality_distortion_weight is " + std::to_string(chirality_distortion_weight) + "; it must be finite and ≥ 0");
+  require(std::isfinite(chirality_hks_weight) && chirality_hks_weight >= 0,
+          "chirality_hks_weight is " + std::to_string(chirality_hks_weight) + "; it must be finite and ≥ 0");
   require(dense_landmarks >= 1, "dense_landmarks is " + std::to_string(dense_landmarks) + "; it must be ≥ 1");
   require(max_exhaustive_points >= 4 && max_exhaustive_points <= kMaxExhaustivePoints,
           "max_exhaustive_points is " + std::to_string(max_exhaustive_points) + "; it must be 4 to " +
@@ -557,6 +629,11 @@ MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& targe
     result.timings_ms["orient_embedding"] = ms_since(t1);
   }
   result.candidates = std::move(search.candidates);
+  if (options_.chirality == Chirality::kAny && result.srd_decided) {
+    // The decision is the assignment search's; the chosen embedding carries it.
+    result.candidates[result.chosen].mirrored = decision.mirrored;
+    result.chirality_margin = chirality_margin(decision.best_same, decision.best_mirror);
+  }
 
   // 4. The sparse map in the chosen embedding (already made when orient_embedding chose it); the
   // extreme points keep their assignment.

@@ -78,9 +78,20 @@ struct MatchOptions {
   // both features have their sparse gradients; false: the lowest candidate index (the paper's
   // sign search has no rule here).
   bool orient_embedding = true;
+  // Chirality kAny with the sign search (MatchMethod::kPaper): which comparison wins is decided per
+  // candidate by C(π)/tuples + chirality_distortion_weight · extreme_distortion(π) +
+  // chirality_hks_weight · mean |log HKS_s(e) − log HKS_t(π(e))| under each comparison, the best
+  // candidate over both deciding (docs/design.md §4.1, docs/chirality.md). The SRD alone cannot
+  // tell an orientation-preserving map from an orientation-reversing one composed with a near
+  // symmetry (a body's left/right, a hand's thumb/little finger): both histograms come out alike;
+  // the distortion sees the limb lengths and the HKS the protrusions' sizes that the near symmetry
+  // exchanges. The weights are best_partial_assignment's (PartialAssignmentOptions), chosen there
+  // on the in-sample data; 0 and 0: the SRD alone.
+  double chirality_distortion_weight = 0.2;
+  double chirality_hks_weight = 0.5;
 
-  // Throws kInvalidArgument naming the first bad field: an enum out of range, degenerate_gap
-  // negative or not finite, dense_landmarks < 1, max_exhaustive_points outside 4 to
+  // Throws kInvalidArgument naming the first bad field: an enum out of range, degenerate_gap or
+  // a chirality weight negative or not finite, dense_landmarks < 1, max_exhaustive_points outside 4 to
   // kMaxExhaustivePoints, or a bad `partial` (PartialAssignmentOptions::validate).
   void validate() const;
 };
@@ -93,6 +104,13 @@ struct MatchCandidate {
   double srd_cost = 0;               // C(π), docs/design.md §3
   double embedding_cost = 0;         // Jain-Zhang's criterion: summed nearest-neighbour distance
   bool mirrored = false;             // chirality any: the mirror comparison was the smaller
+  // Chirality any, the sign search: C(π) of this candidate's assignment under the same and under
+  // the mirrored comparison (srd_cost is the one `mirrored` says), and its decision score under
+  // each (MatchOptions::chirality_distortion_weight); NaN otherwise.
+  double same_cost = std::numeric_limits<double>::quiet_NaN();
+  double mirror_cost = std::numeric_limits<double>::quiet_NaN();
+  double same_score = std::numeric_limits<double>::quiet_NaN();
+  double mirror_score = std::numeric_limits<double>::quiet_NaN();
   // With orient_embedding, for the candidates that give the winning assignment: the weighted mean
   // of cos(θ_s − θ_t) of the tuples' angle fields over the sparse points and their images, in
   // [−1, 1] (orientation_agreement); NaN where not computed.
@@ -112,9 +130,15 @@ struct MatchResult {
   bool srd_decided = true;                  // false when fewer than 4 extreme points on a side
   int jain_zhang_choice = -1;               // the candidate Jain-Zhang's own criterion picks
   int zoomout_start = 0;                    // the basis size the kept ZoomOut run started from (0: none)
-  // The handedness decision (chosen_candidate().mirrored) and its confidence: the gap between the
-  // best orientation-preserving and the best orientation-reversing candidate; NaN when the match
-  // did not decide it (chirality other than kAny, or !srd_decided).
+  // The handedness decision (chosen_candidate().mirrored) and its confidence, chirality kAny only:
+  // with S the best (lowest) cost of an orientation-preserving answer and R that of an
+  // orientation-reversing one — over the sign search's candidates, or the exhaustive / partial
+  // search run under each comparison —
+  //   chirality_margin = |S − R| / (S + R), in [0, 1]:
+  // 0 when the two are equally good (undecided in effect), 1 when the winner's cost is 0 (an exact
+  // mirror or copy). Scale-free, so one threshold serves every metric and shape (docs/chirality.md
+  // gives the measured distributions on the SHREC'07 hands). NaN when the match did not decide it
+  // (chirality other than kAny, or !srd_decided).
   double chirality_margin = std::numeric_limits<double>::quiet_NaN();
   std::vector<std::string> warnings;
   // Milliseconds per stage: "sign_search", "exhaustive" or "partial" (those methods, without a
