@@ -1,0 +1,142 @@
+// The handedness decision of a chirality kAny match (MatchResult: chosen_candidate().mirrored and
+// chirality_margin; docs/design.md §4.1, docs/chirality.md): exact mirrors, the generated chiral
+// humanoid in poses and mirrors, and SHREC'07 hands (skipped without the data).
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/features.hpp"
+#include "core/matcher.hpp"
+#include "core/mesh_io.hpp"
+#include "core/shapes.hpp"
+
+namespace srd {
+namespace {
+
+MatchOptions any(double distortion_weight = MatchOptions{}.chirality_distortion_weight,
+                 double hks_weight = MatchOptions{}.chirality_hks_weight) {
+  MatchOptions o;
+  o.chirality = Chirality::kAny;
+  o.chirality_distortion_weight = distortion_weight;
+  o.chirality_hks_weight = hks_weight;
+  return o;
+}
+
+// The chiral humanoid (left arm 1.3× the right, subdivision 2) in pose n, or its mirror:
+// chirality_pose of client/eval/chirality.cpp.
+ShapeFeatures chiral_humanoid(int n, bool mirror) {
+  HumanoidPose pose;
+  if (n > 0) {
+    auto bend = [&](int joint) { return 0.6 * std::sin(1.7 * n + 0.9 * joint + 0.3); };
+    pose = {bend(0), bend(1), bend(2), bend(3), bend(4), bend(5), bend(6), bend(7), 0.2 * bend(8)};
+  }
+  Humanoid h = humanoid({.subdivisions = 2, .pose = pose, .left_arm_scale = 1.3});
+  if (mirror) h = mirrored(h);
+  return compute_features(prepare_mesh(h.mesh));
+}
+
+// Every ordered pair of four poses and their mirrors: decided by handedness, the margin in [0, 1].
+// With the SRD alone (both weights 0) this set is decided at chance (docs/chirality.md: 0.495 over
+// 380 pairs of ten poses): a mirror is as near to a pose with left and right exchanged.
+TEST(Chirality, GeneratedHumanoidsAreDecidedByHandedness) {
+  std::vector<ShapeFeatures> shapes;
+  std::vector<bool> mirror;
+  for (int n = 0; n < 4; ++n)
+    for (bool m : {false, true}) shapes.push_back(chiral_humanoid(n, m)), mirror.push_back(m);
+  const Matcher matcher(any()), srd_alone(any(0, 0));
+  int right = 0, right_srd_alone = 0, pairs = 0;
+  double min_margin = 1;
+  for (size_t a = 0; a < shapes.size(); ++a)
+    for (size_t b = 0; b < shapes.size(); ++b) {
+      if (a == b) continue;
+      const MatchResult r = matcher.match(shapes[a], shapes[b]);
+      ++pairs;
+      const bool truth = mirror[a] != mirror[b];
+      EXPECT_EQ(r.chosen_candidate().mirrored, truth) << a << " -> " << b;
+      right += r.chosen_candidate().mirrored == truth;
+      ASSERT_TRUE(std::isfinite(r.chirality_margin));
+      EXPECT_GE(r.chirality_margin, 0.0);
+      EXPECT_LE(r.chirality_margin, 1.0);
+      min_margin = std::min(min_margin, r.chirality_margin);
+      right_srd_alone += srd_alone.match(shapes[a], shapes[b]).chosen_candidate().mirrored == truth;
+    }
+  std::printf("%d of %d pairs decided right (SRD alone: %d), smallest margin %.3f\n", right, pairs, right_srd_alone,
+              min_margin);
+  EXPECT_LT(right_srd_alone, pairs);  // what the weights fix
+}
+
+// An exact mirror (x → −x, faces reversed) is always decided mirrored, with a margin near 1: the
+// identity assignment's mirrored comparison is exact. Other chiralities leave the margin NaN.
+TEST(Chirality, ExactMirrorIsDecidedMirrored) {
+  for (int n : {0, 2}) {
+    const ShapeFeatures a = chiral_humanoid(n, false), b = chiral_humanoid(n, true);
+    for (const auto& [s, t] : {std::pair{&a, &b}, std::pair{&b, &a}}) {
+      const MatchResult r = Matcher(any()).match(*s, *t);
+      EXPECT_TRUE(r.chosen_candidate().mirrored);
+      EXPECT_GT(r.chirality_margin, 0.9);
+    }
+    EXPECT_TRUE(std::isnan(Matcher().match(a, b).chirality_margin));
+    const MatchResult copy = Matcher(any()).match(a, a);
+    EXPECT_FALSE(copy.chosen_candidate().mirrored);
+    EXPECT_GT(copy.chirality_margin, 0.9);
+  }
+}
+
+std::string hand_path(int mesh) { return std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(mesh) + ".off"; }
+
+ShapeFeatures hand(int mesh, bool mirror) {
+  Mesh m = read_mesh(hand_path(mesh));
+  if (mirror) m = mirrored(m);
+  return compute_features(prepare_mesh(m));
+}
+
+TEST(Chirality, ShrecHandAgainstItsExactMirror) {
+  if (!std::filesystem::exists(hand_path(181))) GTEST_SKIP() << "no SHREC'07 data at " << hand_path(181);
+  const ShapeFeatures h = hand(181, false), m = hand(181, true);
+  const MatchResult r = Matcher(any()).match(h, m);
+  EXPECT_TRUE(r.chosen_candidate().mirrored);
+  std::printf("181 -> its mirror: margin %.3f\n", r.chirality_margin);
+  EXPECT_GT(r.chirality_margin, 0.5);
+}
+
+// Hands 182 and 188 have the same handedness (their junction frames, client/eval/evaluation.hpp's
+// hand_handedness: −0.78 and −0.90). The SRD alone decided them mirrored: the thumb/little-finger
+// exchange under the mirrored comparison costs about as little as the truth. The distortion and
+// HKS terms decide them right (measured margin 0.118; srd eval chirality, in-sample).
+TEST(Chirality, ShrecHandPairTheSrdAloneGotWrong) {
+  if (!std::filesystem::exists(hand_path(182))) GTEST_SKIP() << "no SHREC'07 data at " << hand_path(182);
+  const ShapeFeatures a = hand(182, false), b = hand(188, false);
+  const MatchResult before = Matcher(any(0, 0)).match(a, b);
+  const MatchResult now = Matcher(any()).match(a, b);
+  std::printf("182 -> 188: SRD alone mirrored=%d margin %.3f; now mirrored=%d margin %.3f\n",
+              before.chosen_candidate().mirrored, before.chirality_margin, now.chosen_candidate().mirrored,
+              now.chirality_margin);
+  EXPECT_TRUE(before.chosen_candidate().mirrored);
+  EXPECT_FALSE(now.chosen_candidate().mirrored);
+  EXPECT_GT(now.chirality_margin, 0.05);
+  // And the mirror of 188 is decided mirrored.
+  EXPECT_TRUE(Matcher(any()).match(a, hand(188, true)).chosen_candidate().mirrored);
+}
+
+// Not a speed assertion (speed is measured in benchmarks): the latency of a chirality kAny match
+// beside a kSame one, whose code path the decision does not touch, printed for docs/chirality.md.
+TEST(Chirality, PrintsTheLatencyOfAnAnyMatchBesideASameMatch) {
+  const ShapeFeatures a = chiral_humanoid(0, false), b = chiral_humanoid(3, true);
+  auto mean_ms = [&](const MatchOptions& o) {
+    const Matcher m(o);
+    double total = 0;
+    for (int i = 0; i < 40; ++i) total += m.match(a, b).timings_ms.at("total");
+    return total / 40;
+  };
+  const double same = mean_ms(MatchOptions{}), any_srd_alone = mean_ms(any(0, 0)), any_now = mean_ms(any());
+  std::printf("mean match ms (humanoid, 5 extremes): same %.3f, any SRD alone %.3f, any %.3f\n", same, any_srd_alone,
+              any_now);
+  EXPECT_GT(same, 0.0);
+}
+}  // namespace
+}  // namespace srd
