@@ -80,9 +80,15 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
   json summaries = json::object();
   for (const Column& c : columns(options.last_in_sample_hand)) {
     const eval::ChiralitySummary s = eval::summarise(run, c.query, c.target);
-    summaries[c.name] = summary_json(s);
-    std::snprintf(line, sizeof line, "| %s | %d | %d | %.3f | %.3f | %d / %d | %.3f | %.3f |\n", c.name.c_str(), s.pairs,
-                  s.queries, s.accuracy, s.auc, s.own_mirror_below, s.queries, s.tips_accuracy, s.palm_accuracy);
+    json js = summary_json(s);
+    const bool hands = c.name != "humanoids";  // the tips and the palm frame are the hands' labels
+    if (!hands) js.erase("tips_accuracy"), js.erase("palm_accuracy");
+    summaries[c.name] = js;
+    std::snprintf(line, sizeof line, "| %s | %d | %d | %.3f | %.3f | %d / %d |", c.name.c_str(), s.pairs, s.queries,
+                  s.accuracy, s.auc, s.own_mirror_below, s.queries);
+    table += line;
+    if (hands) std::snprintf(line, sizeof line, " %.3f | %.3f |\n", s.tips_accuracy, s.palm_accuracy);
+    else std::snprintf(line, sizeof line, " — | — |\n");
     table += line;
   }
   out["summary"] = summaries;
