@@ -6,10 +6,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "core/error.hpp"
 #include "core/features.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh_io.hpp"
@@ -121,6 +123,19 @@ TEST(Chirality, ShrecHandPairTheSrdAloneGotWrong) {
   EXPECT_GT(now.chirality_margin, 0.05);
   // And the mirror of 188 is decided mirrored.
   EXPECT_TRUE(Matcher(any()).match(a, hand(188, true)).chosen_candidate().mirrored);
+}
+
+TEST(Chirality, OptionsRefuseABadChiralityWeight) {
+  for (const auto& [distortion, hks, field] : {std::tuple{-0.1, 0.5, "chirality_distortion_weight"},
+                                               std::tuple{0.2, std::nan(""), "chirality_hks_weight"}}) {
+    try {
+      Matcher(any(distortion, hks));
+      ADD_FAILURE() << field << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::kInvalidArgument);
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  }
 }
 
 // Not a speed assertion (speed is measured in benchmarks): the latency of a chirality kAny match
