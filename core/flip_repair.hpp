@@ -1,5 +1,5 @@
 #pragma once
-// The flip repair (docs/design.md §4.9): when the detector (core/orientation_consistency.hpp)
+// The flip repair (docs/design.md §4.2): when the detector (core/orientation_consistency.hpp)
 // flags a match as orientation-reversing, try the symmetric alternatives the matcher already
 // has — the other extreme assignments the sign search's embedding candidates give, lowest C(π)
 // first (the left-right swap of a near-symmetric body is among them: one embedding sign), the

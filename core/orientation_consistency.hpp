@@ -1,5 +1,5 @@
 #pragma once
-// The flip detector (docs/design.md §4.9): how far a map preserves the surfaces' orientation,
+// The flip detector (docs/design.md §4.2): how far a map preserves the surfaces' orientation,
 // judged by the tuples' signed angle fields carried through it.
 //
 // At a point x, a tuple's field z(x) = (u·v, n·(u × v)) = |u||v| e^{iθ} (core/orientation.hpp).
