@@ -11,6 +11,39 @@ add_library(srd_server STATIC
 target_include_directories(srd_server PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_server PUBLIC srd_core srd_convert srd_proto gRPC::grpc++ gRPC::grpc++_reflection
                       RocksDB::rocksdb-shared TBB::tbb OpenSSL::Crypto)
+# The viewer (issue 20, docs/viewer.md): the JSON API over HTTP (cpp-httplib, Debian
+# libcpp-httplib-dev) and the page, bundled at build time by viewer/bundle.sh (three.js from npm,
+# or from SRD_VIEWER_VENDOR) and embedded by viewer/embed.cmake.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+option(SRD_VIEWER "Embed the viewer's page in srd-server (npm's three.js at build time)" ON)
+set(SRD_VIEWER_VENDOR "" CACHE PATH
+    "A folder holding three.module.js, three.core.js and OrbitControls.js, used instead of npm (offline builds)")
+set(SRD_VIEWER_PAGE_FILES index.html viewer.js viewer.css)
+set(SRD_VIEWER_FILES ${SRD_VIEWER_PAGE_FILES} vendor/three.module.js vendor/three.core.js vendor/OrbitControls.js)
+if(SRD_VIEWER)
+  set(bundle ${CMAKE_CURRENT_BINARY_DIR}/viewer)
+  set(sources ${CMAKE_CURRENT_SOURCE_DIR}/viewer/package.json ${CMAKE_CURRENT_SOURCE_DIR}/viewer/package-lock.json
+              ${CMAKE_CURRENT_SOURCE_DIR}/viewer/bundle.sh)
+  foreach(f ${SRD_VIEWER_PAGE_FILES})
+    list(APPEND sources ${CMAKE_CURRENT_SOURCE_DIR}/viewer/${f})
+  endforeach()
+  list(TRANSFORM SRD_VIEWER_FILES PREPEND ${bundle}/ OUTPUT_VARIABLE bundle_files)
+  add_custom_command(OUTPUT ${bundle_files}
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/viewer/bundle.sh ${CMAKE_CURRENT_SOURCE_DIR}/viewer ${bundle} "${SRD_VIEWER_VENDOR}"
+    DEPENDS ${sources} COMMENT "Bundling the viewer (server/viewer/bundle.sh)" VERBATIM)
+  set(assets_cpp ${CMAKE_CURRENT_BINARY_DIR}/viewer_assets.cpp)
+  string(REPLACE ";" "|" files_arg "${SRD_VIEWER_FILES}")
+  add_custom_command(OUTPUT ${assets_cpp}
+    COMMAND ${CMAKE_COMMAND} -DBUNDLE=${bundle} -DOUT=${assets_cpp} -DFILES=${files_arg}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/viewer/embed.cmake
+    DEPENDS ${bundle_files} ${CMAKE_CURRENT_SOURCE_DIR}/viewer/embed.cmake COMMENT "Embedding the viewer" VERBATIM)
+  set_source_files_properties(${assets_cpp} PROPERTIES OBJECT_DEPENDS "${bundle_files}")
+else()
+  set(assets_cpp ${CMAKE_CURRENT_SOURCE_DIR}/viewer/empty_assets.cpp)
+endif()
+target_sources(srd_server PRIVATE http_api.cpp ${assets_cpp})
+target_link_libraries(srd_server PUBLIC PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
 add_executable(srd-server main.cpp)
 target_link_libraries(srd-server PRIVATE srd_server srd_allocator)
 # srd-router: the same service over several srd-server shards (server/router.hpp); it links no

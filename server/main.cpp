@@ -1,8 +1,8 @@
 // srd-server --db DIR --listen ADDR [--tls-cert F --tls-key F [--tls-client-ca F] [--auth-token-file F]]
-// [--insecure]: serves until SIGTERM or SIGINT, then drains and exits 0. A plaintext listen
+// [--insecure] [--http ADDR]: serves until SIGTERM or SIGINT, then drains and exits 0. A plaintext listen
 // beyond loopback is refused (exit 1, one line) unless --insecure (server/auth.hpp).
 // The bound address is printed on stdout ("listening HOST:PORT") once it serves, so callers can
-// pass port 0 and read the port.
+// pass port 0 and read the port; with --http the viewer's address follows ("http HOST:PORT").
 
 #include <csignal>
 #include <cstdio>
@@ -24,6 +24,9 @@ int main(int argc, char** argv) {
   options.listen = "127.0.0.1:50051";
   app.add_option("--db", options.db_path, "RocksDB directory (created when missing)")->required();
   app.add_option("--listen", options.listen, "host:port to listen on (port 0: any free port)")->capture_default_str();
+  app.add_option("--http", options.http_listen,
+                 "host:port of the viewer and its JSON API over HTTP (port 0: any free port; off unless given; "
+                 "HTTPS with --tls-cert, tokens as for gRPC; docs/viewer.md)");
   app.add_option("--workers", options.ingest_workers, "feature-computation threads")->capture_default_str();
   app.add_option("--max-in-flight", options.max_in_flight, "feature computations running or queued")->capture_default_str();
   app.add_option("--max-vertices", options.max_vertices, "vertices per mesh")->capture_default_str();

@@ -1,7 +1,8 @@
 #pragma once
 // The main loop shared by srd-server and srd-router: block SIGTERM and SIGINT in every thread
 // (gRPC's and TBB's threads inherit the mask), start the service, print "listening HOST:PORT" on
-// stdout (tests and scripts read the bound port from it), wait for a signal, and return, which
+// stdout (tests and scripts read the bound port from it) — and "http HOST:PORT" on the next line
+// when the service has an HTTP listener (srd-server --http) — wait for a signal, and return, which
 // destroys the service: a graceful drain (docs/design.md §6). Errors are one line on stderr.
 
 #include <pthread.h>
@@ -32,6 +33,8 @@ int serve_until_signal(const char* program, Start start) {
   try {
     auto service = start();
     std::printf("listening %s\n", service->address().c_str());
+    if constexpr (requires { service->http_address(); })
+      if (const std::string http = service->http_address(); !http.empty()) std::printf("http %s\n", http.c_str());
     std::fflush(stdout);
     int signal = 0;
     sigwait(&signals, &signal);

@@ -14,6 +14,8 @@ namespace srd::server {
 struct ServerOptions {
   std::string db_path;                   // RocksDB directory (created when missing)
   std::string listen = "127.0.0.1:0";    // host:port; port 0 picks a free one
+  // The viewer and its JSON API over HTTP (server/http_api.hpp) on host:port; empty: off.
+  std::string http_listen;
   FeatureOptions features;               // the server's feature parameters (and dense data)
   int ingest_workers = 2;                // threads of the feature-computation arena
   // Back-pressure: feature computations running or queued at most; a unary Ingest beyond it is
@@ -56,6 +58,8 @@ class Server {
 
   int port() const;             // the bound port
   std::string address() const;  // "host:port" with the bound port
+  // The HTTP listener's "host:port" (server/http_api.hpp); empty when http_listen is.
+  std::string http_address() const;
 
  private:
   struct Impl;

@@ -10,7 +10,7 @@ foreach(src ${SRD_TEST_SOURCES})
   if(name MATCHES "^(evaluation|exact_geodesic|icd|klf11)_test$")  # the evaluation (client/eval/)
     target_link_libraries(${name} PRIVATE srd_eval)
   endif()
-  if(name MATCHES "^(server|shape_service)_")  # the service's tests link the server library (gRPC, RocksDB)
+  if(name MATCHES "^(server|shape_service|viewer)_")  # the service's tests link the server library (gRPC, RocksDB)
     target_link_libraries(${name} PRIVATE srd_server)
     add_dependencies(${name} srd srd-server)  # and run the real binaries
   endif()
