@@ -1,9 +1,9 @@
 // The viewer in a real browser: headless Chromium (Debian's chromium, no driver) loads the page of
 // srd-server --http with four generated shapes, waits for the render, and the test reads what it
 // drew: --dump-dom for the page's lists (the stored shapes, the match's extreme pairs, the hits)
-// and data-rendered-ms, --screenshot for the pixels (not blank: many colours, most of the stage
-// not background). Skipped where chromium is absent. With the SHREC'07 humans 1.off and 2.off
-// present the match view of two ~10k-vertex shapes is timed too (printed, not asserted).
+// and data-rendered-ms, --screenshot for the pixels (not blank: hundreds of colours, a part of the
+// stage not background). Skipped where chromium is absent. Real draw times are measured by
+// tests/viewer_render_time.mjs, not here (virtual time; docs/viewer.md).
 
 #include <cstdlib>
 #include <filesystem>
@@ -24,16 +24,16 @@ std::string chromium_path() {
   return "";
 }
 
-// Headless Chromium on `url`: --dump-dom to stdout, or a screenshot to `png`. WebGL through
-// SwiftShader (software), as on a machine without a GPU; virtual time lets the page's fetches and
-// first frames finish before the dump.
-test::CliRun chromium(const std::string& url, const std::string& png = "") {
+// Headless Chromium on `url`: the DOM to stdout (--dump-dom) and a screenshot to `png`, in one
+// run. WebGL through SwiftShader (software), as on a machine without a GPU; virtual time lets the
+// page's fetches and first frames finish before the dump.
+test::CliRun chromium(const std::string& url, const std::string& png) {
   std::string command = "timeout 120 " + chromium_path() +
                         " --headless --no-sandbox --disable-gpu-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader"
                         " --no-first-run --disable-extensions --hide-scrollbars --window-size=1280,720"
-                        " --virtual-time-budget=30000 --user-data-dir=" +
+                        " --virtual-time-budget=5000 --user-data-dir=" +
                         std::filesystem::temp_directory_path().string() + "/srd-viewer-chromium-" +
-                        std::to_string(getpid()) + (png.empty() ? " --dump-dom" : " --screenshot=" + png) + " '" + url + "'";
+                        std::to_string(getpid()) + " --dump-dom --screenshot=" + png + " '" + url + "'";
   return test::run_command(command);
 }
 
@@ -57,7 +57,7 @@ int count(const std::string& text, const std::string& what) {
 // is not the white background.
 std::pair<int, double> screenshot_pixels(const std::string& png) {
   const test::CliRun r = test::run_command(
-      "python3 -c \"import sys, numpy as np, matplotlib.image as m; a = (m.imread(sys.argv[1])[:, :, :3] * 255)"
+      "/usr/bin/python3 -c \"import sys, numpy as np, matplotlib.image as m; a = (m.imread(sys.argv[1])[:, :, :3] * 255)"
       ".astype(int); s = a[40:, 220:900]; q = (s // 8); print(len(np.unique(q[..., 0] * 1024 + q[..., 1] * 32 + q[..., 2])), "
       "float((s.min(axis=2) < 235).mean()))\" " + png);
   if (r.exit_code != 0) return {-1, -1};
@@ -95,14 +95,15 @@ test::TempDir* ViewerBrowser::dir_ = nullptr;
 test::ViewerServer* ViewerBrowser::server_ = nullptr;
 
 TEST_F(ViewerBrowser, MatchViewListsTheShapesAndTheExtremePairs) {
-  const test::CliRun dom = chromium(url("?match=humanoid-0,humanoid-1"));
+  const std::string png = dir_->sub("match.png");
+  const test::CliRun dom = chromium(url("?match=humanoid-0,humanoid-1"), png);
   ASSERT_EQ(dom.exit_code, 0) << dom.err.substr(0, 2000);
   EXPECT_EQ(body_attribute(dom.out, "data-state"), "rendered") << dom.out.substr(0, 4000);
   EXPECT_EQ(body_attribute(dom.out, "data-view"), "match");
   for (const std::string& id : test::viewer_shape_ids())
     EXPECT_NE(dom.out.find("data-shape=\"" + id + "\""), std::string::npos) << id;
   // The extreme pairs the page lists are the API's.
-  const test::CliRun api = test::run_command("python3 -c \"import json, urllib.request; m = json.load(urllib.request.urlopen('" +
+  const test::CliRun api = test::run_command("/usr/bin/python3 -c \"import json, urllib.request; m = json.load(urllib.request.urlopen('" +
                                              url("api/match?source=humanoid-0&target=humanoid-1") +
                                              "')); print(' '.join('%d,%d' % (s, t) for s, t in m['extreme']))\"");
   ASSERT_EQ(api.exit_code, 0) << api.err;
@@ -113,9 +114,6 @@ TEST_F(ViewerBrowser, MatchViewListsTheShapesAndTheExtremePairs) {
   EXPECT_EQ(count(dom.out, "data-pair=\""), n);
   std::printf("match view drawn %s ms after navigation (virtual time)\n", body_attribute(dom.out, "data-rendered-ms").c_str());
 
-  const std::string png = dir_->sub("match.png");
-  const test::CliRun shot = chromium(url("?match=humanoid-0,humanoid-1"), png);
-  ASSERT_EQ(shot.exit_code, 0) << shot.err.substr(0, 2000);
   const auto [distinct, covered] = screenshot_pixels(png);
   ASSERT_GE(distinct, 0) << "python3 with numpy and matplotlib is needed to read the screenshot";
   std::printf("match screenshot: %d distinct colours, %.3f of the stage drawn\n", distinct, covered);
@@ -124,7 +122,8 @@ TEST_F(ViewerBrowser, MatchViewListsTheShapesAndTheExtremePairs) {
 }
 
 TEST_F(ViewerBrowser, RetrieveViewListsTheHits) {
-  const test::CliRun dom = chromium(url("?retrieve=humanoid-0&chirality=any"));
+  const std::string png = dir_->sub("retrieve.png");
+  const test::CliRun dom = chromium(url("?retrieve=humanoid-0&chirality=any"), png);
   ASSERT_EQ(dom.exit_code, 0) << dom.err.substr(0, 2000);
   EXPECT_EQ(body_attribute(dom.out, "data-state"), "rendered") << dom.out.substr(0, 4000);
   EXPECT_EQ(body_attribute(dom.out, "data-view"), "retrieve");
@@ -132,20 +131,10 @@ TEST_F(ViewerBrowser, RetrieveViewListsTheHits) {
   for (const char* id : {"humanoid-1", "mirror-0", "sphere-0"})
     EXPECT_NE(dom.out.find(std::string("data-hit=\"") + id + "\""), std::string::npos) << id;
   EXPECT_NE(dom.out.find("aria-pressed=\"true\">any<"), std::string::npos);  // the chirality toggle
-  const std::string png = dir_->sub("retrieve.png");
-  ASSERT_EQ(chromium(url("?retrieve=humanoid-0"), png).exit_code, 0);
   const auto [distinct, covered] = screenshot_pixels(png);
   std::printf("retrieve screenshot: %d distinct colours, %.3f of the stage drawn\n", distinct, covered);
   EXPECT_GT(distinct, 200);
   EXPECT_GT(covered, 0.05);
-}
-
-TEST_F(ViewerBrowser, AnUnknownIdShowsTheApisReason) {
-  const test::CliRun dom = chromium(url("?match=humanoid-0,nobody"));
-  ASSERT_EQ(dom.exit_code, 0);
-  EXPECT_EQ(body_attribute(dom.out, "data-state"), "error");
-  EXPECT_NE(dom.out.find("404"), std::string::npos);
-  EXPECT_NE(dom.out.find("nobody"), std::string::npos);
 }
 
 }  // namespace

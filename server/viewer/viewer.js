@@ -5,7 +5,7 @@
 // (/api/...), through the same service code as the gRPC calls.
 //
 // Deep links: /?match=A,B[&chirality=same|mirror|any], /?retrieve=ID[&chirality=...].
-// A token (servers with --auth-token-file): /#token=TOKEN, kept in sessionStorage.
+// A token (servers with --auth-token-file): /#token=TOKEN, kept in sessionStorage (index.html).
 // When a view is drawn, <body> carries data-state="rendered" and data-rendered-ms (ms since the
 // navigation started), which the headless-browser test reads.
 
@@ -18,16 +18,13 @@ const CHIRALITIES = ['same', 'mirror', 'any'];
 const PALETTE = [0xe6194b, 0x3cb44b, 0x4363d8, 0xf58231, 0x911eb4, 0x42d4f4, 0xf032e6, 0xbfef45,
                  0x469990, 0x9a6324, 0x800000, 0x808000, 0x000075, 0xa9a9a9];
 
-if (location.hash.startsWith('#token=')) {
-  sessionStorage.setItem('srd-token', decodeURIComponent(location.hash.slice(7)));
-  history.replaceState(null, '', location.pathname + location.search);
-}
-
 function status(text) { $('status').textContent = text; }
 
 async function fetchApi(path, binary = false) {
   const token = sessionStorage.getItem('srd-token');
-  const response = await fetch(path, { headers: token ? { Authorization: `Bearer ${token}` } : {} });
+  const early = window.srdPrefetch && window.srdPrefetch.get(path);  // started by index.html
+  if (early) window.srdPrefetch.delete(path);
+  const response = await (early || fetch(path, { headers: token ? { Authorization: `Bearer ${token}` } : {} }));
   if (!response.ok) {
     let reason = response.statusText;
     try { reason = (await response.json()).error; } catch (e) { /* not JSON */ }
@@ -318,6 +315,7 @@ async function matchView(sourceId, targetId) {
     fetchApi(`/api/match?${q}`), loadMesh(sourceId), loadMesh(targetId),
     fetchApi(`/api/shapes/${encodeURIComponent(sourceId)}`), fetchApi(`/api/shapes/${encodeURIComponent(targetId)}`)]);
 
+  document.body.dataset.fetchedMs = performance.now().toFixed(0);
   const stage = new Stage($('match-canvas'), $('match-labels'));
   const targetColours = positionColours(target);
   const material = new THREE.MeshLambertMaterial({ vertexColors: true, side: THREE.DoubleSide });
@@ -461,6 +459,7 @@ async function retrieveView(queryId) {
 }
 
 async function main() {
+  document.body.dataset.scriptMs = performance.now().toFixed(0);
   try {
     const shapes = await gallery();
     if (params.has('match')) {
