@@ -13,14 +13,14 @@ target_link_libraries(srd_server PUBLIC srd_core srd_convert srd_proto gRPC::grp
                       RocksDB::rocksdb-shared TBB::tbb OpenSSL::Crypto)
 # The viewer (issue 20, docs/viewer.md): the JSON API over HTTP (cpp-httplib, Debian
 # libcpp-httplib-dev) and the page, bundled at build time by viewer/bundle.sh (three.js from npm,
-# or from SRD_VIEWER_VENDOR) and embedded by viewer/embed.cmake.
+# or from SRD_VIEWER_VENDOR; esbuild) and embedded by viewer/embed.cmake.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 option(SRD_VIEWER "Embed the viewer's page in srd-server (npm's three.js at build time)" ON)
 set(SRD_VIEWER_VENDOR "" CACHE PATH
-    "A folder holding three.module.js, three.core.js and OrbitControls.js, used instead of npm (offline builds)")
+    "A node_modules folder holding three at the locked version, used instead of npm (offline builds)")
 set(SRD_VIEWER_PAGE_FILES index.html viewer.js viewer.css)
-set(SRD_VIEWER_FILES ${SRD_VIEWER_PAGE_FILES} vendor/three.module.js vendor/three.core.js vendor/OrbitControls.js)
+set(SRD_VIEWER_FILES ${SRD_VIEWER_PAGE_FILES})
 if(SRD_VIEWER)
   set(bundle ${CMAKE_CURRENT_BINARY_DIR}/viewer)
   set(sources ${CMAKE_CURRENT_SOURCE_DIR}/viewer/package.json ${CMAKE_CURRENT_SOURCE_DIR}/viewer/package-lock.json

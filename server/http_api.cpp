@@ -4,10 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 #include <limits>
 #include <thread>
 
@@ -379,20 +376,8 @@ struct HttpApi::Impl {
     }));
 
     // The page: "/" is index.html (query strings carry the deep links); everything else by path.
-    // SRD_VIEWER_DIR=server/viewer serves the page's own files from that folder first (editing
-    // the page without a rebuild; three.js stays the embedded one).
-    const char* dev_dir = std::getenv("SRD_VIEWER_DIR");
-    http->Get(R"(/.*)", [dev = std::string(dev_dir ? dev_dir : "")](const httplib::Request& req, httplib::Response& res) {
+    http->Get(R"(/.*)", [](const httplib::Request& req, httplib::Response& res) {
       const std::string path = req.path == "/" ? "/index.html" : req.path;
-      if (!dev.empty() && path.find("..") == std::string::npos) {
-        std::ifstream in(dev + path, std::ios::binary);
-        if (in) {
-          std::ostringstream bytes;
-          bytes << in.rdbuf();
-          for (const ViewerAsset& a : viewer_assets())
-            if (a.path == path) return res.set_content(bytes.str(), std::string(a.content_type));
-        }
-      }
       for (const ViewerAsset& a : viewer_assets()) {
         if (a.path != path) continue;
         res.set_content(std::string(a.bytes), std::string(a.content_type));

@@ -61,16 +61,16 @@ TEST_F(ViewerApi, ServesThePageAndItsBundle) {
   EXPECT_EQ(page->status, 200);
   EXPECT_EQ(page->get_header_value("Content-Type"), "text/html; charset=utf-8");
   EXPECT_NE(page->body.find("<!doctype html>"), std::string::npos);
-  EXPECT_NE(page->body.find("/vendor/three.module.js"), std::string::npos);  // the import map
+  EXPECT_NE(page->body.find("<script type=\"module\" src=\"/viewer.js\">"), std::string::npos);
   EXPECT_EQ(client().Get("/?match=humanoid-0,humanoid-1")->body, page->body);  // deep links: the same page
-  for (const char* asset : {"/viewer.js", "/vendor/three.module.js", "/vendor/three.core.js", "/vendor/OrbitControls.js"}) {
-    auto r = client().Get(asset);
-    ASSERT_TRUE(r) << asset;
-    EXPECT_EQ(r->status, 200) << asset;
-    EXPECT_EQ(r->get_header_value("Content-Type"), "application/javascript; charset=utf-8") << asset;
-    EXPECT_GT(r->body.size(), 1000u) << asset;
-  }
-  EXPECT_NE(client().Get("/vendor/three.core.js")->body.find("REVISION"), std::string::npos);
+  auto script = client().Get("/viewer.js");  // the page's code and three.js, bundled and minified
+  ASSERT_TRUE(script);
+  EXPECT_EQ(script->status, 200);
+  EXPECT_EQ(script->get_header_value("Content-Type"), "application/javascript; charset=utf-8");
+  EXPECT_GT(script->body.size(), 200000u);
+  EXPECT_NE(script->body.find("Three.js Authors"), std::string::npos);  // three's licence, kept
+  EXPECT_EQ(script->body.find("from\"three\""), std::string::npos);     // no import left to resolve
+  EXPECT_EQ(client().Get("/viewer.css")->status, 200);
   EXPECT_EQ(client().Get("/nothing.js")->status, 404);
 }
 
@@ -238,7 +238,11 @@ TEST_F(ViewerApi, RetrieveIsTheRetrieveRpcsAnswer) {
     for (int i = 0; i < rpc.hits_size(); ++i) {
       const json& h = body["hits"][i];
       EXPECT_EQ(h["id"], rpc.hits(i).id()) << name << " hit " << i;
-      if (std::isfinite(rpc.hits(i).score())) EXPECT_DOUBLE_EQ(h["score"].get<double>(), rpc.hits(i).score());
+      if (std::isfinite(rpc.hits(i).score())) {
+        EXPECT_DOUBLE_EQ(h["score"].get<double>(), rpc.hits(i).score());
+      } else {
+        EXPECT_TRUE(h["score"].is_null());
+      }
       EXPECT_EQ(h["mirrored"], rpc.hits(i).mirrored());
       EXPECT_EQ(h["decision"] == "undecided", !rpc.hits(i).has_chirality_margin());
       EXPECT_EQ(h["chirality_margin"].is_null(), !rpc.hits(i).has_chirality_margin());

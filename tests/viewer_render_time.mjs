@@ -59,6 +59,7 @@ for (let run = 0; run < runs; ++run) {
   if (state === 'rendered') times.push(ms);
 }
 chrome.kill();
-rmSync(profile, { recursive: true, force: true });
+await new Promise((resolve) => chrome.on('exit', resolve));
+rmSync(profile, { recursive: true, force: true, maxRetries: 5 });
 times.sort((a, b) => a - b);
 console.log(`${url}: drawn in ${times.length ? times[Math.floor(times.length / 2)] : NaN} ms (median of ${times.length}), first ${times.length ? times[0] : NaN}..${times.at(-1)} ms`);

@@ -191,7 +191,7 @@ function decisionCell(decision, margin) {
   const td = document.createElement('td');
   td.className = `decision-${decision}`;
   td.textContent = decision;
-  return [td, margin === null ? 'undecided' : fmt(margin, 3)];
+  return [td, margin === null ? '—' : fmt(margin, 3)];
 }
 
 function row(cells) {
@@ -426,7 +426,8 @@ async function retrieveView(queryId) {
     const [decisionTd, marginText] = decisionCell(h.decision, h.chirality_margin);
     const tr = row([String(i + 1),
                     link(h.id, `/?match=${encodeURIComponent(queryId)},${encodeURIComponent(h.id)}&chirality=${chirality}`),
-                    fmt(h.score), fmt(h.srd_cost), fmt(h.distortion, 3), decisionTd, marginText]);
+                    fmt(h.score, 3), fmt(h.srd_cost, 3), h.mirrored ? 'yes' : 'no', decisionTd, marginText]);
+    tr.title = `distortion ${fmt(h.distortion, 3)}, prefilter distance ${fmt(h.prefilter_distance, 3)}`;
     tr.dataset.hit = h.id;
     tbody.appendChild(tr);
   });
@@ -449,7 +450,7 @@ async function retrieveView(queryId) {
   objects.forEach((object, i) => {
     const b = new THREE.Box3().setFromObject(object);
     const hit = result.hits[i - 1];
-    stage.label(i === 0 ? `query ${meshes[i].id}` : `${i}. ${meshes[i].id}${hit.decision === 'undecided' ? '' : ` (${hit.decision})`}`,
+    stage.label(i === 0 ? `query ${meshes[i].id}` : `#${i}: ${meshes[i].id}${hit.decision === 'undecided' ? '' : ` (${hit.decision})`}`,
                 new THREE.Vector3((b.min.x + b.max.x) / 2, b.min.y, (b.min.z + b.max.z) / 2), 'caption');
   });
   stage.resize();
