@@ -51,7 +51,7 @@ std::string client_token(const ChannelOptions& o) {
     }
     throw invalid_argument(o.token_file + " holds no token");
   }
-  const char* env = std::getenv("SRD_TOKEN");
+  const char* env = o.token_from_environment ? std::getenv("SRD_TOKEN") : nullptr;
   return env ? env : "";
 }
 
@@ -59,6 +59,11 @@ std::shared_ptr<grpc::Channel> make_channel(const std::string& address, const Ch
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(256 << 20);
   args.SetMaxSendMessageSize(256 << 20);
+  return make_channel(address, o, args);
+}
+
+std::shared_ptr<grpc::Channel> make_channel(const std::string& address, const ChannelOptions& o,
+                                            const grpc::ChannelArguments& args) {
   const std::string token = client_token(o);
   if (o.tls_ca_file.empty()) {
     if (!o.tls_cert_file.empty() || !o.tls_key_file.empty())

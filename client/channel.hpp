@@ -10,6 +10,7 @@
 
 #include <CLI/CLI.hpp>
 #include <grpcpp/channel.h>
+#include <grpcpp/support/channel_arguments.h>
 
 namespace srd::cli {
 
@@ -18,6 +19,7 @@ struct ChannelOptions {
   std::string tls_cert_file;    // client certificate (mutual TLS)
   std::string tls_key_file;     // its key
   std::string token_file;       // the token's first non-comment line; else SRD_TOKEN
+  bool token_from_environment = true;  // false: SRD_TOKEN is not read (srd-router's shard channels)
 };
 
 // --tls-ca, --tls-cert, --tls-key, --token-file on `cmd`.
@@ -31,5 +33,10 @@ std::string client_token(const ChannelOptions& options);
 // Throws srd::Error: kNotFound for an unreadable PEM file, kInvalidArgument for a client
 // certificate without its key (or the reverse), or a token without TLS.
 std::shared_ptr<grpc::Channel> make_channel(const std::string& address, const ChannelOptions& options);
+
+// The same with the caller's channel arguments (message limits, reconnect backoff) instead of
+// the CLI's; srd-router's channels to its shards.
+std::shared_ptr<grpc::Channel> make_channel(const std::string& address, const ChannelOptions& options,
+                                            const grpc::ChannelArguments& args);
 
 }  // namespace srd::cli

@@ -15,9 +15,12 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include "client/channel.hpp"
 #include "core/error.hpp"
 #include "core/stopwatch.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "server/auth.hpp"
+#include "server/server.hpp"
 #include "srd/v1/srd.grpc.pb.h"
 
 namespace srd::server {
@@ -69,6 +72,9 @@ struct Shard {
   std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<v1::Srd::Stub> stub;
   std::unique_ptr<grpc::health::v1::Health::Stub> health;
+  // What the router believes: the last health check answered SERVING and no call since was
+  // answered UNAVAILABLE. Calls to a shard believed down fail fast; to one believed up they wait
+  // for a reconnect in progress (RouterOptions::reconnect_wait).
   std::atomic<bool> serving{false};
 };
 
@@ -123,10 +129,25 @@ class RouterService final : public v1::Srd::Service {
     args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 200);
     args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 200);
     args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
+    if (options_.shard_tls_ca_file.empty()) {
+      if (!options_.shard_tls_cert_file.empty() || !options_.shard_tls_key_file.empty())
+        throw invalid_argument("--shard-tls-cert/--shard-tls-key need --shard-tls-ca (the CA that signed the shards' certificates)");
+      if (!options_.shard_token_file.empty())
+        throw Error(ErrorKind::kFailedPrecondition,
+                    "a token is sent to the shards only over TLS: give --shard-tls-ca with --shard-token-file");
+    }
+    if (options_.shard_tls_cert_file.empty() != options_.shard_tls_key_file.empty())
+      throw invalid_argument("mutual TLS to the shards needs both --shard-tls-cert and --shard-tls-key");
+    cli::ChannelOptions security;
+    security.tls_ca_file = options_.shard_tls_ca_file;
+    security.tls_cert_file = options_.shard_tls_cert_file;
+    security.tls_key_file = options_.shard_tls_key_file;
+    security.token_file = options_.shard_token_file;
+    security.token_from_environment = false;
     for (const std::string& name : options_.shards) {
       auto shard = std::make_unique<Shard>();
       shard->name = name;
-      shard->channel = grpc::CreateCustomChannel(name, grpc::InsecureChannelCredentials(), args);
+      shard->channel = cli::make_channel(name, security, args);
       shard->stub = v1::Srd::NewStub(shard->channel);
       shard->health = grpc::health::v1::Health::NewStub(shard->channel);
       shards_.push_back(std::move(shard));
@@ -136,13 +157,29 @@ class RouterService final : public v1::Srd::Service {
   int size() const { return static_cast<int>(shards_.size()); }
   Shard& owner(const std::string& id) { return *shards_[owner_of(options_.shards, id)]; }
 
-  // True when every shard answers SERVING now (one Check each, in parallel).
+  // One call to `shard`: first a reconnect in progress is awaited (await_reconnect), then
+  // `call(context)`; an UNAVAILABLE answer marks the shard down until its next health check.
+  template <class Call>
+  Status on_shard(Shard& shard, const grpc::ServerContext* ctx, std::chrono::milliseconds limit, Call call) {
+    auto c = shard_context(ctx, limit);
+    await_reconnect({&shard}, c->deadline());
+    Status s = call(c.get());
+    noticed(shard, s);
+    return from_shard(shard, s);
+  }
+
+  // True when every shard answers SERVING now (one Check each, in parallel). The checks wait for
+  // a channel that is reconnecting (wait_for_ready, 1 s at most), so a restarted shard is seen
+  // SERVING as soon as it is reached again, and only then do calls go to it without delay.
   bool check_health() {
     auto replies = scatter<grpc::health::v1::HealthCheckResponse>(
-        nullptr, std::chrono::milliseconds(1000), [&](int i, grpc::ClientContext* c, auto* out, auto done) {
+        nullptr, std::chrono::milliseconds(1000),
+        [&](int i, grpc::ClientContext* c, auto* out, auto done) {
           static const grpc::health::v1::HealthCheckRequest request;
+          c->set_wait_for_ready(true);
           shards_[i]->health->async()->Check(c, &request, out, std::move(done));
-        });
+        },
+        /*await=*/false);
     bool all = true;
     for (int i = 0; i < size(); ++i) {
       const bool up = replies[i].status.ok() &&
@@ -156,24 +193,24 @@ class RouterService final : public v1::Srd::Service {
   Status Ingest(grpc::ServerContext* ctx, const v1::IngestRequest* request, v1::IngestResponse* response) override {
     return logged("Ingest", request->id(), [&] {
       Shard& shard = owner(request->id());
-      auto c = shard_context(ctx, options_.write_deadline);
-      return from_shard(shard, shard.stub->Ingest(c.get(), *request, response));
+      return on_shard(shard, ctx, options_.write_deadline,
+                      [&](grpc::ClientContext* c) { return shard.stub->Ingest(c, *request, response); });
     });
   }
 
   Status Get(grpc::ServerContext* ctx, const v1::GetRequest* request, v1::GetResponse* response) override {
     return logged("Get", request->id(), [&] {
       Shard& shard = owner(request->id());
-      auto c = shard_context(ctx, options_.read_deadline);
-      return from_shard(shard, shard.stub->Get(c.get(), *request, response));
+      return on_shard(shard, ctx, options_.read_deadline,
+                      [&](grpc::ClientContext* c) { return shard.stub->Get(c, *request, response); });
     });
   }
 
   Status Delete(grpc::ServerContext* ctx, const v1::DeleteRequest* request, v1::DeleteResponse* response) override {
     return logged("Delete", request->id(), [&] {
       Shard& shard = owner(request->id());
-      auto c = shard_context(ctx, options_.write_deadline);
-      return from_shard(shard, shard.stub->Delete(c.get(), *request, response));
+      return on_shard(shard, ctx, options_.write_deadline,
+                      [&](grpc::ClientContext* c) { return shard.stub->Delete(c, *request, response); });
     });
   }
 
@@ -275,8 +312,9 @@ class RouterService final : public v1::Srd::Service {
         if (Status s = fetch_features(ctx, id, features); !s.ok()) return s;
         *ref->mutable_features() = std::move(features);
       }
-      auto c = shard_context(ctx, options_.read_deadline);
-      return from_shard(*shards_[home], shards_[home]->stub->Match(c.get(), forwarded, response));
+      Shard& shard = *shards_[home];
+      return on_shard(shard, ctx, options_.read_deadline,
+                      [&](grpc::ClientContext* c) { return shard.stub->Match(c, forwarded, response); });
     });
   }
 
@@ -398,11 +436,13 @@ class RouterService final : public v1::Srd::Service {
       call->request = std::move(request);
       request.Clear();
       call->context.set_deadline(deadline(ctx, options_.write_deadline));
+      await_reconnect({shards_[i].get()}, call->context.deadline());
       shards_[i]->stub->async()->Ingest(
           &call->context, &call->request, &call->response, [&, call, i, seq = sequence++](Status status) {
             v1::IngestStreamResponse answer;
             answer.set_sequence(seq);
             answer.set_id(call->request.id());
+            noticed(*shards_[i], status);
             status = from_shard(*shards_[i], status);
             answer.set_code(status.error_code());
             answer.set_message(status.error_message());
@@ -441,17 +481,24 @@ class RouterService final : public v1::Srd::Service {
   }
 
   // One call per shard in parallel (start(i, context, response, done) begins shard i's); waits
-  // for every answer, each within its deadline.
+  // for every answer, each within its deadline. With `await`, reconnects in progress are awaited
+  // first and UNAVAILABLE answers mark their shards down (the health check does neither).
   template <class Response, class Start>
-  std::vector<Reply<Response>> scatter(const grpc::ServerContext* ctx, std::chrono::milliseconds limit, Start start) {
+  std::vector<Reply<Response>> scatter(const grpc::ServerContext* ctx, std::chrono::milliseconds limit, Start start,
+                                       bool await = true) {
     std::vector<Reply<Response>> replies(size());
     std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+    for (int i = 0; i < size(); ++i) contexts.push_back(shard_context(ctx, limit));
+    if (await) {
+      std::vector<Shard*> all;
+      for (auto& shard : shards_) all.push_back(shard.get());
+      await_reconnect(all, contexts[0]->deadline());
+    }
     std::mutex mutex;
     std::condition_variable done;
     int left = size();
     for (int i = 0; i < size(); ++i) {
-      contexts.push_back(shard_context(ctx, limit));
-      start(i, contexts.back().get(), &replies[i].response, std::function<void(Status)>([&, i](Status s) {
+      start(i, contexts[i].get(), &replies[i].response, std::function<void(Status)>([&, i](Status s) {
               std::lock_guard lock(mutex);
               replies[i].status = std::move(s);
               if (--left == 0) done.notify_all();
@@ -459,7 +506,29 @@ class RouterService final : public v1::Srd::Service {
     }
     std::unique_lock lock(mutex);
     done.wait(lock, [&] { return left == 0; });
+    if (await)
+      for (int i = 0; i < size(); ++i) noticed(*shards_[i], replies[i].status);
     return replies;
+  }
+
+  // The shards of `which` that the router believes SERVING but whose channel is not connected (a
+  // reconnect after a restart: gRPC would fail a call at once while its backoff runs) are waited
+  // for, in parallel, reconnect_wait at most and never past `until`. A shard believed down is not
+  // waited for: its calls fail fast (UNAVAILABLE) until a health check sees it SERVING again.
+  void await_reconnect(const std::vector<Shard*>& which, std::chrono::system_clock::time_point until) {
+    const auto limit = std::min(until, std::chrono::system_clock::now() + options_.reconnect_wait);
+    std::vector<std::thread> waits;
+    for (Shard* shard : which) {
+      if (!shard->serving || shard->channel->GetState(/*try_to_connect=*/true) == GRPC_CHANNEL_READY) continue;
+      waits.emplace_back([shard, limit] { shard->channel->WaitForConnected(limit); });
+    }
+    for (std::thread& t : waits) t.join();
+  }
+
+  // An UNAVAILABLE answer (the connection refused or lost) marks the shard down until the next
+  // health check, so the calls after it fail fast instead of each awaiting a reconnect.
+  static void noticed(Shard& shard, const Status& status) {
+    if (status.error_code() == StatusCode::UNAVAILABLE) shard.serving = false;
   }
 
   // A stored shape's features from its owner (Get with include_features).
@@ -470,7 +539,9 @@ class RouterService final : public v1::Srd::Service {
     get.set_include_features(true);
     v1::GetResponse got;
     auto c = shard_context(ctx, options_.read_deadline);
+    await_reconnect({&shard}, c->deadline());
     const Status s = shard.stub->Get(c.get(), get, &got);
+    noticed(shard, s);
     if (!s.ok()) return Status(s.error_code(), "'" + id + "' from its shard " + shard.name + ": " + s.error_message());
     if (!got.record().summary().parameters_match())
       return Status(StatusCode::FAILED_PRECONDITION, "'" + id + "' was computed with other feature parameters");
@@ -508,7 +579,14 @@ struct Router::Impl {
     grpc::EnableDefaultHealthCheckService(true);
     grpc::reflection::InitProtoReflectionServerBuilderPlugin();
     grpc::ServerBuilder builder;
-    builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &port);
+    ServerOptions security;  // the listening side's security, checked as srd-server's
+    security.listen = options.listen;
+    security.tls_cert_file = options.tls_cert_file;
+    security.tls_key_file = options.tls_key_file;
+    security.tls_client_ca_file = options.tls_client_ca_file;
+    security.auth_token_file = options.auth_token_file;
+    security.insecure = options.insecure;
+    builder.AddListeningPort(options.listen, server_credentials(security), &port);
     builder.SetMaxReceiveMessageSize(options.max_message_bytes);
     builder.SetMaxSendMessageSize(options.max_message_bytes);
     builder.RegisterService(&service);

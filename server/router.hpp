@@ -34,6 +34,26 @@ struct RouterOptions {
   int max_message_bytes = 64 << 20;      // received and sent messages
   bool log_requests = true;              // one line per request on stderr
   std::chrono::milliseconds shutdown_grace{5000};
+  // The listening side, as srd-server's (server/auth.hpp): TLS from PEM files, mutual TLS with a
+  // client CA, bearer tokens (every call but the health check), and no plaintext listen beyond
+  // loopback unless `insecure`.
+  std::string tls_cert_file;
+  std::string tls_key_file;
+  std::string tls_client_ca_file;
+  std::string auth_token_file;
+  bool insecure = false;
+  // The channels to the shards, as the srd CLI's (client/channel.hpp): TLS verified against
+  // shard_tls_ca_file, a client certificate for mutual TLS, and the bearer token of
+  // shard_token_file (first non-comment line; never SRD_TOKEN) on every call. One set for all
+  // shards. The client's own token ends at the router: it is checked there and not forwarded.
+  std::string shard_tls_ca_file;
+  std::string shard_tls_cert_file;
+  std::string shard_tls_key_file;
+  std::string shard_token_file;
+  // A shard the router believes SERVING (its last health check) whose channel is not connected
+  // (a reconnect after a restart, at most 1 s of backoff) is waited for this long before a call
+  // is sent to it, so the first calls after a restart do not fail; a shard seen down fails fast.
+  std::chrono::milliseconds reconnect_wait{2000};
 };
 
 // The stable 64-bit placement hash: FNV-1a 64 over the shard name, one 0xff byte (never in a

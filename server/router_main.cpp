@@ -1,6 +1,8 @@
 // srd-router --shards A,B,C --listen ADDR: the srd.v1.Srd service over srd-server shards
 // (server/router.hpp), until SIGTERM or SIGINT, then drains and exits 0. Like srd-server it prints
-// "listening HOST:PORT" on stdout once it serves, so callers can pass port 0.
+// "listening HOST:PORT" on stdout once it serves, so callers can pass port 0, and takes the same
+// TLS and token flags (a plaintext listen beyond loopback refused without --insecure); the
+// --shard-tls-* and --shard-token-file flags secure its channels to the shards.
 
 #include <csignal>
 #include <cstdio>
@@ -37,6 +39,29 @@ int main(int argc, char** argv) {
                  "Retrieve k limit (the shards need --max-k >= min(max(4k, 32), 256) for the exact merge)")
       ->capture_default_str();
   app.add_option("--stream-window", options.stream_window, "IngestStream items in flight per shard")->capture_default_str();
+  // The listening side: the same flags and rules as srd-server's (server/auth.hpp).
+  app.add_option("--tls-cert", options.tls_cert_file, "PEM certificate (chain) of the router: serve TLS")
+      ->check(CLI::ExistingFile);
+  app.add_option("--tls-key", options.tls_key_file, "PEM private key of --tls-cert")->check(CLI::ExistingFile);
+  app.add_option("--tls-client-ca", options.tls_client_ca_file,
+                 "PEM CA certificates: require client certificates signed by them (mutual TLS)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--auth-token-file", options.auth_token_file,
+                 "bearer tokens, one per line ('#' comments): every call but the health check must carry one (needs TLS)")
+      ->check(CLI::ExistingFile);
+  app.add_flag("--insecure", options.insecure, "allow a plaintext listen on a non-loopback address");
+  // The channels to the shards: the same as the srd CLI's --tls-ca, --tls-cert, --tls-key, --token-file.
+  app.add_option("--shard-tls-ca", options.shard_tls_ca_file,
+                 "PEM CA certificates to verify the shards' TLS certificates with (TLS to the shards on)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--shard-tls-cert", options.shard_tls_cert_file,
+                 "PEM client certificate the router shows the shards (their --tls-client-ca; with --shard-tls-ca)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--shard-tls-key", options.shard_tls_key_file, "PEM private key of --shard-tls-cert")
+      ->check(CLI::ExistingFile);
+  app.add_option("--shard-token-file", options.shard_token_file,
+                 "file whose first line is the bearer token sent to the shards (needs --shard-tls-ca)")
+      ->check(CLI::ExistingFile);
   bool quiet = false;
   if (const std::optional<int> exit_code = srd::server::parse_flags(app, argc, argv, quiet)) return *exit_code;
   options.log_requests = !quiet;

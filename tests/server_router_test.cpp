@@ -2,13 +2,16 @@
 // placement, every Retrieve equal to one server holding all the shapes (ids, order, scores to
 // the last bit), List and Stats merged, Match across shards, a stopped or frozen shard giving
 // flagged partial answers and UNAVAILABLE writes, kill -9 of a shard mid-ingest losing no
-// acknowledged shape. Every call has a deadline, every child is reaped.
+// acknowledged shape and the router's health following it; TLS and tokens on the router's
+// listening side and on its channels to the shards. Every call has a deadline, every child is
+// reaped.
 
 #include <algorithm>
 #include <signal.h>
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <set>
@@ -23,6 +26,7 @@
 #include "server/router.hpp"
 #include "tests/server_fixtures.hpp"
 #include "tests/server_processes.hpp"
+#include "tests/test_certificates.hpp"
 
 namespace srd {
 namespace {
@@ -32,6 +36,14 @@ using test::ServerProcess;
 
 constexpr int kShards = 3;
 constexpr int kShapes = 40;
+
+// The router's per-shard read deadline in the cluster suite: 3 s, or SRD_TEST_SHARD_DEADLINE_MS
+// (.ci/sanitize sets 30000: under ASan a shard's Retrieve of its 32 best candidates, reranked by
+// matching, takes more than 3 s on 2 cores, and the answer came back partial).
+int shard_deadline_ms() {
+  const char* value = std::getenv("SRD_TEST_SHARD_DEADLINE_MS");
+  return value && std::atoi(value) > 0 ? std::atoi(value) : 3000;
+}
 
 ServerProcess start_router(const std::vector<std::string>& shards, const std::vector<std::string>& extra = {}) {
   std::string list;
@@ -136,7 +148,7 @@ class RouterCluster : public testing::Test {
       shards_.push_back(test::start_server(dir_->sub("shard" + std::to_string(i)), "127.0.0.1:0", max_k));
       names_.push_back(shards_.back().address);
     }
-    router_ = start_router(names_, {"--shard-deadline-ms", "3000"});
+    router_ = start_router(names_, {"--shard-deadline-ms", std::to_string(shard_deadline_ms())});
     shapes_ = test::mixed_set(kShapes);
     const auto start = std::chrono::steady_clock::now();
     std::thread single([&] { ingest_all(single_.address, shapes_); });
@@ -408,7 +420,7 @@ TEST_F(RouterCluster, ShardRefusesInlineFeaturesOfOtherParameters) {
 }
 
 // Last in the suite (it stops a shard and starts it again): a frozen shard (SIGSTOP) misses the
-// router's 3 s per-shard deadline, a stopped one (SIGTERM) refuses connections; both give
+// router's per-shard deadline (3 s), a stopped one (SIGTERM) refuses connections; both give
 // partial answers that name it, over the live shards only; writes to it are UNAVAILABLE; the
 // router is NOT_SERVING until the shard is back, then answers whole again.
 TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
@@ -441,8 +453,9 @@ TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
   const auto start = std::chrono::steady_clock::now();
   check_partial(retrieve(router_.address, request), "frozen");
   const double frozen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("partial answer with a frozen shard in %.2f s (per-shard deadline 3 s)\n", frozen_s);
-  EXPECT_LT(frozen_s, 10.0);
+  std::printf("partial answer with a frozen shard in %.2f s (per-shard deadline %.0f s)\n", frozen_s,
+              shard_deadline_ms() / 1000.0);
+  EXPECT_LT(frozen_s, shard_deadline_ms() / 1000.0 + 7.0);
   kill(shards_[down].pid, SIGCONT);
 
   EXPECT_EQ(stop(shards_[down]), 0);
@@ -551,29 +564,14 @@ TEST(RouterFaults, KillNineOfAShardMidIngestLosesNoAcknowledgedShape) {
               failed.size(), kShapes);
   EXPECT_EQ(acknowledged.size() + failed.size(), static_cast<size_t>(kShapes));
   EXPECT_GT(failed.size(), 0u) << "the kill came mid-ingest";
+  EXPECT_TRUE(await_serving(router.address, false)) << "the router follows its shards' health";
 
+  // Restarted on its address: once the router says SERVING it has reached the shard again (its
+  // health check waits for the reconnect), and the very first forwarded calls succeed; before,
+  // they could fail UNAVAILABLE for up to a second while the channel's reconnect backoff ran.
   shards[victim] = test::start_server(dir.sub("shard" + std::to_string(victim)), names[victim]);
   ASSERT_TRUE(await_serving(router.address, true));
   auto stub = test::stub_for(router.address);
-  // The router's channel to the restarted shard leaves its reconnect backoff (at most 1 s) on its
-  // own; until then a forwarded call fails fast with UNAVAILABLE. Wait for it on one of the
-  // victim's acknowledged shapes (10 s at most), then every acknowledged shape must be there.
-  const auto victim_id = std::find_if(acknowledged.begin(), acknowledged.end(),
-                                      [&](const std::string& id) { return server::owner_of(names, id) == victim; });
-  ASSERT_NE(victim_id, acknowledged.end());
-  bool reached = false;
-  for (int attempt = 0; attempt < 100 && !reached; ++attempt) {
-    v1::GetRequest get;
-    get.set_id(*victim_id);
-    v1::GetResponse got;
-    const grpc::Status s = stub->Get(context().get(), get, &got);
-    reached = s.ok();
-    if (!reached) {
-      ASSERT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    }
-  }
-  ASSERT_TRUE(reached) << "the router did not reach the restarted shard in 10 s";
   for (const auto& id : acknowledged) {
     v1::GetRequest get;
     get.set_id(id);
@@ -638,6 +636,115 @@ TEST(RouterShrec, CliRetrieveOver24MeshesEqualsOneServer) {
       ++compared;
     }
   EXPECT_EQ(compared, 18);
+}
+
+// TLS and tokens on both sides of the router (issue 19), certificates made at run time: a shard
+// that serves TLS, requires a client certificate and a token; a router that serves TLS with its
+// own token file and reaches the shard with --shard-tls-ca, its client certificate and
+// --shard-token-file. Through the router: health is open, List needs the router's token, an
+// ingest and a Retrieve go through; a router with the wrong shard token answers the shard's
+// UNAUTHENTICATED; the router refuses the same configurations srd-server refuses.
+class RouterTls : public testing::Test {
+ protected:
+  static constexpr const char* kClientToken = "router-client-token-0123456789";
+  static constexpr const char* kShardToken = "router-to-shard-token-abcdef0123";
+
+  void SetUp() override {
+    certs_ = test::make_certificates(dir_.path());
+    client_tokens_ = test::write_file(dir_.sub("client-tokens"), std::string(kClientToken) + "\n");
+    client_token_ = client_tokens_;
+    shard_tokens_ = test::write_file(dir_.sub("shard-tokens"), std::string("# the router's\n") + kShardToken + "\n");
+    wrong_shard_token_ = test::write_file(dir_.sub("wrong"), "router-to-shard-token-abcdef012X\n");
+    shard_ = test::start_server(dir_.sub("shard"), "127.0.0.1:0",
+                                {"--tls-cert", certs_.server_cert, "--tls-key", certs_.server_key, "--tls-client-ca",
+                                 certs_.client_cert, "--auth-token-file", shard_tokens_});
+  }
+  void TearDown() override {
+    for (ServerProcess* p : {&router_, &shard_})
+      if (p->pid > 0) EXPECT_EQ(stop(*p), 0);
+  }
+
+  // The router over the one shard, with the listening side's TLS and token file, and `shard_token`.
+  ServerProcess start_secure_router(const std::string& shard_token) {
+    return start_router({shard_.address},
+                        {"--tls-cert", certs_.server_cert, "--tls-key", certs_.server_key, "--auth-token-file",
+                         client_tokens_, "--shard-tls-ca", certs_.server_cert, "--shard-tls-cert", certs_.client_cert,
+                         "--shard-tls-key", certs_.client_key, "--shard-token-file", shard_token});
+  }
+
+  test::CliRun cli(const std::string& command, bool with_token = true) const {
+    return test::srd_cli(command + " --server " + router_.address + " --timeout 60 --tls-ca " + certs_.server_cert +
+                         (with_token ? " --token-file " + client_token_ : ""));
+  }
+
+  // Polls `srd health` through TLS until the router answers SERVING (30 s at most).
+  bool await_router_serving() const {
+    for (int i = 0; i < 60; ++i) {
+      if (cli("health", false).exit_code == 0) return true;  // srd health exits 0 only when SERVING
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    }
+    return false;
+  }
+
+  test::TempDir dir_;
+  test::TestCertificates certs_;
+  std::string client_tokens_, client_token_, shard_tokens_, wrong_shard_token_;
+  ServerProcess shard_, router_;
+};
+
+TEST_F(RouterTls, TlsAndTokensOnBothSides) {
+  router_ = start_secure_router(shard_tokens_);
+  ASSERT_TRUE(await_router_serving()) << "the router reaches its TLS shard";
+
+  const test::CliRun no_token = cli("list", false);
+  EXPECT_EQ(no_token.exit_code, 3);
+  EXPECT_NE(no_token.err.find("UNAUTHENTICATED: no token"), std::string::npos) << no_token.err;
+  const test::CliRun plaintext = test::srd_cli("health --timeout 20 --server " + router_.address);
+  EXPECT_EQ(plaintext.exit_code, 1);  // the router serves TLS only
+  EXPECT_NE(plaintext.err.find("UNAVAILABLE"), std::string::npos) << plaintext.err;
+
+  const std::string body = dir_.sub("body.ply"), mirror = dir_.sub("mirror.ply");
+  ASSERT_EQ(test::srd_cli("generate humanoid --subdivisions 1 --out " + body).exit_code, 0);
+  ASSERT_EQ(test::srd_cli("generate humanoid --subdivisions 1 --mirror --out " + mirror).exit_code, 0);
+  const test::CliRun ingested = cli("ingest " + body + " " + mirror + " --json");
+  ASSERT_EQ(ingested.exit_code, 0) << ingested.err;
+  const test::CliRun listed = cli("list --json");
+  ASSERT_EQ(listed.exit_code, 0) << listed.err;
+  const auto shapes = nlohmann::json::parse(listed.out);
+  ASSERT_EQ(shapes.size(), 2u) << listed.out;
+  const test::CliRun retrieved = cli("retrieve " + shapes[0]["id"].get<std::string>() + " -k 1 --chirality any --json");
+  ASSERT_EQ(retrieved.exit_code, 0) << retrieved.err;
+  EXPECT_EQ(nlohmann::json::parse(retrieved.out)["hits"][0]["id"], shapes[1]["id"]) << retrieved.out;
+}
+
+TEST_F(RouterTls, WrongShardTokenIsTheShardsUnauthenticated) {
+  router_ = start_secure_router(wrong_shard_token_);
+  ASSERT_TRUE(await_router_serving()) << "health is open on the shard, so the router sees it SERVING";
+  const test::CliRun listed = cli("list");
+  EXPECT_EQ(listed.exit_code, 3);
+  EXPECT_NE(listed.err.find("UNAUTHENTICATED"), std::string::npos) << listed.err;
+  EXPECT_NE(listed.err.find("shard " + shard_.address + ": invalid token"), std::string::npos) << listed.err;
+}
+
+TEST_F(RouterTls, RefusesWhatSrdServerRefuses) {
+  // (timeout: a router that wrongly starts is stopped after 30 s and the test fails)
+  const std::string router = "timeout 30 " + std::string(SRD_BINARY_DIR) + "/server/srd-router --shards " + shard_.address;
+  const test::CliRun open = test::run_command(router + " --listen 0.0.0.0:0");
+  EXPECT_EQ(open.exit_code, 1);
+  EXPECT_EQ(open.err,
+            "srd-router: refusing to listen on 0.0.0.0:0 without TLS: give --tls-cert and --tls-key, or --insecure to "
+            "serve plaintext beyond this machine\n");
+  const std::string loopback = router + " --listen 127.0.0.1:0";
+  const test::CliRun tokens = test::run_command(loopback + " --auth-token-file " + client_tokens_);
+  EXPECT_EQ(tokens.exit_code, 1);
+  EXPECT_NE(tokens.err.find("token authentication needs TLS"), std::string::npos) << tokens.err;
+  const test::CliRun shard_token_plain = test::run_command(loopback + " --shard-token-file " + shard_tokens_);
+  EXPECT_EQ(shard_token_plain.exit_code, 1);
+  EXPECT_NE(shard_token_plain.err.find("a token is sent to the shards only over TLS"), std::string::npos) << shard_token_plain.err;
+  const test::CliRun cert_without_key =
+      test::run_command(loopback + " --shard-tls-ca " + certs_.server_cert + " --shard-tls-cert " + certs_.client_cert);
+  EXPECT_EQ(cert_without_key.exit_code, 1);
+  EXPECT_NE(cert_without_key.err.find("mutual TLS to the shards needs both --shard-tls-cert and --shard-tls-key"), std::string::npos) << cert_without_key.err;
 }
 
 }  // namespace
