@@ -8,7 +8,7 @@ find_package(OpenSSL REQUIRED)  # TLS key checks, SHA-256 and CRYPTO_memcmp of t
 # srd_auth: the listening side's TLS, tokens and listen rule (server/auth.hpp), for srd-server and srd-router.
 add_library(srd_auth STATIC auth.cpp)
 target_include_directories(srd_auth PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(srd_auth PUBLIC srd_core gRPC::grpc++ OpenSSL::Crypto)
+target_link_libraries(srd_auth PUBLIC srd_core srd_proto gRPC::grpc++ OpenSSL::Crypto)
 add_library(srd_server STATIC
   status.cpp shape_store.cpp request_stats.cpp feature_pool.cpp ann_index.cpp shape_index.cpp
   request_validation.cpp shape_service.cpp shape_service_retrieve.cpp callback_service.cpp server.cpp)
