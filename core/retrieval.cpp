@@ -5,7 +5,82 @@
 
 #include <tbb/parallel_for.h>
 
+#include "core/error.hpp"
+
 namespace srd {
+namespace {
+
+// The median distance of each signature between two of the 110 SHREC'07 meshes 1-10 of each class
+// (docs/retrieval.md): the scales that make the weights comparable.
+constexpr double kShapeDnaScale = 5.987, kHksScale = 23.59, kGeodesicHistogramScale = 0.1608;
+constexpr double kGeodesicHistogramRange = 3.0;  // d / mean d
+
+}  // namespace
+
+int retrieval_vector_size(const FeatureParameters& parameters) {
+  return (parameters.num_eigenpairs - 1) + parameters.max_extreme_points + kGeodesicHistogramBins;
+}
+
+std::vector<float> retrieval_vector(const ShapeFeatures& f, const RetrievalVectorWeights& weights) {
+  const FeatureParameters& p = f.parameters;
+  if (f.eigenvalues.size() != p.num_eigenpairs || f.num_extreme() > p.max_extreme_points)
+    throw invalid_argument("retrieval_vector: the features do not have their parameters' sizes");
+  std::vector<float> v;
+  v.reserve(retrieval_vector_size(p));
+  for (int i = 1; i < p.num_eigenpairs; ++i)
+    v.push_back(static_cast<float>(weights.shape_dna / kShapeDnaScale * std::log(std::max(f.eigenvalues[i], 1e-12))));
+  for (int i = 0; i < p.max_extreme_points; ++i)
+    v.push_back(i < f.num_extreme() ? static_cast<float>(weights.hks / kHksScale * f.sparse_hks[f.extreme[i]]) : 0.f);
+  std::vector<double> h(kGeodesicHistogramBins, 0.0);
+  const Eigen::MatrixXd& d = f.sparse_distances;
+  double sum = 0;
+  int pairs = 0;
+  for (int a = 0; a < d.rows(); ++a)
+    for (int b = a + 1; b < d.cols(); ++b) sum += d(a, b), ++pairs;
+  if (pairs > 0 && sum > 0) {
+    const double mean = sum / pairs;
+    for (int a = 0; a < d.rows(); ++a)
+      for (int b = a + 1; b < d.cols(); ++b) {
+        const int bin = static_cast<int>(d(a, b) / mean / kGeodesicHistogramRange * kGeodesicHistogramBins);
+        h[std::clamp(bin, 0, kGeodesicHistogramBins - 1)] += 1.0 / pairs;
+      }
+  }
+  for (double x : h) v.push_back(static_cast<float>(weights.geodesic_histogram / kGeodesicHistogramScale * x));
+  return v;
+}
+
+double retrieval_distance(const std::vector<float>& a, const std::vector<float>& b) {
+  if (a.size() != b.size()) throw invalid_argument("retrieval_distance: vectors of different sizes");
+  double d = 0;
+  for (size_t i = 0; i < a.size(); ++i) d += std::abs(a[i] - b[i]);
+  return d;
+}
+
+std::vector<double> expanded_distances(const std::vector<double>& query_distances,
+                                       const std::vector<std::vector<double>>& neighbour_distances) {
+  std::vector<double> out = query_distances;
+  for (const std::vector<double>& n : neighbour_distances) {
+    if (n.size() != out.size()) throw invalid_argument("expanded_distances: rows of different sizes");
+    for (size_t x = 0; x < out.size(); ++x) out[x] += n[x];
+  }
+  for (double& x : out) x /= static_cast<double>(neighbour_distances.size() + 1);
+  return out;
+}
+
+double shape_dna_distance(const ShapeFeatures& a, const ShapeFeatures& b, ShapeDna variant) {
+  const int m = static_cast<int>(std::min(a.eigenvalues.size(), b.eigenvalues.size()));
+  double d = 0;
+  for (int i = 1; i < m; ++i) {
+    const double x = variant == ShapeDna::kLog ? std::log(a.eigenvalues[i]) : a.eigenvalues[i] / i;
+    const double y = variant == ShapeDna::kLog ? std::log(b.eigenvalues[i]) : b.eigenvalues[i] / i;
+    d += (x - y) * (x - y);
+  }
+  return std::sqrt(d);
+}
+
+double fused_score(double distance, const RerankScore& rerank, double rerank_weight) {
+  return rerank_weight == 0 ? distance : distance + rerank_weight * rerank.score;
+}
 
 GlobalDescriptor global_descriptor(const ShapeFeatures& f, const FeatureParameters& parameters) {
   GlobalDescriptor d;

@@ -7,6 +7,7 @@
 #include <limits>
 #include <vector>
 
+
 #include <Eigen/Core>
 
 #include "core/features.hpp"
@@ -14,6 +15,38 @@
 
 namespace srd {
 
+// ---- The retrieval vector (docs/design.md §3 retrieval; docs/retrieval.md) ----
+//
+// One fixed-size float vector per shape, from its stored features alone, compared by L1 distance:
+// three spectral and geodesic signatures, each scaled so that its typical distance between two
+// SHREC'07 shapes (the median over meshes 1-10 of each class) is 1, times its weight —
+//   ShapeDNA: log λ₁ … log λ₁₉ of the area-1 spectrum (Reuter et al. 2006);
+//   the extreme points' HKS, descending, zero-padded to max_extreme_points;
+//   the sparse points' geodesic distance distribution: 16 bins over [0, 3) of d / mean d.
+// All three are isometry invariant and blind to a reflection: chirality is the rerank's (below).
+struct RetrievalVectorWeights {
+  double shape_dna = 2, hks = 1, geodesic_histogram = 1;
+};
+inline constexpr int kGeodesicHistogramBins = 16;
+// The vector's size for shapes computed with `parameters` (the same for every stored shape).
+int retrieval_vector_size(const FeatureParameters& parameters);
+// Throws kInvalidArgument when `features` were computed with other parameters' sizes.
+std::vector<float> retrieval_vector(const ShapeFeatures& features, const RetrievalVectorWeights& weights = {});
+// L1; kInvalidArgument for unequal sizes.
+double retrieval_distance(const std::vector<float>& a, const std::vector<float>& b);
+
+// Query expansion over the collection: the distance of x to the query becomes the mean of its
+// distances to the query and to the query's `neighbours` (its nearest stored shapes by
+// retrieval_distance). `query_distances[x]`, `neighbour_distances[n][x]`: distances to each
+// candidate x. Returns the expanded distance per candidate.
+std::vector<double> expanded_distances(const std::vector<double>& query_distances,
+                                       const std::vector<std::vector<double>>& neighbour_distances);
+
+// ShapeDNA, the baselines: L2 of log λᵢ, or of λᵢ / i, i = 1 … (the area-1 spectrum's pairs).
+enum class ShapeDna { kLog, kOverIndex };
+double shape_dna_distance(const ShapeFeatures& a, const ShapeFeatures& b, ShapeDna variant);
+
+// ---- The previous prefilter (kept as the evaluation's "previous score") ----
 // What the prefilter compares, computed once per stored shape.
 struct GlobalDescriptor {
   int bins = 0;              // k of the server's SRDs
@@ -40,6 +73,23 @@ struct RerankScore {
   double distortion = 0;
   bool mirrored = false;  // kAny: the mirrored comparison was the smaller
   double chirality_margin = std::numeric_limits<double>::quiet_NaN();  // MatchResult::chirality_margin
+};
+
+// The fused score of Retrieve: the (expanded) retrieval distance plus rerank_weight times the
+// match's rerank score (+inf when SRD cannot decide, so such shapes come last). The match term
+// is ≥ 0, so the fused score is never below the distance: Retrieve stops matching once the next
+// candidate's distance cannot beat the k-th fused score (ShapeService::retrieve).
+double fused_score(double distance, const RerankScore& rerank, double rerank_weight);
+
+// Retrieve's choices beyond the vector (ServerOptions::retrieval; the evaluation's defaults too),
+// chosen on SHREC'07 meshes 1-10 of each class (docs/retrieval.md).
+struct RetrievalOptions {
+  RetrievalVectorWeights weights;
+  int query_expansion = 3;  // nearest stored shapes that vote (expanded_distances); 0: none
+  // Of the match's rerank score in the fused score. 0: the matches decide handedness only (the
+  // grid on meshes 1-10 put 0, 0.5 and 1 within 0.005 of NN + FT + ST + DCG, 0 first), and
+  // Retrieve matches only until k hits of the wanted handedness are known.
+  double rerank_weight = 0;
 };
 
 // The query matched against every candidate (the matcher's defaults with `chirality`), in

@@ -32,6 +32,12 @@ int main(int argc, char** argv) {
   app.add_option("--rerank-distortion-weight,--distortion-weight", options.rerank_distortion_weight,
                  "Retrieve's default weight of the extreme assignment's distortion beside the SRD cost in the rerank score")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--retrieval-query-expansion", options.retrieval.query_expansion,
+                 "Retrieve: the query's nearest stored shapes that vote on every distance (0: none)")
+      ->check(CLI::Range(0, 64))->capture_default_str();
+  app.add_option("--retrieval-rerank-weight", options.retrieval.rerank_weight,
+                 "Retrieve: the weight of the match's rerank score beside the retrieval distance (0: no matches)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--dense-basis", options.features.dense_basis,
                  "eigenvectors kept per shape for the ZoomOut refinement of dense maps (0: none)")->capture_default_str();
   app.add_option_function<std::string>(

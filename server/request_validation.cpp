@@ -44,6 +44,13 @@ MatchOptions validate_match(const v1::MatchRequest& request, const ServiceLimits
     if (!seen.insert(id).second) throw invalid_argument("consensus_ids names '" + id + "' twice");
     validate_id(id);
   }
+  if (request.consensus_auto() && request.consensus_ids_size() > 0)
+    throw invalid_argument("consensus_auto takes its collection from Retrieve: give no consensus_ids with it");
+  if (request.consensus_auto_k() != 0 && !request.consensus_auto())
+    throw invalid_argument("consensus_auto_k without consensus_auto");
+  if (request.consensus_auto_k() < 0 || request.consensus_auto_k() > limits.max_consensus_ids)
+    throw invalid_argument("consensus_auto_k must be in [0, " + std::to_string(limits.max_consensus_ids) + "], got " +
+                           std::to_string(request.consensus_auto_k()));
   return options;
 }
 

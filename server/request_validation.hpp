@@ -24,6 +24,10 @@ struct ServiceLimits {
   int max_consensus_ids;  // Match consensus_ids
 };
 
+// consensus_auto without consensus_auto_k: the source's top 8 Retrieve hits (docs/design.md §3,
+// consensus auto; KLF11 with 4, 8 and 16 on meshes 1-10 of each class, docs/retrieval.md).
+inline constexpr int kConsensusAutoK = 8;
+
 // A shape id: 1 to 200 bytes, no control character.
 void validate_id(const std::string& id);
 
@@ -39,7 +43,8 @@ void validate_list(const v1::ListRequest& request);
 
 // Match: the source and target refs, the matcher options (known enum values), and the
 // consensus_ids (at most limits.max_consensus_ids, valid ids, each once, neither the source nor
-// the target). Returns the matcher options the request carries.
+// the target); consensus_auto without consensus_ids, consensus_auto_k in [0,
+// limits.max_consensus_ids] and only with consensus_auto. Returns the matcher options the request carries.
 MatchOptions validate_match(const v1::MatchRequest& request, const ServiceLimits& limits);
 
 // Retrieve: k in [1, limits.max_k], rerank not negative, rerank_distortion_weight (when set)

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "core/features.hpp"
+#include "core/retrieval.hpp"
 
 namespace srd::server {
 
@@ -33,6 +34,8 @@ struct ServerOptions {
   // 20 SHREC'07 hands and their mirrors the SRD alone separates hands by chirality in 60% of
   // pairs, 55% at w = 2 (README.md, the service).
   double rerank_distortion_weight = 2.0;
+  // Retrieve's query expansion and the weight of the match in its fused score (core/retrieval.hpp).
+  RetrievalOptions retrieval;
   // Transport security (server/auth.hpp): PEM files; no certificate serves plaintext, which a
   // listen beyond loopback refuses unless `insecure`. A client CA requires and verifies client
   // certificates (mutual TLS); a token file makes every call but the health check carry

@@ -6,8 +6,8 @@ namespace srd::server {
 
 EntryPtr ShapeIndex::make_entry(v1::ShapeSummary summary, ShapeFeatures features) const {
   auto entry = std::make_shared<IndexEntry>();
-  entry->descriptor = global_descriptor(features, parameters_);
   entry->compatible = features.parameters == parameters_;
+  if (entry->compatible) entry->descriptor = retrieval_vector(features);
   summary.set_parameters_match(entry->compatible);
   entry->summary = std::move(summary);
   entry->features = std::move(features);

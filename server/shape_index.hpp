@@ -21,7 +21,7 @@ struct IndexEntry {
   v1::ShapeSummary summary;     // with parameters_match = compatible
   ShapeFeatures features;       // without dense data
   bool compatible = false;      // computed with the server's parameters
-  GlobalDescriptor descriptor;  // the Retrieve prefilter's (global_descriptor)
+  std::vector<float> descriptor;  // the Retrieve prefilter's (retrieval_vector)
 };
 using EntryPtr = std::shared_ptr<const IndexEntry>;
 

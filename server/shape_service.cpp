@@ -135,12 +135,23 @@ void ShapeService::remove(const v1::DeleteRequest& request, v1::DeleteResponse& 
   response.set_deleted(true);
 }
 
-std::vector<std::shared_ptr<const ShapeFeatures>> ShapeService::consensus_shapes(const v1::MatchRequest& request) const {
-  std::vector<std::shared_ptr<const ShapeFeatures>> out;
-  for (const std::string& id : request.consensus_ids()) {
+ShapeService::ConsensusShapes ShapeService::consensus_shapes(const v1::MatchRequest& request,
+                                                             const ShapeFeatures& source) const {
+  ConsensusShapes out;
+  out.ids.assign(request.consensus_ids().begin(), request.consensus_ids().end());
+  if (request.consensus_auto()) {  // docs/design.md §3, consensus auto: the source's own neighbours
+    const int k = request.consensus_auto_k() > 0 ? request.consensus_auto_k() : kConsensusAutoK;
+    const std::string source_id = request.source().has_id() ? request.source().id() : std::string();
+    const std::string target_id = request.target().has_id() ? request.target().id() : std::string();
+    v1::RetrieveResponse hits;
+    ranked_hits(source, source_id, k + 1, Chirality::kAny, options_.rerank_distortion_weight, 0, hits);
+    for (const v1::RetrieveHit& hit : hits.hits())
+      if (hit.id() != target_id && static_cast<int>(out.ids.size()) < k) out.ids.push_back(hit.id());
+  }
+  for (const std::string& id : out.ids) {
     v1::ShapeRef ref;
     ref.set_id(id);
-    out.push_back(resolve(ref, "consensus shape", false));
+    out.features.push_back(resolve(ref, "consensus shape", false));
   }
   return out;
 }
@@ -149,17 +160,17 @@ void ShapeService::match(const v1::MatchRequest& request, v1::MatchResponse& res
   const MatchOptions options = validate_match(request, limits_);
   std::shared_ptr<const ShapeFeatures> source = resolve(request.source(), "source", request.dense());
   std::shared_ptr<const ShapeFeatures> target = resolve(request.target(), "target", request.dense());
-  const std::vector<std::shared_ptr<const ShapeFeatures>> through = consensus_shapes(request);
   const auto start = Clock::now();
+  const ConsensusShapes through = consensus_shapes(request, *source);
   MatchResult result;
-  if (through.empty()) {
+  if (through.ids.empty()) {
     result = Matcher(options).match(*source, *target);
   } else {
     std::vector<const ShapeFeatures*> collection;
-    for (const auto& x : through) collection.push_back(x.get());
+    for (const auto& x : through.features) collection.push_back(x.get());
     ConsensusMatch c = consensus_match(*source, *target, collection, options);
     result = std::move(c.match);
-    if (c.consensus.through >= 0) response.set_consensus_through(request.consensus_ids(c.consensus.through));
+    if (c.consensus.through >= 0) response.set_consensus_through(through.ids[c.consensus.through]);
     response.set_consensus_support(c.consensus.support);
     response.set_direct_support(c.consensus.direct_support);
   }

@@ -12,6 +12,7 @@
 // shape_service_retrieve.cpp (retrieve).
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "core/features.hpp"
@@ -62,8 +63,18 @@ class ShapeService {
   // with its dense data when asked; or an inline mesh's, computed for this request.
   std::shared_ptr<const ShapeFeatures> inline_features(const v1::ShapeFeatures& proto, const char* role, bool dense) const;
   std::shared_ptr<const ShapeFeatures> resolve(const v1::ShapeRef& ref, const char* role, bool dense) const;
-  // The stored shapes of a Match's consensus_ids (features without dense data).
-  std::vector<std::shared_ptr<const ShapeFeatures>> consensus_shapes(const v1::MatchRequest& request) const;
+  // A Match's consensus collection, ids and features (without dense data): its consensus_ids, or
+  // with consensus_auto the source's own top consensus_auto_k Retrieve hits (chirality ANY), the
+  // target left out.
+  struct ConsensusShapes {
+    std::vector<std::string> ids;
+    std::vector<std::shared_ptr<const ShapeFeatures>> features;
+  };
+  ConsensusShapes consensus_shapes(const v1::MatchRequest& request, const ShapeFeatures& source) const;
+  // Retrieve's ranking for resolved query features (`query_id` left out; empty for an inline
+  // query): the first k hits (chirality as Retrieve defines it), and what it considered.
+  void ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,
+                   double distortion_weight, int rerank, v1::RetrieveResponse& response) const;
 
   const ServerOptions options_;
   const ServiceLimits limits_;

@@ -1,65 +1,120 @@
-// ShapeService::retrieve, docs/design.md §3 retrieval: prefilter every compatible stored shape by the
-// global descriptor, rerank the best candidates by the matcher's answer, ties by prefilter
-// distance, then id. The scores are core/retrieval.hpp's; this file picks the candidates and
-// encodes the answer.
+// ShapeService::retrieve, docs/design.md §3 retrieval: every compatible stored shape's retrieval
+// vector distance to the query (core/retrieval.hpp), expanded by the query's nearest stored
+// shapes; then, in that order and in batches, kAny matches that add the rerank score (the fused
+// score), until the next candidate's distance cannot beat the k-th answer; the answer in
+// handedness order (core/handedness.hpp): with SAME (MIRROR) the shapes decided to have the
+// query's (the opposite) handedness first, each group by fused score. The scores are
+// core/retrieval.hpp's; this file picks the candidates and encodes the answer.
 
 #include <algorithm>
 #include <cmath>
 
 #include "core/error.hpp"
-#include "server/convert.hpp"
+#include "core/handedness.hpp"
 #include "core/retrieval.hpp"
+#include "server/convert.hpp"
 #include "server/shape_service.hpp"
 
 namespace srd::server {
+namespace {
+
+// Matched per step: enough to keep the cores busy, few enough that a clear answer stops early.
+constexpr int kRerankBatch = 8;
+
+struct Candidate {
+  EntryPtr entry;
+  double distance = 0;  // expanded retrieval distance
+  RerankScore rerank;
+  double fused = 0;
+};
+
+// Whether the candidates reranked so far decide the first k answers: `next` is the distance of
+// the first candidate not matched yet, below every fused score it could reach.
+bool decided(const std::vector<Candidate>& reranked, int k, Chirality chirality, double next) {
+  int below = 0;
+  for (const Candidate& c : reranked) {
+    const bool wanted = chirality == Chirality::kAny || c.rerank.mirrored == (chirality == Chirality::kMirror);
+    below += wanted && c.fused <= next;
+  }
+  return below >= k;
+}
+
+}  // namespace
 
 void ShapeService::retrieve(const v1::RetrieveRequest& request, v1::RetrieveResponse& response) const {
   validate_retrieve(request, limits_);
   const double weight =
       request.has_rerank_distortion_weight() ? request.rerank_distortion_weight() : options_.rerank_distortion_weight;
-  const Chirality chirality = from_proto(request.chirality());
   std::shared_ptr<const ShapeFeatures> query = resolve(request.query(), "query", false);
   const std::string query_id = request.query().has_mesh() ? std::string() : request.query().id();
-  const GlobalDescriptor query_descriptor = global_descriptor(*query, parameters_);
+  ranked_hits(*query, query_id, request.k(), from_proto(request.chirality()), weight, request.rerank(), response);
+}
 
-  struct Candidate {
-    EntryPtr entry;
-    double prefilter = 0;
-    RerankScore rerank;
-  };
+void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,
+                               double distortion_weight, int rerank_limit, v1::RetrieveResponse& response) const {
+  const RetrievalOptions& ro = options_.retrieval;
+  const std::vector<float> q = retrieval_vector(query, ro.weights);
   std::vector<Candidate> candidates;
   int incompatible = 0;
   for (EntryPtr& entry : index_.entries()) {
     if (entry->summary.id() == query_id) continue;
     if (!entry->compatible) { ++incompatible; continue; }
-    const double prefilter = prefilter_distance(query_descriptor, entry->descriptor, chirality);
-    candidates.push_back({std::move(entry), prefilter, {}});
+    const double d = retrieval_distance(q, entry->descriptor);
+    candidates.push_back({std::move(entry), d, {}, 0});
   }
-  response.set_considered(static_cast<int>(candidates.size()));
+  const int n = static_cast<int>(candidates.size());
+  response.set_considered(n);
   response.set_incompatible(incompatible);
-  auto by_prefilter = [](const Candidate& a, const Candidate& b) {
-    return a.prefilter != b.prefilter ? a.prefilter < b.prefilter : a.entry->summary.id() < b.entry->summary.id();
+  auto by_distance = [](const Candidate& a, const Candidate& b) {
+    return a.distance != b.distance ? a.distance < b.distance : a.entry->summary.id() < b.entry->summary.id();
   };
-  std::sort(candidates.begin(), candidates.end(), by_prefilter);
-  const int wanted = request.rerank() > 0 ? request.rerank() : std::max(4 * request.k(), 32);
-  const int reranked = std::min({wanted, options_.max_rerank, static_cast<int>(candidates.size())});
-  candidates.resize(reranked);
+  // Query expansion: the query's nearest stored shapes vote on every candidate's distance.
+  const int expand = std::min(ro.query_expansion, n);
+  if (expand > 0) {
+    std::partial_sort(candidates.begin(), candidates.begin() + expand, candidates.end(), by_distance);
+    std::vector<double> base(n);
+    for (int x = 0; x < n; ++x) base[x] = candidates[x].distance;
+    std::vector<std::vector<double>> neighbours(expand, std::vector<double>(n));
+    for (int m = 0; m < expand; ++m)
+      for (int x = 0; x < n; ++x)
+        neighbours[m][x] = m == x ? 0 : retrieval_distance(candidates[m].entry->descriptor, candidates[x].entry->descriptor);
+    const std::vector<double> expanded = expanded_distances(base, neighbours);
+    for (int x = 0; x < n; ++x) candidates[x].distance = expanded[x];
+  }
+  std::sort(candidates.begin(), candidates.end(), by_distance);
 
-  std::vector<const ShapeFeatures*> features;
-  for (const Candidate& c : candidates) features.push_back(&c.entry->features);
-  const std::vector<RerankScore> scores = rerank(*query, features, chirality, weight);
-  for (int i = 0; i < reranked; ++i) candidates[i].rerank = scores[i];
-  std::sort(candidates.begin(), candidates.end(), [&](const Candidate& a, const Candidate& b) {
-    return a.rerank.score != b.rerank.score ? a.rerank.score < b.rerank.score : by_prefilter(a, b);
-  });
+  // The rerank, in batches, until the fused scores decide the first k (docs/design.md §3).
+  const int limit = std::min({rerank_limit > 0 ? rerank_limit : options_.max_rerank, options_.max_rerank, n});
+  const double rerank_weight = ro.rerank_weight;
+  int reranked = 0;
+  std::vector<Candidate> done;
+  while (reranked < limit) {
+    const int batch = std::min(kRerankBatch, limit - reranked);
+    std::vector<const ShapeFeatures*> features;
+    for (int i = reranked; i < reranked + batch; ++i) features.push_back(&candidates[i].entry->features);
+    const std::vector<RerankScore> scores = rerank(query, features, Chirality::kAny, distortion_weight);
+    for (int i = 0; i < batch; ++i) {
+      Candidate& c = candidates[reranked + i];
+      c.rerank = scores[i];
+      c.fused = fused_score(c.distance, c.rerank, rerank_weight);
+      done.push_back(c);
+    }
+    reranked += batch;
+    if (rerank_limit > 0) continue;  // an explicit count: rerank that many
+    if (reranked >= n || decided(done, k, chirality, candidates[reranked].distance)) break;
+  }
 
+  std::vector<bool> mirrored;
+  std::vector<double> fused;
+  for (const Candidate& c : done) mirrored.push_back(c.rerank.mirrored), fused.push_back(c.fused);
   response.set_reranked(reranked);
-  for (int i = 0; i < std::min(request.k(), reranked); ++i) {
-    const Candidate& c = candidates[i];
+  const std::vector<int> order = handedness_order(mirrored, fused, chirality);
+  for (int i = 0; i < std::min(k, reranked); ++i) {
+    const Candidate& c = done[order[i]];
     v1::RetrieveHit* hit = response.add_hits();
     hit->set_id(c.entry->summary.id());
-    hit->set_score(c.rerank.score);
-    hit->set_prefilter_distance(c.prefilter);
+    hit->set_score(c.fused);
+    hit->set_prefilter_distance(c.distance);
     hit->set_mirrored(c.rerank.mirrored);
     if (std::isfinite(c.rerank.chirality_margin)) hit->set_chirality_margin(c.rerank.chirality_margin);
     hit->set_srd_cost(c.rerank.srd_cost);
