@@ -94,6 +94,9 @@ nlohmann::ordered_json match_json(const MatchReport& report);
 // srd match --server: a Match RPC on stored ids (or mesh files sent inline) with the matcher's
 // options and the stored ids of its consensus (`through`, may be empty); `security`: TLS and token
 // of the channel (client/channel.hpp).
+// `srd match --through auto[:K]` (docs/design.md §3, consensus auto): K (0 for the server's 8) when
+// `through` is that one word, nullopt for a list of shapes; kInvalidArgument for a bad K.
+std::optional<int> consensus_auto_k(const std::vector<std::string>& through);
 MatchReport remote_match(const std::string& server, const ChannelOptions& security, const std::string& source,
                          const std::string& target, const MatchOptions& options, const std::vector<std::string>& through);
 

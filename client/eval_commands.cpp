@@ -28,6 +28,7 @@ void add_eval_commands(CLI::App& app) {
   eval->require_subcommand(1);
   add_eval_permutation_command(eval);
   add_eval_correspondence_command(eval);
+  add_eval_retrieval_command(eval);
 }
 
 }  // namespace srd::cli

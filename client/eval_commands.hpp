@@ -17,6 +17,7 @@ inline double seconds_since(Clock::time_point start) { return ms_since(start) / 
 
 void add_eval_permutation_command(CLI::App* eval);     // srd eval permutation
 void add_eval_correspondence_command(CLI::App* eval);  // srd eval correspondence
+void add_eval_retrieval_command(CLI::App* eval);       // srd eval retrieval
 
 // What an evaluation returns: its JSON (with the total "seconds") and its markdown tables.
 struct EvalOutput {

@@ -130,6 +130,8 @@ struct MatchArgs {
 };
 
 MatchReport offline_match(const MatchArgs& args, const MatchOptions& options) {
+  if (consensus_auto_k(args.through))
+    throw invalid_argument("--through auto takes the source's Retrieve hits from a store: it needs --server");
   const FeatureOptions& feature_options = args.features;
   FileFeatures a, b;
   // The shapes' pipelines are independent: one task each (docs/design.md §6); the consensus shapes need
@@ -207,6 +209,16 @@ void run_match(const MatchArgs& args) {
 }
 
 }  // namespace
+
+std::optional<int> consensus_auto_k(const std::vector<std::string>& through) {
+  if (through.size() != 1 || through[0].rfind("auto", 0) != 0) return std::nullopt;
+  if (through[0] == "auto") return 0;
+  const std::string k = through[0].substr(4);
+  if (k.size() < 2 || k[0] != ':' || k.find_first_not_of("0123456789", 1) != std::string::npos || k.size() > 4 ||
+      std::stoi(k.substr(1)) < 1)
+    throw invalid_argument("--through: '" + through[0] + "' is not auto or auto:K with K ≥ 1");
+  return std::stoi(k.substr(1));
+}
 
 nlohmann::ordered_json match_json(const MatchReport& r) {
   auto pairs = [](const std::vector<std::pair<int, int>>& p) {
@@ -307,7 +319,8 @@ void add_match_commands(CLI::App& app) {
   match->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
   match->add_option("--through", args->through,
                     "collection consensus: check the extreme assignment against its compositions through these "
-                    "shapes (mesh files; with --server stored ids), core/consensus.hpp")
+                    "shapes (mesh files; with --server stored ids), core/consensus.hpp; with --server, auto[:K] "
+                    "takes the source's own top K Retrieve hits (default 8)")
       ->delimiter(',');
   match->add_option("--out", args->out, "write the JSON here instead of stdout");
   add_json_noop(match);

@@ -413,7 +413,12 @@ MatchReport remote_match(const std::string& server, const ChannelOptions& securi
   *request.mutable_source() = shape_ref(source);
   *request.mutable_target() = shape_ref(target);
   server::set_match_options(options, request);
-  for (const std::string& id : through) request.add_consensus_ids(id);
+  if (const std::optional<int> k = consensus_auto_k(through)) {  // --through auto[:K]
+    request.set_consensus_auto(true);
+    request.set_consensus_auto_k(*k);
+  } else {
+    for (const std::string& id : through) request.add_consensus_ids(id);
+  }
   v1::MatchResponse r;
   check(stub->Match(context(c).get(), request, &r), c, "match " + source + " " + target);
   MatchReport report;

@@ -5,5 +5,5 @@
 # only the method's numerics. CGAL (header-only, GPL-3+) is a private dependency: only
 # exact_geodesic.cpp includes it, no header does.
 find_package(CGAL REQUIRED)
-add_library(srd_eval STATIC evaluation.cpp icd.cpp shrec.cpp exact_geodesic.cpp klf11.cpp)
+add_library(srd_eval STATIC evaluation.cpp icd.cpp shrec.cpp exact_geodesic.cpp klf11.cpp retrieval.cpp)
 target_link_libraries(srd_eval PUBLIC srd_core PRIVATE CGAL::CGAL)

@@ -1,0 +1,329 @@
+// srd eval retrieval: the SHREC'07 retrieval benchmark (docs/retrieval.md) over every mesh of the
+// chosen classes, in stages: every mesh's features (in parallel; optionally cached on disk in the
+// store's proto encoding) → every ordered pair matched once (chirality any: the rerank's match)
+// → per method a distance from every query to every other mesh → each query's ranking → the
+// Princeton Shape Benchmark scores overall, per class and per half (meshes 1-10 of each class,
+// where parameters are chosen, and 11-20), the precision-recall curve, the confusion table.
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <numeric>
+#include <cmath>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <tbb/parallel_for.h>
+
+#include "client/commands.hpp"
+#include "client/eval/retrieval.hpp"
+#include "client/eval/shrec.hpp"
+#include "client/eval_commands.hpp"
+#include "core/error.hpp"
+#include "core/features.hpp"
+#include "core/mesh_check.hpp"
+#include "core/mesh_io.hpp"
+#include "core/retrieval.hpp"
+#include "server/server.hpp"
+#include "server/convert.hpp"
+#include "srd/v1/srd.pb.h"
+
+namespace srd::cli {
+namespace {
+
+using json = nlohmann::ordered_json;
+
+struct RetrievalArgs {
+  std::string data = std::string(SRD_DATA_DIR) + "/shrec07";
+  std::string out, table, cache;
+  std::vector<std::string> classes;  // empty: all 11
+  FeatureOptions features;
+};
+
+struct MeshEntry {
+  int mesh = 0, cls = 0;  // cls: position in the selected classes
+  ShapeFeatures features;
+  double seconds = 0;
+};
+
+// The features of one mesh: from the cache when it holds them with these parameters, else computed
+// (and written there).
+ShapeFeatures mesh_features(int mesh, const eval::ShrecData& data, const RetrievalArgs& args) {
+  FeatureOptions options = args.features;
+  options.dense_data = false;
+  const FeatureParameters parameters = feature_parameters(options);
+  const std::string path = args.cache.empty() ? "" : args.cache + "/" + std::to_string(mesh) + ".pb";
+  if (!path.empty()) {
+    std::ifstream in(path, std::ios::binary);
+    v1::ShapeFeatures proto;
+    if (in && proto.ParseFromIstream(&in)) {
+      ShapeFeatures f = server::from_proto(proto);
+      if (f.parameters == parameters) return f;
+    }
+  }
+  ShapeFeatures f = compute_features(prepare_mesh(read_mesh(data.mesh_path(mesh))), options);
+  if (!path.empty()) {
+    std::filesystem::create_directories(args.cache);
+    std::ofstream out(path + ".tmp", std::ios::binary);
+    if (!server::to_proto(f).SerializeToOstream(&out)) throw Error(ErrorKind::kInternal, "cannot write " + path);
+    out.close();
+    std::filesystem::rename(path + ".tmp", path);
+  }
+  return f;
+}
+
+std::vector<MeshEntry> load_meshes(const RetrievalArgs& args, const eval::ShrecData& data,
+                                   const std::vector<eval::ShrecClass>& classes) {
+  std::vector<MeshEntry> meshes;
+  for (int c = 0; c < static_cast<int>(classes.size()); ++c)
+    for (int i = 0; i < 20; ++i) meshes.push_back({classes[c].first_mesh + i, c, {}, 0});
+  std::mutex progress;
+  std::atomic<int> done{0};
+  tbb::parallel_for(0, static_cast<int>(meshes.size()), [&](int i) {
+    const auto t0 = Clock::now();
+    meshes[i].features = mesh_features(meshes[i].mesh, data, args);
+    meshes[i].seconds = seconds_since(t0);
+    std::lock_guard lock(progress);
+    std::fprintf(stderr, "\r[%3d/%zu] features", ++done, meshes.size());
+  });
+  std::fprintf(stderr, "\n");
+  return meshes;
+}
+
+// Every ordered pair matched once (chirality any, the rerank's match), from the cache when it
+// holds this mesh list's.
+std::vector<std::vector<RerankScore>> all_matches(const std::vector<MeshEntry>& meshes, const RetrievalArgs& args) {
+  const int n = static_cast<int>(meshes.size());
+  long sum = 0;
+  for (const MeshEntry& m : meshes) sum += m.mesh;
+  const std::string key = std::to_string(n) + "-" + std::to_string(meshes.front().mesh) + "-" +
+                          std::to_string(meshes.back().mesh) + "-" + std::to_string(sum);
+  const std::string path = args.cache.empty() ? "" : args.cache + "/matches-" + key + ".bin";
+  std::vector<std::vector<RerankScore>> matches(n, std::vector<RerankScore>(n));
+  if (!path.empty()) {
+    std::ifstream in(path, std::ios::binary);
+    std::vector<double> raw(static_cast<size_t>(n) * n * 5);
+    if (in && in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(raw.size() * sizeof(double)))) {
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          const double* r = &raw[(static_cast<size_t>(i) * n + j) * 5];
+          matches[i][j] = {r[0], r[1], r[2], r[3] != 0, r[4]};
+        }
+      return matches;
+    }
+  }
+  std::atomic<int> done{0};
+  tbb::parallel_for(0, n, [&](int i) {
+    std::vector<const ShapeFeatures*> others;
+    for (int j = 0; j < n; ++j) others.push_back(&meshes[j].features);
+    matches[i] = rerank(meshes[i].features, others, Chirality::kAny, server::ServerOptions{}.rerank_distortion_weight);
+    std::fprintf(stderr, "\r[%3d/%d] matched", ++done, n);
+  });
+  std::fprintf(stderr, "\n");
+  if (!path.empty()) {
+    std::vector<double> raw;
+    for (const auto& row : matches)
+      for (const RerankScore& r : row) raw.insert(raw.end(), {r.score, r.srd_cost, r.distortion, r.mirrored ? 1.0 : 0.0, r.chirality_margin});
+    std::ofstream out(path, std::ios::binary);
+    out.write(reinterpret_cast<const char*>(raw.data()), static_cast<std::streamsize>(raw.size() * sizeof(double)));
+  }
+  return matches;
+}
+
+using Matrix = std::vector<std::vector<double>>;
+
+// Each query's ranking of the other meshes by ascending `distance`, ties by position.
+std::vector<std::vector<int>> rankings(const Matrix& distance) {
+  const int n = static_cast<int>(distance.size());
+  std::vector<std::vector<int>> out(n);
+  for (int q = 0; q < n; ++q) {
+    for (int j = 0; j < n; ++j)
+      if (j != q) out[q].push_back(j);
+    std::stable_sort(out[q].begin(), out[q].end(), [&](int a, int b) {
+      const double x = std::isnan(distance[q][a]) ? INFINITY : distance[q][a];
+      const double y = std::isnan(distance[q][b]) ? INFINITY : distance[q][b];
+      return x < y;
+    });
+  }
+  return out;
+}
+
+// The methods, each a distance from every query to every mesh (the query's own entry unused).
+std::vector<std::pair<std::string, Matrix>> method_distances(const std::vector<MeshEntry>& meshes,
+                                                             const std::vector<std::vector<RerankScore>>& matches,
+                                                             const RetrievalOptions& options) {
+  const int n = static_cast<int>(meshes.size());
+  auto matrix = [n](auto f) {
+    Matrix m(n, std::vector<double>(n, 0.0));
+    tbb::parallel_for(0, n, [&](int i) {
+      for (int j = 0; j < n; ++j)
+        if (i != j) m[i][j] = f(i, j);
+    });
+    return m;
+  };
+  std::vector<std::vector<float>> vectors(n);
+  std::vector<GlobalDescriptor> previous(n);
+  for (int i = 0; i < n; ++i) {
+    vectors[i] = retrieval_vector(meshes[i].features, options.weights);
+    previous[i] = global_descriptor(meshes[i].features, meshes[i].features.parameters);
+  }
+  const Matrix vector = matrix([&](int i, int j) { return retrieval_distance(vectors[i], vectors[j]); });
+  // Query expansion exactly as ShapeService::ranked_hits: the query's nearest by vector distance.
+  auto expanded = [&](int m) {
+    Matrix e(n);
+    for (int q = 0; q < n; ++q) {
+      std::vector<int> order;
+      for (int j = 0; j < n; ++j)
+        if (j != q) order.push_back(j);
+      std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return vector[q][a] < vector[q][b]; });
+      std::vector<std::vector<double>> rows;
+      for (int r = 0; r < std::min(m, n - 1); ++r) rows.push_back(vector[order[r]]);
+      e[q] = expanded_distances(vector[q], rows);
+    }
+    return e;
+  };
+  const Matrix expanded_vector = expanded(options.query_expansion);
+  const Matrix score = matrix([&](int i, int j) { return matches[i][j].score; });
+  auto fused = [&](double w) {
+    return matrix([&, w](int i, int j) { return fused_score(expanded_vector[i][j], matches[i][j], w); });
+  };
+  // The previous Retrieve: every candidate reranked (k = 219 reranks max(4k, 32), capped at 256),
+  // by the rerank score, ties by the previous prefilter.
+  const Matrix previous_prefilter =
+      matrix([&](int i, int j) { return prefilter_distance(previous[i], previous[j], Chirality::kAny); });
+  const Matrix previous_score = matrix([&](int i, int j) { return score[i][j] + 1e-9 * previous_prefilter[i][j] / (1 + previous_prefilter[i][j]); });
+  return {
+      {"shapedna_log", matrix([&](int i, int j) { return shape_dna_distance(meshes[i].features, meshes[j].features, ShapeDna::kLog); })},
+      {"shapedna_over_index", matrix([&](int i, int j) { return shape_dna_distance(meshes[i].features, meshes[j].features, ShapeDna::kOverIndex); })},
+      {"previous", previous_score},
+      {"previous_prefilter", previous_prefilter},
+      {"rerank_only", score},
+      {"vector_only", vector},
+      {"vector_expanded", expanded_vector},
+      {"fused_w0.5", fused(0.5)},
+      {"fused_w1", fused(1.0)},
+      {"srd_retrieve", fused(options.rerank_weight)},
+  };
+}
+
+json summary_json(const eval::RetrievalSummary& s) {
+  return {{"queries", s.queries}, {"nn", s.nn}, {"first_tier", s.first_tier}, {"second_tier", s.second_tier},
+          {"e_measure", s.e_measure}, {"dcg", s.dcg}, {"recall", s.recall}, {"precision", s.precision}};
+}
+
+EvalOutput run_retrieval(const RetrievalArgs& args) {
+  const auto start = Clock::now();
+  const eval::ShrecData data(args.data);
+  std::vector<eval::ShrecClass> classes;
+  if (args.classes.empty()) classes = eval::shrec_classes();
+  for (const auto& name : args.classes) classes.push_back(eval::shrec_class(name));
+  const std::vector<MeshEntry> meshes = load_meshes(args, data, classes);
+  const int n = static_cast<int>(meshes.size());
+  const auto t_match = Clock::now();
+  const std::vector<std::vector<RerankScore>> matches = all_matches(meshes, args);
+  const double match_seconds = seconds_since(t_match);
+  std::vector<int> cls(n);
+  for (int i = 0; i < n; ++i) cls[i] = meshes[i].cls;
+  const RetrievalOptions options;
+
+  json methods = json::object();
+  std::string table =
+      "| method | queries | NN | FT | ST | E | DCG | NN 1-10 | FT 1-10 | ST 1-10 | DCG 1-10 | NN 11-20 | FT 11-20 | ST 11-20 | DCG 11-20 |\n"
+      "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  std::string per_class = "\n| class | method | NN | FT | ST | E | DCG |\n| --- | --- | --- | --- | --- | --- | --- |\n";
+  std::string confusion;
+  for (const auto& [name, distance] : method_distances(meshes, matches, options)) {
+    const std::vector<std::vector<int>> ranked = rankings(distance);
+    std::vector<eval::RetrievalScores> all(n);
+    for (int q = 0; q < n; ++q) all[q] = eval::retrieval_scores(ranked[q], cls, q);
+    auto subset = [&](auto keep) {
+      std::vector<eval::RetrievalScores> s;
+      for (int q = 0; q < n; ++q)
+        if (keep(q)) s.push_back(all[q]);
+      return eval::summarise(s);
+    };
+    const eval::RetrievalSummary overall = eval::summarise(all);
+    const eval::RetrievalSummary in = subset([&](int q) { return (meshes[q].mesh - 1) % 20 < 10; });
+    const eval::RetrievalSummary out = subset([&](int q) { return (meshes[q].mesh - 1) % 20 >= 10; });
+    json m = {{"overall", summary_json(overall)}, {"meshes_1_10", summary_json(in)}, {"meshes_11_20", summary_json(out)}};
+    char line[512];
+    std::snprintf(line, sizeof line,
+                  "| %s | %d | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n",
+                  name.c_str(), overall.queries, overall.nn, overall.first_tier, overall.second_tier, overall.e_measure,
+                  overall.dcg, in.nn, in.first_tier, in.second_tier, in.dcg, out.nn, out.first_tier, out.second_tier,
+                  out.dcg);
+    table += line;
+    json by_class = json::object();
+    for (int c = 0; c < static_cast<int>(classes.size()); ++c) {
+      const eval::RetrievalSummary s = subset([&](int q) { return cls[q] == c; });
+      by_class[classes[c].name] = summary_json(s);
+      if (name == "srd_retrieve" || name == "shapedna_log") {
+        std::snprintf(line, sizeof line, "| %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f |\n", classes[c].name.c_str(),
+                      name.c_str(), s.nn, s.first_tier, s.second_tier, s.e_measure, s.dcg);
+        per_class += line;
+      }
+    }
+    m["classes"] = by_class;
+    // Confusion: per query class, the classes of the first tier's answers (fractions).
+    json conf = json::object();
+    std::vector<std::vector<double>> counts(classes.size(), std::vector<double>(classes.size(), 0.0));
+    for (int q = 0; q < n; ++q) {
+      const int tier = static_cast<int>(std::count(cls.begin(), cls.end(), cls[q])) - 1;
+      for (int r = 0; r < tier; ++r) counts[cls[q]][cls[ranked[q][r]]] += 1.0 / (tier * 20.0);
+    }
+    for (size_t c = 0; c < classes.size(); ++c) {
+      json row = json::object();
+      for (size_t d = 0; d < classes.size(); ++d) row[classes[d].name] = counts[c][d];
+      conf[classes[c].name] = row;
+    }
+    m["first_tier_confusion"] = conf;
+    if (name == "srd_retrieve") {
+      confusion = "\nFirst-tier confusion of srd_retrieve (row: the query's class; column: the answers' class; % of the "
+                  "first tier):\n\n| class |";
+      for (const auto& c : classes) confusion += " " + c.name.substr(0, 5) + " |";
+      confusion += "\n| --- |";
+      for (size_t c = 0; c < classes.size(); ++c) confusion += " --- |";
+      confusion += "\n";
+      for (size_t c = 0; c < classes.size(); ++c) {
+        confusion += "| " + classes[c].name + " |";
+        for (size_t d = 0; d < classes.size(); ++d) {
+          std::snprintf(line, sizeof line, " %.0f |", 100 * counts[c][d]);
+          confusion += line;
+        }
+        confusion += "\n";
+      }
+    }
+    methods[name] = m;
+  }
+  json out = {{"data", args.data},
+              {"meshes", n},
+              {"options", {{"weights", {{"shape_dna", options.weights.shape_dna}, {"hks", options.weights.hks},
+                                        {"geodesic_histogram", options.weights.geodesic_histogram}}},
+                           {"query_expansion", options.query_expansion}, {"rerank_weight", options.rerank_weight}}},
+              {"match_seconds", match_seconds},
+              {"methods", methods}};
+  out["seconds"] = seconds_since(start);
+  return {out, table + per_class + confusion};
+}
+
+}  // namespace
+
+void add_eval_retrieval_command(CLI::App* eval) {
+  auto args = std::make_shared<RetrievalArgs>();
+  auto* cmd = add_eval_subcommand(eval, "retrieval", "the SHREC'07 retrieval benchmark (PSB scores) against ShapeDNA",
+                                  args, run_retrieval, "retrieval", 1);
+  std::vector<std::string> names;
+  for (const auto& c : eval::shrec_classes()) names.push_back(c.name);
+  cmd->add_option("--classes", args->classes, "SHREC'07 classes (default: all 11)")->delimiter(',')->check(CLI::IsMember(names));
+  cmd->add_option("--cache", args->cache, "a folder for the meshes' features (the store's proto encoding), kept between runs");
+  add_feature_options(cmd, args->features);
+}
+
+}  // namespace srd::cli
