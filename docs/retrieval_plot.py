@@ -1,0 +1,38 @@
+"""The precision-recall plot of docs/retrieval.md from `srd eval retrieval --out JSON`.
+
+python3 docs/retrieval_plot.py EVAL.json docs/images   ->  retrieval_pr.svg and .png (gnuplot,
+rsvg-convert), the project's plot style (docs/results_report.py): fixed colours, the baselines
+dashed, the legend outside the data."""
+import json, os, subprocess, sys, tempfile
+
+data = json.load(open(sys.argv[1]))
+out = sys.argv[2]
+STYLE = {  # method -> (style, label)
+    "srd_retrieve": ("lc rgb '#d62728' lw 3 dt 1", "srd Retrieve (new)"),
+    "vector_only": ("lc rgb '#ff7f0e' lw 2 dt 1", "retrieval vector alone"),
+    "rerank_only": ("lc rgb '#2ca02c' lw 2 dt 1", "match score alone"),
+    "fused_w1": ("lc rgb '#9467bd' lw 2 dt 1", "expanded vector + match (w = 1)"),
+    "previous": ("lc rgb '#7f7f7f' lw 2 dt 1", "previous Retrieve"),
+    "shapedna_log": ("lc rgb '#000000' lw 2 dt 2", "ShapeDNA, log λ"),
+    "shapedna_over_index": ("lc rgb '#1f77b4' lw 2 dt 2", "ShapeDNA, λ / i"),
+}
+tmp = tempfile.mkdtemp()
+series = []
+for method, (style, label) in STYLE.items():
+    s = data["methods"][method]["overall"]
+    dat = os.path.join(tmp, method + ".dat")
+    with open(dat, "w") as f:
+        for r, p in zip(s["recall"], s["precision"]):
+            f.write(f"{r} {p}\n")
+    series.append(f"'{dat}' using 1:2 with linespoints pt 7 ps 0.4 {style} title '{label}'")
+svg = os.path.join(out, "retrieval_pr.svg")
+gp = os.path.join(tmp, "pr.gp")
+with open(gp, "w") as f:
+    f.write("set terminal svg size 760,400 dynamic font 'sans,11'\n")
+    f.write(f"set output '{svg}'\n")
+    f.write(f"set title 'SHREC07, {data['meshes']} meshes of 11 classes: precision-recall (each mesh queries the rest)' noenhanced\n")
+    f.write("set xlabel 'recall'\nset ylabel 'precision (interpolated)'\nset xrange [0:1]\nset yrange [0:1]\nset grid\n")
+    f.write("set key outside right top vertical Left reverse noenhanced\n")
+    f.write("plot " + ", \\\n     ".join(series) + "\n")
+subprocess.run(["gnuplot", gp], check=True)
+subprocess.run(["rsvg-convert", "-b", "white", "-o", svg[:-4] + ".png", svg], check=True)
