@@ -93,7 +93,11 @@ struct RetrievalOptions {
 };
 
 // The query matched against every candidate (the matcher's defaults with `chirality`), in
-// parallel, each into its own slot: deterministic.
+// parallel, each into its own slot: deterministic. For kAny both orientations are matched (kSame
+// and kMirror) and the smaller rerank score wins: `mirrored` is that decision and
+// chirality_margin the gap between the two scores. The matcher's own kAny choice compares SRD
+// costs alone, which on the chiral generated humanoid decide 51 of 96 (same-handed, mirror) pairs
+// the right way against 96 of 96 for the whole score (tests/server_test.cpp, Retrieval).
 std::vector<RerankScore> rerank(const ShapeFeatures& query, const std::vector<const ShapeFeatures*>& candidates,
                                 Chirality chirality, double rerank_distortion_weight);
 

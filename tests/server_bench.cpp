@@ -198,7 +198,7 @@ void BM_RetrieveRpc(benchmark::State& state) {
   });
   state.counters["stored"] = s.stored;
 }
-BENCHMARK(BM_RetrieveRpc)->Arg(12)->Arg(1000)->ArgName("stored")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(100);
+BENCHMARK(BM_RetrieveRpc)->Arg(12)->Arg(220)->Arg(1000)->ArgName("stored")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(100);
 
 // The 12 generated shapes in a ShapeService over its own store, called without gRPC.
 struct StoredService {

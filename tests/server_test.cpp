@@ -287,6 +287,28 @@ TEST(Service, MatchConsensusThroughStoredShapes) {
   EXPECT_EQ(refused({"pose2", "pose2"}), grpc::StatusCode::INVALID_ARGUMENT);  // twice
   EXPECT_EQ(refused({"pose2", "pose3", "pose1"}), grpc::StatusCode::INVALID_ARGUMENT);  // beyond the limit
   EXPECT_EQ(refused({"nobody"}), grpc::StatusCode::NOT_FOUND);
+
+  // consensus_auto: the collection is the source's own Retrieve hits (here pose2 and pose3, the
+  // target left out), so the answer is the one through that list.
+  const v1::MatchResponse automatic = match_with(*stub, "pose0", "pose1", [](v1::MatchRequest& r) {
+    r.set_method(v1::MATCH_METHOD_PARTIAL);
+    r.set_consensus_auto(true);
+    r.set_consensus_auto_k(2);
+  });
+  EXPECT_EQ(automatic.consensus_support(), checked.consensus_support());
+  EXPECT_EQ(automatic.direct_support(), checked.direct_support());
+  test::expect_same_extremes(automatic, checked);
+  auto refused_auto = [&](auto edit) {
+    grpc::Status status;
+    match_with(*stub, "pose0", "pose1", edit, &status);
+    return status.error_code();
+  };
+  EXPECT_EQ(refused_auto([](v1::MatchRequest& r) { r.set_consensus_auto(true), r.add_consensus_ids("pose2"); }),
+            grpc::StatusCode::INVALID_ARGUMENT);  // both
+  EXPECT_EQ(refused_auto([](v1::MatchRequest& r) { r.set_consensus_auto_k(2); }),
+            grpc::StatusCode::INVALID_ARGUMENT);  // k without auto
+  EXPECT_EQ(refused_auto([](v1::MatchRequest& r) { r.set_consensus_auto(true), r.set_consensus_auto_k(3); }),
+            grpc::StatusCode::INVALID_ARGUMENT);  // beyond max_consensus_ids
 }
 
 TEST(Service, RestartRecoversEverything) {
@@ -561,10 +583,15 @@ TEST_F(Retrieval, SameClassShapesFirst) {
       ASSERT_EQ(r.hits_size(), 11);
       EXPECT_EQ(r.reranked(), 11);
       int leading = 0;
-      while (leading < r.hits_size() && is_human(r.hits(leading).id())) ++leading;
-      humans_first += leading == 7;  // the 7 other humanoids (poses and mirrors) lead
+      if (chirality == v1::CHIRALITY_ANY) {  // similarity alone: the 7 other humanoids (poses and mirrors) lead
+        while (leading < r.hits_size() && is_human(r.hits(leading).id())) ++leading;
+        humans_first += leading == 7;
+      } else {  // SAME: the query's handedness first (core/handedness.hpp), so its 3 other poses lead
+        while (leading < r.hits_size() && class_[r.hits(leading).id()] == cls) ++leading;
+        humans_first += leading == 3;
+      }
     }
-    std::printf("chirality %d: %d of %d humanoid queries rank the 7 other humanoids first\n",
+    std::printf("chirality %d: %d of %d humanoid queries rank the other humanoids they should first\n",
                 static_cast<int>(chirality), humans_first, queries);
     EXPECT_EQ(humans_first, queries);
   }
@@ -592,7 +619,7 @@ TEST_F(Retrieval, MirrorRanksBelowSameHandedPosesWithChiralitySame) {
         for (const auto& [b, bc] : class_) {
           if (a == q || b == q || !is_human(a) || !is_human(b) || ac != qc || bc == qc) continue;
           ++pairs;  // a same-handed as the query, b opposite
-          wins += chirality == v1::CHIRALITY_SAME ? rank.at(a) < rank.at(b) : rank.at(b) < rank.at(a);
+          wins += chirality == v1::CHIRALITY_MIRROR ? rank.at(b) < rank.at(a) : rank.at(a) < rank.at(b);
         }
     }
     std::printf("chirality %d, distortion weight %s: %d of %d pairs rank the wanted side first\n",
@@ -602,7 +629,10 @@ TEST_F(Retrieval, MirrorRanksBelowSameHandedPosesWithChiralitySame) {
   };
   EXPECT_GE(wanted_first(v1::CHIRALITY_SAME, std::nullopt), 86);    // measured 96 of 96
   EXPECT_GE(wanted_first(v1::CHIRALITY_MIRROR, std::nullopt), 86);  // measured 96
-  EXPECT_LE(wanted_first(v1::CHIRALITY_SAME, 0.0), 60);             // SRD alone: measured 38
+  // The control: with ANY similarity alone orders them, and the retrieval vector cannot see a
+  // reflection (core/retrieval.hpp), so the handedness of the kAny matches is what SAME and
+  // MIRROR add.
+  EXPECT_LE(wanted_first(v1::CHIRALITY_ANY, std::nullopt), 72);  // measured 40
 }
 
 }  // namespace

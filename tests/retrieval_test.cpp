@@ -1,0 +1,114 @@
+// core/retrieval.hpp: the retrieval vector (size, invariance to a reflection, poses nearer than
+// other shapes), its distance, the query expansion, the fused score, the ShapeDNA baselines.
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/error.hpp"
+#include "core/features.hpp"
+#include "core/mesh_check.hpp"
+#include "core/retrieval.hpp"
+#include "core/shapes.hpp"
+
+namespace srd {
+namespace {
+
+HumanoidPose bent() {
+  HumanoidPose p;
+  p.left_shoulder = 0.5, p.right_shoulder = -0.3, p.left_elbow = 0.7, p.right_elbow = 0.4;
+  p.left_hip = 0.4, p.right_hip = -0.3, p.left_knee = 0.6, p.right_knee = 0.3, p.neck = 0.2;
+  return p;
+}
+
+ShapeFeatures features_of(const Mesh& mesh) {
+  FeatureOptions options;
+  options.dense_data = false;
+  return compute_features(prepare_mesh(mesh), options);
+}
+
+struct Shapes {
+  ShapeFeatures rest, posed, mirror, sphere, torus;
+};
+const Shapes& shapes() {
+  static const Shapes s{features_of(humanoid({.subdivisions = 2}).mesh),
+                        features_of(humanoid({.subdivisions = 2, .pose = bent()}).mesh),
+                        features_of(mirrored(humanoid({.subdivisions = 2, .pose = bent()})).mesh),
+                        features_of(icosphere(3)), features_of(torus(48, 16, 1.0, 0.35))};
+  return s;
+}
+
+TEST(RetrievalVector, HasItsParametersSize) {
+  const ShapeFeatures& f = shapes().rest;
+  EXPECT_EQ(static_cast<int>(retrieval_vector(f).size()), retrieval_vector_size(f.parameters));
+  EXPECT_EQ(retrieval_vector_size(f.parameters), 19 + 12 + kGeodesicHistogramBins);  // the defaults
+  EXPECT_EQ(retrieval_vector(shapes().sphere).size(), retrieval_vector(f).size());    // fewer extremes: padded
+}
+
+TEST(RetrievalVector, PoseNearerThanOtherShapesAndBlindToReflection) {
+  const Shapes& s = shapes();
+  const std::vector<float> rest = retrieval_vector(s.rest), posed = retrieval_vector(s.posed),
+                           mirror = retrieval_vector(s.mirror), sphere = retrieval_vector(s.sphere),
+                           torus = retrieval_vector(s.torus);
+  const double pose = retrieval_distance(rest, posed);
+  std::printf("rest-posed %.4f, posed-mirror %.2e, rest-sphere %.3f, rest-torus %.3f\n", pose,
+              retrieval_distance(posed, mirror), retrieval_distance(rest, sphere), retrieval_distance(rest, torus));
+  EXPECT_LT(pose, 0.5 * retrieval_distance(rest, sphere));
+  EXPECT_LT(pose, 0.5 * retrieval_distance(rest, torus));
+  // A reflection changes neither the spectrum, nor the HKS, nor the geodesics: chirality is the
+  // rerank's.
+  EXPECT_LT(retrieval_distance(posed, mirror), 1e-3 * pose);
+}
+
+TEST(RetrievalVector, RefusesFeaturesOfOtherSizes) {
+  ShapeFeatures f = shapes().rest;
+  f.eigenvalues.conservativeResize(10);
+  EXPECT_THROW(retrieval_vector(f), Error);
+}
+
+TEST(RetrievalDistance, IsL1AndChecksSizes) {
+  EXPECT_DOUBLE_EQ(retrieval_distance({1.f, 2.f, 3.f}, {0.f, 4.f, 3.f}), 3.0);
+  EXPECT_EQ(retrieval_distance({1.f, 2.f}, {1.f, 2.f}), 0.0);
+  EXPECT_THROW(retrieval_distance({1.f}, {1.f, 2.f}), Error);
+}
+
+TEST(ExpandedDistances, AreTheMeanOverQueryAndNeighbours) {
+  const std::vector<double> e = expanded_distances({1, 4}, {{3, 0}, {2, 2}});
+  EXPECT_DOUBLE_EQ(e[0], 2.0);
+  EXPECT_DOUBLE_EQ(e[1], 2.0);
+  EXPECT_EQ(expanded_distances({1, 4}, {}), (std::vector<double>{1, 4}));
+  EXPECT_THROW(expanded_distances({1, 4}, {{1}}), Error);
+}
+
+TEST(FusedScore, NeverBelowTheDistance) {
+  RerankScore r;
+  r.score = 0.7;
+  EXPECT_DOUBLE_EQ(fused_score(2.0, r, 0.5), 2.35);
+  EXPECT_DOUBLE_EQ(fused_score(2.0, r, 0.0), 2.0);
+  r.score = std::numeric_limits<double>::infinity();  // SRD undecided: last, unless the match has no weight
+  EXPECT_EQ(fused_score(2.0, r, 1.0), std::numeric_limits<double>::infinity());
+  EXPECT_DOUBLE_EQ(fused_score(2.0, r, 0.0), 2.0);
+}
+
+TEST(ShapeDnaDistance, ZeroForItselfSymmetricAndPoseNearer) {
+  const Shapes& s = shapes();
+  for (ShapeDna v : {ShapeDna::kLog, ShapeDna::kOverIndex}) {
+    EXPECT_EQ(shape_dna_distance(s.rest, s.rest, v), 0.0);
+    EXPECT_DOUBLE_EQ(shape_dna_distance(s.rest, s.torus, v), shape_dna_distance(s.torus, s.rest, v));
+    EXPECT_LT(shape_dna_distance(s.rest, s.posed, v), shape_dna_distance(s.rest, s.torus, v));
+  }
+}
+
+TEST(Rerank, ReportsTheMatchAndItsHandedness) {
+  const Shapes& s = shapes();
+  const std::vector<RerankScore> r = rerank(s.posed, {&s.rest, &s.sphere}, Chirality::kAny, 2.0);
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_TRUE(std::isfinite(r[0].score));
+  EXPECT_DOUBLE_EQ(r[0].score, r[0].srd_cost + 2.0 * r[0].distortion);
+  EXPECT_GT(r[1].score, r[0].score);  // the sphere is matched worse than the other pose
+}
+
+}  // namespace
+}  // namespace srd
