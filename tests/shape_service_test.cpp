@@ -241,12 +241,14 @@ TEST_F(ShapeServiceTest, RetrieveAnswersLikeTheRpc) {
       humans_first += leading == 7;
       ++queries;
     }
-    // As the gRPC Retrieval test: the 7 other humanoids lead for every query.
-    if (chirality != v1::CHIRALITY_MIRROR) {
+    // As the gRPC Retrieval test: with ANY the 7 other humanoids lead for every query (with SAME
+    // and MIRROR the handedness groups come first, core/handedness.hpp).
+    if (chirality == v1::CHIRALITY_ANY) {
       EXPECT_EQ(humans_first, queries) << "chirality " << chirality;
     }
   }
-  // The request's weight, 0: the SRD alone, the same answer both ways; scores are SRD costs.
+  // The request's weight, 0: the SRD alone in the rerank, the same answer both ways; the scores
+  // are the retrieval distances (the match has no weight in them by default).
   v1::RetrieveRequest request;
   request.mutable_query()->set_id("humanoid-0");
   request.set_k(5);
@@ -254,7 +256,7 @@ TEST_F(ShapeServiceTest, RetrieveAnswersLikeTheRpc) {
   v1::RetrieveResponse direct;
   service_->retrieve(request, direct);
   EXPECT_TRUE(same_answer(direct, rpc<v1::RetrieveRequest, v1::RetrieveResponse>(&v1::Srd::Stub::Retrieve, request)));
-  for (const auto& hit : direct.hits()) EXPECT_EQ(hit.score(), hit.srd_cost()) << hit.id();
+  for (const auto& hit : direct.hits()) EXPECT_EQ(hit.score(), hit.prefilter_distance()) << hit.id();
 }
 
 TEST_F(ShapeServiceTest, DeleteAnswersLikeTheRpc) {
