@@ -5,7 +5,82 @@
 
 #include <tbb/parallel_for.h>
 
+#include "core/error.hpp"
+
 namespace srd {
+namespace {
+
+// The median distance of each signature between two of the 110 SHREC'07 meshes 1-10 of each class
+// (docs/retrieval.md): the scales that make the weights comparable.
+constexpr double kShapeDnaScale = 5.987, kHksScale = 23.59, kGeodesicHistogramScale = 0.1608;
+constexpr double kGeodesicHistogramRange = 3.0;  // d / mean d
+
+}  // namespace
+
+int retrieval_vector_size(const FeatureParameters& parameters) {
+  return (parameters.num_eigenpairs - 1) + parameters.max_extreme_points + kGeodesicHistogramBins;
+}
+
+std::vector<float> retrieval_vector(const ShapeFeatures& f, const RetrievalVectorWeights& weights) {
+  const FeatureParameters& p = f.parameters;
+  if (f.eigenvalues.size() != p.num_eigenpairs || f.num_extreme() > p.max_extreme_points)
+    throw invalid_argument("retrieval_vector: the features do not have their parameters' sizes");
+  std::vector<float> v;
+  v.reserve(retrieval_vector_size(p));
+  for (int i = 1; i < p.num_eigenpairs; ++i)
+    v.push_back(static_cast<float>(weights.shape_dna / kShapeDnaScale * std::log(std::max(f.eigenvalues[i], 1e-12))));
+  for (int i = 0; i < p.max_extreme_points; ++i)
+    v.push_back(i < f.num_extreme() ? static_cast<float>(weights.hks / kHksScale * f.sparse_hks[f.extreme[i]]) : 0.f);
+  std::vector<double> h(kGeodesicHistogramBins, 0.0);
+  const Eigen::MatrixXd& d = f.sparse_distances;
+  double sum = 0;
+  int pairs = 0;
+  for (int a = 0; a < d.rows(); ++a)
+    for (int b = a + 1; b < d.cols(); ++b) sum += d(a, b), ++pairs;
+  if (pairs > 0 && sum > 0) {
+    const double mean = sum / pairs;
+    for (int a = 0; a < d.rows(); ++a)
+      for (int b = a + 1; b < d.cols(); ++b) {
+        const int bin = static_cast<int>(d(a, b) / mean / kGeodesicHistogramRange * kGeodesicHistogramBins);
+        h[std::clamp(bin, 0, kGeodesicHistogramBins - 1)] += 1.0 / pairs;
+      }
+  }
+  for (double x : h) v.push_back(static_cast<float>(weights.geodesic_histogram / kGeodesicHistogramScale * x));
+  return v;
+}
+
+double retrieval_distance(const std::vector<float>& a, const std::vector<float>& b) {
+  if (a.size() != b.size()) throw invalid_argument("retrieval_distance: vectors of different sizes");
+  double d = 0;
+  for (size_t i = 0; i < a.size(); ++i) d += std::abs(a[i] - b[i]);
+  return d;
+}
+
+std::vector<double> expanded_distances(const std::vector<double>& query_distances,
+                                       const std::vector<std::vector<double>>& neighbour_distances) {
+  std::vector<double> out = query_distances;
+  for (const std::vector<double>& n : neighbour_distances) {
+    if (n.size() != out.size()) throw invalid_argument("expanded_distances: rows of different sizes");
+    for (size_t x = 0; x < out.size(); ++x) out[x] += n[x];
+  }
+  for (double& x : out) x /= static_cast<double>(neighbour_distances.size() + 1);
+  return out;
+}
+
+double shape_dna_distance(const ShapeFeatures& a, const ShapeFeatures& b, ShapeDna variant) {
+  const int m = static_cast<int>(std::min(a.eigenvalues.size(), b.eigenvalues.size()));
+  double d = 0;
+  for (int i = 1; i < m; ++i) {
+    const double x = variant == ShapeDna::kLog ? std::log(a.eigenvalues[i]) : a.eigenvalues[i] / i;
+    const double y = variant == ShapeDna::kLog ? std::log(b.eigenvalues[i]) : b.eigenvalues[i] / i;
+    d += (x - y) * (x - y);
+  }
+  return std::sqrt(d);
+}
+
+double fused_score(double distance, const RerankScore& rerank, double rerank_weight) {
+  return rerank_weight == 0 ? distance : distance + rerank_weight * rerank.score;
+}
 
 GlobalDescriptor global_descriptor(const ShapeFeatures& f, const FeatureParameters& parameters) {
   GlobalDescriptor d;
@@ -41,20 +116,32 @@ double prefilter_distance(const GlobalDescriptor& q, const GlobalDescriptor& c, 
 
 std::vector<RerankScore> rerank(const ShapeFeatures& query, const std::vector<const ShapeFeatures*>& candidates,
                                 Chirality chirality, double rerank_distortion_weight) {
-  MatchOptions options;
-  options.chirality = chirality;
-  const Matcher matcher(options);
+  // kAny: both orientations matched and compared by the whole score, distortion included — the
+  // SRD alone hardly sees a chiral body's swapped limb lengths (RerankScore).
+  std::vector<Chirality> sides = chirality == Chirality::kAny ? std::vector<Chirality>{Chirality::kSame, Chirality::kMirror}
+                                                              : std::vector<Chirality>{chirality};
   std::vector<RerankScore> scores(candidates.size());
   tbb::parallel_for(0, static_cast<int>(candidates.size()), [&](int i) {
     const ShapeFeatures& candidate = *candidates[i];
-    const MatchResult r = matcher.match(query, candidate);
-    RerankScore& s = scores[i];
     const int tuples = std::min(query.num_extreme(), candidate.num_extreme());
-    if (r.srd_decided) s.srd_cost = r.cost / tuples;
-    s.distortion = r.distortion;
-    s.score = s.srd_cost + rerank_distortion_weight * s.distortion;
-    s.mirrored = r.chosen_candidate().mirrored;
-    s.chirality_margin = r.chirality_margin;
+    std::vector<RerankScore> side(sides.size());
+    for (size_t k = 0; k < sides.size(); ++k) {
+      MatchOptions options;
+      options.chirality = sides[k];
+      const MatchResult r = Matcher(options).match(query, candidate);
+      RerankScore& s = side[k];
+      if (r.srd_decided) s.srd_cost = r.cost / tuples;
+      s.distortion = r.distortion;
+      s.score = s.srd_cost + rerank_distortion_weight * s.distortion;
+      s.mirrored = r.chosen_candidate().mirrored;
+    }
+    RerankScore& s = scores[i];
+    s = side.size() == 2 && side[1].score < side[0].score ? side[1] : side[0];
+    if (side.size() == 2) {
+      s.mirrored = side[1].score < side[0].score;
+      if (std::isfinite(side[0].score) && std::isfinite(side[1].score))
+        s.chirality_margin = std::abs(side[1].score - side[0].score);
+    }
   });
   return scores;
 }

@@ -37,26 +37,7 @@ class L1Space : public hnswlib::SpaceInterface<float> {
 
 }  // namespace
 
-int prefilter_dimensions(const FeatureParameters& p) { return p.max_extreme_points + p.bins * p.bins; }
-
-std::vector<float> prefilter_vector(const GlobalDescriptor& d, const FeatureParameters& p) {
-  // A compatible shape has at most max_extreme_points extremes and bins² means; anything longer
-  // (another shape's parameters) is cut, and such a shape is never a candidate.
-  std::vector<float> v(static_cast<size_t>(prefilter_dimensions(p)), 0.0f);
-  const int slots = p.max_extreme_points, cells = p.bins * p.bins;
-  for (int i = 0; i < std::min<int>(slots, static_cast<int>(d.hks.size())); ++i) v[i] = static_cast<float>(d.hks[i]);
-  for (int i = 0; i < std::min<int>(cells, static_cast<int>(d.srd_mean.size())); ++i)
-    v[slots + i] = static_cast<float>(d.srd_mean[i]);
-  return v;
-}
-
-std::vector<float> mirrored_query(const std::vector<float>& q, const FeatureParameters& p) {
-  std::vector<float> out = q;
-  const int slots = p.max_extreme_points, k = p.bins;
-  for (int i = 0; i < k; ++i)
-    for (int j = 0; j < k; ++j) out[slots + i * k + j] = q[slots + (k - 1 - i) * k + (k - 1 - j)];
-  return out;
-}
+int prefilter_dimensions(const FeatureParameters& p) { return retrieval_vector_size(p); }
 
 struct AnnIndex::Impl {
   L1Space space;

@@ -2,15 +2,12 @@
 // The Retrieve prefilter's approximate nearest neighbours (docs/design.md §7.3): an HNSW graph
 // (hnswlib, Debian libhnswlib-dev) over one fixed-size float vector per shape, L1 distance.
 //
-// The adapter from the prefilter's descriptor to that vector is prefilter_vector() alone: today
-// core GlobalDescriptor (the extreme points' HKS zero-padded to max_extreme_points slots, then the
-// k² SRD means) flattened to floats, whose L1 distance is core prefilter_distance's for kSame.
-// kMirror is the same distance with the query's SRD part reflected (bin (i, j) ↔ (k−1−i, k−1−j),
-// an involution, so |Pq − c| = |q − Pc|): mirrored_query(). kAny is the union of both searches.
-// When the descriptor changes, these two functions change (and ShapeStore::kIndexFormat).
+// The vector is core retrieval_vector (core/retrieval.hpp: ShapeDNA, the extremes' HKS, the
+// geodesic histogram), blind to reflections, so one search serves every chirality. When it
+// changes, so does ShapeStore::kIndexFormat.
 //
-// The graph only proposes candidates: ShapeIndex recomputes the exact prefilter distance of each
-// (core prefilter_distance, doubles) and ranks by it, so an answer differs from the exact scan's
+// The graph only proposes candidates: ShapeIndex recomputes the exact retrieval distance of each
+// and ranks by it, so an answer differs from the exact scan's
 // only when a true candidate is missing from the graph's list (recall, measured in scale_bench).
 //
 // Thread-safety: search() concurrently with itself; put() and erase() exclusive of everything
@@ -33,11 +30,8 @@ struct AnnOptions {
   int ef_search = 256;        // candidate list while searching, at least the count asked
 };
 
-// The vector of `descriptor` with the server's parameters: max_extreme_points + bins² floats.
+// The graph's vector size with the server's parameters (retrieval_vector_size).
 int prefilter_dimensions(const FeatureParameters& parameters);
-std::vector<float> prefilter_vector(const GlobalDescriptor& descriptor, const FeatureParameters& parameters);
-// The query vector whose L1 distance to a candidate's is the kMirror prefilter distance.
-std::vector<float> mirrored_query(const std::vector<float>& query, const FeatureParameters& parameters);
 
 class AnnIndex {
  public:

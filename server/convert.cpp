@@ -250,22 +250,18 @@ v1::IndexRecord index_record(const v1::ShapeSummary& summary, const ShapeFeature
   v1::IndexRecord out;
   *out.mutable_summary() = summary;
   *out.mutable_parameters() = to_proto(features.parameters);
-  const GlobalDescriptor d = global_descriptor(features, features.parameters);
-  out.set_descriptor_bins(d.bins);
-  out.mutable_descriptor_hks()->Add(d.hks.data(), d.hks.data() + d.hks.size());
-  out.mutable_descriptor_srd_mean()->Add(d.srd_mean.data(), d.srd_mean.data() + d.srd_mean.size());
+  const std::vector<float> v = retrieval_vector(features);
+  out.mutable_retrieval_vector()->Add(v.begin(), v.end());
   return out;
 }
 
-GlobalDescriptor descriptor_of(const v1::IndexRecord& record) {
-  GlobalDescriptor d;
-  d.bins = record.descriptor_bins();
-  if (d.bins < 0 || record.descriptor_srd_mean_size() != d.bins * d.bins)
-    inconsistent("index record of " + record.summary().id() + ": " + std::to_string(record.descriptor_srd_mean_size()) +
-                 " SRD means for " + std::to_string(d.bins) + " bins");
-  d.hks = get_vector(record.descriptor_hks());
-  d.srd_mean = get_vector(record.descriptor_srd_mean());
-  return d;
+std::vector<float> retrieval_vector_of(const v1::IndexRecord& record) {
+  const FeatureParameters parameters = from_proto(record.parameters());
+  const int size = retrieval_vector_size(parameters);
+  if (record.retrieval_vector_size() != size)
+    inconsistent("index record of " + record.summary().id() + ": a retrieval vector of " +
+                 std::to_string(record.retrieval_vector_size()) + " floats for " + std::to_string(size));
+  return {record.retrieval_vector().begin(), record.retrieval_vector().end()};
 }
 
 v1::TriangleMesh to_proto(const Mesh& mesh) {

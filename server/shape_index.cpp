@@ -35,7 +35,7 @@ ShapeIndex::~ShapeIndex() = default;
 EntryPtr ShapeIndex::make_entry(const v1::IndexRecord& record) const {
   auto entry = std::make_shared<IndexEntry>();
   entry->compatible = from_proto(record.parameters()) == parameters_;
-  entry->descriptor = descriptor_of(record);
+  entry->descriptor = retrieval_vector_of(record);
   entry->summary = record.summary();
   entry->summary.set_parameters_match(entry->compatible);
   return entry;
@@ -67,7 +67,7 @@ void ShapeIndex::put_locked(EntryPtr entry) {
   if (entry->compatible) ++compatible_;
   if (ann_) {  // a replaced vector, or an incompatible shape leaving the graph
     if (entry->compatible)
-      ann_->put(slot, prefilter_vector(entry->descriptor, parameters_).data());
+      ann_->put(slot, entry->descriptor.data());
     else
       ann_->erase(slot);
   }
@@ -95,7 +95,7 @@ void ShapeIndex::build_ann_locked() {
   for (const auto& [id, stored] : entries_)
     if (stored.entry->compatible) {
       labels.push_back(stored.slot);
-      vectors.push_back(prefilter_vector(stored.entry->descriptor, parameters_));
+      vectors.push_back(stored.entry->descriptor);
     }
   std::vector<const float*> pointers;
   for (const auto& v : vectors) pointers.push_back(v.data());
@@ -137,8 +137,8 @@ int64_t ShapeIndex::ann_memory_bytes() const {
   return ann_ ? ann_->memory_bytes() : 0;
 }
 
-ShapeIndex::Prefiltered ShapeIndex::prefilter(const GlobalDescriptor& query, Chirality chirality,
-                                              const std::string& exclude_id, int count, bool exact) const {
+ShapeIndex::Prefiltered ShapeIndex::prefilter(const std::vector<float>& query, const std::string& exclude_id, int count,
+                                              bool exact) const {
   std::shared_lock lock(mutex_);
   Prefiltered out;
   out.considered = static_cast<int>(compatible_);
@@ -151,26 +151,19 @@ ShapeIndex::Prefiltered ShapeIndex::prefilter(const GlobalDescriptor& query, Chi
     c.reserve(static_cast<size_t>(out.considered));
     for (const auto& [id, stored] : entries_)
       if (stored.entry->compatible && id != exclude_id)
-        c.emplace_back(stored.entry, prefilter_distance(query, stored.entry->descriptor, chirality));
-    keep_nearest(c, count);
+        c.emplace_back(stored.entry, retrieval_distance(query, stored.entry->descriptor));
+    keep_nearest(c, count > 0 ? count : out.considered);
     return out;
   }
   // The graph's candidates, then their exact distances.
   out.approximate = true;
   const int ask = std::max(options_.ann_oversample * count, count + 64) + 1;  // + 1: the query itself
-  const std::vector<float> q = prefilter_vector(query, parameters_);
   std::vector<uint32_t> labels;
-  auto add = [&](const std::vector<float>& v) {
-    for (const auto& [distance, label] : ann_->search(v.data(), ask)) labels.push_back(label);
-  };
-  if (chirality != Chirality::kMirror) add(q);
-  if (chirality != Chirality::kSame) add(mirrored_query(q, parameters_));
-  std::sort(labels.begin(), labels.end());
-  labels.erase(std::unique(labels.begin(), labels.end()), labels.end());
+  for (const auto& [distance, label] : ann_->search(query.data(), ask)) labels.push_back(label);
   for (uint32_t label : labels) {
     const EntryPtr& e = slots_[label];
     if (e && e->compatible && e->summary.id() != exclude_id)
-      c.emplace_back(e, prefilter_distance(query, e->descriptor, chirality));
+      c.emplace_back(e, retrieval_distance(query, e->descriptor));
   }
   keep_nearest(c, count);
   return out;

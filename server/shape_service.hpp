@@ -70,8 +70,18 @@ class ShapeService {
   std::shared_ptr<const ShapeFeatures> resolve(const v1::ShapeRef& ref, const char* role, bool dense) const;
   // A stored shape's features read from the store (kNotFound when absent, kDataLoss when damaged).
   std::shared_ptr<ShapeFeatures> stored_features(const std::string& id, const char* role) const;
-  // The stored shapes of a Match's consensus_ids (features without dense data).
-  std::vector<std::shared_ptr<const ShapeFeatures>> consensus_shapes(const v1::MatchRequest& request) const;
+  // A Match's consensus collection, ids and features (without dense data): its consensus_ids, or
+  // with consensus_auto the source's own top consensus_auto_k Retrieve hits (chirality ANY), the
+  // target left out.
+  struct ConsensusShapes {
+    std::vector<std::string> ids;
+    std::vector<std::shared_ptr<const ShapeFeatures>> features;
+  };
+  ConsensusShapes consensus_shapes(const v1::MatchRequest& request, const ShapeFeatures& source) const;
+  // Retrieve's ranking for resolved query features (`query_id` left out; empty for an inline
+  // query): the first k hits (chirality as Retrieve defines it), and what it considered.
+  void ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,
+                   double distortion_weight, int rerank, v1::RetrieveResponse& response) const;
 
   const ServerOptions options_;
   const ServiceLimits limits_;

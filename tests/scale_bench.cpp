@@ -273,14 +273,12 @@ int main(int argc, char** argv) {
       int found = 0, wanted = 0;
       for (int q = 0; q < recall_queries; ++q) {
         const server::EntryPtr& e = entries[rng() % entries.size()];
-        for (Chirality c : {Chirality::kSame, Chirality::kAny}) {
-          const auto exact = index.prefilter(e->descriptor, c, e->summary.id(), 40, true);
-          const auto approx = index.prefilter(e->descriptor, c, e->summary.id(), 40);
-          std::set<std::string> got;
-          for (const auto& [entry, d] : approx.candidates) got.insert(entry->summary.id());
-          for (const auto& [entry, d] : exact.candidates) found += static_cast<int>(got.count(entry->summary.id()));
-          wanted += static_cast<int>(exact.candidates.size());
-        }
+        const auto exact = index.prefilter(e->descriptor, e->summary.id(), 40, true);
+        const auto approx = index.prefilter(e->descriptor, e->summary.id(), 40);
+        std::set<std::string> got;
+        for (const auto& [entry, d] : approx.candidates) got.insert(entry->summary.id());
+        for (const auto& [entry, d] : exact.candidates) found += static_cast<int>(got.count(entry->summary.id()));
+        wanted += static_cast<int>(exact.candidates.size());
       }
       recall = static_cast<double>(found) / wanted;
       std::fprintf(stderr, "recall of the graph's 40 candidates against the exact scan: %.4f\n", recall);
@@ -293,7 +291,7 @@ int main(int argc, char** argv) {
       const server::EntryPtr& e = entries[rng() % entries.size()];
       const ShapeFeatures query = server::from_proto(store.get(e->summary.id())->features());
       double s0 = thread_cpu_ms();
-      const auto pre = index.prefilter(e->descriptor, Chirality::kSame, e->summary.id(), 40);
+      const auto pre = index.prefilter(e->descriptor, e->summary.id(), 40);
       prefilter_ms.push_back(thread_cpu_ms() - s0);
       s0 = thread_cpu_ms();
       std::vector<v1::ShapeRecord> records;

@@ -67,11 +67,8 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   store.for_each_index([&](const v1::IndexRecord& index) {
     ++visited;
     EXPECT_EQ(index.summary().id(), "s");
-    const GlobalDescriptor want = global_descriptor(features, parameters);
-    const GlobalDescriptor got = server::descriptor_of(index);
-    EXPECT_EQ(got.bins, want.bins);
-    EXPECT_EQ(got.hks, want.hks);
-    EXPECT_EQ(got.srd_mean, want.srd_mean);
+    EXPECT_EQ(server::retrieval_vector_of(index), retrieval_vector(features));
+    EXPECT_EQ(static_cast<int>(retrieval_vector(features).size()), retrieval_vector_size(parameters));
   });
   EXPECT_EQ(visited, 1);
   EXPECT_TRUE(store.remove("s"));
@@ -133,7 +130,7 @@ TEST(ShapeStore, SchemaOneStoreIsMigratedAndServesAsBefore) {
     store.for_each_index([&](const v1::IndexRecord& index) {
       const int i = index.summary().id() == "human" ? 0 : 1;
       EXPECT_EQ(index.summary().num_vertices(), computed[i].num_vertices);
-      EXPECT_EQ(server::descriptor_of(index).srd_mean, global_descriptor(computed[i], parameters).srd_mean);
+      EXPECT_EQ(server::retrieval_vector_of(index), retrieval_vector(computed[i]));
     });
     // The service over the migrated store: the records and the dense data as written.
     server::ServerOptions service_options;
@@ -200,15 +197,7 @@ v1::IndexRecord random_record(const std::string& id, const FeatureParameters& p,
   v1::IndexRecord r;
   r.mutable_summary()->set_id(id);
   *r.mutable_parameters() = server::to_proto(p);
-  r.set_descriptor_bins(p.bins);
-  std::vector<double> hks(p.max_extreme_points);
-  for (double& h : hks) h = u(rng);
-  std::sort(hks.rbegin(), hks.rend());
-  for (double h : hks) r.add_descriptor_hks(h);
-  std::vector<double> srd(p.bins * p.bins);
-  double sum = 0;
-  for (double& x : srd) sum += (x = u(rng) * u(rng));
-  for (double x : srd) r.add_descriptor_srd_mean(3 * x / sum);
+  for (int i = 0; i < retrieval_vector_size(p); ++i) r.add_retrieval_vector(static_cast<float>(u(rng) * u(rng)));
   return r;
 }
 
@@ -219,12 +208,11 @@ std::vector<std::string> ids_of(const server::ShapeIndex::Prefiltered& p) {
 }
 
 // The fraction of the exact scan's candidates the graph's answer holds, over `queries`.
-double recall(const server::ShapeIndex& index, const std::vector<GlobalDescriptor>& queries, Chirality chirality,
-              int count) {
+double recall(const server::ShapeIndex& index, const std::vector<std::vector<float>>& queries, int count) {
   int found = 0, wanted = 0;
-  for (const GlobalDescriptor& q : queries) {
-    const auto exact = index.prefilter(q, chirality, "", count, true);
-    const auto approximate = index.prefilter(q, chirality, "", count);
+  for (const std::vector<float>& q : queries) {
+    const auto exact = index.prefilter(q, "", count, true);
+    const auto approximate = index.prefilter(q, "", count);
     EXPECT_TRUE(approximate.approximate);
     EXPECT_EQ(approximate.considered, exact.considered);
     const std::vector<std::string> a = ids_of(approximate), e = ids_of(exact);
@@ -248,15 +236,13 @@ TEST(ShapeIndex, GraphCandidatesMatchTheExactScanThroughDeletesAndReplaces) {
   for (int i = 0; i < 2000; ++i) entries.push_back(index.make_entry(random_record("s" + std::to_string(i), p, rng)));
   index.put_all(entries);
   ASSERT_TRUE(index.ann_active());
-  std::vector<GlobalDescriptor> queries;
-  for (int i = 0; i < 40; ++i) queries.push_back(server::descriptor_of(random_record("q", p, rng)));
-  for (Chirality c : {Chirality::kSame, Chirality::kMirror, Chirality::kAny}) {
-    const double r = recall(index, queries, c, 40);
-    std::printf("recall of 40 candidates among 2000, chirality %d: %.4f\n", static_cast<int>(c), r);
-    EXPECT_GE(r, 0.99);
-  }
+  std::vector<std::vector<float>> queries;
+  for (int i = 0; i < 40; ++i) queries.push_back(server::retrieval_vector_of(random_record("q", p, rng)));
+  const double r = recall(index, queries, 40);
+  std::printf("recall of 40 candidates among 2000: %.4f\n", r);
+  EXPECT_GE(r, 0.99);
   // A stored shape as the query is left out of its own candidates.
-  const auto self = index.prefilter(entries[5]->descriptor, Chirality::kSame, "s5", 10);
+  const auto self = index.prefilter(entries[5]->descriptor, "s5", 10);
   EXPECT_EQ(self.considered, 1999);
   for (const std::string& id : ids_of(self)) EXPECT_NE(id, "s5");
 
@@ -264,19 +250,15 @@ TEST(ShapeIndex, GraphCandidatesMatchTheExactScanThroughDeletesAndReplaces) {
   for (int i = 0; i < 500; ++i) index.erase("s" + std::to_string(i));
   for (int i = 1000; i < 1300; ++i) index.put(index.make_entry(random_record("s" + std::to_string(i), p, rng)));
   v1::IndexRecord near = random_record("s1100", p, rng);
-  near.clear_descriptor_hks();
-  for (double h : queries[0].hks) near.add_descriptor_hks(h);
-  near.clear_descriptor_srd_mean();
-  for (double x : queries[0].srd_mean) near.add_descriptor_srd_mean(x);
+  near.clear_retrieval_vector();
+  for (float x : queries[0]) near.add_retrieval_vector(x);
   index.put(index.make_entry(near));
   for (int i = 2000; i < 2300; ++i) index.put(index.make_entry(random_record("s" + std::to_string(i), p, rng)));
   EXPECT_EQ(index.size(), 1800);
-  for (Chirality c : {Chirality::kSame, Chirality::kAny}) {
-    const double r = recall(index, queries, c, 40);
-    std::printf("after deletes and replaces, chirality %d: %.4f\n", static_cast<int>(c), r);
-    EXPECT_GE(r, 0.99);
-  }
-  const auto first = index.prefilter(queries[0], Chirality::kSame, "", 40);
+  const double after = recall(index, queries, 40);
+  std::printf("after deletes and replaces: %.4f\n", after);
+  EXPECT_GE(after, 0.99);
+  const auto first = index.prefilter(queries[0], "", 40);
   ASSERT_FALSE(first.candidates.empty());
   EXPECT_EQ(first.candidates[0].first->summary.id(), "s1100");  // the replaced vector is found
   EXPECT_EQ(first.candidates[0].second, 0.0);
