@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <array>
 #include <cstring>
 #include <limits>
 #include <thread>
@@ -113,6 +114,25 @@ Chirality chirality_param(const httplib::Request& request) {
   throw HttpError{400, "parameter 'chirality' must be same, mirror or any, not '" + name + "'"};
 }
 
+// The `tuple` parameter among m extreme points: a cyclic tuple's index i, (e_i, e_i+1, e_i+2,
+// e_i+3), or four distinct positions a,b,c,d.
+std::array<int, 4> tuple_param(const std::string& text, int m) {
+  if (text.find(',') == std::string::npos) return cyclic_tuples(m).at(int_param(text, "tuple", 0, m - 1));
+  std::array<int, 4> tuple{};
+  std::size_t start = 0;
+  for (int j = 0; j < 4; ++j) {
+    const std::size_t end = text.find(',', start);
+    if ((j < 3) != (end != std::string::npos))
+      throw HttpError{400, "parameter 'tuple' must be a cyclic index or four extreme positions a,b,c,d"};
+    tuple[j] = int_param(text.substr(start, end - start), "tuple", 0, m - 1);
+    start = end + 1;
+  }
+  for (int a = 0; a < 4; ++a)
+    for (int b = a + 1; b < 4; ++b)
+      if (tuple[a] == tuple[b]) throw HttpError{400, "parameter 'tuple' repeats an extreme position"};
+  return tuple;
+}
+
 const char* chirality_name(Chirality c) {
   return c == Chirality::kSame ? "same" : c == Chirality::kMirror ? "mirror" : "any";
 }
@@ -220,175 +240,175 @@ struct HttpApi::Impl {
     return response.record();
   }
 
+  // One handler per endpoint (below), each behind the token check and the error mapping of api().
   void routes() {
-    http->Get("/api/shapes", api([this](const httplib::Request& req, httplib::Response& res) {
-      check_params(req, {});
-      json shapes = json::array();
-      v1::ListRequest request;
-      request.set_page_size(1000);
-      int64_t total = 0;
-      do {
-        v1::ListResponse page;
-        service.list(request, page);
-        for (const auto& s : page.shapes()) shapes.push_back(summary_json(s));
-        total = page.total();
-        request.set_page_token(page.next_page_token());
-      } while (!request.page_token().empty());
-      send_json(res, {{"total", total}, {"shapes", shapes}});
-    }));
-
-    http->Get(R"(/api/shapes/([^/]+))", api([this](const httplib::Request& req, httplib::Response& res) {
-      check_params(req, {});
-      const v1::ShapeRecord r = record(req.matches[1]);
-      const v1::ShapeFeatures& f = r.features();
-      json extreme = json::array();
-      for (int i = 0; i < f.extreme_size(); ++i) {
-        const int sparse = f.extreme(i);
-        const int prepared = f.sparse(sparse);
-        extreme.push_back({{"index", i},
-                           {"prepared_vertex", prepared},
-                           {"input_vertex", f.input_vertex(prepared)},
-                           {"hks", f.sparse_hks(sparse)}});
-      }
-      send_json(res, {{"summary", summary_json(r.summary())},
-                      {"extreme", extreme},
-                      {"tuple_srd_points", f.tuple_srd_points()},
-                      {"tuple_srd_bins", f.tuple_srd_bins()},
-                      {"eigenvalues", std::vector<double>(f.eigenvalues().begin(), f.eigenvalues().end())},
-                      {"hks_time", f.hks_time()},
-                      {"warnings", std::vector<std::string>(f.warnings().begin(), f.warnings().end())}});
-    }));
-
-    http->Get(R"(/api/shapes/([^/]+)/mesh)", api([this](const httplib::Request& req, httplib::Response& res) {
-      check_params(req, {"format"});
-      const std::string format = req.has_param("format") ? req.get_param_value("format") : "binary";
-      if (format != "binary" && format != "json")
-        throw HttpError{400, "parameter 'format' must be binary or json, not '" + format + "'"};
-      const std::string id = req.matches[1];
-      const v1::ShapeRecord r = record(id);
-      const std::optional<v1::DenseData> dense = store.get_dense(id);
-      if (!dense || !dense->has_mesh()) throw HttpError{404, "no mesh stored for '" + id + "'"};
-      mesh_answer(r.features(), dense->mesh(), format == "json", res);
-    }));
-
-    http->Get(R"(/api/shapes/([^/]+)/srd)", api([this](const httplib::Request& req, httplib::Response& res) {
-      check_params(req, {"tuple"});
-      const v1::ShapeRecord r = record(req.matches[1]);
-      const v1::ShapeFeatures& f = r.features();
-      const int m = f.tuple_srd_points();
-      if (m < 4) throw HttpError{409, "'" + r.summary().id() + "' has fewer than 4 extreme points: no tuple SRDs"};
-      const std::string text = required_param(req, "tuple");
-      std::array<int, 4> tuple{};
-      if (text.find(',') == std::string::npos) {  // cyclic tuple i: (e_i, e_i+1, e_i+2, e_i+3)
-        tuple = cyclic_tuples(m).at(int_param(text, "tuple", 0, m - 1));
-      } else {
-        std::size_t start = 0;
-        for (int j = 0; j < 4; ++j) {
-          const std::size_t end = text.find(',', start);
-          if ((j < 3) != (end != std::string::npos))
-            throw HttpError{400, "parameter 'tuple' must be a cyclic index or four extreme positions a,b,c,d"};
-          tuple[j] = int_param(text.substr(start, end - start), "tuple", 0, m - 1);
-          start = end + 1;
-        }
-        for (int a = 0; a < 4; ++a)
-          for (int b = a + 1; b < 4; ++b)
-            if (tuple[a] == tuple[b]) throw HttpError{400, "parameter 'tuple' repeats an extreme position"};
-      }
-      const TupleDescriptors srds(m, f.tuple_srd_bins(),
-                                  std::vector<float>(f.tuple_srd_histograms().begin(), f.tuple_srd_histograms().end()));
-      const Eigen::MatrixXd d = srds.descriptor(tuple[0], tuple[1], tuple[2], tuple[3]);
-      json rows = json::array();
-      for (int i = 0; i < d.rows(); ++i) {
-        json row = json::array();
-        for (int j = 0; j < d.cols(); ++j) row.push_back(d(i, j));
-        rows.push_back(row);
-      }
-      json vertices = json::array();
-      for (int p : tuple) vertices.push_back(f.input_vertex(f.sparse(f.extreme(p))));
-      send_json(res, {{"id", r.summary().id()},
-                      {"tuple", tuple},
-                      {"input_vertices", vertices},
-                      {"bins", d.rows()},
-                      {"srd", rows}});
-    }));
-
-    http->Get("/api/match", api([this](const httplib::Request& req, httplib::Response& res) {
-      check_params(req, {"source", "target", "chirality", "dense", "method"});
-      const auto start = Clock::now();
-      MatchOptions options;
-      options.chirality = chirality_param(req);
-      options.dense = !req.has_param("dense") || int_param(req.get_param_value("dense"), "dense", 0, 1) == 1;
-      if (req.has_param("method")) options.method = parse_match_method(req.get_param_value("method"));
-      v1::MatchRequest request;
-      set_match_options(options, request);
-      request.mutable_source()->set_id(required_param(req, "source"));
-      request.mutable_target()->set_id(required_param(req, "target"));
-      v1::MatchResponse m;
-      service.match(request, m);
-      auto pairs = [](const auto& list) {
-        json out = json::array();
-        for (const auto& c : list) out.push_back({c.source(), c.target()});
-        return out;
-      };
-      json body = {{"source", request.source().id()}, {"target", request.target().id()},
-                   {"chirality", chirality_name(options.chirality)}, {"method", match_method_name(options.method)},
-                   {"extreme", pairs(m.extreme())}, {"sparse", pairs(m.sparse())}};
-      if (options.dense) body["dense"] = std::vector<int>(m.dense().begin(), m.dense().end());
-      body["cost"] = finite_or_null(m.cost());
-      body["distortion"] = finite_or_null(m.distortion());
-      body["srd_decided"] = m.srd_decided();
-      body["mirrored"] = m.mirrored();
-      body.update(decision_json(m.mirrored(), m.has_chirality_margin(), m.chirality_margin()));
-      body["zoomout_start"] = m.zoomout_start();
-      body["warnings"] = std::vector<std::string>(m.warnings().begin(), m.warnings().end());
-      body["match_ms"] = m.match_ms();
-      body["api_ms"] = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-      send_json(res, body);
-    }));
-
-    http->Get("/api/retrieve", api([this](const httplib::Request& req, httplib::Response& res) {
-      check_params(req, {"query", "k", "chirality"});
-      v1::RetrieveRequest request;
-      request.mutable_query()->set_id(required_param(req, "query"));
-      request.set_k(req.has_param("k") ? int_param(req.get_param_value("k"), "k", 1, service.options().max_k) : 10);
-      const Chirality chirality = chirality_param(req);
-      request.set_chirality(to_proto(chirality));
-      v1::RetrieveResponse r;
-      service.retrieve(request, r);
-      json hits = json::array();
-      for (const auto& h : r.hits()) {
-        json hit = {{"id", h.id()},
-                    {"score", finite_or_null(h.score())},
-                    {"srd_cost", finite_or_null(h.srd_cost())},
-                    {"distortion", finite_or_null(h.distortion())},
-                    {"prefilter_distance", h.prefilter_distance()},
-                    {"mirrored", h.mirrored()}};
-        hit.update(decision_json(h.mirrored(), h.has_chirality_margin(), h.chirality_margin()));
-        hits.push_back(hit);
-      }
-      send_json(res, {{"query", request.query().id()}, {"k", request.k()}, {"chirality", chirality_name(chirality)},
-                      {"hits", hits}, {"considered", r.considered()}, {"reranked", r.reranked()},
-                      {"incompatible", r.incompatible()}});
-    }));
+    http->Get("/api/shapes", api([this](const httplib::Request& q, httplib::Response& r) { list_shapes(q, r); }));
+    http->Get(R"(/api/shapes/([^/]+))", api([this](const httplib::Request& q, httplib::Response& r) { get_shape(q, r); }));
+    http->Get(R"(/api/shapes/([^/]+)/mesh)", api([this](const httplib::Request& q, httplib::Response& r) { get_mesh(q, r); }));
+    http->Get(R"(/api/shapes/([^/]+)/srd)", api([this](const httplib::Request& q, httplib::Response& r) { get_srd(q, r); }));
+    http->Get("/api/match", api([this](const httplib::Request& q, httplib::Response& r) { match(q, r); }));
+    http->Get("/api/retrieve", api([this](const httplib::Request& q, httplib::Response& r) { retrieve(q, r); }));
 
     http->Get(R"(/api/.*)", api([](const httplib::Request& req, httplib::Response&) {
       throw HttpError{404, "no endpoint " + req.path};
     }));
 
-    // The page: "/" is index.html (query strings carry the deep links); everything else by path.
-    http->Get(R"(/.*)", [](const httplib::Request& req, httplib::Response& res) {
-      const std::string path = req.path == "/" ? "/index.html" : req.path;
-      for (const ViewerAsset& a : viewer_assets()) {
-        if (a.path != path) continue;
-        res.set_content(std::string(a.bytes), std::string(a.content_type));
-        return;
-      }
-      res.status = 404;
-      res.set_content(viewer_assets().empty() && path == "/index.html"
-                          ? "this srd-server was built without the viewer (-DSRD_VIEWER=OFF); the API is under /api/\n"
-                          : "not found: " + req.path + "\n",
-                      "text/plain");
-    });
+    http->Get(R"(/.*)", page);
+  }
+
+  // GET /api/shapes: every stored shape's summary.
+  void list_shapes(const httplib::Request& req, httplib::Response& res) const {
+    check_params(req, {});
+    json shapes = json::array();
+    v1::ListRequest request;
+    request.set_page_size(1000);
+    int64_t total = 0;
+    do {
+      v1::ListResponse page;
+      service.list(request, page);
+      for (const auto& s : page.shapes()) shapes.push_back(summary_json(s));
+      total = page.total();
+      request.set_page_token(page.next_page_token());
+    } while (!request.page_token().empty());
+    send_json(res, {{"total", total}, {"shapes", shapes}});
+  }
+
+  // GET /api/shapes/{id}: its summary, extreme points, spectrum and warnings.
+  void get_shape(const httplib::Request& req, httplib::Response& res) const {
+    check_params(req, {});
+    const v1::ShapeRecord r = record(req.matches[1]);
+    const v1::ShapeFeatures& f = r.features();
+    json extreme = json::array();
+    for (int i = 0; i < f.extreme_size(); ++i) {
+      const int sparse = f.extreme(i);
+      const int prepared = f.sparse(sparse);
+      extreme.push_back({{"index", i},
+                         {"prepared_vertex", prepared},
+                         {"input_vertex", f.input_vertex(prepared)},
+                         {"hks", f.sparse_hks(sparse)}});
+    }
+    send_json(res, {{"summary", summary_json(r.summary())},
+                    {"extreme", extreme},
+                    {"tuple_srd_points", f.tuple_srd_points()},
+                    {"tuple_srd_bins", f.tuple_srd_bins()},
+                    {"eigenvalues", std::vector<double>(f.eigenvalues().begin(), f.eigenvalues().end())},
+                    {"hks_time", f.hks_time()},
+                    {"warnings", std::vector<std::string>(f.warnings().begin(), f.warnings().end())}});
+  }
+
+  // GET /api/shapes/{id}/mesh: the normalised mesh, binary or JSON.
+  void get_mesh(const httplib::Request& req, httplib::Response& res) const {
+    check_params(req, {"format"});
+    const std::string format = req.has_param("format") ? req.get_param_value("format") : "binary";
+    if (format != "binary" && format != "json")
+      throw HttpError{400, "parameter 'format' must be binary or json, not '" + format + "'"};
+    const std::string id = req.matches[1];
+    const v1::ShapeRecord r = record(id);
+    const std::optional<v1::DenseData> dense = store.get_dense(id);
+    if (!dense || !dense->has_mesh()) throw HttpError{404, "no mesh stored for '" + id + "'"};
+    mesh_answer(r.features(), dense->mesh(), format == "json", res);
+  }
+
+  // GET /api/shapes/{id}/srd?tuple=: the SRD of one extreme tuple, k×k.
+  void get_srd(const httplib::Request& req, httplib::Response& res) const {
+    check_params(req, {"tuple"});
+    const v1::ShapeRecord r = record(req.matches[1]);
+    const v1::ShapeFeatures& f = r.features();
+    const int m = f.tuple_srd_points();
+    if (m < 4) throw HttpError{409, "'" + r.summary().id() + "' has fewer than 4 extreme points: no tuple SRDs"};
+    const std::array<int, 4> tuple = tuple_param(required_param(req, "tuple"), m);
+    const TupleDescriptors srds(m, f.tuple_srd_bins(),
+                                std::vector<float>(f.tuple_srd_histograms().begin(), f.tuple_srd_histograms().end()));
+    const Eigen::MatrixXd d = srds.descriptor(tuple[0], tuple[1], tuple[2], tuple[3]);
+    json rows = json::array();
+    for (int i = 0; i < d.rows(); ++i) {
+      json row = json::array();
+      for (int j = 0; j < d.cols(); ++j) row.push_back(d(i, j));
+      rows.push_back(row);
+    }
+    json vertices = json::array();
+    for (int p : tuple) vertices.push_back(f.input_vertex(f.sparse(f.extreme(p))));
+    send_json(res, {{"id", r.summary().id()},
+                    {"tuple", tuple},
+                    {"input_vertices", vertices},
+                    {"bins", d.rows()},
+                    {"srd", rows}});
+  }
+
+  // GET /api/match: the Match RPC's answer.
+  void match(const httplib::Request& req, httplib::Response& res) const {
+    check_params(req, {"source", "target", "chirality", "dense", "method"});
+    const auto start = Clock::now();
+    MatchOptions options;
+    options.chirality = chirality_param(req);
+    options.dense = !req.has_param("dense") || int_param(req.get_param_value("dense"), "dense", 0, 1) == 1;
+    if (req.has_param("method")) options.method = parse_match_method(req.get_param_value("method"));
+    v1::MatchRequest request;
+    set_match_options(options, request);
+    request.mutable_source()->set_id(required_param(req, "source"));
+    request.mutable_target()->set_id(required_param(req, "target"));
+    v1::MatchResponse m;
+    service.match(request, m);
+    auto pairs = [](const auto& list) {
+      json out = json::array();
+      for (const auto& c : list) out.push_back({c.source(), c.target()});
+      return out;
+    };
+    json body = {{"source", request.source().id()}, {"target", request.target().id()},
+                 {"chirality", chirality_name(options.chirality)}, {"method", match_method_name(options.method)},
+                 {"extreme", pairs(m.extreme())}, {"sparse", pairs(m.sparse())}};
+    if (options.dense) body["dense"] = std::vector<int>(m.dense().begin(), m.dense().end());
+    body["cost"] = finite_or_null(m.cost());
+    body["distortion"] = finite_or_null(m.distortion());
+    body["srd_decided"] = m.srd_decided();
+    body["mirrored"] = m.mirrored();
+    body.update(decision_json(m.mirrored(), m.has_chirality_margin(), m.chirality_margin()));
+    body["zoomout_start"] = m.zoomout_start();
+    body["warnings"] = std::vector<std::string>(m.warnings().begin(), m.warnings().end());
+    body["match_ms"] = m.match_ms();
+    body["api_ms"] = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+    send_json(res, body);
+  }
+
+  // GET /api/retrieve: the Retrieve RPC's hits with their handedness decisions.
+  void retrieve(const httplib::Request& req, httplib::Response& res) const {
+    check_params(req, {"query", "k", "chirality"});
+    v1::RetrieveRequest request;
+    request.mutable_query()->set_id(required_param(req, "query"));
+    request.set_k(req.has_param("k") ? int_param(req.get_param_value("k"), "k", 1, service.options().max_k) : 10);
+    const Chirality chirality = chirality_param(req);
+    request.set_chirality(to_proto(chirality));
+    v1::RetrieveResponse r;
+    service.retrieve(request, r);
+    json hits = json::array();
+    for (const auto& h : r.hits()) {
+      json hit = {{"id", h.id()},
+                  {"score", finite_or_null(h.score())},
+                  {"srd_cost", finite_or_null(h.srd_cost())},
+                  {"distortion", finite_or_null(h.distortion())},
+                  {"prefilter_distance", h.prefilter_distance()},
+                  {"mirrored", h.mirrored()}};
+      hit.update(decision_json(h.mirrored(), h.has_chirality_margin(), h.chirality_margin()));
+      hits.push_back(hit);
+    }
+    send_json(res, {{"query", request.query().id()}, {"k", request.k()}, {"chirality", chirality_name(chirality)},
+                    {"hits", hits}, {"considered", r.considered()}, {"reranked", r.reranked()},
+                    {"incompatible", r.incompatible()}});
+  }
+
+  // The page: "/" is index.html (query strings carry the deep links); everything else by path.
+  static void page(const httplib::Request& req, httplib::Response& res) {
+    const std::string path = req.path == "/" ? "/index.html" : req.path;
+    for (const ViewerAsset& a : viewer_assets()) {
+      if (a.path != path) continue;
+      res.set_content(std::string(a.bytes), std::string(a.content_type));
+      return;
+    }
+    res.status = 404;
+    res.set_content(viewer_assets().empty() && path == "/index.html"
+                        ? "this srd-server was built without the viewer (-DSRD_VIEWER=OFF); the API is under /api/\n"
+                        : "not found: " + req.path + "\n",
+                    "text/plain");
   }
 
   // The prepared mesh (normalised: the features' centroid and scale applied, oriented) with its
