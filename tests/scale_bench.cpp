@@ -49,6 +49,7 @@
 #include "server/shape_index.hpp"
 #include "server/shape_store.hpp"
 #include "srd/v1/srd.grpc.pb.h"
+#include "tests/server_processes.hpp"
 
 namespace fs = std::filesystem;
 using namespace srd;
@@ -159,44 +160,10 @@ server::ShapeStore::Shape perturbed(const std::vector<Base>& bases, int64_t i) {
   return s;
 }
 
-struct Process {
-  pid_t pid = -1;
-  std::string address;
-};
-
-Process start_server(const std::string& db, const std::vector<std::string>& extra, int timeout_s) {
-  const std::string path = std::string(SRD_BINARY_DIR) + "/server/srd-server";
-  std::vector<std::string> args = {"srd-server", "--db", db, "--listen", "127.0.0.1:0", "--quiet"};
+test::ServerProcess start_server(const std::string& db, const std::vector<std::string>& extra, int timeout_s) {
+  std::vector<std::string> args = {"--db", db, "--listen", "127.0.0.1:0", "--quiet"};
   args.insert(args.end(), extra.begin(), extra.end());
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  int out[2];
-  if (pipe(out) != 0) throw std::runtime_error("pipe failed");
-  const pid_t pid = fork();
-  if (pid == 0) {
-    dup2(out[1], STDOUT_FILENO);
-    close(out[0]);
-    close(out[1]);
-    execv(path.c_str(), argv.data());
-    _exit(127);
-  }
-  close(out[1]);
-  std::string line;
-  pollfd p{out[0], POLLIN, 0};
-  while (line.find('\n') == std::string::npos && poll(&p, 1, timeout_s * 1000) > 0) {
-    char buf[256];
-    const ssize_t n = read(out[0], buf, sizeof buf);
-    if (n <= 0) break;
-    line.append(buf, n);
-  }
-  close(out[0]);
-  if (line.rfind("listening ", 0) != 0) {
-    kill(pid, SIGKILL);
-    waitpid(pid, nullptr, 0);
-    throw std::runtime_error("srd-server did not start: '" + line + "'");
-  }
-  return {pid, line.substr(10, line.find('\n') - 10)};
+  return test::start_process("srd-server", args, timeout_s);
 }
 
 int64_t directory_bytes(const fs::path& dir) {
@@ -318,7 +285,7 @@ int main(int argc, char** argv) {
   const int64_t disk = directory_bytes(db);
 
   auto t = Clock::now();
-  Process server = start_server(db, server_flags, 600);
+  test::ServerProcess server = start_server(db, server_flags, 600);
   const double startup_s = seconds_since(t);
   const double rss_start = rss_mb(server.pid);
   std::fprintf(stderr, "srd-server up in %.2f s, RSS %.0f MB\n", startup_s, rss_start);

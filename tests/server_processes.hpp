@@ -10,6 +10,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -17,6 +18,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace srd::test {
@@ -26,8 +28,10 @@ struct ServerProcess {
   std::string address;
 };
 
-// Runs build/server/<binary> with `args` and reads "listening HOST:PORT" from its stdout (60 s at most).
-inline ServerProcess start_process(const std::string& binary, const std::vector<std::string>& args) {
+// Runs build/server/<binary> with `args` and reads its stdout until `lines` lines have come
+// (`timeout_s` seconds at most); returns its pid and what it printed. Its stdout is closed then.
+inline std::pair<pid_t, std::string> spawn_reading_lines(const std::string& binary, const std::vector<std::string>& args,
+                                                         int lines, int timeout_s = 60) {
   const std::string path = std::string(SRD_BINARY_DIR) + "/server/" + binary;
   std::vector<char*> argv;
   argv.push_back(const_cast<char*>(binary.c_str()));
@@ -44,15 +48,24 @@ inline ServerProcess start_process(const std::string& binary, const std::vector<
     _exit(127);
   }
   close(out[1]);
-  std::string line;
+  std::string text;
   pollfd p{out[0], POLLIN, 0};
-  while (line.find('\n') == std::string::npos && poll(&p, 1, 60000) > 0) {
+  auto count = [&] { return static_cast<int>(std::count(text.begin(), text.end(), '\n')); };
+  while (count() < lines && poll(&p, 1, timeout_s * 1000) > 0) {
     char buf[256];
     const ssize_t n = read(out[0], buf, sizeof buf);
     if (n <= 0) break;
-    line.append(buf, n);
+    text.append(buf, n);
   }
   close(out[0]);
+  return {pid, text};
+}
+
+// Runs build/server/<binary> with `args` and reads "listening HOST:PORT" from its stdout
+// (`timeout_s` seconds at most); a process that prints anything else is killed.
+inline ServerProcess start_process(const std::string& binary, const std::vector<std::string>& args,
+                                   int timeout_s = 60) {
+  const auto [pid, line] = spawn_reading_lines(binary, args, 1, timeout_s);
   const std::string prefix = "listening ";
   if (line.rfind(prefix, 0) != 0) {
     kill(pid, SIGKILL);

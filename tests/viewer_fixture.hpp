@@ -30,31 +30,7 @@ struct ViewerServer {
 
 // build/server/srd-server with `args`; waits (60 s at most) for its "listening" and "http" lines.
 inline ViewerServer start_viewer_server(const std::vector<std::string>& args) {
-  const std::string path = std::string(SRD_BINARY_DIR) + "/server/srd-server";
-  std::vector<char*> argv{const_cast<char*>("srd-server")};
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  int out[2];
-  if (pipe(out) != 0) throw std::runtime_error("pipe failed");
-  const pid_t pid = fork();
-  if (pid == 0) {
-    dup2(out[1], STDOUT_FILENO);
-    close(out[0]);
-    close(out[1]);
-    execv(path.c_str(), argv.data());
-    _exit(127);
-  }
-  close(out[1]);
-  std::string text;
-  pollfd p{out[0], POLLIN, 0};
-  auto lines = [&] { return std::count(text.begin(), text.end(), '\n'); };
-  while (lines() < 2 && poll(&p, 1, 60000) > 0) {
-    char buf[256];
-    const ssize_t n = read(out[0], buf, sizeof buf);
-    if (n <= 0) break;
-    text.append(buf, n);
-  }
-  close(out[0]);
+  const auto [pid, text] = spawn_reading_lines("srd-server", args, 2);
   ViewerServer s;
   s.pid = pid;
   const std::size_t l = text.find("listening "), h = text.find("\nhttp ");
