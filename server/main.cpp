@@ -57,16 +57,7 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--ann-ef", options.index.ann.ef_search, "HNSW search list size (recall against time)")
       ->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--tls-cert", options.tls_cert_file, "PEM certificate (chain) of the server: serve TLS")
-      ->check(CLI::ExistingFile);
-  app.add_option("--tls-key", options.tls_key_file, "PEM private key of --tls-cert")->check(CLI::ExistingFile);
-  app.add_option("--tls-client-ca", options.tls_client_ca_file,
-                 "PEM CA certificates: require client certificates signed by them (mutual TLS)")
-      ->check(CLI::ExistingFile);
-  app.add_option("--auth-token-file", options.auth_token_file,
-                 "bearer tokens, one per line ('#' comments): every call but the health check must carry one (needs TLS)")
-      ->check(CLI::ExistingFile);
-  app.add_flag("--insecure", options.insecure, "allow a plaintext listen on a non-loopback address");
+  srd::server::add_listen_security_flags(app, options, "server");
   bool quiet = false;
   if (const std::optional<int> exit_code = srd::server::parse_flags(app, argc, argv, quiet)) return *exit_code;
   options.log_requests = !quiet;

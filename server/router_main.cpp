@@ -40,16 +40,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--stream-window", options.stream_window, "IngestStream items in flight per shard")->capture_default_str();
   // The listening side: the same flags and rules as srd-server's (server/auth.hpp).
-  app.add_option("--tls-cert", options.tls_cert_file, "PEM certificate (chain) of the router: serve TLS")
-      ->check(CLI::ExistingFile);
-  app.add_option("--tls-key", options.tls_key_file, "PEM private key of --tls-cert")->check(CLI::ExistingFile);
-  app.add_option("--tls-client-ca", options.tls_client_ca_file,
-                 "PEM CA certificates: require client certificates signed by them (mutual TLS)")
-      ->check(CLI::ExistingFile);
-  app.add_option("--auth-token-file", options.auth_token_file,
-                 "bearer tokens, one per line ('#' comments): every call but the health check must carry one (needs TLS)")
-      ->check(CLI::ExistingFile);
-  app.add_flag("--insecure", options.insecure, "allow a plaintext listen on a non-loopback address");
+  srd::server::add_listen_security_flags(app, options, "router");
   // The channels to the shards: the same as the srd CLI's --tls-ca, --tls-cert, --tls-key, --token-file.
   app.add_option("--shard-tls-ca", options.shard_tls_ca_file,
                  "PEM CA certificates to verify the shards' TLS certificates with (TLS to the shards on)")

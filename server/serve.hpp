@@ -50,6 +50,23 @@ int serve_until_signal(const char* program, Start start) {
   return 0;
 }
 
+// The listening side's security flags, the same on srd-server and srd-router (server/auth.hpp):
+// --tls-cert, --tls-key, --tls-client-ca, --auth-token-file, --insecure; `who` names the process
+// in the certificate's help ("server", "router").
+template <class Options>
+void add_listen_security_flags(CLI::App& app, Options& options, const std::string& who) {
+  app.add_option("--tls-cert", options.tls_cert_file, "PEM certificate (chain) of the " + who + ": serve TLS")
+      ->check(CLI::ExistingFile);
+  app.add_option("--tls-key", options.tls_key_file, "PEM private key of --tls-cert")->check(CLI::ExistingFile);
+  app.add_option("--tls-client-ca", options.tls_client_ca_file,
+                 "PEM CA certificates: require client certificates signed by them (mutual TLS)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--auth-token-file", options.auth_token_file,
+                 "bearer tokens, one per line ('#' comments): every call but the health check must carry one (needs TLS)")
+      ->check(CLI::ExistingFile);
+  app.add_flag("--insecure", options.insecure, "allow a plaintext listen on a non-loopback address");
+}
+
 // Parses a main's flags with `--quiet` added (no per-request log lines, into `quiet`); an exit code
 // when the program must stop instead: 0 after --help, 2 for a usage error.
 inline std::optional<int> parse_flags(CLI::App& app, int argc, char** argv, bool& quiet) {
