@@ -8,6 +8,7 @@
 
 #include <string>
 
+#include "core/consensus_auto.hpp"
 #include "core/matcher.hpp"
 #include "server/server.hpp"
 #include "srd/v1/srd.pb.h"
@@ -24,9 +25,8 @@ struct ServiceLimits {
   int max_consensus_ids;  // Match consensus_ids
 };
 
-// consensus_auto without consensus_auto_k: the source's top 8 Retrieve hits (docs/design.md §3,
-// consensus auto; KLF11 with 4, 8 and 16 on meshes 1-10 of each class, docs/retrieval.md).
-inline constexpr int kConsensusAutoK = 8;
+// consensus_auto without consensus_auto_k: the source's top kConsensusAutoK (8) Retrieve hits,
+// core/consensus_auto.hpp (docs/design.md §3, consensus auto).
 
 // A shape id: 1 to 200 bytes, no control character.
 void validate_id(const std::string& id);

@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "core/consensus.hpp"
+#include "core/consensus_auto.hpp"
 #include "core/error.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
@@ -171,8 +172,9 @@ ShapeService::ConsensusShapes ShapeService::consensus_shapes(const v1::MatchRequ
     const std::string target_id = request.target().has_id() ? request.target().id() : std::string();
     v1::RetrieveResponse hits;
     ranked_hits(source, source_id, k + 1, Chirality::kAny, options_.rerank_distortion_weight, 0, hits);
-    for (const v1::RetrieveHit& hit : hits.hits())
-      if (hit.id() != target_id && static_cast<int>(out.ids.size()) < k) out.ids.push_back(hit.id());
+    std::vector<std::string> ranked;
+    for (const v1::RetrieveHit& hit : hits.hits()) ranked.push_back(hit.id());
+    out.ids = consensus_auto_collection(ranked, target_id, k);
   }
   for (const std::string& id : out.ids) {
     v1::ShapeRef ref;

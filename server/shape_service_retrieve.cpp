@@ -12,6 +12,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include "core/consensus_auto.hpp"
 #include "core/error.hpp"
 #include "core/handedness.hpp"
 #include "core/retrieval.hpp"
@@ -70,20 +71,18 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
   auto by_distance = [](const Candidate& a, const Candidate& b) {
     return a.distance != b.distance ? a.distance < b.distance : a.entry->summary.id() < b.entry->summary.id();
   };
-  // Query expansion: the query's nearest stored shapes vote on every candidate's distance.
-  const int expand = std::min(ro.query_expansion, n);
-  if (expand > 0) {
-    std::partial_sort(candidates.begin(), candidates.begin() + expand, candidates.end(), by_distance);
-    std::vector<double> base(n);
-    for (int x = 0; x < n; ++x) base[x] = candidates[x].distance;
-    std::vector<std::vector<double>> neighbours(expand, std::vector<double>(n));
-    for (int m = 0; m < expand; ++m)
-      for (int x = 0; x < n; ++x)
-        neighbours[m][x] = m == x ? 0 : retrieval_distance(candidates[m].entry->descriptor, candidates[x].entry->descriptor);
-    const std::vector<double> expanded = expanded_distances(base, neighbours);
-    for (int x = 0; x < n; ++x) candidates[x].distance = expanded[x];
-  }
+  // Query expansion: the query's nearest stored shapes vote on every candidate's distance
+  // (core/consensus_auto.hpp, the evaluation's order too). Sorted first, so that its ties to the
+  // lower position are ties by id.
   std::sort(candidates.begin(), candidates.end(), by_distance);
+  if (ro.query_expansion > 0 && n > 0) {
+    std::vector<double> base(n);
+    std::vector<const std::vector<float>*> vectors(n);
+    for (int x = 0; x < n; ++x) base[x] = candidates[x].distance, vectors[x] = &candidates[x].entry->descriptor;
+    const std::vector<double> expanded = query_expanded_distances(base, vectors, ro.query_expansion);
+    for (int x = 0; x < n; ++x) candidates[x].distance = expanded[x];
+    std::sort(candidates.begin(), candidates.end(), by_distance);
+  }
 
   // The rerank, in batches, until the fused scores decide the first k (docs/design.md §3).
   const int limit = std::min({rerank_limit > 0 ? rerank_limit : options_.max_rerank, options_.max_rerank, n});

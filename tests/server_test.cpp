@@ -12,7 +12,10 @@
 #include <google/protobuf/util/message_differencer.h>
 #include <gtest/gtest.h>
 
+#include "core/consensus_auto.hpp"
+#include "core/retrieval.hpp"
 #include "core/shapes.hpp"
+#include "server/convert.hpp"
 #include "server/server.hpp"
 #include "server/shape_store.hpp"
 #include "tests/server_fixtures.hpp"
@@ -595,6 +598,44 @@ TEST_F(Retrieval, SameClassShapesFirst) {
                 static_cast<int>(chirality), humans_first, queries);
     EXPECT_EQ(humans_first, queries);
   }
+}
+
+// consensus auto's order (core/consensus_auto.hpp, which `srd eval correspondence +auto` ranks
+// by) is Retrieve's: for every stored query, Retrieve ANY's hits over the other 11 are
+// retrieval_order over their stored features' retrieval vectors (rerank weight 0, the default:
+// the matches decide handedness only, which ANY does not use).
+TEST_F(Retrieval, AnyOrderIsTheCoreRetrievalOrder) {
+  auto stub = test::stub_for(server_->address());
+  const RetrievalOptions retrieval;  // ServerOptions' defaults
+  std::map<std::string, std::vector<float>> vectors;
+  for (const auto& [id, cls] : class_) {
+    v1::GetRequest request;
+    request.set_id(id);
+    request.set_include_features(true);
+    v1::GetResponse response;
+    ASSERT_TRUE(stub->Get(context().get(), request, &response).ok());
+    vectors[id] = retrieval_vector(server::from_proto(response.record().features()), retrieval.weights);
+  }
+  int agreeing = 0, expansion_changes = 0;
+  for (const auto& [query, v] : vectors) {
+    std::vector<std::string> others;
+    std::vector<const std::vector<float>*> collection;
+    for (const auto& [id, x] : vectors)
+      if (id != query) others.push_back(id), collection.push_back(&x);
+    std::vector<std::string> want;
+    for (int p : retrieval_order(v, collection, retrieval.query_expansion)) want.push_back(others[p]);
+    std::vector<std::string> got;
+    const v1::RetrieveResponse r = retrieve(*stub, query, 11, v1::CHIRALITY_ANY);
+    for (const v1::RetrieveHit& hit : r.hits()) got.push_back(hit.id());
+    EXPECT_EQ(got, want) << query;
+    agreeing += got == want;
+    std::vector<std::string> plain;  // the order without the expansion
+    for (int p : retrieval_order(v, collection, 0)) plain.push_back(others[p]);
+    expansion_changes += plain != want;
+  }
+  EXPECT_EQ(agreeing, 12);
+  std::printf("the query expansion changes the order of %d of 12 queries\n", expansion_changes);
+  EXPECT_GT(expansion_changes, 0);  // so the comparison would see an order without it
 }
 
 // docs/design.md §1: a bilaterally symmetric body is congruent to its mirror through the left/right
