@@ -2,7 +2,8 @@
 // stages: the pairs of the chosen classes → every mesh loaded once (features; for targets the
 // evaluation geodesics) → for +consensus every pairwise extreme assignment of a class → every
 // pair matched by every method, its errors per label → per class and method the KLF11 summary,
-// beside BIM's own → JSON and the markdown table.
+// beside BIM's own → JSON and the markdown table. For +auto the consensus collection of s → t is
+// s's top K by Retrieve's order over every mesh of the data (core/consensus_auto.hpp), not its class.
 
 #include <algorithm>
 #include <atomic>
@@ -24,7 +25,9 @@
 #include "client/eval/klf11.hpp"
 #include "client/eval/shrec.hpp"
 #include "client/eval_commands.hpp"
+#include "client/eval_feature_cache.hpp"
 #include "core/consensus.hpp"
+#include "core/consensus_auto.hpp"
 #include "core/error.hpp"
 #include "core/features.hpp"
 #include "core/flip_repair.hpp"
@@ -32,6 +35,7 @@
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
 #include "core/orientation_consistency.hpp"
+#include "core/retrieval.hpp"
 
 namespace srd::cli {
 namespace {
@@ -53,18 +57,24 @@ struct CorrespondenceArgs {
   bool orient_embedding = MatchOptions{}.orient_embedding;
   bool orient_zoomout = MatchOptions{}.orient_zoomout;
   int zoomout = 40;  // ZoomOut's last basis size for the methods with "+zoomout"
+  int auto_k = kConsensusAutoK;  // +auto: the consensus collection's size
+  std::string cache;             // +auto: the features cache of every mesh (srd eval retrieval --cache)
 };
 
-// "method[:chirality][+consensus][+zoomout][+repair]": paper, exhaustive, partial, paper:any,
-// partial+consensus, paper+zoomout, paper+repair, ... (chirality same by default; +consensus
-// checks each pair's extreme assignment against its compositions through the other meshes of the
-// class, core/consensus.hpp; +zoomout refines the dense map, core/zoomout.hpp; +repair tries the
+// "method[:chirality][+consensus|+auto][+zoomout][+repair]": paper, exhaustive, partial, paper:any,
+// partial+consensus, partial+auto, paper+zoomout, paper+repair, ... (chirality same by default;
+// +consensus checks each pair's extreme assignment against its compositions through the other
+// meshes of the class, core/consensus.hpp; +auto the same through the source's top --auto-k
+// retrieval hits among every mesh of the data, the target left out — no class label reaches the
+// matcher, docs/design.md §3 consensus auto; +zoomout refines the dense map, core/zoomout.hpp; +repair tries the
 // flip repair's alternatives on a flagged match, core/flip_repair.hpp — always made and recorded
 // per pair, so the detector's threshold can be studied from the JSON).
 struct MethodSpec {
   MatchMethod method;
   Chirality chirality;
   bool consensus = false, refine = false, repair = false;
+  bool auto_consensus = false;  // +auto
+  bool uses_consensus() const { return consensus || auto_consensus; }
 };
 
 MethodSpec parse_method_spec(const std::string& name) {
@@ -76,13 +86,18 @@ MethodSpec parse_method_spec(const std::string& name) {
   while (plus != std::string::npos) {
     const size_t next = name.find('+', plus + 1);
     const std::string modifier = name.substr(plus + 1, next == std::string::npos ? std::string::npos : next - plus - 1);
-    bool& flag = modifier == "consensus" ? spec.consensus : modifier == "repair" ? spec.repair : spec.refine;
-    if ((modifier != "consensus" && modifier != "zoomout" && modifier != "repair") || flag)
+    bool& flag = modifier == "consensus" ? spec.consensus
+                 : modifier == "auto"    ? spec.auto_consensus
+                 : modifier == "repair"  ? spec.repair
+                                         : spec.refine;
+    if ((modifier != "consensus" && modifier != "auto" && modifier != "zoomout" && modifier != "repair") || flag)
       throw invalid_argument("--methods: '" + name + "': '+" + modifier +
-                             "' is not +consensus, +zoomout or +repair, or comes twice");
+                             "' is not +consensus, +auto, +zoomout or +repair, or comes twice");
     flag = true;
     plus = next;
   }
+  if (spec.consensus && spec.auto_consensus)
+    throw invalid_argument("--methods: '" + name + "': +consensus (the class) and +auto (retrieval) are two collections; give one");
   return spec;
 }
 
@@ -163,9 +178,53 @@ void load_meshes(MeshSet& set, const ShrecData& data, const FeatureOptions& feat
   });
 }
 
+// For +auto: every mesh of the data (all classes), its features without dense data (from
+// --cache when it holds them) and retrieval vector; per pair s → t its consensus collection, the
+// first --auto-k of s's retrieval order over the other meshes with t left out — what srd-server's
+// consensus_auto takes from its own Retrieve over a store of these meshes.
+struct AutoCollections {
+  std::map<int, ShapeFeatures> features;                    // mesh → features (every mesh of the data)
+  std::map<std::pair<int, int>, std::vector<int>> through;  // pair → its collection, best first
+};
+
+AutoCollections auto_collections(const std::vector<std::pair<int, int>>& pairs, const ShrecData& data,
+                                 const CorrespondenceArgs& args) {
+  AutoCollections a;
+  std::vector<int> all;
+  for (const auto& c : eval::shrec_classes())
+    for (int i = 0; i < 20; ++i) all.push_back(c.first_mesh + i);
+  std::vector<ShapeFeatures> features(all.size());
+  std::atomic<int> done{0};
+  tbb::parallel_for(0, static_cast<int>(all.size()), [&](int i) {
+    features[i] = cached_mesh_features(all[i], data, args.features, args.cache);
+    std::fprintf(stderr, "\r[%3d/%zu] +auto: features of every mesh", ++done, all.size());
+  });
+  std::fprintf(stderr, "\n");
+  const RetrievalOptions retrieval;  // srd-server's defaults (ServerOptions::retrieval)
+  std::vector<std::vector<float>> vectors;
+  for (const ShapeFeatures& f : features) vectors.push_back(retrieval_vector(f, retrieval.weights));
+  std::map<int, std::vector<int>> ranked;  // source → the other meshes in its retrieval order
+  for (const auto& [s, t] : pairs) {
+    if (ranked.count(s)) continue;
+    std::vector<int> others;
+    std::vector<const std::vector<float>*> collection;
+    int query = -1;
+    for (size_t i = 0; i < all.size(); ++i)
+      if (all[i] == s) query = static_cast<int>(i);
+      else others.push_back(all[i]), collection.push_back(&vectors[i]);
+    if (query < 0) throw invalid_argument("+auto: mesh " + std::to_string(s) + " is not one of the data's meshes");
+    for (int position : retrieval_order(vectors[query], collection, retrieval.query_expansion))
+      ranked[s].push_back(others[position]);
+  }
+  for (const auto& p : pairs) a.through[p] = consensus_auto_collection(ranked.at(p.first), p.second, args.auto_k);
+  for (size_t i = 0; i < all.size(); ++i) a.features[all[i]] = std::move(features[i]);
+  return a;
+}
+
 // For +consensus: the extreme assignment of every ordered pair of meshes of a class (the meshes
-// the pairs load), per method, with the seconds each took. Methods whose pairwise matches are
-// the same (method and chirality) share a table.
+// the pairs load), per method, with the seconds each took; for +auto those of s → t, s → x and
+// x → t for every x of each pair's collection. Methods whose pairwise matches are the same
+// (method and chirality) share a table.
 struct Pairwise {
   std::vector<int> assignment;
   double seconds = 0;
@@ -174,9 +233,15 @@ struct ConsensusTables {
   std::vector<std::map<std::pair<int, int>, Pairwise>> tables;  // per method
   std::vector<int> table_of;                                   // method → the method whose table it uses
   std::map<int, std::vector<int>> class_meshes;                // class → its loaded meshes
+  AutoCollections auto_collections;                            // +auto's (empty without)
+  // A mesh's features: the loaded ones (as +consensus matches them), else +auto's.
+  const ShapeFeatures& features(const MeshSet& meshes, int mesh) const {
+    return meshes.index.count(mesh) ? meshes.at(mesh).features : auto_collections.features.at(mesh);
+  }
 };
 
 ConsensusTables consensus_tables(const std::vector<MethodSpec>& methods, const MeshSet& meshes,
+                                 const std::vector<std::pair<int, int>>& pairs, const ShrecData& data,
                                  const CorrespondenceArgs& args) {
   ConsensusTables c;
   c.tables.resize(methods.size());
@@ -184,24 +249,38 @@ ConsensusTables consensus_tables(const std::vector<MethodSpec>& methods, const M
   for (int m = 0; m < static_cast<int>(methods.size()); ++m) {
     c.table_of[m] = m;
     for (int e = 0; e < m; ++e)
-      if (methods[e].consensus && methods[e].method == methods[m].method && methods[e].chirality == methods[m].chirality) {
+      if (methods[e].uses_consensus() && methods[e].method == methods[m].method &&
+          methods[e].chirality == methods[m].chirality) {
         c.table_of[m] = e;
         break;
       }
   }
   for (const MeshJob& job : meshes.jobs) c.class_meshes[shrec_class_of_mesh(job.mesh)].push_back(job.mesh);
+  if (std::any_of(methods.begin(), methods.end(), [](const MethodSpec& m) { return m.auto_consensus; }))
+    c.auto_collections = auto_collections(pairs, data, args);
   std::vector<std::tuple<int, int, int>> work;  // method, source, target
-  for (int m = 0; m < static_cast<int>(methods.size()); ++m)
-    if (methods[m].consensus && c.table_of[m] == m)
+  auto need = [&](int m, int x, int y) {
+    if (c.tables[m].emplace(std::pair{x, y}, Pairwise{}).second) work.emplace_back(m, x, y);
+  };
+  for (int m = 0; m < static_cast<int>(methods.size()); ++m) {
+    if (!methods[m].uses_consensus()) continue;
+    const int table = c.table_of[m];
+    if (methods[m].consensus)
       for (const auto& [k, class_meshes] : c.class_meshes)
         for (int x : class_meshes)
           for (int y : class_meshes)
-            if (x != y) work.emplace_back(m, x, y), c.tables[m][{x, y}] = {};
+            if (x != y) need(table, x, y);
+    if (methods[m].auto_consensus)
+      for (const auto& [s, t] : pairs) {
+        need(table, s, t);
+        for (int x : c.auto_collections.through.at({s, t})) need(table, s, x), need(table, x, t);
+      }
+  }
   tbb::parallel_for(0, static_cast<int>(work.size()), [&](int i) {
     const auto [m, x, y] = work[i];
     const auto t0 = Clock::now();
     Pairwise& p = c.tables[m].at({x, y});  // the map's nodes exist: no insertion here
-    p.assignment = Matcher(match_options(methods[m], args)).match(meshes.at(x).features, meshes.at(y).features)
+    p.assignment = Matcher(match_options(methods[m], args)).match(c.features(meshes, x), c.features(meshes, y))
                        .extreme_assignment;
     p.seconds = seconds_since(t0);
   });
@@ -215,6 +294,7 @@ struct PairOutcome {
   double match_seconds = 0;
   // +consensus: the mesh whose composition replaced the direct assignment (−1: none), the supports.
   int consensus_through = -1, consensus_support = 0, direct_support = 0;
+  std::vector<int> consensus_collection;  // +auto: the meshes it went through, best first
   // The flip detector on the kept map: dense (the match's orientation_consistency) and on its
   // sparse map alone (what a match without a dense map reports).
   OrientationConsistency dense_consistency, sparse_consistency;
@@ -241,14 +321,16 @@ OrientationConsistency sparse_only(const ShapeFeatures& source, const ShapeFeatu
 }
 
 // The +consensus match of s → t: the direct assignment checked against its compositions through
-// every other mesh of the class. Its own pairwise matches count in its time.
+// every other mesh of the class (+auto: through the pair's retrieval collection). Its own
+// pairwise matches count in its time.
 MatchResult consensus_match(const Matcher& matcher, int s, int t, const MeshSet& meshes,
-                            const ConsensusTables& consensus, int method, PairOutcome& o) {
+                            const ConsensusTables& consensus, int method, bool by_retrieval, PairOutcome& o) {
   const auto& table = consensus.tables[consensus.table_of[method]];
   double pairwise_seconds = table.at({s, t}).seconds;
   std::vector<std::vector<int>> compositions;
   std::vector<int> through;
-  for (int x : consensus.class_meshes.at(shrec_class_of_mesh(s))) {
+  if (by_retrieval) o.consensus_collection = consensus.auto_collections.through.at({s, t});
+  for (int x : by_retrieval ? o.consensus_collection : consensus.class_meshes.at(shrec_class_of_mesh(s))) {
     if (x == s || x == t) continue;
     compositions.push_back(compose_assignments(table.at({s, x}).assignment, table.at({x, t}).assignment));
     through.push_back(x);
@@ -276,8 +358,9 @@ PairOutcome match_pair(int s, int t, int method, const std::vector<MethodSpec>& 
     return eval::pair_errors(r.dense, meshes.at(s).labels, meshes.at(t).label_distances, symmetric_label);
   };
   const auto t0 = Clock::now();
-  MatchResult r = spec.consensus ? consensus_match(Matcher(options), s, t, meshes, consensus, method, o)
-                                 : Matcher(options).match(fs, ft);
+  MatchResult r = spec.uses_consensus()
+                      ? consensus_match(Matcher(options), s, t, meshes, consensus, method, spec.auto_consensus, o)
+                      : Matcher(options).match(fs, ft);
   if (spec.repair) {
     o.repair = true;
     o.direct_errors = errors_of(r);
@@ -340,6 +423,12 @@ json outcome_json(const PairOutcome& o, bool consensus) {
     j["consensus_support"] = o.consensus_support;
     j["direct_support"] = o.direct_support;
   }
+  if (!o.consensus_collection.empty()) {  // +auto: its collection, and how much of it is the source's class
+    j["consensus_collection"] = o.consensus_collection;
+    j["collection_same_class"] = std::count_if(o.consensus_collection.begin(), o.consensus_collection.end(), [&](int x) {
+      return shrec_class_of_mesh(x) == shrec_class_of_mesh(o.source);
+    });
+  }
   auto number = [](double x) { return std::isfinite(x) ? json(x) : json(); };
   j["orientation_consistency"] = number(o.dense_consistency.consistency);
   j["sparse_orientation_consistency"] = number(o.sparse_consistency.consistency);
@@ -379,6 +468,16 @@ json method_summary(const std::vector<Task>& tasks, int method, int class_id, bo
   }
   json summary = summary_json(eval::klf11_summary(errors, count, flipped, seconds));
   summary["median_match_seconds"] = eval::median_of(match_seconds);
+  int all_same_class = 0, same_class = 0, collected = 0;  // +auto: what retrieval gave the consensus
+  for (const auto& p : per_pair)
+    if (p.contains("consensus_collection")) {
+      const int n = static_cast<int>(p["consensus_collection"].size()), same = p["collection_same_class"].get<int>();
+      all_same_class += same == n, same_class += same, collected += n;
+    }
+  if (collected > 0) {
+    summary["auto_all_same_class_pairs"] = all_same_class;
+    summary["auto_same_class_fraction"] = static_cast<double>(same_class) / collected;
+  }
   summary["pairs_detail"] = per_pair;
   return summary;
 }
@@ -463,7 +562,7 @@ std::pair<json, std::string> summarise_classes(const std::vector<Task>& tasks, c
   for (size_t c = 0; c < class_ids.size(); ++c) {
     json cls = json::object();
     for (int m = 0; m < static_cast<int>(methods.size()); ++m) {
-      cls[args.methods[m]] = method_summary(tasks, m, class_ids[c], methods[m].consensus, meshes);
+      cls[args.methods[m]] = method_summary(tasks, m, class_ids[c], methods[m].uses_consensus(), meshes);
       table += table_row(args.classes[c], args.methods[m], cls[args.methods[m]]);
     }
     cls["bim"] = bim_summary(data, pairs, class_ids[c]);
@@ -490,12 +589,13 @@ EvalOutput run_correspondence(const CorrespondenceArgs& args) {
   load_meshes(meshes, data, feature_options, args.steiner_points);
   std::map<int, std::vector<int>> symmetric;  // class → label → its symmetric label
   for (int k : class_ids) symmetric[k] = data.symmetric_label(k);
-  const ConsensusTables consensus = consensus_tables(methods, meshes, args);
+  const ConsensusTables consensus = consensus_tables(methods, meshes, pairs, data, args);
   const std::vector<Task> tasks = match_all(pairs, methods, meshes, consensus, symmetric, args);
 
   auto [classes, table] = summarise_classes(tasks, class_ids, methods, meshes, data, pairs, args);
   json out = {{"data", args.data}, {"steiner_points_per_edge", args.steiner_points}, {"matcher", matcher_json(args)},
               {"classes", classes}};
+  if (!consensus.auto_collections.through.empty()) out["auto_k"] = args.auto_k;
   out["steiner_vs_exact"] = validation_json(meshes);
   out["seconds"] = seconds_since(start);
   table += validation_table(out["steiner_vs_exact"], args.steiner_points);
@@ -515,7 +615,8 @@ void add_eval_correspondence_command(CLI::App* eval) {
   corr->add_option("--methods", args->methods,
                    "paper, exhaustive, partial, each optionally :same, :mirror or :any (the matcher's chirality; "
                    "default same), then optionally +consensus (each pair's extreme assignment checked against its "
-                   "compositions through the class's other meshes), +zoomout (ZoomOut refinement of the dense map) and +repair "
+                   "compositions through the class's other meshes) or +auto (the same through the source's top --auto-k "
+                   "retrieval hits among every mesh of the data, the target left out: no class label), +zoomout (ZoomOut refinement of the dense map) and +repair "
                    "(the flip repair on a flagged match, core/flip_repair.hpp; its candidates recorded per pair)")
       ->delimiter(',')->capture_default_str();
   add_feature_options(corr, args->features);
@@ -530,6 +631,11 @@ void add_eval_correspondence_command(CLI::App* eval) {
   corr->add_flag("--orient-embedding,!--no-orient-embedding", args->orient_embedding, kOrientEmbeddingHelp)
       ->capture_default_str();
   corr->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
+  corr->add_option("--auto-k", args->auto_k, "+auto: the consensus collection's size (srd-server's consensus_auto default)")
+      ->check(CLI::Range(1, 219))->capture_default_str();
+  corr->add_option("--cache", args->cache,
+                   "+auto: a directory for every mesh's features without dense data (srd eval retrieval --cache's; "
+                   "reused when computed with the same parameters, else written)");
   corr->add_option("--steiner-points", args->steiner_points, "evaluation geodesics: Steiner points per edge")
       ->capture_default_str();
   corr->add_option("--validate-exact", args->validate_exact,

@@ -26,6 +26,7 @@
 #include "client/eval/retrieval.hpp"
 #include "client/eval/shrec.hpp"
 #include "client/eval_commands.hpp"
+#include "client/eval_feature_cache.hpp"
 #include "core/error.hpp"
 #include "core/features.hpp"
 #include "core/mesh_check.hpp"
@@ -56,27 +57,7 @@ struct MeshEntry {
 // The features of one mesh: from the cache when it holds them with these parameters, else computed
 // (and written there).
 ShapeFeatures mesh_features(int mesh, const eval::ShrecData& data, const RetrievalArgs& args) {
-  FeatureOptions options = args.features;
-  options.dense_data = false;
-  const FeatureParameters parameters = feature_parameters(options);
-  const std::string path = args.cache.empty() ? "" : args.cache + "/" + std::to_string(mesh) + ".pb";
-  if (!path.empty()) {
-    std::ifstream in(path, std::ios::binary);
-    v1::ShapeFeatures proto;
-    if (in && proto.ParseFromIstream(&in)) {
-      ShapeFeatures f = server::from_proto(proto);
-      if (f.parameters == parameters) return f;
-    }
-  }
-  ShapeFeatures f = compute_features(prepare_mesh(read_mesh(data.mesh_path(mesh))), options);
-  if (!path.empty()) {
-    std::filesystem::create_directories(args.cache);
-    std::ofstream out(path + ".tmp", std::ios::binary);
-    if (!server::to_proto(f).SerializeToOstream(&out)) throw Error(ErrorKind::kInternal, "cannot write " + path);
-    out.close();
-    std::filesystem::rename(path + ".tmp", path);
-  }
-  return f;
+  return cached_mesh_features(mesh, data, args.features, args.cache);
 }
 
 std::vector<MeshEntry> load_meshes(const RetrievalArgs& args, const eval::ShrecData& data,
