@@ -11,7 +11,7 @@ target_include_directories(srd_auth PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_auth PUBLIC srd_core srd_proto gRPC::grpc++ OpenSSL::Crypto)
 add_library(srd_server STATIC
   status.cpp shape_store.cpp request_stats.cpp feature_pool.cpp ann_index.cpp shape_index.cpp
-  request_validation.cpp shape_service.cpp shape_service_retrieve.cpp callback_service.cpp server.cpp)
+  request_validation.cpp shape_service.cpp shape_service_retrieve.cpp shape_service_export.cpp callback_service.cpp server.cpp)
 target_include_directories(srd_server PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_server PUBLIC srd_core srd_convert srd_proto srd_auth gRPC::grpc++ gRPC::grpc++_reflection
                       RocksDB::rocksdb-shared TBB::tbb OpenSSL::Crypto)
@@ -53,8 +53,11 @@ target_link_libraries(srd-server PRIVATE srd_server srd_allocator)
 # srd-router: the same service over several srd-server shards (server/router.hpp); it links no
 # numerics beyond core's errors, and no RocksDB. Its listening side is srd_auth's, its channels to
 # the shards the CLI's (client/channel.cpp).
+# The placement (rendezvous hashing): the router's and srd rebalance's one copy.
+add_library(srd_placement STATIC placement.cpp)
+target_include_directories(srd_placement PUBLIC ${CMAKE_SOURCE_DIR})
 add_library(srd_router STATIC router.cpp ${CMAKE_SOURCE_DIR}/client/channel.cpp)
 target_include_directories(srd_router PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(srd_router PUBLIC srd_core srd_proto srd_auth gRPC::grpc++ gRPC::grpc++_reflection)
+target_link_libraries(srd_router PUBLIC srd_placement srd_core srd_proto srd_auth gRPC::grpc++ gRPC::grpc++_reflection)
 add_executable(srd-router router_main.cpp)
 target_link_libraries(srd-router PRIVATE srd_router srd_allocator)

@@ -67,6 +67,11 @@ class SrdCallbackService final : public v1::Srd::CallbackService {
       response->set_ingest_workers(pool_.workers());
     });
   }
+  // A stored shape's records as stored, and their import (srd rebalance); shape_service_export.cpp.
+  grpc::ServerUnaryReactor* Export(grpc::CallbackServerContext* ctx, const v1::ExportRequest* request,
+                                   v1::ExportResponse* response) override;
+  grpc::ServerUnaryReactor* Import(grpc::CallbackServerContext* ctx, const v1::ImportRequest* request,
+                                   v1::ImportResponse* response) override;
 
  private:
   class IngestStreamReactor;

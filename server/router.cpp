@@ -25,33 +25,6 @@
 
 namespace srd::server {
 
-uint64_t placement_hash(std::string_view shard, std::string_view id) {
-  uint64_t h = 0xcbf29ce484222325ull;  // FNV-1a 64 offset basis
-  auto add = [&](unsigned char c) {
-    h ^= c;
-    h *= 0x100000001b3ull;  // FNV-1a 64 prime
-  };
-  for (unsigned char c : shard) add(c);
-  add(0xff);
-  for (unsigned char c : id) add(c);
-  h ^= h >> 30;  // splitmix64 finaliser
-  h *= 0xbf58476d1ce4e5b9ull;
-  h ^= h >> 27;
-  h *= 0x94d049bb133111ebull;
-  h ^= h >> 31;
-  return h;
-}
-
-int owner_of(const std::vector<std::string>& shards, std::string_view id) {
-  int best = 0;
-  uint64_t best_hash = 0;
-  for (int i = 0; i < static_cast<int>(shards.size()); ++i) {
-    const uint64_t h = placement_hash(shards[i], id);
-    if (i == 0 || h > best_hash) best = i, best_hash = h;
-  }
-  return best;
-}
-
 std::vector<std::string> expand_shard_template(const std::string& pattern, int count) {
   const size_t at = pattern.find("{i}");
   if (at == std::string::npos || pattern.find("{i}", at + 1) != std::string::npos)
@@ -120,6 +93,12 @@ class RouterService final : public v1::Srd::Service {
         throw invalid_argument("a shard is host:port, got '" + name + "'");
       if (!seen.insert(name).second) throw invalid_argument("shard '" + name + "' is named twice");
     }
+    std::set<std::string> seen_previous;
+    for (const std::string& name : options_.previous_shards) {
+      if (name.empty() || name.find(':') == std::string::npos)
+        throw invalid_argument("a previous shard is host:port, got '" + name + "'");
+      if (!seen_previous.insert(name).second) throw invalid_argument("previous shard '" + name + "' is named twice");
+    }
     if (options_.max_k < 1 || options_.max_rerank < 1 || options_.stream_window < 1)
       throw invalid_argument("max_k, max_rerank and stream_window must be at least 1");
     grpc::ChannelArguments args;
@@ -144,18 +123,54 @@ class RouterService final : public v1::Srd::Service {
     security.tls_key_file = options_.shard_tls_key_file;
     security.token_file = options_.shard_token_file;
     security.token_from_environment = false;
-    for (const std::string& name : options_.shards) {
+    auto make_shard = [&](const std::string& name) {
       auto shard = std::make_unique<Shard>();
       shard->name = name;
       shard->channel = cli::make_channel(name, security, args);
       shard->stub = v1::Srd::NewStub(shard->channel);
       shard->health = grpc::health::v1::Health::NewStub(shard->channel);
-      shards_.push_back(std::move(shard));
+      return shard;
+    };
+    for (const std::string& name : options_.shards) shards_.push_back(make_shard(name));
+    // The previous set's shards: the current ones by name, the others (a shard being removed)
+    // with channels of their own. They are not health-checked: a call to one is tried.
+    for (const std::string& name : options_.previous_shards) {
+      auto same = std::find(options_.shards.begin(), options_.shards.end(), name);
+      if (same != options_.shards.end()) {
+        previous_.push_back(shards_[same - options_.shards.begin()].get());
+      } else {
+        leaving_.push_back(make_shard(name));
+        leaving_.back()->serving = true;
+        previous_.push_back(leaving_.back().get());
+      }
     }
   }
 
   int size() const { return static_cast<int>(shards_.size()); }
   Shard& owner(const std::string& id) { return *shards_[owner_of(options_.shards, id)]; }
+  // During a rebalance, the owner of `id` under the previous shards when it is another shard
+  // than its owner now; null otherwise (no previous set, or the id does not move).
+  Shard* previous_owner(const std::string& id) {
+    if (previous_.empty()) return nullptr;
+    Shard* before = previous_[owner_of(options_.previous_shards, id)];
+    return before == &owner(id) ? nullptr : before;
+  }
+
+  // A read of `id` (call(shard, context, first) with first = true for the owner): on its owner,
+  // and when that answers NOT_FOUND during a rebalance, on its previous owner (the shape may
+  // not have moved yet). `moved_from` is set to the previous owner when that one answered.
+  template <class Call>
+  Status read_by_id(const grpc::ServerContext* ctx, const std::string& id, Call call, Shard** moved_from = nullptr) {
+    Shard& shard = owner(id);
+    Status s = on_shard(shard, ctx, options_.read_deadline, [&](grpc::ClientContext* c) { return call(shard, c); });
+    Shard* before = s.error_code() == StatusCode::NOT_FOUND ? previous_owner(id) : nullptr;
+    if (!before) return s;
+    const Status second =
+        on_shard(*before, ctx, options_.read_deadline, [&](grpc::ClientContext* c) { return call(*before, c); });
+    if (second.error_code() == StatusCode::NOT_FOUND) return s;  // on neither: the owner's answer
+    if (second.ok() && moved_from) *moved_from = before;
+    return second;
+  }
 
   // One call to `shard`: first a reconnect in progress is awaited (await_reconnect), then
   // `call(context)`; an UNAVAILABLE answer marks the shard down until its next health check.
@@ -200,17 +215,50 @@ class RouterService final : public v1::Srd::Service {
 
   Status Get(grpc::ServerContext* ctx, const v1::GetRequest* request, v1::GetResponse* response) override {
     return logged("Get", request->id(), [&] {
-      Shard& shard = owner(request->id());
-      return on_shard(shard, ctx, options_.read_deadline,
-                      [&](grpc::ClientContext* c) { return shard.stub->Get(c, *request, response); });
+      return read_by_id(ctx, request->id(), [&](Shard& shard, grpc::ClientContext* c) {
+        response->Clear();
+        return shard.stub->Get(c, *request, response);
+      });
     });
   }
 
+  // On the owner; during a rebalance also on the previous owner (a copy may be on both while it
+  // moves). OK when either held it.
   Status Delete(grpc::ServerContext* ctx, const v1::DeleteRequest* request, v1::DeleteResponse* response) override {
     return logged("Delete", request->id(), [&] {
       Shard& shard = owner(request->id());
+      const Status s = on_shard(shard, ctx, options_.write_deadline,
+                                [&](grpc::ClientContext* c) { return shard.stub->Delete(c, *request, response); });
+      Shard* before = previous_owner(request->id());
+      if (!before || !(s.ok() || s.error_code() == StatusCode::NOT_FOUND)) return s;
+      v1::DeleteResponse there;
+      const Status second = on_shard(*before, ctx, options_.write_deadline,
+                                     [&](grpc::ClientContext* c) { return before->stub->Delete(c, *request, &there); });
+      if (second.ok()) {
+        response->set_deleted(true);
+        return second;
+      }
+      return second.error_code() == StatusCode::NOT_FOUND ? s : second;
+    });
+  }
+
+  // A stored shape's records as stored (srd rebalance reads them from the shards directly;
+  // through the router they come from the owner, or its previous owner during a move).
+  Status Export(grpc::ServerContext* ctx, const v1::ExportRequest* request, v1::ExportResponse* response) override {
+    return logged("Export", request->id(), [&] {
+      return read_by_id(ctx, request->id(), [&](Shard& shard, grpc::ClientContext* c) {
+        response->Clear();
+        return shard.stub->Export(c, *request, response);
+      });
+    });
+  }
+
+  Status Import(grpc::ServerContext* ctx, const v1::ImportRequest* request, v1::ImportResponse* response) override {
+    const std::string& id = request->record().summary().id();
+    return logged("Import", id, [&] {
+      Shard& shard = owner(id);
       return on_shard(shard, ctx, options_.write_deadline,
-                      [&](grpc::ClientContext* c) { return shard.stub->Delete(c, *request, response); });
+                      [&](grpc::ClientContext* c) { return shard.stub->Import(c, *request, response); });
     });
   }
 
@@ -235,6 +283,9 @@ class RouterService final : public v1::Srd::Service {
         for (auto& s : *replies[i].response.mutable_shapes()) all.push_back(&s);
       }
       std::sort(all.begin(), all.end(), [](const auto* a, const auto* b) { return a->id() < b->id(); });
+      // During a rebalance a moving shape may be on two shards at once: listed once.
+      all.erase(std::unique(all.begin(), all.end(), [](const auto* a, const auto* b) { return a->id() == b->id(); }),
+                all.end());
       if (static_cast<int>(all.size()) > wanted) {
         more = true;
         all.resize(wanted);
@@ -313,8 +364,10 @@ class RouterService final : public v1::Srd::Service {
         *ref->mutable_features() = std::move(features);
       }
       Shard& shard = *shards_[home];
-      return on_shard(shard, ctx, options_.read_deadline,
-                      [&](grpc::ClientContext* c) { return shard.stub->Match(c, forwarded, response); });
+      const Status s = on_shard(shard, ctx, options_.read_deadline,
+                                [&](grpc::ClientContext* c) { return shard.stub->Match(c, forwarded, response); });
+      if (s.error_code() != StatusCode::NOT_FOUND || previous_.empty()) return s;
+      return match_during_move(ctx, *request, home, response);
     });
   }
 
@@ -343,8 +396,9 @@ class RouterService final : public v1::Srd::Service {
       if (request->query().has_id()) {
         query_id = request->query().id();
         v1::ShapeFeatures features;
-        if (Status s = fetch_features(ctx, query_id, features); !s.ok()) return s;
-        const int home = owner_of(options_.shards, query_id);
+        bool moving = false;  // (rebalance) the query is still on its previous owner only
+        if (Status s = fetch_features(ctx, query_id, features, &moving); !s.ok()) return s;
+        const int home = moving ? -1 : owner_of(options_.shards, query_id);  // -1: inline to every shard
         for (int i = 0; i < size(); ++i)
           if (i != home) *requests[i].mutable_query()->mutable_features() = features;
       }
@@ -352,6 +406,7 @@ class RouterService final : public v1::Srd::Service {
         shards_[i]->stub->async()->Retrieve(c, &requests[i], out, std::move(done));
       });
       std::vector<const v1::RetrieveHit*> hits;
+      std::set<std::string> seen;  // (rebalance) the dedupe step: a shape on two shards while it moves counts once
       int considered = 0, incompatible = 0;
       for (int i = 0; i < size(); ++i) {
         const Status& s = replies[i].status;
@@ -369,7 +424,7 @@ class RouterService final : public v1::Srd::Service {
         considered += replies[i].response.considered();
         incompatible += replies[i].response.incompatible();
         for (const v1::RetrieveHit& h : replies[i].response.hits())
-          if (h.id() != query_id) hits.push_back(&h);
+          if (h.id() != query_id && seen.insert(h.id()).second) hits.push_back(&h);  // (rebalance) dedupe
       }
       if (response->missing_shards_size() == size())
         return Status(StatusCode::UNAVAILABLE, "no shard answered (" + replies[0].status.error_message() + ")");
@@ -531,18 +586,50 @@ class RouterService final : public v1::Srd::Service {
     if (status.error_code() == StatusCode::UNAVAILABLE) shard.serving = false;
   }
 
-  // A stored shape's features from its owner (Get with include_features).
-  Status fetch_features(const grpc::ServerContext* ctx, const std::string& id, v1::ShapeFeatures& out) {
-    Shard& shard = owner(id);
+  // A Match whose shard answered NOT_FOUND during a rebalance (a side not moved yet, or moved
+  // while the other was not). Not dense: every stored side travels as its features (from its
+  // owner or its previous owner) to the match's shard. Dense (the dense data stays on its
+  // shard): run where the previous set places both sides, when that is one shard.
+  Status match_during_move(const grpc::ServerContext* ctx, const v1::MatchRequest& request, int home,
+                           v1::MatchResponse* response) {
+    v1::MatchRequest forwarded = request;
+    Shard* shard = shards_[home].get();
+    if (request.dense()) {
+      std::set<Shard*> before;
+      for (const v1::ShapeRef& ref : {request.source(), request.target()})
+        if (ref.has_id()) before.insert(previous_[owner_of(options_.previous_shards, ref.id())]);
+      if (before.size() != 1)
+        return Status(StatusCode::FAILED_PRECONDITION, "a dense Match during a rebalance needs both shapes on one shard "
+                                                       "of the previous set");
+      shard = *before.begin();
+    } else {
+      for (v1::ShapeRef* ref : {forwarded.mutable_source(), forwarded.mutable_target()}) {
+        if (!ref->has_id()) continue;
+        v1::ShapeFeatures features;
+        if (Status s = fetch_features(ctx, ref->id(), features); !s.ok()) return s;
+        *ref->mutable_features() = std::move(features);
+      }
+    }
+    response->Clear();
+    return on_shard(*shard, ctx, options_.read_deadline,
+                    [&](grpc::ClientContext* c) { return shard->stub->Match(c, forwarded, response); });
+  }
+
+  // A stored shape's features from its owner (Get with include_features), or during a
+  // rebalance from its previous owner when the owner lacks it (then `moving` is set true).
+  Status fetch_features(const grpc::ServerContext* ctx, const std::string& id, v1::ShapeFeatures& out,
+                        bool* moving = nullptr) {
     v1::GetRequest get;
     get.set_id(id);
     get.set_include_features(true);
     v1::GetResponse got;
-    auto c = shard_context(ctx, options_.read_deadline);
-    await_reconnect({&shard}, c->deadline());
-    const Status s = shard.stub->Get(c.get(), get, &got);
-    noticed(shard, s);
-    if (!s.ok()) return Status(s.error_code(), "'" + id + "' from its shard " + shard.name + ": " + s.error_message());
+    Shard* moved_from = nullptr;
+    const Status s = read_by_id(ctx, id, [&](Shard& shard, grpc::ClientContext* c) {
+      got.Clear();
+      return shard.stub->Get(c, get, &got);
+    }, &moved_from);
+    if (moving) *moving = moved_from != nullptr;
+    if (!s.ok()) return Status(s.error_code(), "'" + id + "' from its shard: " + s.error_message());
     if (!got.record().summary().parameters_match())
       return Status(StatusCode::FAILED_PRECONDITION, "'" + id + "' was computed with other feature parameters");
     out = std::move(*got.mutable_record()->mutable_features());
@@ -570,6 +657,10 @@ class RouterService final : public v1::Srd::Service {
 
   const RouterOptions& options_;
   std::vector<std::unique_ptr<Shard>> shards_;
+  // During a rebalance: the previous set in options_.previous_shards' order (pointers into
+  // shards_, or into leaving_ for a shard not in the current set).
+  std::vector<Shard*> previous_;
+  std::vector<std::unique_ptr<Shard>> leaving_;
 };
 
 }  // namespace

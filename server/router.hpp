@@ -4,7 +4,8 @@
 // serves (the bound port is readable), destroy it and it drains.
 //
 // Placement: rendezvous (highest-random-weight) hashing of the shape id over the shard names as
-// given (placement_hash). Ingest, IngestStream, Get and Delete go to the owner; List is merged in
+// given (placement_hash). Ingest, IngestStream, Get, Delete, Export and Import go to the owner
+// (reads fall back to the owner under previous_shards during a rebalance); List is merged in
 // id order with paging, Stats summed; Retrieve scatters to every shard and merges exactly (the
 // answer of one server holding every shape; see router.cpp); Match runs on one shard with the
 // other side's features inline (ShapeRef.features).
@@ -16,10 +17,16 @@
 #include <string_view>
 #include <vector>
 
+#include "server/placement.hpp"  // placement_hash, owner_of
+
 namespace srd::server {
 
 struct RouterOptions {
   std::vector<std::string> shards;      // the shards' host:port, in any order (names are hashed)
+  // While `srd rebalance` moves shapes from these shards to `shards` (docs/deploy.md): a read by id
+  // (Get, Export, Match's and a stored Retrieve query's features) that its owner answers NOT_FOUND
+  // is asked of its owner under this set; Delete deletes on both. Empty: no move under way.
+  std::vector<std::string> previous_shards;
   std::string listen = "127.0.0.1:0";   // host:port; port 0 picks a free one
   // Per shard call: reads (Get, List, Stats, Match, Retrieve's scatter) and writes (Ingest, whose
   // feature computation takes seconds). A client's own earlier deadline wins.
@@ -55,15 +62,6 @@ struct RouterOptions {
   // is sent to it, so the first calls after a restart do not fail; a shard seen down fails fast.
   std::chrono::milliseconds reconnect_wait{2000};
 };
-
-// The stable 64-bit placement hash: FNV-1a 64 over the shard name, one 0xff byte (never in a
-// valid id or address) and the id, then the splitmix64 finaliser for avalanche (FNV-1a alone
-// mixes its last bytes poorly, which biases rendezvous hashing). Fixed forever: changing it
-// moves every shape.
-uint64_t placement_hash(std::string_view shard, std::string_view id);
-
-// The owner of `id`: the shard with the highest placement_hash (the first on a tie).
-int owner_of(const std::vector<std::string>& shards, std::string_view id);
 
 // "srd-shard-{i}.srd-shard:50051" with count 3 → srd-shard-0.srd-shard:50051, ... (the
 // StatefulSet's pod DNS names). kInvalidArgument without exactly one "{i}" or with count < 1.

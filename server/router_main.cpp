@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
   CLI::App app{"srd-router: one srd.v1.Srd service over several srd-server shards (rendezvous placement by id)"};
   srd::server::RouterOptions options;
   options.listen = "127.0.0.1:50050";
-  std::string shards, shard_template;
+  std::string shards, shard_template, previous_shards;
   int shard_count = 0;
   int read_ms = static_cast<int>(options.read_deadline.count());
   int write_ms = static_cast<int>(options.write_deadline.count());
@@ -30,6 +30,9 @@ int main(int argc, char** argv) {
   app.add_option("--shard-template", shard_template,
                  "instead of --shards: a name with {i}, e.g. srd-shard-{i}.srd-shard:50051 (StatefulSet pods)");
   app.add_option("--shard-count", shard_count, "with --shard-template: shards 0 .. count-1");
+  app.add_option("--previous-shards", previous_shards,
+                 "while srd rebalance moves shapes from these shards (host:port, comma-separated) to --shards: "
+                 "a read its owner answers NOT_FOUND is asked of its owner under this set");
   app.add_option("--listen", options.listen, "host:port to listen on (port 0: any free port)")->capture_default_str();
   app.add_option("--shard-deadline-ms", read_ms, "per-shard deadline of reads (Retrieve's scatter, Get, List, Match)")
       ->check(CLI::PositiveNumber)->capture_default_str();
@@ -68,6 +71,8 @@ int main(int argc, char** argv) {
     } else {
       options.shards = srd::server::expand_shard_template(shard_template, shard_count);
     }
+    std::stringstream before(previous_shards);
+    for (std::string name; std::getline(before, name, ',');) options.previous_shards.push_back(name);
     return std::make_unique<srd::server::Router>(options);
   });
 }

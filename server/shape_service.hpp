@@ -10,13 +10,15 @@
 // descriptors only (server/shape_index.hpp): Match and Retrieve read the features of the shapes
 // they compare from the store, through its block cache (and dense data when a dense map is
 // asked); an inline mesh's features are computed for the request only. The files: shape_service.cpp (ingest, get, list, delete, match, stats),
-// shape_service_retrieve.cpp (retrieve).
+// shape_service_retrieve.cpp (retrieve),
+// shape_service_export.cpp (export, import: srd rebalance).
 
 #include <atomic>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "core/error.hpp"
 #include "core/features.hpp"
 #include "server/request_validation.hpp"
 #include "server/server.hpp"
@@ -25,6 +27,12 @@
 #include "srd/v1/srd.pb.h"
 
 namespace srd::server {
+
+// Import of an id stored with other records, without replace: ALREADY_EXISTS over gRPC (the
+// one status no srd::Error kind maps to).
+struct ImportConflict : Error {
+  explicit ImportConflict(const std::string& message) : Error(ErrorKind::kFailedPrecondition, message) {}
+};
 
 class ShapeService {
  public:
@@ -51,6 +59,14 @@ class ShapeService {
   void remove(const v1::DeleteRequest& request, v1::DeleteResponse& response);
   void match(const v1::MatchRequest& request, v1::MatchResponse& response) const;
   void retrieve(const v1::RetrieveRequest& request, v1::RetrieveResponse& response) const;
+  // A stored shape's records exactly as stored, nothing recomputed (kNotFound when absent,
+  // kDataLoss when a family lacks it). shape_service_export.cpp.
+  void export_shape(const v1::ExportRequest& request, v1::ExportResponse& response) const;
+  // Stores exported records as they are, in one synced batch, then indexes them.
+  // kInvalidArgument for a malformed record or dense data (sizes that disagree), kFailedPrecondition
+  // for other feature parameters than the service's; the very same records already stored are OK
+  // (stored = false); different ones under the id throw ImportConflict unless replace.
+  void import_shape(const v1::ImportRequest& request, v1::ImportResponse& response);
   // What the service knows of the Stats answer: stored shapes and the feature parameters.
   void stats(v1::StatsResponse& response) const;
   // The milliseconds the constructor took to load the index from the store.
