@@ -55,6 +55,7 @@ void add_match_commands(CLI::App& app);    // features, match (offline, or --ser
 void add_rank_command(CLI::App& app);      // rank (the permutation test on one pair)
 void add_eval_commands(CLI::App& app);     // eval permutation, eval correspondence (SHREC'07)
 void add_service_commands(CLI::App& app);  // ingest, retrieve, list, get, delete, stats, health
+void add_rebalance_command(CLI::App& app);  // rebalance (moves shapes between shard sets)
 // After every command is added: one or two examples at the end of each --help (client/examples.cpp).
 void add_help_examples(CLI::App& app);
 

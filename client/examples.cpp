@@ -30,6 +30,7 @@ const std::map<std::string, std::string>& examples() {
       {"delete", "  srd delete body mirror --server 127.0.0.1:50051"},
       {"stats", "  srd stats --server 127.0.0.1:50051"},
       {"health", "  srd health --server 127.0.0.1:50051 --tls-ca ca.pem && echo serving"},
+      {"rebalance", "  srd rebalance --from s0:50051,s1:50051,s2:50051 --to s0:50051,s1:50051,s2:50051,s3:50051   # rerun to resume"},
       {"rank", "  srd rank a.off b.off --source-points 1,2,3,4,5 --target-points 6,7,8,9,10 --method srd"},
       {"eval", "  srd eval correspondence --classes human --methods paper,partial+consensus"},
       {"eval permutation", "  srd eval permutation --bins 6 --metrics chi2 --table permutation.md"},

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   srd::cli::add_offline_commands(app);
   srd::cli::add_match_commands(app);
   srd::cli::add_service_commands(app);
+  srd::cli::add_rebalance_command(app);
   srd::cli::add_rank_command(app);
   srd::cli::add_eval_commands(app);
   srd::cli::add_help_examples(app);
