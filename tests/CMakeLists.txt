@@ -46,6 +46,11 @@ endif()
 add_test(NAME deploy.k8s_manifests
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/deploy/check_k8s.py ${CMAKE_SOURCE_DIR}/deploy/k8s)
 set_tests_properties(deploy.k8s_manifests PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+# The rebalance tests run srd-router and `srd rebalance` beside the shards and place ids as they do.
+if(TARGET server_rebalance_test)
+  target_link_libraries(server_rebalance_test PRIVATE srd_placement)
+  add_dependencies(server_rebalance_test srd-router)
+endif()
 if(TARGET server_router_bench)  # it runs the real binaries too
   target_compile_definitions(server_router_bench PRIVATE SRD_BINARY_DIR="${CMAKE_BINARY_DIR}")
   add_dependencies(server_router_bench srd-server srd-router)
