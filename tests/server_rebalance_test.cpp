@@ -285,8 +285,8 @@ TEST_F(Rebalance, AddingAShardMovesAQuarterAndLosesNothing) {
     }
   }
   std::printf("%zu of %d ids move to the 4th shard\n", moving.size(), kShapes);
-  // 10 expected (a quarter); the ports, and so the ids moving, change from run to run (8, 11, 12
-  // and 15 in four runs). The first run below moves up to 3 and leaves two (one doubled, one
+  // 10 expected (a quarter); the ports, and so the ids moving, change from run to run (8 to 15 in
+  // eight runs). The first run below moves up to 3 and leaves two (one doubled, one
   // unmoved): 3 or more needed, fewer happens about once in a thousand runs.
   ASSERT_GE(moving.size(), 3u);
   ASSERT_LE(moving.size(), 25u);
