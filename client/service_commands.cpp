@@ -457,7 +457,7 @@ void add_service_commands(CLI::App& app) {
   auto ra = std::make_shared<RetrieveArgs>();
   retrieve->add_option("QUERY", ra->query, "stored shape id, or a mesh file")->required();
   retrieve->add_option("-k", ra->k, "answers")->capture_default_str();
-  retrieve->add_option("--rerank", ra->rerank, "candidates reranked by match cost (0: max(4k, 32))");
+  retrieve->add_option("--rerank", ra->rerank, "candidates reranked by match cost, exactly (0: in batches of 8 until decided)");
   retrieve->add_option("--distortion-weight", ra->distortion_weight,
                        "w in the score SRD cost + w * extreme distortion (default: the server's)")
       ->check(CLI::NonNegativeNumber);

@@ -82,6 +82,17 @@ double fused_score(double distance, const RerankScore& rerank, double rerank_wei
   return rerank_weight == 0 ? distance : distance + rerank_weight * rerank.score;
 }
 
+bool rerank_decided(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
+                    double next) {
+  if (mirrored.size() != fused.size()) throw invalid_argument("rerank_decided: mirrored and fused differ in size");
+  int below = 0;
+  for (size_t i = 0; i < fused.size(); ++i) {
+    const bool wanted = chirality == Chirality::kAny || mirrored[i] == (chirality == Chirality::kMirror);
+    below += wanted && fused[i] <= next;
+  }
+  return below >= k;
+}
+
 GlobalDescriptor global_descriptor(const ShapeFeatures& f, const FeatureParameters& parameters) {
   GlobalDescriptor d;
   d.bins = parameters.bins;

@@ -81,6 +81,17 @@ struct RerankScore {
 // candidate's distance cannot beat the k-th fused score (ShapeService::retrieve).
 double fused_score(double distance, const RerankScore& rerank, double rerank_weight);
 
+// Retrieve's rerank runs in batches of kRerankBatch candidates (in expanded-distance order) until
+// rerank_decided: enough to keep the cores busy, few enough that a clear answer stops early. One
+// srd-server and srd-router's merge (docs/design.md §6.2) run this same rule.
+inline constexpr int kRerankBatch = 8;
+// Whether the candidates reranked so far (their `mirrored` and fused scores) decide the first k
+// answers: at least k of them of the wanted handedness (any, for kAny) have a fused score ≤
+// `next`, the distance of the first candidate not reranked yet, which is below every fused score
+// it could reach. Throws kInvalidArgument for unequal sizes.
+bool rerank_decided(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
+                    double next);
+
 // Retrieve's choices beyond the vector (ServerOptions::retrieval; the evaluation's defaults too),
 // chosen on SHREC'07 meshes 1-10 of each class (docs/retrieval.md).
 struct RetrievalOptions {

@@ -1,20 +1,23 @@
 """The precision-recall plot of docs/retrieval.md from `srd eval retrieval --out JSON`.
 
 python3 docs/retrieval_plot.py EVAL.json docs/images   ->  retrieval_pr.svg and .png (gnuplot,
-rsvg-convert), the project's plot style (docs/results_report.py): fixed colours, the baselines
-dashed, the legend outside the data."""
+rsvg-convert), the project's plot style (docs/results_report.py): fixed colours, distinct dash
+types, the baselines dashed, the legend outside the data."""
 import json, os, subprocess, sys, tempfile
 
 data = json.load(open(sys.argv[1]))
 out = sys.argv[2]
+# Every curve its own colour and dash type, so coinciding curves stay apart (the match score
+# alone is the previous Retrieve at k = 219: dotted over its solid grey); the new Retrieve red and
+# thickest; the ShapeDNA baselines black and blue, dashed, as in every retrieval plot.
 STYLE = {  # method -> (style, label)
     "srd_retrieve": ("lc rgb '#d62728' lw 3 dt 1", "srd Retrieve (new)"),
-    "vector_only": ("lc rgb '#ff7f0e' lw 2 dt 1", "retrieval vector alone"),
-    "rerank_only": ("lc rgb '#2ca02c' lw 2 dt 1", "match score alone"),
-    "fused_w1": ("lc rgb '#9467bd' lw 2 dt 1", "expanded vector + match (w = 1)"),
+    "vector_only": ("lc rgb '#ff7f0e' lw 2 dt 4", "retrieval vector alone"),
+    "fused_w1": ("lc rgb '#9467bd' lw 2 dt 5", "expanded vector + match (w = 1)"),
     "previous": ("lc rgb '#7f7f7f' lw 2 dt 1", "previous Retrieve"),
-    "shapedna_log": ("lc rgb '#000000' lw 2 dt 2", "ShapeDNA, log λ"),
-    "shapedna_over_index": ("lc rgb '#1f77b4' lw 2 dt 2", "ShapeDNA, λ / i"),
+    "rerank_only": ("lc rgb '#2ca02c' lw 2 dt 3", "match score alone (= previous at k = 219)"),
+    "shapedna_log": ("lc rgb '#000000' lw 2 dt 2", "ShapeDNA, log λ (baseline)"),
+    "shapedna_over_index": ("lc rgb '#1f77b4' lw 2 dt 2", "ShapeDNA, λ / i (baseline)"),
 }
 tmp = tempfile.mkdtemp()
 series = []

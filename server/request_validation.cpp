@@ -55,8 +55,41 @@ MatchOptions validate_match(const v1::MatchRequest& request, const ServiceLimits
 }
 
 void validate_retrieve(const v1::RetrieveRequest& request, const ServiceLimits& limits) {
-  if (request.k() < 1 || request.k() > limits.max_k)
+  const v1::RetrieveStage stage = request.stage();
+  if (!v1::RetrieveStage_IsValid(stage)) throw invalid_argument("unknown Retrieve stage " + std::to_string(stage));
+  const std::string stage_name = v1::RetrieveStage_Name(stage);
+  if (stage == v1::RETRIEVE_STAGE_CANDIDATES) {
+    if (request.k() < 1 || request.k() > limits.max_rerank)
+      throw invalid_argument("k must be in [1, " + std::to_string(limits.max_rerank) + "] (max_rerank) with " +
+                             stage_name + ", got " + std::to_string(request.k()));
+  } else if (stage == v1::RETRIEVE_STAGE_FULL && (request.k() < 1 || request.k() > limits.max_k)) {
     throw invalid_argument("k must be in [1, " + std::to_string(limits.max_k) + "], got " + std::to_string(request.k()));
+  }
+  if (stage == v1::RETRIEVE_STAGE_NEIGHBOURS && request.expansion_vectors_size() > 0)
+    throw invalid_argument("expansion_vectors are not read with RETRIEVE_STAGE_NEIGHBOURS (it finds them)");
+  if (request.expansion_vectors_size() > kMaxExpansionVectors)
+    throw invalid_argument("at most " + std::to_string(kMaxExpansionVectors) + " expansion_vectors, got " +
+                           std::to_string(request.expansion_vectors_size()));
+  for (int i = 0; i < request.expansion_vectors_size(); ++i) {
+    const auto& values = request.expansion_vectors(i).values();
+    if (values.size() != limits.retrieval_vector_size)
+      throw invalid_argument("expansion_vectors[" + std::to_string(i) + "] has " + std::to_string(values.size()) +
+                             " values, the server's retrieval vectors " + std::to_string(limits.retrieval_vector_size));
+    for (float v : values)
+      if (!std::isfinite(v)) throw invalid_argument("expansion_vectors[" + std::to_string(i) + "] has a value that is not finite");
+  }
+  if (stage != v1::RETRIEVE_STAGE_RERANK && request.rerank_ids_size() > 0)
+    throw invalid_argument("rerank_ids are read only with RETRIEVE_STAGE_RERANK, not " + stage_name);
+  if (stage == v1::RETRIEVE_STAGE_RERANK) {
+    if (request.rerank_ids_size() < 1 || request.rerank_ids_size() > limits.max_rerank)
+      throw invalid_argument("RETRIEVE_STAGE_RERANK needs 1 to " + std::to_string(limits.max_rerank) +
+                             " rerank_ids (max_rerank), got " + std::to_string(request.rerank_ids_size()));
+    std::set<std::string> seen;
+    for (const std::string& id : request.rerank_ids()) {
+      validate_id(id);
+      if (!seen.insert(id).second) throw invalid_argument("rerank_ids names '" + id + "' twice");
+    }
+  }
   if (request.rerank() < 0) throw invalid_argument("rerank must not be negative");
   if (request.has_rerank_distortion_weight()) {
     const double w = request.rerank_distortion_weight();

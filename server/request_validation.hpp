@@ -9,6 +9,7 @@
 #include <string>
 
 #include "core/matcher.hpp"
+#include "core/retrieval.hpp"
 #include "server/server.hpp"
 #include "srd/v1/srd.pb.h"
 
@@ -18,11 +19,20 @@ namespace srd::server {
 struct ServiceLimits {
   ServiceLimits() : ServiceLimits(ServerOptions{}) {}  // the defaults
   explicit ServiceLimits(const ServerOptions& options)
-      : max_vertices(options.max_vertices), max_k(options.max_k), max_consensus_ids(options.max_consensus_ids) {}
+      : max_vertices(options.max_vertices),
+        max_k(options.max_k),
+        max_consensus_ids(options.max_consensus_ids),
+        max_rerank(options.max_rerank),
+        retrieval_vector_size(srd::retrieval_vector_size(feature_parameters(options.features))) {}
   int max_vertices;       // per mesh (kResourceExhausted beyond, when it is decoded)
   int max_k;              // Retrieve k
   int max_consensus_ids;  // Match consensus_ids
+  int max_rerank;         // Retrieve rerank_ids, and k of RETRIEVE_STAGE_CANDIDATES
+  int retrieval_vector_size;  // of Retrieve expansion_vectors: the server's (core retrieval_vector_size)
 };
+
+// Retrieve expansion_vectors at most (the router sends the collection's query_expansion nearest).
+inline constexpr int kMaxExpansionVectors = 64;
 
 // consensus_auto without consensus_auto_k: the source's top 8 Retrieve hits (docs/design.md §3,
 // consensus auto; KLF11 with 4, 8 and 16 on meshes 1-10 of each class, docs/retrieval.md).
@@ -47,8 +57,11 @@ void validate_list(const v1::ListRequest& request);
 // limits.max_consensus_ids] and only with consensus_auto. Returns the matcher options the request carries.
 MatchOptions validate_match(const v1::MatchRequest& request, const ServiceLimits& limits);
 
-// Retrieve: k in [1, limits.max_k], rerank not negative, rerank_distortion_weight (when set)
-// finite and not negative, a known chirality, the query ref.
+// Retrieve: k in [1, limits.max_k] (RETRIEVE_STAGE_CANDIDATES: [1, limits.max_rerank]; not read
+// by NEIGHBOURS and RERANK), rerank not negative, rerank_distortion_weight (when set) finite and
+// not negative, a known chirality and stage, the query ref; expansion_vectors not with
+// NEIGHBOURS, at most kMaxExpansionVectors, each of limits.retrieval_vector_size finite values;
+// rerank_ids only with RERANK and there 1 to limits.max_rerank valid ids, each once.
 void validate_retrieve(const v1::RetrieveRequest& request, const ServiceLimits& limits);
 
 }  // namespace srd::server

@@ -10,6 +10,7 @@
 #include <mutex>
 #include <set>
 #include <thread>
+#include <tuple>
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
@@ -17,6 +18,8 @@
 
 #include "client/channel.hpp"
 #include "core/error.hpp"
+#include "core/handedness.hpp"
+#include "core/retrieval.hpp"
 #include "core/stopwatch.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/auth.hpp"
@@ -120,8 +123,7 @@ class RouterService final : public v1::Srd::Service {
         throw invalid_argument("a shard is host:port, got '" + name + "'");
       if (!seen.insert(name).second) throw invalid_argument("shard '" + name + "' is named twice");
     }
-    if (options_.max_k < 1 || options_.max_rerank < 1 || options_.stream_window < 1)
-      throw invalid_argument("max_k, max_rerank and stream_window must be at least 1");
+    if (options_.max_k < 1 || options_.stream_window < 1) throw invalid_argument("max_k and stream_window must be at least 1");
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(options_.max_message_bytes);
     args.SetMaxSendMessageSize(options_.max_message_bytes);
@@ -318,26 +320,42 @@ class RouterService final : public v1::Srd::Service {
     });
   }
 
-  // Exact scatter-gather. One srd-server ranks its candidates by prefilter distance (then id),
-  // keeps the best R = min(rerank or max(4k, 32), max_rerank), reranks those by score (ties by
-  // prefilter distance, then id) and answers the first k. Every shard is asked for k = R hits
-  // with rerank = R, so it answers its whole top R by prefilter, each hit with its
-  // prefilter_distance; the global top R by (prefilter, id) is contained in the union of these,
-  // and the scores of a pair do not depend on the shard. So: the union's top R by (prefilter,
-  // id), ranked by (score, prefilter, id), the first k: exactly one server's answer. A stored
-  // query is sent by id to its owner (which leaves it out, as one server does) and as its
-  // features to the others; an inline mesh goes to every shard.
+  // Exact scatter-gather in three phases (docs/design.md §6.2): one server's Retrieve run over
+  // the shards' stores. One srd-server ranks every compatible shape by its retrieval distance
+  // expanded with the query's E = query_expansion nearest stored shapes, then reranks in batches
+  // of kRerankBatch in that order until rerank_decided (or exactly `rerank` of them), at most
+  // max_rerank, and answers the first k in handedness order. Here:
+  //  1. NEIGHBOURS: each shard's E nearest by raw distance, with their vectors; the global E
+  //     nearest by (distance, id) are among them, so the router has one server's neighbours.
+  //  2. CANDIDATES: each shard's first R = min(rerank or max_rerank, max_rerank, considered) by
+  //     the distance expanded with those E vectors (exactly one server's numbers); the global
+  //     first R by (distance, id) are in their union.
+  //  3. RERANK: the router runs one server's batched loop over that global order, asking each
+  //     batch's owners to match their candidates (the scores of a pair do not depend on the
+  //     shard), and orders the reranked ones by core handedness_order (group, fused score, then
+  //     this order: distance, id).
+  // A stored query is sent by id to its owner (which leaves it out, as one server does) and as
+  // its features to the others; an inline mesh goes to every shard. A shard that does not answer
+  // a phase in time is left out of the later ones and named in missing_shards: the answer is the
+  // exact one over the shards that answered.
   Status Retrieve(grpc::ServerContext* ctx, const v1::RetrieveRequest* request, v1::RetrieveResponse* response) override {
     return logged("Retrieve", ref_name(request->query()), [&]() -> Status {
       if (request->k() < 1 || request->k() > options_.max_k)
         return Status(StatusCode::INVALID_ARGUMENT, "k must be in [1, " + std::to_string(options_.max_k) + "], got " +
                                                         std::to_string(request->k()));
       if (request->rerank() < 0) return Status(StatusCode::INVALID_ARGUMENT, "rerank must not be negative");
-      const int wanted = request->rerank() > 0 ? request->rerank() : std::max(4 * request->k(), 32);
-      const int rerank = std::min(wanted, options_.max_rerank);
+      if (request->stage() != v1::RETRIEVE_STAGE_FULL || request->expansion_vectors_size() > 0 ||
+          request->rerank_ids_size() > 0)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      "srd-router answers whole Retrieves: stage, expansion_vectors and rerank_ids are for its shards");
+      Chirality chirality;
+      switch (request->chirality()) {
+        case v1::CHIRALITY_SAME: chirality = Chirality::kSame; break;
+        case v1::CHIRALITY_MIRROR: chirality = Chirality::kMirror; break;
+        case v1::CHIRALITY_ANY: chirality = Chirality::kAny; break;
+        default: return Status(StatusCode::INVALID_ARGUMENT, "unknown chirality " + std::to_string(request->chirality()));
+      }
       v1::RetrieveRequest base = *request;
-      base.set_k(rerank);
-      base.set_rerank(rerank);
       std::vector<v1::RetrieveRequest> requests(size(), base);
       std::string query_id;
       if (request->query().has_id()) {
@@ -348,45 +366,162 @@ class RouterService final : public v1::Srd::Service {
         for (int i = 0; i < size(); ++i)
           if (i != home) *requests[i].mutable_query()->mutable_features() = features;
       }
-      auto replies = scatter<v1::RetrieveResponse>(ctx, options_.read_deadline, [&](int i, auto* c, auto* out, auto done) {
-        shards_[i]->stub->async()->Retrieve(c, &requests[i], out, std::move(done));
-      });
-      std::vector<const v1::RetrieveHit*> hits;
-      int considered = 0, incompatible = 0;
-      for (int i = 0; i < size(); ++i) {
-        const Status& s = replies[i].status;
-        if (is_down(s)) {
-          response->add_missing_shards(shards_[i]->name);
-          continue;
+      std::vector<bool> live(size(), true);
+      // One phase: `prepare(i, request)` sets shard i's request, and every live shard's answer
+      // is checked; a shard that is down or late leaves the answer (missing_shards).
+      auto phase = [&](auto prepare, std::vector<bool> asked) -> std::pair<Status, std::vector<Reply<v1::RetrieveResponse>>> {
+        for (int i = 0; i < size(); ++i)
+          if (asked[i]) prepare(i, requests[i]);
+        auto replies = scatter<v1::RetrieveResponse>(ctx, options_.read_deadline, [&](int i, auto* c, auto* out, auto done) {
+          if (!asked[i]) return done(Status::OK);
+          shards_[i]->stub->async()->Retrieve(c, &requests[i], out, std::move(done));
+        });
+        for (int i = 0; i < size(); ++i) {
+          if (!asked[i]) continue;
+          const Status& s = replies[i].status;
+          if (is_down(s)) {
+            live[i] = false;
+            response->add_missing_shards(shards_[i]->name);
+          } else if (!s.ok()) {
+            return {from_shard(*shards_[i], s), {}};
+          }
         }
-        if (s.error_code() == StatusCode::INVALID_ARGUMENT && s.error_message().rfind("k must be in", 0) == 0)
-          return Status(StatusCode::FAILED_PRECONDITION,
-                        "shard " + shards_[i]->name + " refuses k = " + std::to_string(rerank) +
-                            " (the router asks every shard for its R = " + std::to_string(rerank) +
-                            " best candidates): start the shards with --max-k >= " + std::to_string(options_.max_rerank) +
-                            " (" + s.error_message() + ")");
-        if (!s.ok()) return from_shard(*shards_[i], s);
-        considered += replies[i].response.considered();
-        incompatible += replies[i].response.incompatible();
-        for (const v1::RetrieveHit& h : replies[i].response.hits())
-          if (h.id() != query_id) hits.push_back(&h);
-      }
-      if (response->missing_shards_size() == size())
-        return Status(StatusCode::UNAVAILABLE, "no shard answered (" + replies[0].status.error_message() + ")");
-      response->set_partial(response->missing_shards_size() > 0);
-      auto by_prefilter = [](const v1::RetrieveHit* a, const v1::RetrieveHit* b) {
-        return a->prefilter_distance() != b->prefilter_distance() ? a->prefilter_distance() < b->prefilter_distance()
-                                                                  : a->id() < b->id();
+        if (std::none_of(live.begin(), live.end(), [](bool b) { return b; }))
+          return {Status(StatusCode::UNAVAILABLE, "no shard answered (" + replies[0].status.error_message() + ")"), {}};
+        return {Status::OK, std::move(replies)};
       };
-      std::sort(hits.begin(), hits.end(), by_prefilter);
-      if (static_cast<int>(hits.size()) > rerank) hits.resize(rerank);
-      std::sort(hits.begin(), hits.end(), [&](const v1::RetrieveHit* a, const v1::RetrieveHit* b) {
-        return a->score() != b->score() ? a->score() < b->score() : by_prefilter(a, b);
+      auto considered_incompatible = [&](const std::vector<Reply<v1::RetrieveResponse>>& replies) {
+        int considered = 0, incompatible = 0;
+        for (int i = 0; i < size(); ++i)
+          if (live[i]) considered += replies[i].response.considered(), incompatible += replies[i].response.incompatible();
+        return std::pair{considered, incompatible};
+      };
+
+      // 1. The expansion's neighbours. An inline mesh goes to one shard first, whose reply
+      // carries the features computed from it: the others and the later phases get those (one
+      // feature computation, not one per shard and phase).
+      auto neighbours_stage = [](int, v1::RetrieveRequest& r) { r.set_stage(v1::RETRIEVE_STAGE_NEIGHBOURS); };
+      std::vector<Reply<v1::RetrieveResponse>> first(size());
+      std::vector<bool> rest = live;
+      if (request->query().has_mesh()) {
+        for (int h = 0; h < size(); ++h) {
+          if (!live[h]) continue;
+          std::vector<bool> one(size(), false);
+          one[h] = true;
+          auto [status, replies] = phase(neighbours_stage, one);
+          rest[h] = false;
+          if (!status.ok()) return status;
+          if (!live[h]) continue;  // down: the next shard
+          first[h] = std::move(replies[h]);
+          for (int i = 0; i < size(); ++i) *requests[i].mutable_query()->mutable_features() = first[h].response.query_features();
+          first[h].response.clear_query_features();
+          break;
+        }
+        for (int i = 0; i < size(); ++i) rest[i] = rest[i] && live[i];
+      }
+      if (std::any_of(rest.begin(), rest.end(), [](bool b) { return b; })) {
+        auto [status1, replies] = phase(neighbours_stage, rest);
+        if (!status1.ok()) return status1;
+        for (int i = 0; i < size(); ++i)
+          if (rest[i]) first[i] = std::move(replies[i]);
+      }
+      int expansion = -1, max_rerank = -1;
+      std::vector<const v1::RetrieveHit*> nearest;
+      for (int i = 0; i < size(); ++i) {
+        if (!live[i]) continue;
+        const v1::RetrieveResponse& r = first[i].response;
+        if (expansion < 0) expansion = r.query_expansion(), max_rerank = r.max_rerank();
+        if (r.query_expansion() != expansion || r.max_rerank() != max_rerank)
+          return Status(StatusCode::FAILED_PRECONDITION,
+                        "the shards differ in query expansion or max_rerank (shard " + shards_[i]->name + ": " +
+                            std::to_string(r.query_expansion()) + ", " + std::to_string(r.max_rerank()) + "; another: " +
+                            std::to_string(expansion) + ", " + std::to_string(max_rerank) +
+                            "): one server's answer is not defined");
+        for (const v1::RetrieveHit& h : r.hits())
+          if (h.id() != query_id) nearest.push_back(&h);
+      }
+      std::sort(nearest.begin(), nearest.end(), [](const v1::RetrieveHit* a, const v1::RetrieveHit* b) {
+        return a->retrieval_distance() != b->retrieval_distance() ? a->retrieval_distance() < b->retrieval_distance()
+                                                                  : a->id() < b->id();
       });
-      for (int i = 0; i < std::min<int>(request->k(), hits.size()); ++i) *response->add_hits() = *hits[i];
+      if (static_cast<int>(nearest.size()) > expansion) nearest.resize(expansion);
+      const int n = considered_incompatible(first).first;
+      const int limit = std::min({request->rerank() > 0 ? request->rerank() : max_rerank, max_rerank, n});
+
+      // 2. The candidates by expanded distance.
+      std::vector<std::pair<const v1::RetrieveHit*, int>> candidates;  // the hit and its shard
+      std::vector<Reply<v1::RetrieveResponse>> second;
+      int considered = 0, incompatible = 0;
+      if (limit > 0) {
+        auto [status2, replies] = phase(
+            [&](int, v1::RetrieveRequest& r) {
+              r.set_stage(v1::RETRIEVE_STAGE_CANDIDATES);
+              r.set_k(limit);
+              r.set_rerank(0);
+              for (const v1::RetrieveHit* h : nearest) r.add_expansion_vectors()->mutable_values()->CopyFrom(h->retrieval_vector());
+            },
+            live);
+        if (!status2.ok()) return status2;
+        second = std::move(replies);
+        for (int i = 0; i < size(); ++i)
+          if (live[i])
+            for (const v1::RetrieveHit& h : second[i].response.hits())
+              if (h.id() != query_id) candidates.emplace_back(&h, i);
+        std::tie(considered, incompatible) = considered_incompatible(second);
+      } else {
+        std::tie(considered, incompatible) = considered_incompatible(first);
+      }
+      std::sort(candidates.begin(), candidates.end(), [](const auto& a, const auto& b) {
+        return a.first->prefilter_distance() != b.first->prefilter_distance()
+                   ? a.first->prefilter_distance() < b.first->prefilter_distance()
+                   : a.first->id() < b.first->id();
+      });
+      const int total = std::min<int>(limit, candidates.size());
+
+      // 3. One server's rerank loop, each batch matched by its candidates' shards.
+      for (int i = 0; i < size(); ++i) {
+        requests[i].set_stage(v1::RETRIEVE_STAGE_RERANK);
+        requests[i].set_k(request->k());
+      }
+      std::vector<v1::RetrieveHit> done;
+      std::vector<bool> mirrored;
+      std::vector<double> fused;
+      int reranked = 0;
+      while (reranked < total) {
+        const int batch = std::min(kRerankBatch, total - reranked);
+        std::vector<bool> asked(size(), false);
+        for (int i = 0; i < size(); ++i) requests[i].clear_rerank_ids();
+        for (int p = reranked; p < reranked + batch; ++p) {
+          const int shard = candidates[p].second;
+          if (!live[shard]) continue;
+          asked[shard] = true;
+          requests[shard].add_rerank_ids(candidates[p].first->id());
+        }
+        auto [status3, replies] = phase([](int, v1::RetrieveRequest&) {}, asked);
+        if (!status3.ok()) return status3;
+        for (int p = reranked; p < reranked + batch; ++p) {  // in rerank order; a left-out one has no hit
+          const int shard = candidates[p].second;
+          if (!live[shard]) continue;
+          for (v1::RetrieveHit& h : *replies[shard].response.mutable_hits())
+            if (h.id() == candidates[p].first->id()) {
+              mirrored.push_back(h.mirrored());
+              fused.push_back(h.score());
+              done.push_back(std::move(h));
+              break;
+            }
+        }
+        reranked += batch;
+        if (request->rerank() > 0) continue;  // an explicit count: rerank that many
+        if (reranked >= total ||
+            rerank_decided(mirrored, fused, request->k(), chirality, candidates[reranked].first->prefilter_distance()))
+          break;
+      }
+      const std::vector<int> order = handedness_order(mirrored, fused, chirality);
+      for (int i = 0; i < std::min<int>(request->k(), done.size()); ++i) *response->add_hits() = std::move(done[order[i]]);
+      response->set_partial(response->missing_shards_size() > 0);
       response->set_considered(considered);
       response->set_incompatible(incompatible);
-      response->set_reranked(std::min(rerank, considered));
+      response->set_reranked(reranked);
       return Status::OK;
     });
   }

@@ -5,8 +5,8 @@
 //
 // Placement: rendezvous (highest-random-weight) hashing of the shape id over the shard names as
 // given (placement_hash). Ingest, IngestStream, Get and Delete go to the owner; List is merged in
-// id order with paging, Stats summed; Retrieve scatters to every shard and merges exactly (the
-// answer of one server holding every shape; see router.cpp); Match runs on one shard with the
+// id order with paging, Stats summed; Retrieve runs one server's steps over every shard in three
+// phases (the answer of one server holding every shape; docs/design.md §6.2); Match runs on one shard with the
 // other side's features inline (ShapeRef.features).
 
 #include <chrono>
@@ -27,9 +27,6 @@ struct RouterOptions {
   std::chrono::milliseconds write_deadline{300000};
   std::chrono::milliseconds health_interval{1000};  // how often the shards' health is checked
   int max_k = 100;       // Retrieve k (INVALID_ARGUMENT beyond)
-  // The shards' ServerOptions::max_rerank (srd-server's fixed 256): Retrieve asks every shard for
-  // R = min(rerank or max(4k, 32), max_rerank) hits, so the shards need --max-k ≥ R.
-  int max_rerank = 256;
   int stream_window = 4;                 // IngestStream items in flight per shard
   int max_message_bytes = 64 << 20;      // received and sent messages
   bool log_requests = true;              // one line per request on stderr

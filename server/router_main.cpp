@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
   app.add_option("--write-deadline-ms", write_ms, "per-shard deadline of Ingest and Delete")
       ->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--max-k", options.max_k,
-                 "Retrieve k limit (the shards need --max-k >= min(max(4k, 32), 256) for the exact merge)")
+                 "Retrieve k limit")
       ->capture_default_str();
   app.add_option("--stream-window", options.stream_window, "IngestStream items in flight per shard")->capture_default_str();
   // The listening side: the same flags and rules as srd-server's (server/auth.hpp).

@@ -80,8 +80,17 @@ class ShapeService {
   ConsensusShapes consensus_shapes(const v1::MatchRequest& request, const ShapeFeatures& source) const;
   // Retrieve's ranking for resolved query features (`query_id` left out; empty for an inline
   // query): the first k hits (chirality as Retrieve defines it), and what it considered.
+  // `expansion`, when given, are the query expansion's neighbour vectors instead of the query's
+  // own nearest stored shapes; `candidates_only`: the first k by expanded distance, not reranked
+  // (RETRIEVE_STAGE_CANDIDATES). shape_service_retrieve.cpp, docs/design.md §6.2.
   void ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,
-                   double distortion_weight, int rerank, v1::RetrieveResponse& response) const;
+                   double distortion_weight, int rerank, v1::RetrieveResponse& response,
+                   const std::vector<std::vector<float>>* expansion = nullptr, bool candidates_only = false) const;
+  // RETRIEVE_STAGE_NEIGHBOURS and RETRIEVE_STAGE_RERANK (srd-router's stages, docs/design.md §6.2).
+  void nearest_neighbours(const ShapeFeatures& query, const std::string& query_id, v1::RetrieveResponse& response) const;
+  void rerank_ids(const ShapeFeatures& query, const v1::RetrieveRequest& request,
+                  const std::vector<std::vector<float>>& expansion, double distortion_weight,
+                  v1::RetrieveResponse& response) const;
 
   const ServerOptions options_;
   const ServiceLimits limits_;

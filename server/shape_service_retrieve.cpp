@@ -5,6 +5,12 @@
 // handedness order (core/handedness.hpp): with SAME (MIRROR) the shapes decided to have the
 // query's (the opposite) handedness first, each group by fused score. The scores are
 // core/retrieval.hpp's; this file picks the candidates and encodes the answer.
+//
+// srd-router's stages (RetrieveRequest.stage, docs/design.md §6.2) are the same steps cut apart:
+// NEIGHBOURS finds the query's nearest (the expansion's neighbours), CANDIDATES ranks by the
+// distance expanded with the collection's neighbours (expansion_vectors) without rerank, RERANK
+// matches named candidates. Each shares the code of the whole Retrieve, so a shard computes the
+// very numbers one server would.
 
 #include <algorithm>
 #include <cmath>
@@ -21,25 +27,43 @@
 namespace srd::server {
 namespace {
 
-// Matched per step: enough to keep the cores busy, few enough that a clear answer stops early.
-constexpr int kRerankBatch = 8;
-
 struct Candidate {
   EntryPtr entry;
+  double raw = 0;       // retrieval distance to the query
   double distance = 0;  // expanded retrieval distance
   RerankScore rerank;
   double fused = 0;
 };
 
-// Whether the candidates reranked so far decide the first k answers: `next` is the distance of
-// the first candidate not matched yet, below every fused score it could reach.
-bool decided(const std::vector<Candidate>& reranked, int k, Chirality chirality, double next) {
-  int below = 0;
-  for (const Candidate& c : reranked) {
-    const bool wanted = chirality == Chirality::kAny || c.rerank.mirrored == (chirality == Chirality::kMirror);
-    below += wanted && c.fused <= next;
-  }
-  return below >= k;
+bool by_distance(const Candidate& a, const Candidate& b) {
+  return a.distance != b.distance ? a.distance < b.distance : a.entry->summary.id() < b.entry->summary.id();
+}
+bool by_raw(const Candidate& a, const Candidate& b) {
+  return a.raw != b.raw ? a.raw < b.raw : a.entry->summary.id() < b.entry->summary.id();
+}
+
+// Every candidate's distance expanded by `neighbours` (core expanded_distances; none: the raw).
+void expand(std::vector<Candidate>& candidates, const std::vector<const std::vector<float>*>& neighbours) {
+  const int n = static_cast<int>(candidates.size());
+  std::vector<double> base(n);
+  for (int x = 0; x < n; ++x) base[x] = candidates[x].raw;
+  std::vector<std::vector<double>> rows(neighbours.size(), std::vector<double>(n));
+  for (size_t m = 0; m < neighbours.size(); ++m)
+    for (int x = 0; x < n; ++x) rows[m][x] = retrieval_distance(*neighbours[m], candidates[x].entry->descriptor);
+  const std::vector<double> expanded = expanded_distances(base, rows);
+  for (int x = 0; x < n; ++x) candidates[x].distance = expanded[x];
+}
+
+void add_hit(const Candidate& c, v1::RetrieveResponse& response) {
+  v1::RetrieveHit* hit = response.add_hits();
+  hit->set_id(c.entry->summary.id());
+  hit->set_score(c.fused);
+  hit->set_prefilter_distance(c.distance);
+  hit->set_retrieval_distance(c.raw);
+  hit->set_mirrored(c.rerank.mirrored);
+  if (std::isfinite(c.rerank.chirality_margin)) hit->set_chirality_margin(c.rerank.chirality_margin);
+  hit->set_srd_cost(c.rerank.srd_cost);
+  hit->set_distortion(c.rerank.distortion);
 }
 
 }  // namespace
@@ -49,52 +73,97 @@ void ShapeService::retrieve(const v1::RetrieveRequest& request, v1::RetrieveResp
   const double weight =
       request.has_rerank_distortion_weight() ? request.rerank_distortion_weight() : options_.rerank_distortion_weight;
   std::shared_ptr<const ShapeFeatures> query = resolve(request.query(), "query", false);
-  const std::string query_id = request.query().has_mesh() ? std::string() : request.query().id();
-  ranked_hits(*query, query_id, request.k(), from_proto(request.chirality()), weight, request.rerank(), response);
+  const std::string query_id = request.query().has_mesh() || request.query().has_features() ? std::string()
+                                                                                              : request.query().id();
+  std::vector<std::vector<float>> expansion;
+  for (const v1::RetrievalVector& v : request.expansion_vectors()) expansion.emplace_back(v.values().begin(), v.values().end());
+  switch (request.stage()) {
+    case v1::RETRIEVE_STAGE_NEIGHBOURS:
+      if (request.query().has_mesh()) *response.mutable_query_features() = to_proto(*query);
+      return nearest_neighbours(*query, query_id, response);
+    case v1::RETRIEVE_STAGE_RERANK: return rerank_ids(*query, request, expansion, weight, response);
+    case v1::RETRIEVE_STAGE_CANDIDATES:
+      return ranked_hits(*query, query_id, request.k(), from_proto(request.chirality()), weight, 0, response,
+                         &expansion, /*candidates_only=*/true);
+    default:
+      return ranked_hits(*query, query_id, request.k(), from_proto(request.chirality()), weight, request.rerank(),
+                         response, expansion.empty() ? nullptr : &expansion);
+  }
+}
+
+// The index's prefilter (server/shape_index.hpp): every compatible shape by retrieval distance
+// (an exact scan), or beyond the HNSW threshold the graph's nearest pool of them; the query
+// expansion works within that pool.
+static std::vector<Candidate> prefiltered(const ShapeIndex& index, const ServerOptions& options, const ShapeFeatures& query,
+                                          const std::string& query_id, v1::RetrieveResponse& response) {
+  const std::vector<float> q = retrieval_vector(query, options.retrieval.weights);
+  const int pool = index.ann_active() ? std::max(4 * options.max_rerank, 1024) : 0;
+  ShapeIndex::Prefiltered found = index.prefilter(q, query_id, pool);
+  std::vector<Candidate> candidates;
+  for (auto& [entry, d] : found.candidates) candidates.push_back({std::move(entry), d, d, {}, 0});
+  response.set_considered(found.considered);
+  response.set_incompatible(found.incompatible);
+  return candidates;
+}
+
+void ShapeService::nearest_neighbours(const ShapeFeatures& query, const std::string& query_id,
+                                      v1::RetrieveResponse& response) const {
+  std::vector<Candidate> candidates = prefiltered(index_, options_, query, query_id, response);
+  const int e = std::min(options_.retrieval.query_expansion, static_cast<int>(candidates.size()));
+  std::partial_sort(candidates.begin(), candidates.begin() + e, candidates.end(), by_raw);
+  for (int m = 0; m < e; ++m) {
+    add_hit(candidates[m], response);
+    v1::RetrieveHit& hit = *response.mutable_hits(m);
+    hit.clear_srd_cost();
+    hit.clear_distortion();
+    const std::vector<float>& v = candidates[m].entry->descriptor;
+    hit.mutable_retrieval_vector()->Assign(v.begin(), v.end());
+  }
+  response.set_query_expansion(options_.retrieval.query_expansion);
+  response.set_max_rerank(options_.max_rerank);
 }
 
 void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,
-                               double distortion_weight, int rerank_limit, v1::RetrieveResponse& response) const {
+                               double distortion_weight, int rerank_limit, v1::RetrieveResponse& response,
+                               const std::vector<std::vector<float>>* given, bool candidates_only) const {
   const RetrievalOptions& ro = options_.retrieval;
-  const std::vector<float> q = retrieval_vector(query, ro.weights);
-  // The index's prefilter (server/shape_index.hpp): every compatible shape by retrieval distance
-  // (an exact scan), or beyond the HNSW threshold the graph's nearest pool of them; the query
-  // expansion below works within that pool.
-  const int pool = index_.ann_active() ? std::max(4 * options_.max_rerank, 1024) : 0;
-  ShapeIndex::Prefiltered prefiltered = index_.prefilter(q, query_id, pool);
-  std::vector<Candidate> candidates;
-  for (auto& [entry, d] : prefiltered.candidates) candidates.push_back({std::move(entry), d, {}, 0});
+  std::vector<Candidate> candidates = prefiltered(index_, options_, query, query_id, response);
   const int n = static_cast<int>(candidates.size());
-  response.set_considered(prefiltered.considered);
-  response.set_incompatible(prefiltered.incompatible);
-  auto by_distance = [](const Candidate& a, const Candidate& b) {
-    return a.distance != b.distance ? a.distance < b.distance : a.entry->summary.id() < b.entry->summary.id();
-  };
-  // Query expansion: the query's nearest stored shapes vote on every candidate's distance.
-  const int expand = std::min(ro.query_expansion, n);
-  if (expand > 0) {
-    std::partial_sort(candidates.begin(), candidates.begin() + expand, candidates.end(), by_distance);
-    std::vector<double> base(n);
-    for (int x = 0; x < n; ++x) base[x] = candidates[x].distance;
-    std::vector<std::vector<double>> neighbours(expand, std::vector<double>(n));
-    for (int m = 0; m < expand; ++m)
-      for (int x = 0; x < n; ++x)
-        neighbours[m][x] = m == x ? 0 : retrieval_distance(candidates[m].entry->descriptor, candidates[x].entry->descriptor);
-    const std::vector<double> expanded = expanded_distances(base, neighbours);
-    for (int x = 0; x < n; ++x) candidates[x].distance = expanded[x];
+  // Query expansion: the query's nearest stored shapes (or the given ones) vote on every
+  // candidate's distance.
+  std::vector<const std::vector<float>*> neighbours;
+  if (given) {
+    for (const std::vector<float>& v : *given) neighbours.push_back(&v);
+  } else {
+    const int e = std::min(ro.query_expansion, n);
+    std::partial_sort(candidates.begin(), candidates.begin() + e, candidates.end(), by_raw);
+    for (int m = 0; m < e; ++m) neighbours.push_back(&candidates[m].entry->descriptor);
   }
+  if (!neighbours.empty()) expand(candidates, neighbours);
   std::sort(candidates.begin(), candidates.end(), by_distance);
+  if (candidates_only) {
+    for (int i = 0; i < std::min(k, n); ++i) {
+      v1::RetrieveHit* hit = response.add_hits();
+      hit->set_id(candidates[i].entry->summary.id());
+      hit->set_prefilter_distance(candidates[i].distance);
+      hit->set_retrieval_distance(candidates[i].raw);
+    }
+    return;
+  }
 
   // The rerank, in batches, until the fused scores decide the first k (docs/design.md §3).
   const int limit = std::min({rerank_limit > 0 ? rerank_limit : options_.max_rerank, options_.max_rerank, n});
-  const double rerank_weight = ro.rerank_weight;
   int reranked = 0;
   std::vector<Candidate> done;
+  std::vector<bool> mirrored;  // of `done`, for rerank_decided and handedness_order
+  std::vector<double> fused;
   while (reranked < limit) {
     const int batch = std::min(kRerankBatch, limit - reranked);
+    std::vector<const ShapeFeatures*> features;
+    std::vector<std::shared_ptr<const ShapeFeatures>> loaded(batch);
+    std::vector<int> positions;
     // Their features from the store (block cache), in parallel. A candidate deleted since the
     // prefilter, or whose stored features are damaged (DATA_LOSS when asked by id), is left out.
-    std::vector<std::shared_ptr<const ShapeFeatures>> loaded(batch);
     tbb::parallel_for(0, batch, [&](int i) {
       const std::string& id = candidates[reranked + i].entry->summary.id();
       try {
@@ -104,38 +173,63 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
         std::fprintf(stderr, "srd-server: retrieve leaves out %s: %s\n", id.c_str(), e.what());
       }
     });
-    std::vector<const ShapeFeatures*> features;
-    std::vector<int> positions;
     for (int i = 0; i < batch; ++i)
       if (loaded[i]) features.push_back(loaded[i].get()), positions.push_back(reranked + i);
     const std::vector<RerankScore> scores = rerank(query, features, Chirality::kAny, distortion_weight);
     for (size_t i = 0; i < positions.size(); ++i) {
       Candidate& c = candidates[positions[i]];
       c.rerank = scores[i];
-      c.fused = fused_score(c.distance, c.rerank, rerank_weight);
+      c.fused = fused_score(c.distance, c.rerank, ro.rerank_weight);
       done.push_back(c);
+      mirrored.push_back(c.rerank.mirrored);
+      fused.push_back(c.fused);
     }
     reranked += batch;
     if (rerank_limit > 0) continue;  // an explicit count: rerank that many
-    if (reranked >= n || decided(done, k, chirality, candidates[reranked].distance)) break;
+    if (reranked >= n || rerank_decided(mirrored, fused, k, chirality, candidates[reranked].distance)) break;
   }
 
-  std::vector<bool> mirrored;
-  std::vector<double> fused;
-  for (const Candidate& c : done) mirrored.push_back(c.rerank.mirrored), fused.push_back(c.fused);
   response.set_reranked(reranked);
   const std::vector<int> order = handedness_order(mirrored, fused, chirality);
-  for (int i = 0; i < std::min(k, static_cast<int>(done.size())); ++i) {  // left-out candidates have no hit
-    const Candidate& c = done[order[i]];
-    v1::RetrieveHit* hit = response.add_hits();
-    hit->set_id(c.entry->summary.id());
-    hit->set_score(c.fused);
-    hit->set_prefilter_distance(c.distance);
-    hit->set_mirrored(c.rerank.mirrored);
-    if (std::isfinite(c.rerank.chirality_margin)) hit->set_chirality_margin(c.rerank.chirality_margin);
-    hit->set_srd_cost(c.rerank.srd_cost);
-    hit->set_distortion(c.rerank.distortion);
+  for (int i = 0; i < std::min(k, static_cast<int>(done.size())); ++i) add_hit(done[order[i]], response);  // left-out candidates have no hit
+}
+
+void ShapeService::rerank_ids(const ShapeFeatures& query, const v1::RetrieveRequest& request,
+                              const std::vector<std::vector<float>>& expansion, double distortion_weight,
+                              v1::RetrieveResponse& response) const {
+  const std::vector<float> q = retrieval_vector(query, options_.retrieval.weights);
+  const int asked = request.rerank_ids_size();
+  std::vector<Candidate> candidates(asked);
+  std::vector<std::shared_ptr<const ShapeFeatures>> loaded(asked);
+  tbb::parallel_for(0, asked, [&](int i) {
+    const std::string& id = request.rerank_ids(i);
+    candidates[i].entry = index_.find(id);
+    if (!candidates[i].entry || !candidates[i].entry->compatible) return;
+    try {
+      loaded[i] = stored_features(id, "candidate");
+    } catch (const Error& e) {
+      if (e.kind() != ErrorKind::kNotFound && e.kind() != ErrorKind::kDataLoss) throw;
+    }
+    if (!loaded[i]) std::fprintf(stderr, "srd-server: retrieve leaves out %s: not stored, or damaged\n", id.c_str());
+  });
+  std::vector<Candidate> kept;
+  std::vector<const ShapeFeatures*> features;
+  for (int i = 0; i < asked; ++i)
+    if (loaded[i]) {
+      candidates[i].raw = retrieval_distance(q, candidates[i].entry->descriptor);
+      kept.push_back(candidates[i]);
+      features.push_back(loaded[i].get());
+    }
+  std::vector<const std::vector<float>*> neighbours;
+  for (const std::vector<float>& v : expansion) neighbours.push_back(&v);
+  expand(kept, neighbours);
+  const std::vector<RerankScore> scores = rerank(query, features, Chirality::kAny, distortion_weight);
+  for (size_t i = 0; i < kept.size(); ++i) {
+    kept[i].rerank = scores[i];
+    kept[i].fused = fused_score(kept[i].distance, kept[i].rerank, options_.retrieval.rerank_weight);
+    add_hit(kept[i], response);
   }
+  response.set_reranked(asked);
 }
 
 }  // namespace srd::server

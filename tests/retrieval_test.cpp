@@ -92,6 +92,22 @@ TEST(FusedScore, NeverBelowTheDistance) {
   EXPECT_DOUBLE_EQ(fused_score(2.0, r, 0.0), 2.0);
 }
 
+// Retrieve's adaptive stop, shared by srd-server and srd-router: k candidates of the wanted
+// handedness with a fused score at or below the next candidate's distance.
+TEST(RerankDecided, CountsTheWantedHandednessBelowTheNextDistance) {
+  const std::vector<bool> mirrored = {false, true, false, true};
+  const std::vector<double> fused = {1.0, 1.5, 2.0, 3.5};
+  EXPECT_TRUE(rerank_decided(mirrored, fused, 3, Chirality::kAny, 2.0));   // 1, 1.5, 2 ≤ 2
+  EXPECT_FALSE(rerank_decided(mirrored, fused, 4, Chirality::kAny, 2.0));  // 3.5 > 2
+  EXPECT_TRUE(rerank_decided(mirrored, fused, 4, Chirality::kAny, 3.5));
+  EXPECT_TRUE(rerank_decided(mirrored, fused, 2, Chirality::kSame, 2.0));   // the unmirrored 1 and 2
+  EXPECT_FALSE(rerank_decided(mirrored, fused, 3, Chirality::kSame, 9.0));  // only two of them
+  EXPECT_FALSE(rerank_decided(mirrored, fused, 2, Chirality::kMirror, 3.0));  // 1.5 only; 3.5 > 3
+  EXPECT_TRUE(rerank_decided(mirrored, fused, 2, Chirality::kMirror, 3.5));
+  EXPECT_TRUE(rerank_decided({}, {}, 0, Chirality::kAny, 0.0));
+  EXPECT_THROW(rerank_decided({true}, {}, 1, Chirality::kAny, 0.0), Error);
+}
+
 TEST(ShapeDnaDistance, ZeroForItselfSymmetricAndPoseNearer) {
   const Shapes& s = shapes();
   for (ShapeDna v : {ShapeDna::kLog, ShapeDna::kOverIndex}) {

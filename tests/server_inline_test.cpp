@@ -3,8 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
+
 #include "core/mesh_io.hpp"
+#include "core/retrieval.hpp"
 #include "core/shapes.hpp"
+#include "server/convert.hpp"
 #include "server/server.hpp"
 #include "tests/server_fixtures.hpp"
 
@@ -44,7 +48,12 @@ TEST(InlineQueries, MatchAndRetrieveAnInlineMeshLikeItsStoredCopy) {
   test::expect_same_extremes(a, b);
   EXPECT_EQ(b.dense_size(), rest.num_vertices());
 
-  // Retrieve with the posed mesh inline: the stored posed copy is its best answer (score 0).
+  // Retrieve with the posed mesh inline: the stored posed copy is its best answer. It is the
+  // query's exact copy: raw retrieval distance 0 and a match of SRD cost 0, distortion 0. Its
+  // score is not 0: the distance is expanded by the query's 3 nearest stored shapes (docs/design.md
+  // §3 retrieval), here all three (the copy itself, 0, then rest and sphere), so the copy's
+  // expanded distance is the mean of 0, 0, d(rest, posed) and d(sphere, posed) — what one server
+  // answers for any shape, and what the score and prefilter_distance report.
   v1::RetrieveRequest retrieve;
   *retrieve.mutable_query()->mutable_mesh() = test::mesh_message(posed);
   retrieve.set_k(3);
@@ -53,8 +62,25 @@ TEST(InlineQueries, MatchAndRetrieveAnInlineMeshLikeItsStoredCopy) {
   EXPECT_EQ(r.considered(), 3);  // an inline query excludes nothing
   ASSERT_EQ(r.hits_size(), 3);
   EXPECT_EQ(r.hits(0).id(), "posed");
-  EXPECT_EQ(r.hits(0).score(), 0.0);
+  EXPECT_EQ(r.hits(0).retrieval_distance(), 0.0);
+  EXPECT_EQ(r.hits(0).srd_cost(), 0.0);
+  EXPECT_EQ(r.hits(0).distortion(), 0.0);
   EXPECT_EQ(r.hits(1).id(), "rest");
+  std::map<std::string, std::vector<float>> vectors;
+  for (const char* id : {"rest", "posed", "sphere"}) {
+    v1::GetRequest get;
+    get.set_id(id);
+    get.set_include_features(true);
+    v1::GetResponse got;
+    ASSERT_TRUE(stub->Get(context().get(), get, &got).ok());
+    vectors[id] = retrieval_vector(server::from_proto(got.record().features()));
+  }
+  const double expanded = (retrieval_distance(vectors["rest"], vectors["posed"]) +
+                           retrieval_distance(vectors["sphere"], vectors["posed"])) / 4;
+  EXPECT_GT(expanded, 0.1);
+  EXPECT_DOUBLE_EQ(r.hits(0).prefilter_distance(), expanded);
+  EXPECT_EQ(r.hits(0).score(), r.hits(0).prefilter_distance());  // rerank_weight 0: the fused score is the distance
+  for (const auto& h : r.hits()) EXPECT_DOUBLE_EQ(h.retrieval_distance(), retrieval_distance(vectors["posed"], vectors[h.id()]));
 
   // Nothing was stored by the inline queries; a bad inline mesh is INVALID_ARGUMENT.
   v1::ListResponse list;

@@ -1,11 +1,13 @@
 // srd-router over 3 shards against one srd-server, the same shapes, the same run: ingest rate
 // (one IngestStream of N shapes into an empty store) and Retrieve latency (k = 10, stored-id
 // queries cycling over the shapes). All processes are the real binaries on 127.0.0.1; on this
-// 2-core machine the 3 shards share the cores with the router and with each other, so the
-// router's Retrieve does 3× the rerank work of one server on the same cores (each shard reranks
-// its own top R for the exact merge) — on separate machines the shards' work runs in parallel.
+// 2-core machine the 3 shards share the cores with the router and with each other. The router's
+// Retrieve (docs/design.md §6.2) does one server's matches — each batch of 8 candidates matched by
+// the shards that hold them — plus two scatter round trips (the expansion's neighbours, the
+// candidates) and one per rerank batch; on separate machines a batch's matches run in parallel.
 //   build/tests/server_router_bench --benchmark_repetitions=3     (SRD_ROUTER_BENCH_SHAPES=1000)
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -13,8 +15,12 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <benchmark/benchmark.h>
+#include <grpcpp/grpcpp.h>
+
+#include "grpc/health/v1/health.grpc.pb.h"
 
 #include "tests/bench_main.hpp"
 #include "tests/server_fixtures.hpp"
@@ -127,21 +133,61 @@ void BM_Retrieve(benchmark::State& state) {
   }
   auto stub = test::stub_for(deployment(routed)->address());
   size_t next = 0;
+  std::vector<double> ms;
+  int reranked = 0;
   for (auto _ : state) {
     v1::RetrieveRequest request;
     request.mutable_query()->set_id(shapes()[next++ % shapes().size()].id);
     request.set_k(10);
     v1::RetrieveResponse response;
+    const auto t0 = std::chrono::steady_clock::now();
     const grpc::Status s = stub->Retrieve(test::context().get(), request, &response);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    reranked += response.reranked();
     if (!s.ok() || response.hits_size() != 10) {
       state.SkipWithError(s.error_message().c_str());
       break;
     }
   }
+  std::sort(ms.begin(), ms.end());
+  if (!ms.empty()) {
+    state.counters["p50_ms"] = ms[ms.size() / 2];
+    state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+    state.counters["reranked"] = static_cast<double>(reranked) / ms.size();
+  }
   state.SetLabel(std::string(routed ? "router over 3 shards" : "one server") + ", " +
                  std::to_string(shapes().size()) + " stored, k = 10");
 }
 BENCHMARK(BM_Retrieve)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
+
+// The floor: an empty RPC (the health check) to the same address, router or server.
+void BM_Health(benchmark::State& state) {
+  const bool routed = state.range(0) != 0;
+  if (!deployment(routed)) {
+    deployment(routed) = std::make_unique<Deployment>(routed);
+    ingest(deployment(routed)->address());
+  }
+  auto health = grpc::health::v1::Health::NewStub(
+      grpc::CreateChannel(deployment(routed)->address(), grpc::InsecureChannelCredentials()));
+  std::vector<double> ms;
+  for (auto _ : state) {
+    grpc::health::v1::HealthCheckResponse r;
+    const auto t0 = std::chrono::steady_clock::now();
+    const grpc::Status s = health->Check(test::context().get(), {}, &r);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    if (!s.ok()) {
+      state.SkipWithError(s.error_message().c_str());
+      break;
+    }
+  }
+  std::sort(ms.begin(), ms.end());
+  if (!ms.empty()) {
+    state.counters["p50_ms"] = ms[ms.size() / 2];
+    state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+  }
+  state.SetLabel(routed ? "router over 3 shards" : "one server");
+}
+BENCHMARK(BM_Health)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(500);
 
 }  // namespace
 }  // namespace srd

@@ -23,6 +23,8 @@
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "core/error.hpp"
+#include "core/retrieval.hpp"
+#include "server/convert.hpp"
 #include "server/router.hpp"
 #include "tests/server_fixtures.hpp"
 #include "tests/server_processes.hpp"
@@ -137,15 +139,15 @@ std::vector<std::string> list_ids(const std::string& address, int page_size, int
 }
 
 // Three shards and a router beside one server holding every shape (the reference), all with
-// --max-k 256 (the router asks each shard for its R best); the 40 shapes ingested into both.
+// srd-server's default flags (the router's stages need no larger --max-k); the 40 shapes
+// ingested into both.
 class RouterCluster : public testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new test::TempDir;
-    const std::vector<std::string> max_k = {"--max-k", "256"};
-    single_ = test::start_server(dir_->sub("single"), "127.0.0.1:0", max_k);
+    single_ = test::start_server(dir_->sub("single"), "127.0.0.1:0");
     for (int i = 0; i < kShards; ++i) {
-      shards_.push_back(test::start_server(dir_->sub("shard" + std::to_string(i)), "127.0.0.1:0", max_k));
+      shards_.push_back(test::start_server(dir_->sub("shard" + std::to_string(i)), "127.0.0.1:0"));
       names_.push_back(shards_.back().address);
     }
     router_ = start_router(names_, {"--shard-deadline-ms", std::to_string(shard_deadline_ms())});
@@ -233,9 +235,11 @@ void expect_same_answer(const v1::RetrieveResponse& one, const v1::RetrieveRespo
   }
 }
 
-// Stored queries of every class (owned by every shard), several k (R = 32 < 39 candidates for
-// k ≤ 8, so the prefilter cuts; 40 for k = 10), an explicit small rerank, every chirality, and
-// an inline mesh query: the router's answer is one server's answer, bit for bit.
+// Stored queries of every class (owned by every shard), several k (the adaptive rerank stops
+// after 8 or 16 of the 39 candidates for ANY, later for SAME and MIRROR), an explicit small
+// rerank, every chirality, and an inline mesh query: the router's three-phase answer (query
+// expansion by the collection's nearest, the global rerank loop; docs/design.md §6.2) is one
+// server's answer, bit for bit, with the same count reranked.
 TEST_F(RouterCluster, EveryRetrieveEqualsOneServersAnswer) {
   std::vector<v1::ShapeRef> queries;
   std::set<int> owners;
@@ -283,6 +287,28 @@ TEST_F(RouterCluster, EveryRetrieveEqualsOneServersAnswer) {
   EXPECT_EQ(compared, static_cast<int>(queries.size()) * 3 * 4);
   EXPECT_GE(compared, 9 * 3 * 4);
   EXPECT_GT(cut, 0);
+}
+
+// The shards' stages are for the router to ask: a client's is refused, naming the fields.
+TEST_F(RouterCluster, RefusesShardStagesFromClients) {
+  v1::RetrieveRequest request;
+  request.mutable_query()->set_id("humanoid-0");
+  request.set_k(3);
+  request.set_stage(v1::RETRIEVE_STAGE_NEIGHBOURS);
+  grpc::Status status;
+  retrieve(router_.address, request, &status);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("stage, expansion_vectors and rerank_ids are for its shards"), std::string::npos)
+      << status.error_message();
+  request.set_stage(v1::RETRIEVE_STAGE_FULL);
+  request.add_rerank_ids("humanoid-1");
+  retrieve(router_.address, request, &status);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  request.clear_rerank_ids();
+  request.set_chirality(static_cast<v1::Chirality>(5));
+  retrieve(router_.address, request, &status);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("unknown chirality 5"), std::string::npos) << status.error_message();
 }
 
 // `srd retrieve --json` against the router prints exactly what it prints against one server
@@ -431,22 +457,47 @@ TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
   request.mutable_query()->set_id(query);
   request.set_k(10);
   request.set_chirality(v1::CHIRALITY_ANY);
-  const v1::RetrieveResponse whole = retrieve(router_.address, request);
   int on_down = 0;
   for (const auto& s : shapes_) on_down += owner(s.id) == down;
 
+  // The partial answer is one server's over the live shards' shapes: with chirality ANY and the
+  // default fused score (the expanded distance), the first 10 of them by their retrieval distance
+  // expanded with the query's 3 nearest live shapes (docs/design.md §3 retrieval), computed here
+  // from every shape's stored features. (Not the whole answer less the stopped shard's hits: a
+  // neighbour on the stopped shard changes every expanded distance.)
+  auto stub = test::stub_for(router_.address);
+  std::map<std::string, std::vector<float>> vectors;
+  for (const auto& s : shapes_) {
+    v1::GetRequest get;
+    get.set_id(s.id);
+    get.set_include_features(true);
+    v1::GetResponse got;
+    ASSERT_TRUE(stub->Get(context().get(), get, &got).ok()) << s.id;
+    vectors[s.id] = retrieval_vector(server::from_proto(got.record().features()));
+  }
+  std::vector<std::pair<double, std::string>> raw;
+  for (const auto& [id, v] : vectors)
+    if (id != query && owner(id) != down) raw.emplace_back(retrieval_distance(vectors[query], v), id);
+  std::sort(raw.begin(), raw.end());
+  ASSERT_GE(raw.size(), 10u);
+  std::vector<std::pair<double, std::string>> expected;
+  for (const auto& [d, id] : raw) {
+    double sum = d;
+    for (int m = 0; m < 3; ++m) sum += retrieval_distance(vectors[raw[m].second], vectors[id]);
+    expected.emplace_back(sum / 4, id);
+  }
+  std::sort(expected.begin(), expected.end());
   auto check_partial = [&](const v1::RetrieveResponse& r, const char* how) {
     EXPECT_TRUE(r.partial()) << how;
     ASSERT_EQ(r.missing_shards_size(), 1) << how;
     EXPECT_EQ(r.missing_shards(0), names_[down]) << how;
     EXPECT_EQ(r.considered(), kShapes - 1 - on_down) << how;
-    EXPECT_EQ(r.hits_size(), 10) << how;
-    for (const auto& h : r.hits()) EXPECT_NE(owner(h.id()), down) << how << ": " << h.id();
-    // The live shards' hits keep their order among themselves.
-    std::vector<std::string> expected;
-    for (const auto& h : whole.hits())
-      if (owner(h.id()) != down) expected.push_back(h.id());
-    for (size_t i = 0; i < expected.size(); ++i) EXPECT_EQ(r.hits(static_cast<int>(i)).id(), expected[i]) << how;
+    ASSERT_EQ(r.hits_size(), 10) << how;
+    for (int i = 0; i < 10; ++i) {
+      EXPECT_NE(owner(r.hits(i).id()), down) << how << ": " << r.hits(i).id();
+      EXPECT_EQ(r.hits(i).id(), expected[i].second) << how << " rank " << i;
+      EXPECT_NEAR(r.hits(i).prefilter_distance(), expected[i].first, 1e-12) << how << " rank " << i;
+    }
   };
 
   ASSERT_EQ(kill(shards_[down].pid, SIGSTOP), 0);
@@ -475,7 +526,7 @@ TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
     const std::string id = "late-" + std::to_string(i);
     (owner(id) == down ? to_down : to_live) = id;
   }
-  auto router = test::stub_for(router_.address);
+  auto& router = stub;
   v1::IngestRequest ingest;
   *ingest.mutable_mesh() = test::mesh_message(icosphere(2));
   v1::IngestResponse ignored;
@@ -500,7 +551,7 @@ TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
     }
 
   // Back on the same address with the same store: whole answers again.
-  shards_[down] = test::start_server(dir_->sub("shard" + std::to_string(down)), names_[down], {"--max-k", "256"});
+  shards_[down] = test::start_server(dir_->sub("shard" + std::to_string(down)), names_[down]);
   EXPECT_TRUE(await_serving(router_.address, true));
   expect_same_answer(retrieve(single_.address, request), retrieve(router_.address, request), "after the restart");
 }

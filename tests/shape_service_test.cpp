@@ -259,6 +259,75 @@ TEST_F(ShapeServiceTest, RetrieveAnswersLikeTheRpc) {
   for (const auto& hit : direct.hits()) EXPECT_EQ(hit.score(), hit.prefilter_distance()) << hit.id();
 }
 
+// srd-router's stages (docs/design.md §6.2) recompose one server's Retrieve: NEIGHBOURS gives the
+// query's query_expansion nearest with their vectors; FULL given those as expansion_vectors
+// answers exactly as without; CANDIDATES lists the candidates in that answer's distance order;
+// RERANK of the answer's ids gives the very same hits; an id not stored is left out.
+TEST_F(ShapeServiceTest, RouterStagesRecomposeTheWholeRetrieve) {
+  const int expansion = options_->retrieval.query_expansion;
+  ASSERT_GT(expansion, 0);
+  for (const char* id : {"humanoid-0", "sphere-1"})
+    for (const v1::Chirality chirality : {v1::CHIRALITY_ANY, v1::CHIRALITY_SAME, v1::CHIRALITY_MIRROR}) {
+      const std::string what = std::string(id) + " " + v1::Chirality_Name(chirality);
+      v1::RetrieveRequest request;
+      request.mutable_query()->set_id(id);
+      request.set_k(5);
+      request.set_chirality(chirality);
+      v1::RetrieveResponse whole;
+      service_->retrieve(request, whole);
+      ASSERT_EQ(whole.hits_size(), 5) << what;
+
+      v1::RetrieveRequest staged = request;
+      staged.set_stage(v1::RETRIEVE_STAGE_NEIGHBOURS);
+      v1::RetrieveResponse neighbours;
+      service_->retrieve(staged, neighbours);
+      EXPECT_EQ(neighbours.query_expansion(), expansion);
+      EXPECT_EQ(neighbours.max_rerank(), server::ServerOptions{}.max_rerank);
+      EXPECT_EQ(neighbours.considered(), whole.considered());
+      ASSERT_EQ(neighbours.hits_size(), expansion) << what;
+      for (int m = 0; m < expansion; ++m) {
+        const v1::RetrieveHit& h = neighbours.hits(m);
+        EXPECT_NE(h.id(), id);
+        EXPECT_EQ(h.retrieval_vector_size(), retrieval_vector_size(feature_parameters(options_->features)));
+        EXPECT_EQ(h.prefilter_distance(), h.retrieval_distance());
+        if (m > 0) EXPECT_LE(neighbours.hits(m - 1).retrieval_distance(), h.retrieval_distance()) << what;
+        v1::RetrievalVector* v = staged.add_expansion_vectors();
+        v->mutable_values()->CopyFrom(h.retrieval_vector());
+      }
+
+      staged.set_stage(v1::RETRIEVE_STAGE_FULL);
+      v1::RetrieveResponse given;
+      service_->retrieve(staged, given);
+      EXPECT_TRUE(same_answer(given, whole)) << what;
+
+      staged.set_stage(v1::RETRIEVE_STAGE_CANDIDATES);
+      staged.set_k(whole.reranked());
+      v1::RetrieveResponse candidates;
+      service_->retrieve(staged, candidates);
+      ASSERT_EQ(candidates.hits_size(), whole.reranked()) << what;
+      std::set<std::string> reranked_ids;
+      for (const v1::RetrieveHit& h : candidates.hits()) reranked_ids.insert(h.id());
+      for (const v1::RetrieveHit& h : whole.hits()) {
+        EXPECT_TRUE(reranked_ids.count(h.id())) << what << ": " << h.id();
+        for (const v1::RetrieveHit& c : candidates.hits())
+          if (c.id() == h.id()) {
+            EXPECT_EQ(c.prefilter_distance(), h.prefilter_distance()) << what;
+            EXPECT_EQ(c.retrieval_distance(), h.retrieval_distance()) << what;
+          }
+      }
+      for (int i = 1; i < candidates.hits_size(); ++i)
+        EXPECT_LE(candidates.hits(i - 1).prefilter_distance(), candidates.hits(i).prefilter_distance()) << what;
+
+      staged.set_stage(v1::RETRIEVE_STAGE_RERANK);
+      for (const v1::RetrieveHit& h : whole.hits()) staged.add_rerank_ids(h.id());
+      staged.add_rerank_ids("not-stored");
+      v1::RetrieveResponse reranked;
+      service_->retrieve(staged, reranked);
+      ASSERT_EQ(reranked.hits_size(), whole.hits_size()) << what;  // "not-stored" left out
+      for (int i = 0; i < whole.hits_size(); ++i) EXPECT_TRUE(same_answer(reranked.hits(i), whole.hits(i))) << what << " " << i;
+    }
+}
+
 TEST_F(ShapeServiceTest, DeleteAnswersLikeTheRpc) {
   v1::IngestRequest extra;
   extra.set_id("extra");
@@ -352,6 +421,63 @@ TEST(RequestValidation, RefusesBadRequestsNamingTheField) {
   retrieve.set_chirality(static_cast<v1::Chirality>(9));
   EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("chirality"), std::string::npos);
   retrieve.set_chirality(v1::CHIRALITY_SAME);
+
+  // srd-router's stages (docs/design.md §6.2): the stage, k per stage, expansion_vectors, rerank_ids.
+  EXPECT_EQ(limits.max_rerank, server::ServerOptions{}.max_rerank);
+  EXPECT_EQ(limits.retrieval_vector_size, retrieval_vector_size(feature_parameters(server::ServerOptions{}.features)));
+  retrieve.set_stage(static_cast<v1::RetrieveStage>(7));
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("unknown Retrieve stage 7"), std::string::npos);
+  retrieve.set_stage(v1::RETRIEVE_STAGE_CANDIDATES);
+  retrieve.set_k(limits.max_rerank);  // beyond max_k, within max_rerank: the candidates stage's bound
+  ASSERT_GT(limits.max_rerank, limits.max_k);
+  server::validate_retrieve(retrieve, limits);
+  retrieve.set_k(limits.max_rerank + 1);
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("(max_rerank) with RETRIEVE_STAGE_CANDIDATES"),
+            std::string::npos);
+  retrieve.set_k(0);
+  retrieve.set_stage(v1::RETRIEVE_STAGE_NEIGHBOURS);  // k not read
+  server::validate_retrieve(retrieve, limits);
+  retrieve.set_k(3);
+  v1::RetrievalVector* vector = retrieve.add_expansion_vectors();
+  for (int i = 0; i < limits.retrieval_vector_size; ++i) vector->add_values(0.5f);
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("not read with RETRIEVE_STAGE_NEIGHBOURS"),
+            std::string::npos);
+  retrieve.set_stage(v1::RETRIEVE_STAGE_CANDIDATES);
+  server::validate_retrieve(retrieve, limits);
+  retrieve.set_stage(v1::RETRIEVE_STAGE_FULL);
+  server::validate_retrieve(retrieve, limits);
+  vector->add_values(1);
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); })
+                .find("expansion_vectors[0] has " + std::to_string(limits.retrieval_vector_size + 1) +
+                      " values, the server's retrieval vectors " + std::to_string(limits.retrieval_vector_size)),
+            std::string::npos);
+  vector->mutable_values()->RemoveLast();
+  vector->set_values(2, std::numeric_limits<float>::quiet_NaN());
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("expansion_vectors[0] has a value that is not finite"),
+            std::string::npos);
+  vector->set_values(2, 0.5f);
+  for (int i = 0; i < server::kMaxExpansionVectors; ++i) *retrieve.add_expansion_vectors() = *vector;
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("at most 64 expansion_vectors, got 65"),
+            std::string::npos);
+  retrieve.mutable_expansion_vectors()->DeleteSubrange(1, server::kMaxExpansionVectors);
+  retrieve.add_rerank_ids("b");
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("only with RETRIEVE_STAGE_RERANK, not RETRIEVE_STAGE_FULL"),
+            std::string::npos);
+  retrieve.set_stage(v1::RETRIEVE_STAGE_RERANK);
+  retrieve.set_k(0);  // k not read
+  server::validate_retrieve(retrieve, limits);
+  retrieve.add_rerank_ids("b");
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("rerank_ids names 'b' twice"), std::string::npos);
+  retrieve.set_rerank_ids(1, "");
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("1 to 200 bytes"), std::string::npos);
+  retrieve.clear_rerank_ids();
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("needs 1 to 256 rerank_ids (max_rerank), got 0"),
+            std::string::npos);
+  for (int i = 0; i <= limits.max_rerank; ++i) retrieve.add_rerank_ids("s" + std::to_string(i));
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("got 257"), std::string::npos);
+  retrieve.Clear();
+  retrieve.mutable_query()->set_id("a");
+  retrieve.set_k(3);
   retrieve.clear_query();
   EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("no query given"), std::string::npos);
 
