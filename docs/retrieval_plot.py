@@ -33,7 +33,7 @@ gp = os.path.join(tmp, "pr.gp")
 with open(gp, "w") as f:
     f.write("set terminal svg size 760,400 dynamic font 'sans,11'\n")
     f.write(f"set output '{svg}'\n")
-    f.write(f"set title 'SHREC07, {data['meshes']} meshes of 11 classes: precision-recall (each mesh queries the rest)' noenhanced\n")
+    f.write(f"set title 'SHREC07 precision-recall: {data['meshes']} meshes, each querying the rest' noenhanced\n")
     f.write("set xlabel 'recall'\nset ylabel 'precision (interpolated)'\nset xrange [0:1]\nset yrange [0:1]\nset grid\n")
     f.write("set key outside right top vertical Left reverse noenhanced\n")
     f.write("plot " + ", \\\n     ".join(series) + "\n")

@@ -12,6 +12,8 @@
 #include <thread>
 #include <vector>
 
+#include <sys/resource.h>
+
 #include "core/features.hpp"
 #include "core/mesh_check.hpp"
 #include "core/stopwatch.hpp"
@@ -41,19 +43,32 @@ std::vector<Mesh> ingest_meshes() {  // 8 humanoids of level 2 (3,618 vertices),
   return out;
 }
 
-// Times `call` once per iteration; its p50 and p99 latency in ms as counters.
+// This process's CPU time (user + system, every thread) in ms.
+double process_cpu_ms() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  auto ms = [](const timeval& t) { return t.tv_sec * 1e3 + t.tv_usec / 1e3; };
+  return ms(u.ru_utime) + ms(u.ru_stime);
+}
+
+// Times `call` once per iteration; its p50 and p99 latency in ms as counters, and the process's
+// CPU time per call (client and in-process server): on a machine shared with other builds the
+// latency waits for the cores, the CPU time much less so.
 template <class Call>
 void time_calls(benchmark::State& state, Call&& call) {
   std::vector<double> ms;
+  const double cpu0 = process_cpu_ms();
   for (auto _ : state) {
     const auto t0 = Clock::now();
     call();
     ms.push_back(ms_since(t0));
   }
+  const double cpu = process_cpu_ms() - cpu0;
   std::sort(ms.begin(), ms.end());
   if (ms.empty()) return;
   state.counters["p50_ms"] = ms[ms.size() / 2];
   state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+  state.counters["cpu_ms/call"] = cpu / ms.size();
 }
 
 v1::MatchRequest match_request() {  // of two stored poses

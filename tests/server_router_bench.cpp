@@ -12,10 +12,14 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <sstream>
 #include <memory>
 #include <string>
 #include <thread>
 #include <vector>
+
+#include <unistd.h>
 
 #include <benchmark/benchmark.h>
 #include <grpcpp/grpcpp.h>
@@ -58,6 +62,23 @@ struct Deployment {
     for (auto& p : processes) test::reap(p);
   }
   const std::string& address() const { return processes.back().address; }
+  // The CPU time (user + system) all its processes have used, in ms (/proc/PID/stat).
+  double cpu_ms() const {
+    double total = 0;
+    for (const auto& p : processes) {
+      std::ifstream stat("/proc/" + std::to_string(p.pid) + "/stat");
+      std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
+      std::istringstream rest(text.substr(text.rfind(')') + 2));  // after "pid (comm) "
+      std::string field;
+      double utime = 0, stime = 0;
+      for (int i = 3; i <= 15 && rest >> field; ++i) {
+        if (i == 14) utime = std::stod(field);
+        if (i == 15) stime = std::stod(field);
+      }
+      total += (utime + stime) * 1000.0 / sysconf(_SC_CLK_TCK);
+    }
+    return total;
+  }
 
   test::TempDir dir;
   std::vector<test::ServerProcess> processes;
@@ -135,6 +156,7 @@ void BM_Retrieve(benchmark::State& state) {
   size_t next = 0;
   std::vector<double> ms;
   int reranked = 0;
+  const double cpu0 = deployment(routed)->cpu_ms();
   for (auto _ : state) {
     v1::RetrieveRequest request;
     request.mutable_query()->set_id(shapes()[next++ % shapes().size()].id);
@@ -154,6 +176,9 @@ void BM_Retrieve(benchmark::State& state) {
     state.counters["p50_ms"] = ms[ms.size() / 2];
     state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
     state.counters["reranked"] = static_cast<double>(reranked) / ms.size();
+    // The servers' and the router's CPU per Retrieve: what the latency would be on idle cores
+    // if the work did not overlap (the machine is shared with other builds).
+    state.counters["cpu_ms/call"] = (deployment(routed)->cpu_ms() - cpu0) / ms.size();
   }
   state.SetLabel(std::string(routed ? "router over 3 shards" : "one server") + ", " +
                  std::to_string(shapes().size()) + " stored, k = 10");
