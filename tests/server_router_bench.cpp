@@ -183,7 +183,8 @@ void BM_Retrieve(benchmark::State& state) {
   state.SetLabel(std::string(routed ? "router over 3 shards" : "one server") + ", " +
                  std::to_string(shapes().size()) + " stored, k = 10");
 }
-BENCHMARK(BM_Retrieve)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
+// A fixed count, so that both deployments answer the same queries (the first 30 ids).
+BENCHMARK(BM_Retrieve)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(30);
 
 // The floor: an empty RPC (the health check) to the same address, router or server.
 void BM_Health(benchmark::State& state) {
