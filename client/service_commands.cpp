@@ -413,7 +413,12 @@ MatchReport remote_match(const std::string& server, const ChannelOptions& securi
   *request.mutable_source() = shape_ref(source);
   *request.mutable_target() = shape_ref(target);
   server::set_match_options(options, request);
-  for (const std::string& id : through) request.add_consensus_ids(id);
+  if (const std::optional<int> k = consensus_auto_k(through)) {  // --through auto[:K]
+    request.set_consensus_auto(true);
+    request.set_consensus_auto_k(*k);
+  } else {
+    for (const std::string& id : through) request.add_consensus_ids(id);
+  }
   v1::MatchResponse r;
   check(stub->Match(context(c).get(), request, &r), c, "match " + source + " " + target);
   MatchReport report;
@@ -452,7 +457,7 @@ void add_service_commands(CLI::App& app) {
   auto ra = std::make_shared<RetrieveArgs>();
   retrieve->add_option("QUERY", ra->query, "stored shape id, or a mesh file")->required();
   retrieve->add_option("-k", ra->k, "answers")->capture_default_str();
-  retrieve->add_option("--rerank", ra->rerank, "candidates reranked by match cost (0: max(4k, 32))");
+  retrieve->add_option("--rerank", ra->rerank, "candidates reranked by match cost, exactly (0: in batches of 8 until decided)");
   retrieve->add_option("--distortion-weight", ra->distortion_weight,
                        "w in the score SRD cost + w * extreme distortion (default: the server's)")
       ->check(CLI::NonNegativeNumber);

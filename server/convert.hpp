@@ -24,11 +24,11 @@ FeatureParameters from_proto(const v1::FeatureParameters& parameters);
 v1::ShapeFeatures to_proto(const ShapeFeatures& features);
 ShapeFeatures from_proto(const v1::ShapeFeatures& features);
 
-// A stored shape's index record: its summary, its features' parameters and the global descriptor
-// of the features described with those parameters (at ingest, the server's). descriptor_of reads
-// the descriptor back (kInternal when its sizes are inconsistent).
+// A stored shape's index record: its summary, its features' parameters and their retrieval
+// vector (core/retrieval.hpp). retrieval_vector_of reads the vector back (kInternal when its size
+// is not its parameters').
 v1::IndexRecord index_record(const v1::ShapeSummary& summary, const ShapeFeatures& features);
-GlobalDescriptor descriptor_of(const v1::IndexRecord& record);
+std::vector<float> retrieval_vector_of(const v1::IndexRecord& record);
 
 v1::TriangleMesh to_proto(const Mesh& mesh);
 v1::DenseData dense_to_proto(const ShapeFeatures& features, const Mesh& prepared);

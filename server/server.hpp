@@ -10,6 +10,7 @@
 #include "core/features.hpp"
 #include "server/shape_index.hpp"
 #include "server/shape_store.hpp"
+#include "core/retrieval.hpp"
 
 namespace srd::server {
 
@@ -39,6 +40,8 @@ struct ServerOptions {
   double rerank_distortion_weight = 2.0;
   StoreOptions store;   // the block cache and write buffers (server/shape_store.hpp)
   IndexOptions index;   // the prefilter's exact scan / HNSW threshold (server/shape_index.hpp)
+  // Retrieve's query expansion and the weight of the match in its fused score (core/retrieval.hpp).
+  RetrievalOptions retrieval;
   // Transport security (server/auth.hpp): PEM files; no certificate serves plaintext, which a
   // listen beyond loopback refuses unless `insecure`. A client CA requires and verifies client
   // certificates (mutual TLS); a token file makes every call but the health check carry

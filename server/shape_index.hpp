@@ -7,7 +7,7 @@
 //
 // The prefilter: an exact scan of every compatible entry below IndexOptions::ann_threshold
 // compatible shapes, an HNSW graph's candidates (server/ann_index.hpp) at or above it; either way
-// the candidates are ranked by core prefilter_distance (doubles), ties by id.
+// the candidates are ranked by core retrieval_distance, ties by id.
 //
 // Thread-safe: readers share, writers exclude; entries are immutable and shared, so a reader
 // keeps its entry after a replace or delete.
@@ -30,7 +30,7 @@ namespace srd::server {
 struct IndexEntry {
   v1::ShapeSummary summary;     // with parameters_match = compatible
   bool compatible = false;      // computed with the server's parameters
-  GlobalDescriptor descriptor;  // the Retrieve prefilter's (global_descriptor)
+  std::vector<float> descriptor;  // the Retrieve prefilter's (retrieval_vector)
 };
 using EntryPtr = std::shared_ptr<const IndexEntry>;
 
@@ -69,9 +69,11 @@ class ShapeIndex {
     int incompatible = 0;  // entries computed with other parameters (other than `exclude_id`)
     bool approximate = false;  // the graph proposed them
   };
-  // The `count` compatible entries nearest `query` by prefilter_distance under `chirality`,
-  // `exclude_id` left out. exact=true scans whatever the size (scale_bench's recall reference).
-  Prefiltered prefilter(const GlobalDescriptor& query, Chirality chirality, const std::string& exclude_id, int count,
+  // The `count` compatible entries nearest `query` by retrieval_distance (every compatible one
+  // when count ≤ 0 and the exact scan answers), `exclude_id` left out. The vector is blind to
+  // reflections, so chirality is the rerank's alone. exact=true scans whatever the size
+  // (scale_bench's recall reference).
+  Prefiltered prefilter(const std::vector<float>& query, const std::string& exclude_id, int count,
                         bool exact = false) const;
   bool ann_active() const;  // the graph is built (it is kept from then on)
   int64_t ann_memory_bytes() const;

@@ -86,8 +86,27 @@ class ShapeService {
   std::shared_ptr<const ShapeFeatures> resolve(const v1::ShapeRef& ref, const char* role, bool dense) const;
   // A stored shape's features read from the store (kNotFound when absent, kDataLoss when damaged).
   std::shared_ptr<ShapeFeatures> stored_features(const std::string& id, const char* role) const;
-  // The stored shapes of a Match's consensus_ids (features without dense data).
-  std::vector<std::shared_ptr<const ShapeFeatures>> consensus_shapes(const v1::MatchRequest& request) const;
+  // A Match's consensus collection, ids and features (without dense data): its consensus_ids, or
+  // with consensus_auto the source's own top consensus_auto_k Retrieve hits (chirality ANY), the
+  // target left out.
+  struct ConsensusShapes {
+    std::vector<std::string> ids;
+    std::vector<std::shared_ptr<const ShapeFeatures>> features;
+  };
+  ConsensusShapes consensus_shapes(const v1::MatchRequest& request, const ShapeFeatures& source) const;
+  // Retrieve's ranking for resolved query features (`query_id` left out; empty for an inline
+  // query): the first k hits (chirality as Retrieve defines it), and what it considered.
+  // `expansion`, when given, are the query expansion's neighbour vectors instead of the query's
+  // own nearest stored shapes; `candidates_only`: the first k by expanded distance, not reranked
+  // (RETRIEVE_STAGE_CANDIDATES). shape_service_retrieve.cpp, docs/design.md §6.2.
+  void ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,
+                   double distortion_weight, int rerank, v1::RetrieveResponse& response,
+                   const std::vector<std::vector<float>>* expansion = nullptr, bool candidates_only = false) const;
+  // RETRIEVE_STAGE_NEIGHBOURS and RETRIEVE_STAGE_RERANK (srd-router's stages, docs/design.md §6.2).
+  void nearest_neighbours(const ShapeFeatures& query, const std::string& query_id, v1::RetrieveResponse& response) const;
+  void rerank_ids(const ShapeFeatures& query, const v1::RetrieveRequest& request,
+                  const std::vector<std::vector<float>>& expansion, double distortion_weight,
+                  v1::RetrieveResponse& response) const;
 
   const ServerOptions options_;
   const ServiceLimits limits_;

@@ -52,9 +52,9 @@ struct StoreOptions {
 class ShapeStore {
  public:
   static constexpr int kSchemaVersion = 2;
-  // The index records' descriptor (core GlobalDescriptor: hks padded, srd_mean); a store whose
+  // The index records' vector (core retrieval_vector); a store whose
   // index was written with another has it rebuilt from the features at open.
-  static constexpr const char* kIndexFormat = "global_descriptor/hks+srd_mean/1";
+  static constexpr const char* kIndexFormat = "retrieval_vector/shape_dna+hks+geodesic_histogram/1";
 
   // Opens (creating when missing) the database in `path`, migrating an older schema.
   // kFailedPrecondition for a newer schema version or a database held by another process.
