@@ -4,9 +4,10 @@
 // serves (the bound port is readable), destroy it and it drains.
 //
 // Placement: rendezvous (highest-random-weight) hashing of the shape id over the shard names as
-// given (placement_hash). Ingest, IngestStream, Get and Delete go to the owner; List is merged in
-// id order with paging, Stats summed; Retrieve scatters to every shard and merges exactly (the
-// answer of one server holding every shape; see router.cpp); Match runs on one shard with the
+// given (placement_hash). Ingest, IngestStream, Get, Delete, Export and Import go to the owner
+// (reads fall back to the owner under previous_shards during a rebalance); List is merged in
+// id order with paging, Stats summed; Retrieve runs one server's steps over every shard in three
+// phases (the answer of one server holding every shape; docs/design.md §6.2); Match runs on one shard with the
 // other side's features inline (ShapeRef.features).
 
 #include <chrono>
@@ -16,10 +17,16 @@
 #include <string_view>
 #include <vector>
 
+#include "server/placement.hpp"  // placement_hash, owner_of
+
 namespace srd::server {
 
 struct RouterOptions {
   std::vector<std::string> shards;      // the shards' host:port, in any order (names are hashed)
+  // While `srd rebalance` moves shapes from these shards to `shards` (docs/deploy.md): a read by id
+  // (Get, Export, Match's and a stored Retrieve query's features) that its owner answers NOT_FOUND
+  // is asked of its owner under this set; Delete deletes on both. Empty: no move under way.
+  std::vector<std::string> previous_shards;
   std::string listen = "127.0.0.1:0";   // host:port; port 0 picks a free one
   // Per shard call: reads (Get, List, Stats, Match, Retrieve's scatter) and writes (Ingest, whose
   // feature computation takes seconds). A client's own earlier deadline wins.
@@ -27,9 +34,6 @@ struct RouterOptions {
   std::chrono::milliseconds write_deadline{300000};
   std::chrono::milliseconds health_interval{1000};  // how often the shards' health is checked
   int max_k = 100;       // Retrieve k (INVALID_ARGUMENT beyond)
-  // The shards' ServerOptions::max_rerank (srd-server's fixed 256): Retrieve asks every shard for
-  // R = min(rerank or max(4k, 32), max_rerank) hits, so the shards need --max-k ≥ R.
-  int max_rerank = 256;
   int stream_window = 4;                 // IngestStream items in flight per shard
   int max_message_bytes = 64 << 20;      // received and sent messages
   bool log_requests = true;              // one line per request on stderr
@@ -55,15 +59,6 @@ struct RouterOptions {
   // is sent to it, so the first calls after a restart do not fail; a shard seen down fails fast.
   std::chrono::milliseconds reconnect_wait{2000};
 };
-
-// The stable 64-bit placement hash: FNV-1a 64 over the shard name, one 0xff byte (never in a
-// valid id or address) and the id, then the splitmix64 finaliser for avalanche (FNV-1a alone
-// mixes its last bytes poorly, which biases rendezvous hashing). Fixed forever: changing it
-// moves every shape.
-uint64_t placement_hash(std::string_view shard, std::string_view id);
-
-// The owner of `id`: the shard with the highest placement_hash (the first on a tie).
-int owner_of(const std::vector<std::string>& shards, std::string_view id);
 
 // "srd-shard-{i}.srd-shard:50051" with count 3 → srd-shard-0.srd-shard:50051, ... (the
 // StatefulSet's pod DNS names). kInvalidArgument without exactly one "{i}" or with count < 1.
