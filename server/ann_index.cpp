@@ -6,6 +6,13 @@
 #include <unordered_set>
 
 // hnswlib.h defines non-inline functions: this is the one translation unit that includes it.
+// NO_MANUAL_VECTORIZATION: without it hnswlib 0.6.2 (USE_SSE) prefetches, in searchBaseLayer,
+// the neighbour one past the end of a full link list, `*(datal + j + 1)` for j = size - 1: a
+// 4-byte heap read past the allocation that ASan reports (ShapeIndex.GraphCandidates... under
+// .ci/sanitize; upstream nmslib/hnswlib#107 and #578, the fixes #459 and #628 unmerged). The
+// macro only turns off hnswlib's SSE/AVX distances, which this index does not use (its L1 is
+// l1_distance below), and those prefetch hints.
+#define NO_MANUAL_VECTORIZATION
 #include <hnswlib/hnswlib.h>
 #include <tbb/parallel_for.h>
 
