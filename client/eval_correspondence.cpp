@@ -215,6 +215,11 @@ struct PairOutcome {
   double match_seconds = 0;
   // +consensus: the mesh whose composition replaced the direct assignment (−1: none), the supports.
   int consensus_through = -1, consensus_support = 0, direct_support = 0;
+  // +consensus: the best-supported composition whether or not it passed the margin (−1: none
+  // beat the direct assignment), and its match's errors, so that the margin can be chosen from
+  // the JSON (support / direct_support ≥ margin keeps it; docs/flips.md, leave-one-class-out).
+  int candidate_through = -1;
+  eval::PairErrors candidate_errors;
   // The flip detector on the kept map: dense (the match's orientation_consistency) and on its
   // sparse map alone (what a match without a dense map reports).
   OrientationConsistency dense_consistency, sparse_consistency;
@@ -243,7 +248,8 @@ OrientationConsistency sparse_only(const ShapeFeatures& source, const ShapeFeatu
 // The +consensus match of s → t: the direct assignment checked against its compositions through
 // every other mesh of the class. Its own pairwise matches count in its time.
 MatchResult consensus_match(const Matcher& matcher, int s, int t, const MeshSet& meshes,
-                            const ConsensusTables& consensus, int method, PairOutcome& o) {
+                            const ConsensusTables& consensus, int method, const std::vector<int>& symmetric_label,
+                            PairOutcome& o) {
   const auto& table = consensus.tables[consensus.table_of[method]];
   double pairwise_seconds = table.at({s, t}).seconds;
   std::vector<std::vector<int>> compositions;
@@ -259,7 +265,16 @@ MatchResult consensus_match(const Matcher& matcher, int s, int t, const MeshSet&
   o.consensus_support = c.support;
   o.direct_support = c.direct_support;
   o.match_seconds = pairwise_seconds;
-  return match_as_decided(matcher, meshes.at(s).features, meshes.at(t).features, c);
+  const ConsensusResult best = consensus_assignment(table.at({s, t}).assignment, compositions, {.margin = 0.0});
+  o.candidate_through = best.through < 0 ? -1 : through[best.through];
+  MatchResult r = match_as_decided(matcher, meshes.at(s).features, meshes.at(t).features, c);
+  if (best.through >= 0) {
+    const MatchResult candidate =
+        c.through == best.through ? r : match_as_decided(matcher, meshes.at(s).features, meshes.at(t).features, best);
+    o.candidate_errors = eval::pair_errors(candidate.dense, meshes.at(s).labels, meshes.at(t).label_distances,
+                                           symmetric_label);
+  }
+  return r;
 }
 
 // One pair by one method: the dense map, and its KLF11 errors at the labels.
@@ -276,7 +291,7 @@ PairOutcome match_pair(int s, int t, int method, const std::vector<MethodSpec>& 
     return eval::pair_errors(r.dense, meshes.at(s).labels, meshes.at(t).label_distances, symmetric_label);
   };
   const auto t0 = Clock::now();
-  MatchResult r = spec.consensus ? consensus_match(Matcher(options), s, t, meshes, consensus, method, o)
+  MatchResult r = spec.consensus ? consensus_match(Matcher(options), s, t, meshes, consensus, method, symmetric_label, o)
                                  : Matcher(options).match(fs, ft);
   if (spec.repair) {
     o.repair = true;
@@ -339,6 +354,13 @@ json outcome_json(const PairOutcome& o, bool consensus) {
     j["consensus_through"] = o.consensus_through;
     j["consensus_support"] = o.consensus_support;
     j["direct_support"] = o.direct_support;
+    j["consensus_candidate"] = o.candidate_through < 0
+                                   ? json()
+                                   : json{{"through", o.candidate_through},
+                                          {"mean_error", o.candidate_errors.mean_error},
+                                          {"mean_symmetric_error", o.candidate_errors.mean_symmetric_error},
+                                          {"flipped", o.candidate_errors.flipped},
+                                          {"errors", o.candidate_errors.errors}};
   }
   auto number = [](double x) { return std::isfinite(x) ? json(x) : json(); };
   j["orientation_consistency"] = number(o.dense_consistency.consistency);
