@@ -30,6 +30,7 @@ void add_eval_commands(CLI::App& app) {
   add_eval_correspondence_command(eval);
   add_eval_flips_command(eval);
   add_eval_chirality_command(eval);
+  add_eval_loco_command(eval);
 }
 
 }  // namespace srd::cli

@@ -19,6 +19,7 @@ void add_eval_permutation_command(CLI::App* eval);     // srd eval permutation
 void add_eval_correspondence_command(CLI::App* eval);  // srd eval correspondence
 void add_eval_flips_command(CLI::App* eval);           // srd eval flips (eval_flips.cpp)
 void add_eval_chirality_command(CLI::App* eval);       // srd eval chirality (eval_chirality.cpp)
+void add_eval_loco_command(CLI::App* eval);            // srd eval loco (eval_loco.cpp)
 
 // What an evaluation returns: its JSON (with the total "seconds") and its markdown tables.
 struct EvalOutput {
