@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
 # Regenerates docs/flips/ (the tables and the plot docs/flips.md quotes, issue 22) from real runs:
 #   srd eval correspondence on all 11 BIM classes with the flip detector recorded on every pair and
-#   the repair's candidates on every pair (+repair), then srd eval flips (the unseen sets), then
-#   docs/flips_report.py and gnuplot. The remeshed meshes are kept in $SRD_REMESH_CACHE
-#   (default /tmp/srd-remesh), outside the repository.
-#   bash docs/make_flips.sh                 # about 25 minutes on 2 shared cores
-#   REPORT_ONLY=1 bash docs/make_flips.sh   # only the tables and the plot, from docs/flips/*.json
+#   the repair's candidates on every pair (+repair), then srd eval loco (the partial search's
+#   weights and the SRD metric on a grid, for leave-one-class-out), then srd eval flips (the unseen
+#   sets), then docs/flips_report.py, docs/flips_calibration.py (the detector's calibration:
+#   docs/results/flips_calibration.*), docs/loco_report.py (docs/results/loco.*) and gnuplot. The
+#   remeshed meshes are kept in $SRD_REMESH_CACHE (default /tmp/srd-remesh), outside the repository.
+#   bash docs/make_flips.sh                 # about 100 minutes on 2 shared cores at load ~14
+#   SKIP_FLIPS=1 SKIP_LOCO=1 bash docs/make_flips.sh   # not srd eval flips / loco (keeps their JSON)
+#   REPORT_ONLY=1 bash docs/make_flips.sh   # only the tables and the plots, from docs/flips/*.json
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${SRD_DATA:-$(cd .. && pwd)/shared/data/shrec07}"
@@ -14,14 +17,27 @@ mkdir -p "$out"
 if [ "${REPORT_ONLY:-0}" != 1 ]; then
   cmake --build build -j"$(nproc)" --target srd
   srd=build/client/srd
+  # Evaluation geodesics with 1 Steiner point per edge, as srd eval flips (srd eval correspondence's
+  # default is 3: pliers, partial, within 0.25 0.643 here against 0.657 in docs/results.md).
+  methods=paper,partial,paper+repair,partial+repair
+  # CONSENSUS=1: also partial+consensus, whose consensus_candidate lets docs/loco_report.py replay
+  # every margin (4,180 extra partial searches, the ants' ~2 s each: about an hour more at load 15).
+  [ "${CONSENSUS:-0}" = 1 ] && methods="$methods,partial+consensus"
   $srd eval correspondence --data "$data" \
     --classes human,hand,armadillo,glasses,airplane,ant,teddy,plier,fish,bird,fourleg \
-    --methods paper,partial,paper+repair,partial+repair,partial+consensus --validate-exact 0 \
+    --methods "$methods" --validate-exact 0 --steiner-points 1 \
     --out "$out/correspondence.json" --table "$out/correspondence.md"
-  $srd eval flips --data "$data" --cache "${SRD_REMESH_CACHE:-/tmp/srd-remesh}" \
+  [ "${SKIP_LOCO:-0}" = 1 ] || $srd eval loco --data "$data" --steiner-points 1 \
+    --out "$out/loco_grid.json" --table "$out/loco_grid.md"
+  [ "${SKIP_FLIPS:-0}" = 1 ] || $srd eval flips --data "$data" --cache "${SRD_REMESH_CACHE:-/tmp/srd-remesh}" \
     --out "$out/flips.json" --table "$out/flips.md"
 fi
 /usr/bin/python3 docs/flips_report.py "$out" > /dev/null
-gnuplot "$out/detector.gp"
-rsvg-convert -b white -o "$out/detector.png" "$out/detector.svg"
-echo "wrote $out/tables.md and $out/detector.svg" >&2
+/usr/bin/python3 docs/flips_calibration.py "$out/correspondence.json" docs/results > /dev/null
+loco_grid="$out/loco_grid.json"; [ -f "$loco_grid" ] || loco_grid=-
+/usr/bin/python3 docs/loco_report.py "$loco_grid" "$out/correspondence.json" docs/results > /dev/null
+for plot in "$out/detector" docs/results/flips_calibration; do
+  gnuplot "$plot.gp"
+  rsvg-convert -b white -o "$plot.png" "$plot.svg"
+done
+echo "wrote $out/tables.md, docs/results/flips_calibration.md, docs/results/loco.md and their plots" >&2
