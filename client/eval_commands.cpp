@@ -31,6 +31,7 @@ void add_eval_commands(CLI::App& app) {
   add_eval_flips_command(eval);
   add_eval_chirality_command(eval);
   add_eval_retrieval_command(eval);
+  add_eval_loco_command(eval);
 }
 
 }  // namespace srd::cli
