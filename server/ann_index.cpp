@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <mutex>
+#include <string>
 #include <unordered_set>
 
 // hnswlib.h defines non-inline functions: this is the one translation unit that includes it.
@@ -92,6 +93,73 @@ std::vector<std::pair<float, uint32_t>> AnnIndex::search(const float* query, int
 
 int64_t AnnIndex::size() const {
   return static_cast<int64_t>(impl_->graph->cur_element_count) - static_cast<int64_t>(impl_->deleted.size());
+}
+
+void AnnIndex::save(const std::string& path) const {
+  impl_->graph->saveIndex(path);  // an std::ofstream: the caller checks the file it wrote (digest, size)
+}
+
+std::unique_ptr<AnnIndex> AnnIndex::load(const std::string& path, int dimensions, const AnnOptions& options,
+                                         int64_t capacity) {
+  auto out = std::make_unique<AnnIndex>(dimensions, options, 16);
+  using Graph = hnswlib::HierarchicalNSW<float>;
+  using hnswlib::tableint;
+  std::unique_ptr<Graph> g;
+  try {
+    g = std::make_unique<Graph>(&out->impl_->space, path, false, static_cast<size_t>(std::max<int64_t>(capacity, 16)));
+  } catch (const std::exception& e) {  // hnswlib: "Cannot open file", "Index seems to be corrupted or unsupported"
+    throw Error(ErrorKind::kDataLoss, std::string("ann index ") + path + ": " + e.what());
+  }
+  auto bad = [&](const std::string& what) { return Error(ErrorKind::kDataLoss, "ann index " + path + ": " + what); };
+  const size_t data = static_cast<size_t>(dimensions) * sizeof(float);
+  if (g->M_ != static_cast<size_t>(options.m) || g->ef_construction_ != static_cast<size_t>(options.ef_construction))
+    throw bad("built with M " + std::to_string(g->M_) + " and ef_construction " + std::to_string(g->ef_construction_) +
+              ", not " + std::to_string(options.m) + " and " + std::to_string(options.ef_construction));
+  if (g->maxM_ != g->M_ || g->maxM0_ != 2 * g->M_ || g->offsetData_ != g->size_links_level0_ ||
+      g->size_data_per_element_ != g->size_links_level0_ + data + sizeof(hnswlib::labeltype) ||
+      g->label_offset_ != g->size_links_level0_ + data || g->offsetLevel0_ != 0)
+    throw bad("its element layout is not that of " + std::to_string(dimensions) + " floats");
+  const size_t n = g->cur_element_count;
+  if (n > 0 && (g->enterpoint_node_ >= n || g->maxlevel_ < 0 || g->element_levels_[g->enterpoint_node_] != g->maxlevel_))
+    throw bad("its entry point is out of range");
+  // Every element's links: counts within the level's maximum, neighbours within the elements.
+  for (size_t i = 0; i < n; ++i) {
+    if (g->element_levels_[i] > g->maxlevel_) throw bad("an element above the top level");
+    for (int level = 0; level <= g->element_levels_[i]; ++level) {
+      hnswlib::linklistsizeint* list = level == 0 ? g->get_linklist0(static_cast<tableint>(i))
+                                                        : g->get_linklist(static_cast<tableint>(i), level);
+      const size_t count = g->getListCount(list);
+      if (count > (level == 0 ? g->maxM0_ : g->maxM_)) throw bad("an element with too many links");
+      const auto* links = reinterpret_cast<const tableint*>(list + 1);
+      for (size_t j = 0; j < count; ++j)
+        if (links[j] >= n) throw bad("a link out of range");
+    }
+  }
+  g->num_deleted_ = 0;  // loadIndex counts onto a member it does not initialise
+  for (size_t i = 0; i < n; ++i)
+    if (g->isMarkedDeleted(static_cast<tableint>(i))) {
+      ++g->num_deleted_;
+      out->impl_->deleted.insert(static_cast<uint32_t>(g->getExternalLabel(static_cast<tableint>(i))));
+    }
+  if (g->label_lookup_.size() != n) throw bad("two elements with one label");
+  g->setEf(options.ef_search);
+  out->impl_->graph = std::move(g);
+  return out;
+}
+
+std::vector<uint32_t> AnnIndex::labels() const {
+  std::vector<uint32_t> out;
+  for (const auto& [label, internal] : impl_->graph->label_lookup_)
+    if (!impl_->graph->isMarkedDeleted(internal)) out.push_back(static_cast<uint32_t>(label));
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+const float* AnnIndex::vector(uint32_t label) const {
+  const auto& g = *impl_->graph;
+  auto it = g.label_lookup_.find(label);
+  if (it == g.label_lookup_.end() || g.isMarkedDeleted(it->second)) return nullptr;
+  return reinterpret_cast<const float*>(g.getDataByInternalId(it->second));
 }
 
 int64_t AnnIndex::memory_bytes() const {

@@ -16,6 +16,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -52,6 +53,18 @@ class AnnIndex {
   int dimensions() const { return dimensions_; }
   // Bytes of the graph and its vectors (hnswlib's allocation; measurement).
   int64_t memory_bytes() const;
+
+  // Persistence (docs/design.md §6.1): hnswlib's saveIndex to `path`, and a graph loaded from
+  // such a file with these dimensions and options. load() checks what it can before trusting the
+  // file — the header's sizes and options against these, every level's neighbour counts and ids
+  // in range — and throws kDataLoss when it does not hold (the caller checks the file's digest
+  // first: a damaged file that still passes these checks would give wrong neighbours, not a crash).
+  void save(const std::string& path) const;
+  static std::unique_ptr<AnnIndex> load(const std::string& path, int dimensions, const AnnOptions& options,
+                                        int64_t capacity);
+  // The live labels, ascending, and one label's stored vector (null when absent or deleted).
+  std::vector<uint32_t> labels() const;
+  const float* vector(uint32_t label) const;
 
  private:
   struct Impl;

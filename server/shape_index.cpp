@@ -1,7 +1,11 @@
 #include "server/shape_index.hpp"
 
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
 #include <mutex>
+#include <unordered_map>
 
 #include "core/error.hpp"
 #include "server/convert.hpp"
@@ -66,6 +70,7 @@ void ShapeIndex::put_locked(EntryPtr entry) {
   const uint32_t slot = it->second.slot;
   if (entry->compatible) ++compatible_;
   if (ann_) {  // a replaced vector, or an incompatible shape leaving the graph
+    ann_dirty_ = true;
     if (entry->compatible)
       ann_->put(slot, entry->descriptor.data());
     else
@@ -87,6 +92,125 @@ void ShapeIndex::put_all(std::vector<EntryPtr> entries) {
   if (!ann_ && compatible_ >= options_.ann_threshold) build_ann_locked();
 }
 
+namespace {
+double seconds_since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+}  // namespace
+
+ShapeIndex::LoadReport ShapeIndex::load(std::vector<EntryPtr> entries, ShapeStore& store) {
+  LoadReport report;
+  int64_t compatible = 0;
+  for (const EntryPtr& e : entries) compatible += e->compatible;
+  {
+    std::unique_lock lock(mutex_);
+    if (!entries_.empty() || ann_) throw Error(ErrorKind::kInternal, "index: load() into an index that holds entries");
+    if (compatible < options_.ann_threshold) {  // the exact scan serves: no graph
+      for (EntryPtr& e : entries) put_locked(std::move(e));
+      return report;
+    }
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const int dimensions = prefilter_dimensions(parameters_);
+  std::string why;
+  std::optional<v1::AnnGraph> saved = store.saved_ann_graph(why);
+  if (saved && (saved->dimensions() != dimensions || saved->m() != options_.ann.m ||
+                saved->ef_construction() != options_.ann.ef_construction)) {
+    why = "it was saved with other dimensions or graph options (M, ef_construction)";
+    saved.reset();
+  }
+  std::unique_ptr<AnnIndex> graph;
+  if (saved) {
+    try {
+      graph = AnnIndex::load(store.ann_graph_path(), dimensions, options_.ann,
+                             std::max<int64_t>(saved->label_ids_size(), static_cast<int64_t>(entries.size())) + 1024);
+    } catch (const Error& e) {
+      why = e.what();
+    }
+  }
+  std::unique_lock lock(mutex_);
+  if (graph) {
+    report.reconciled = adopt_locked(std::move(entries), std::move(graph), *saved);
+    report.graph = LoadReport::Graph::kLoaded;
+    report.graph_s = seconds_since(start);
+    return report;
+  }
+  std::fprintf(stderr, "srd index: no saved HNSW graph could be loaded (%s): building it for %lld shapes\n",
+               why.c_str(), static_cast<long long>(compatible));
+  for (EntryPtr& e : entries) put_locked(std::move(e));
+  build_ann_locked();
+  report.graph = LoadReport::Graph::kBuilt;
+  report.why_built = why;
+  report.graph_s = seconds_since(start);
+  const auto saving = std::chrono::steady_clock::now();
+  try {
+    save_locked(store);
+  } catch (const Error& e) {  // the graph serves; the next start rebuilds it
+    std::fprintf(stderr, "srd index: the HNSW graph was not saved: %s\n", e.what());
+  }
+  report.save_s = seconds_since(saving);
+  return report;
+}
+
+int64_t ShapeIndex::adopt_locked(std::vector<EntryPtr> entries, std::unique_ptr<AnnIndex> graph,
+                                 const v1::AnnGraph& saved) {
+  std::unordered_map<std::string, uint32_t> label_of;
+  label_of.reserve(static_cast<size_t>(saved.label_ids_size()));
+  for (int label = 0; label < saved.label_ids_size(); ++label)
+    if (!saved.label_ids(label).empty()) label_of.emplace(saved.label_ids(label), static_cast<uint32_t>(label));
+  const std::vector<uint32_t> live = graph->labels();
+  const size_t slots = std::max<size_t>(static_cast<size_t>(saved.label_ids_size()), live.empty() ? 0 : live.back() + 1);
+  slots_.assign(slots, nullptr);
+  // The entries at their saved labels; the others (added after the save) after, at free labels.
+  std::vector<EntryPtr> unplaced;
+  for (EntryPtr& e : entries) {
+    auto it = label_of.find(e->summary.id());
+    if (it == label_of.end() || slots_[it->second]) {
+      unplaced.push_back(std::move(e));
+      continue;
+    }
+    compatible_ += e->compatible;
+    slots_[it->second] = e;
+    std::string id = e->summary.id();
+    entries_.emplace(std::move(id), Stored{std::move(e), it->second});
+  }
+  for (uint32_t slot = static_cast<uint32_t>(slots); slot-- > 0;)
+    if (!slots_[slot]) free_slots_.push_back(slot);  // ascending from the back
+  int64_t changed = 0;
+  for (uint32_t label : live)
+    if (!slots_[label] || !slots_[label]->compatible) graph->erase(label), ++changed;
+  const size_t bytes = static_cast<size_t>(graph->dimensions()) * sizeof(float);
+  for (uint32_t slot = 0; slot < slots; ++slot) {
+    const EntryPtr& e = slots_[slot];
+    if (!e || !e->compatible) continue;
+    const float* v = graph->vector(slot);
+    if (v && e->descriptor.size() * sizeof(float) == bytes && std::memcmp(v, e->descriptor.data(), bytes) == 0) continue;
+    graph->put(slot, e->descriptor.data());
+    ++changed;
+  }
+  ann_ = std::move(graph);
+  for (EntryPtr& e : unplaced) put_locked(std::move(e)), ++changed;
+  ann_dirty_ = changed > 0;
+  return changed;
+}
+
+bool ShapeIndex::save_graph(ShapeStore& store) const {
+  std::unique_lock lock(mutex_);
+  if (!ann_ || !ann_dirty_) return false;
+  save_locked(store);
+  return true;
+}
+
+void ShapeIndex::save_locked(ShapeStore& store) const {
+  v1::AnnGraph description;
+  description.set_dimensions(ann_->dimensions());
+  description.set_m(options_.ann.m);
+  description.set_ef_construction(options_.ann.ef_construction);
+  for (const EntryPtr& e : slots_) description.add_label_ids(e ? e->summary.id() : std::string());
+  store.save_ann_graph(std::move(description), [&](const std::string& path) { ann_->save(path); });
+  ann_dirty_ = false;
+}
+
 void ShapeIndex::build_ann_locked() {
   ann_ = std::make_unique<AnnIndex>(prefilter_dimensions(parameters_), options_.ann,
                                     static_cast<int64_t>(slots_.size()) + 1024);
@@ -100,6 +224,7 @@ void ShapeIndex::build_ann_locked() {
   std::vector<const float*> pointers;
   for (const auto& v : vectors) pointers.push_back(v.data());
   ann_->build(labels, pointers);
+  ann_dirty_ = true;
 }
 
 void ShapeIndex::erase(const std::string& id) {
@@ -108,7 +233,7 @@ void ShapeIndex::erase(const std::string& id) {
   if (it == entries_.end()) return;
   const uint32_t slot = it->second.slot;
   if (it->second.entry->compatible) --compatible_;
-  if (ann_) ann_->erase(slot);
+  if (ann_) ann_->erase(slot), ann_dirty_ = true;
   slots_[slot] = nullptr;
   free_slots_.push_back(slot);
   entries_.erase(it);

@@ -9,6 +9,14 @@
 // compatible shapes, an HNSW graph's candidates (server/ann_index.hpp) at or above it; either way
 // the candidates are ranked by core retrieval_distance, ties by id.
 //
+// The graph is saved with the store (ShapeStore::save_ann_graph) and reloaded at start (load):
+// rebuilt only when no saved graph is there, or it is stale (another index format, other
+// parameters or graph options) or damaged (its digest, or hnswlib's own checks). A loaded graph
+// is reconciled with the index records, which are the truth: every compatible entry's vector
+// is compared with the graph's (bit for bit) and put again when it differs or is missing, every
+// label of the graph that is no longer a compatible entry is marked deleted. So the deletes,
+// replaces and adds after the save (or after a crash that lost the save) stay correct.
+//
 // Thread-safe: readers share, writers exclude; entries are immutable and shared, so a reader
 // keeps its entry after a replace or delete.
 
@@ -23,6 +31,7 @@
 #include "core/features.hpp"
 #include "core/retrieval.hpp"
 #include "server/ann_index.hpp"
+#include "server/shape_store.hpp"
 #include "srd/v1/srd.pb.h"
 
 namespace srd::server {
@@ -57,6 +66,20 @@ class ShapeIndex {
   // Many entries at once (start-up): the graph, when the compatible count reaches the threshold,
   // built once in parallel.
   void put_all(std::vector<EntryPtr> entries);
+  // Start-up: put_all, with the graph loaded from `store` (and reconciled) when the threshold is
+  // reached and a current saved graph is there, else built and saved. Says on stderr when it
+  // rebuilds a graph it could not load, and why.
+  struct LoadReport {
+    enum class Graph { kNone, kLoaded, kBuilt } graph = Graph::kNone;
+    std::string why_built;     // with kBuilt: why no saved graph served
+    int64_t reconciled = 0;    // with kLoaded: vectors put again or labels deleted
+    double graph_s = 0;        // seconds to load (digest, read, reconcile) or build the graph
+    double save_s = 0;         // seconds to save it after a build
+  };
+  LoadReport load(std::vector<EntryPtr> entries, ShapeStore& store);
+  // Saves the graph with the store when it changed since it was loaded or saved (shutdown);
+  // false when there was nothing to save.
+  bool save_graph(ShapeStore& store) const;
   void erase(const std::string& id);
   int64_t size() const;
   // Up to `size` summaries after id `after` (from the first when empty), in id order, with the
@@ -85,6 +108,9 @@ class ShapeIndex {
   };
   void put_locked(EntryPtr entry);
   void build_ann_locked();
+  void save_locked(ShapeStore& store) const;
+  // With a loaded graph: the entries placed at their saved labels, then reconciled (header).
+  int64_t adopt_locked(std::vector<EntryPtr> entries, std::unique_ptr<AnnIndex> graph, const v1::AnnGraph& saved);
 
   const FeatureParameters parameters_;
   const IndexOptions options_;
@@ -94,6 +120,7 @@ class ShapeIndex {
   std::vector<uint32_t> free_slots_;
   int64_t compatible_ = 0;
   std::unique_ptr<AnnIndex> ann_;  // null until the compatible count first reaches the threshold
+  mutable bool ann_dirty_ = false;  // the graph changed since it was loaded or saved
 };
 
 }  // namespace srd::server

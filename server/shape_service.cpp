@@ -84,11 +84,19 @@ ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
                    e.what());
     }
   });
-  index_.put_all(std::move(entries));
+  index_load_ = index_.load(std::move(entries), store_);
   load_ms_ = ms_since(start);  // no line here: srd-server's refusals must stay one line
   if (store_.previous_parameters() && !(*store_.previous_parameters() == parameters_))
     std::fprintf(stderr, "srd-server: the store's shapes were computed with other feature parameters; "
                          "they are reported FAILED_PRECONDITION until re-ingested\n");
+}
+
+ShapeService::~ShapeService() {
+  try {  // the graph as it is now, so that the next start loads it instead of building it
+    index_.save_graph(store_);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "srd-server: the HNSW graph was not saved (the next start rebuilds it): %s\n", e.what());
+  }
 }
 
 ShapeService::ShapeService(const ServerOptions& options)

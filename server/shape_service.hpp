@@ -34,6 +34,8 @@ class ShapeService {
   ShapeService(ShapeStore& store, const ServerOptions& options);
   // Opens its own store at options.db_path.
   explicit ShapeService(const ServerOptions& options);
+  // Saves the HNSW graph with the store when it changed (ShapeIndex::save_graph).
+  ~ShapeService();
   ShapeService(const ShapeService&) = delete;
   ShapeService& operator=(const ShapeService&) = delete;
 
@@ -56,6 +58,8 @@ class ShapeService {
   // The milliseconds the constructor took to load the index from the store.
   double load_ms() const { return load_ms_; }
   const ShapeIndex& index() const { return index_; }
+  // What the start-up did with the HNSW graph (loaded, built, none).
+  const ShapeIndex::LoadReport& index_load() const { return index_load_; }
 
   // True when the request names an inline mesh (features computed here: pool work).
   static bool needs_features(const v1::MatchRequest& r) { return r.source().has_mesh() || r.target().has_mesh(); }
@@ -90,6 +94,7 @@ class ShapeService {
   ShapeStore& store_;
   ShapeIndex index_;
   double load_ms_ = 0;
+  ShapeIndex::LoadReport index_load_;
   std::atomic<int> ingests_running_{0};
 };
 

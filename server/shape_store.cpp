@@ -1,6 +1,14 @@
 #include "server/shape_store.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <openssl/evp.h>
 
 #include <rocksdb/cache.h>
 #include <rocksdb/db.h>
@@ -67,12 +75,42 @@ rocksdb::ColumnFamilyOptions family_options(const std::shared_ptr<rocksdb::Cache
 }
 
 constexpr const char* kIndexFormatKey = "index_format";
+constexpr const char* kAnnGraphKey = "ann_graph";
+constexpr const char* kAnnGraphFile = "srd-ann-graph.hnsw";
+
+// SHA-256 of a file, read in 1 MB blocks.
+std::string file_sha256(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(ErrorKind::kDataLoss, "cannot read " + path);
+  std::unique_ptr<EVP_MD_CTX, decltype(&EVP_MD_CTX_free)> ctx(EVP_MD_CTX_new(), &EVP_MD_CTX_free);
+  if (!ctx || EVP_DigestInit_ex(ctx.get(), EVP_sha256(), nullptr) != 1)
+    throw Error(ErrorKind::kInternal, "store: SHA-256 unavailable");
+  std::vector<char> block(1 << 20);
+  while (in) {
+    in.read(block.data(), static_cast<std::streamsize>(block.size()));
+    if (in.gcount() > 0) EVP_DigestUpdate(ctx.get(), block.data(), static_cast<size_t>(in.gcount()));
+  }
+  if (in.bad()) throw Error(ErrorKind::kDataLoss, "error reading " + path);
+  unsigned char digest[EVP_MAX_MD_SIZE];
+  unsigned int size = 0;
+  EVP_DigestFinal_ex(ctx.get(), digest, &size);
+  return std::string(reinterpret_cast<const char*>(digest), size);
+}
+
+// fsync of a file or a directory (the rename of the graph's file made durable).
+void sync_path(const std::string& path, bool directory) {
+  const int fd = ::open(path.c_str(), directory ? O_RDONLY | O_DIRECTORY : O_RDONLY);
+  if (fd < 0) throw Error(ErrorKind::kInternal, "store: cannot open " + path + " to sync it");
+  const int r = ::fsync(fd);
+  ::close(fd);
+  if (r != 0) throw Error(ErrorKind::kInternal, "store: cannot sync " + path);
+}
 constexpr int kMigrationBatch = 256;  // index records per (unsynced) batch; the version is written last, synced
 
 }  // namespace
 
 ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& parameters, const StoreOptions& store_options)
-    : parameters_(parameters) {
+    : path_(path), parameters_(parameters) {
   if (store_options.block_cache_bytes < 0 || store_options.write_buffer_bytes <= 0)
     throw invalid_argument("store: the block cache must not be negative and the write buffer positive");
   block_cache_ = rocksdb::NewLRUCache(static_cast<size_t>(store_options.block_cache_bytes));
@@ -265,6 +303,66 @@ void ShapeStore::for_each_index(const std::function<void(const v1::IndexRecord&)
 std::vector<std::string> ShapeStore::feature_ids() const { return keys(features_); }
 std::vector<std::string> ShapeStore::mesh_ids() const { return keys(meshes_); }
 std::vector<std::string> ShapeStore::index_ids() const { return keys(index_); }
+
+std::string ShapeStore::ann_graph_path() const { return (std::filesystem::path(path_) / kAnnGraphFile).string(); }
+
+std::optional<v1::AnnGraph> ShapeStore::saved_ann_graph(std::string& why) const {
+  std::string value;
+  const rocksdb::Status s = db_->Get(verified(), metadata_, kAnnGraphKey, &value);
+  if (s.IsNotFound()) {
+    why = "none is saved";
+    return std::nullopt;
+  }
+  check(s, "read the saved graph's description");
+  v1::AnnGraph graph;
+  if (!graph.ParseFromString(value)) {
+    why = "its description does not parse";
+    return std::nullopt;
+  }
+  if (graph.index_format() != kIndexFormat || !(from_proto(graph.parameters()) == parameters_)) {
+    why = "it was saved with another index format or other feature parameters";
+    return std::nullopt;
+  }
+  const std::string file = ann_graph_path();
+  std::error_code error;
+  const auto bytes = std::filesystem::file_size(file, error);
+  if (error) {
+    why = "its file is missing";
+    return std::nullopt;
+  }
+  if (bytes != graph.file_bytes()) {
+    why = "its file has " + std::to_string(bytes) + " bytes, not the " + std::to_string(graph.file_bytes()) + " saved";
+    return std::nullopt;
+  }
+  if (file_sha256(file) != graph.sha256()) {
+    why = "its file fails its SHA-256 (damaged)";
+    return std::nullopt;
+  }
+  return graph;
+}
+
+void ShapeStore::save_ann_graph(v1::AnnGraph description, const std::function<void(const std::string& path)>& write) {
+  drop_ann_graph();
+  const std::string file = ann_graph_path(), temporary = file + ".tmp";
+  write(temporary);
+  sync_path(temporary, false);
+  std::error_code error;
+  description.set_file_bytes(std::filesystem::file_size(temporary, error));
+  if (error) throw Error(ErrorKind::kInternal, "store: the graph was not written to " + temporary);
+  description.set_sha256(file_sha256(temporary));
+  description.set_index_format(kIndexFormat);
+  *description.mutable_parameters() = to_proto(parameters_);
+  description.set_saved_unix_ms(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                    std::chrono::system_clock::now().time_since_epoch()).count());
+  std::filesystem::rename(temporary, file, error);
+  if (error) throw Error(ErrorKind::kInternal, "store: cannot rename " + temporary + ": " + error.message());
+  sync_path(path_, true);
+  check(db_->Put(synced(), metadata_, kAnnGraphKey, description.SerializeAsString()), "write the graph's description");
+}
+
+void ShapeStore::drop_ann_graph() {
+  check(db_->Delete(synced(), metadata_, kAnnGraphKey), "drop the graph's description");
+}
 
 int64_t ShapeStore::family_bytes(const std::string& family) const {
   rocksdb::ColumnFamilyHandle* handle = family == "index"      ? index_

@@ -21,6 +21,13 @@
 // so does an index_format other than kIndexFormat (the descriptor changed: the index is
 // rebuilt). A newer version is kFailedPrecondition.
 //
+// The saved HNSW graph (docs/design.md §6.1): a file in the store's directory (ann_graph_path(),
+// a name RocksDB does not use, so it ignores it) and its description (v1::AnnGraph: size,
+// SHA-256, index format, parameters, labels) in the metadata family. save_ann_graph drops the
+// description (synced), writes the file beside, syncs it, renames it into place, then writes the
+// description (synced): a crash at any point leaves either no description or one that matches
+// its file. saved_ann_graph checks the file against it before anyone loads it.
+//
 // Integrity: paranoid_checks on open, and every read verifies the checksums of the blocks it
 // reads. A shape whose block fails its checksum, or whose value does not parse, reads as
 // kDataLoss (DATA_LOSS over gRPC); the shapes in other blocks read as before. Start-up reads the
@@ -98,6 +105,18 @@ class ShapeStore {
   std::vector<std::string> mesh_ids() const;
   std::vector<std::string> index_ids() const;
 
+  // The saved graph's file, and its description when one is saved, is current (kIndexFormat
+  // and these parameters) and its file is whole (size and SHA-256 as described); otherwise
+  // nullopt and `why` says which of those failed.
+  std::string ann_graph_path() const;
+  std::optional<v1::AnnGraph> saved_ann_graph(std::string& why) const;
+  // Saves a graph: `write` writes the file at the path it is given (a temporary beside
+  // ann_graph_path()); `description` is completed with the index format, the parameters, the
+  // file's size and digest.
+  void save_ann_graph(v1::AnnGraph description, const std::function<void(const std::string& path)>& write);
+  // Removes the description (the file stays until the next save replaces it).
+  void drop_ann_graph();
+
   // Bytes of the SST files per family ("index", "features", "meshes"), and of all (measurement).
   int64_t family_bytes(const std::string& family) const;
   // Compacts every family (measurement: the disk a shape takes once compacted).
@@ -114,6 +133,7 @@ class ShapeStore {
   rocksdb::ColumnFamilyHandle* features_ = nullptr;
   rocksdb::ColumnFamilyHandle* meshes_ = nullptr;
   rocksdb::ColumnFamilyHandle* index_ = nullptr;
+  std::string path_;
   FeatureParameters parameters_;
   std::optional<FeatureParameters> previous_parameters_;
   int opened_schema_version_ = kSchemaVersion;

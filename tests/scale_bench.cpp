@@ -9,7 +9,10 @@
 //    per record, clamped at 0.05), so each record has its own prefilter descriptor and its own
 //    rerank costs. No dense data (Retrieve never reads it). Written through ShapeStore::put_batch
 //    (the real store API; 64 shapes per synced batch), with their index records.
-// 3. The prefilter's recall in process: the store's index records loaded into a ShapeIndex, and
+// 3. In process, as srd-server's first start: the store's index records loaded into a ShapeIndex,
+//    the HNSW graph built (at or above the threshold) and saved with the store (graph_build_s,
+//    graph_save_s), then loaded again from its saved file as the next start does (graph_load_s).
+//    The prefilter's recall:
 //    for --recall-queries stored shapes the HNSW graph's 40 candidates (Retrieve k = 10's count)
 //    against the exact scan's.
 // 4. srd-server started on the store: start-up time (spawn to "listening"), RSS; Retrieve k = 10
@@ -222,7 +225,7 @@ int main(int argc, char** argv) {
   }
 
   // The prefilter's recall, in process.
-  double recall = -1, index_load_s = 0;
+  double recall = -1, index_load_s = 0, records_read_s = 0, graph_build_s = -1, graph_save_s = -1, graph_load_s = -1;
   std::vector<double> stage_ms(4, 0.0);
   {
     server::ShapeStore store(db, parameters);
@@ -231,10 +234,25 @@ int main(int argc, char** argv) {
     std::vector<server::EntryPtr> entries;
     store.for_each_index([&](const v1::IndexRecord& r) { entries.push_back(index.make_entry(r)); });
     shapes = static_cast<int64_t>(entries.size());
-    index.put_all(entries);
+    records_read_s = seconds_since(t);
+    // The graph as srd-server's first start makes it: built (when none is saved) and saved.
+    const auto built = index.load(entries, store);
     index_load_s = seconds_since(t);
-    std::fprintf(stderr, "index of %lld loaded in %.2f s (%s), graph %.1f MB\n", static_cast<long long>(shapes),
-                 index_load_s, index.ann_active() ? "HNSW" : "exact", index.ann_memory_bytes() / 1048576.0);
+    if (built.graph == server::ShapeIndex::LoadReport::Graph::kBuilt) graph_build_s = built.graph_s, graph_save_s = built.save_s;
+    std::fprintf(stderr, "index of %lld: records read in %.2f s, loaded in %.2f s (%s), graph %.1f MB%s\n",
+                 static_cast<long long>(shapes), records_read_s, index_load_s, index.ann_active() ? "HNSW" : "exact",
+                 index.ann_memory_bytes() / 1048576.0,
+                 built.graph == server::ShapeIndex::LoadReport::Graph::kBuilt
+                     ? (", built in " + std::to_string(built.graph_s) + " s, saved in " + std::to_string(built.save_s) + " s").c_str()
+                     : built.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? ", loaded from its saved file" : "");
+    if (index.ann_active()) {  // what the next start does: the saved graph loaded (digest, read, reconcile)
+      server::ShapeIndex again(parameters);
+      std::vector<server::EntryPtr> copies = entries;
+      const auto loaded = again.load(std::move(copies), store);
+      graph_load_s = loaded.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? loaded.graph_s : -1;
+      std::fprintf(stderr, "the saved graph loaded in %.2f s (%lld reconciled)\n", graph_load_s,
+                   static_cast<long long>(loaded.reconciled));
+    }
     if (index.ann_active()) {
       std::mt19937 rng(7);
       int found = 0, wanted = 0;
@@ -351,9 +369,10 @@ int main(int argc, char** argv) {
       "{\"shapes\": %lld, \"startup_s\": %.3f, \"rss_mb\": %.1f, \"retrieve_p50_ms\": %.3f, \"retrieve_p99_ms\": %.3f, "
       "\"qps_8_clients\": %.2f, \"clients\": %d, \"rss_after_queries_mb\": %.1f, \"recall_40\": %.4f, "
       "\"index_load_s\": %.3f, \"disk_mb\": %.1f, \"disk_kb_per_shape\": %.1f, \"write_s\": %.1f, \"bases\": %d, "
-      "\"prefilter_ms\": %.3f, \"read_ms\": %.2f, \"decode_ms\": %.2f, \"rerank_ms\": %.2f, \"load_average\": %.2f, \"server_cpu_ms_per_retrieve\": %.2f}\n",
+      "\"prefilter_ms\": %.3f, \"read_ms\": %.2f, \"decode_ms\": %.2f, \"rerank_ms\": %.2f, \"load_average\": %.2f, \"server_cpu_ms_per_retrieve\": %.2f, "
+      "\"records_read_s\": %.3f, \"graph_build_s\": %.3f, \"graph_save_s\": %.3f, \"graph_load_s\": %.3f}\n",
       static_cast<long long>(shapes), startup_s, rss_start, p50, p99, qps, clients, rss_end, recall, index_load_s,
       disk / 1048576.0, disk / 1024.0 / static_cast<double>(shapes), ingest_s, bases_count, stage_ms[0], stage_ms[1],
-      stage_ms[2], stage_ms[3], load, server_cpu_ms);
+      stage_ms[2], stage_ms[3], load, server_cpu_ms, records_read_s, graph_build_s, graph_save_s, graph_load_s);
   return 0;
 }
