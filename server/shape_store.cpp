@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include <openssl/evp.h>
 
@@ -52,14 +53,20 @@ Message parse(const std::string& bytes, const std::string& what) {
 }
 
 // The message stored under `id` in `family`, or nothing when absent.
+// The value is parsed where RocksDB holds it (a pinned block-cache entry when cached): no copy of
+// the 100-odd KB of a features record into a string first.
 template <class Message>
 std::optional<Message> read(rocksdb::DB& db, rocksdb::ColumnFamilyHandle* family, const std::string& id,
                             const std::string& what) {
-  std::string value;
+  rocksdb::PinnableSlice value;
   const rocksdb::Status s = db.Get(verified(), family, id, &value);
   if (s.IsNotFound()) return std::nullopt;
   check(s, "read " + what);
-  return parse<Message>(value, what);
+  Message m;
+  if (value.size() > static_cast<size_t>(std::numeric_limits<int>::max()) ||
+      !m.ParseFromArray(value.data(), static_cast<int>(value.size())))
+    throw Error(ErrorKind::kDataLoss, "store: the stored " + what + " does not parse");
+  return m;
 }
 
 // Every shape family reads through the one block cache; `compression` for all its levels.
@@ -248,7 +255,7 @@ std::optional<v1::DenseData> ShapeStore::get_dense(const std::string& id) const 
 }
 
 bool ShapeStore::contains(const std::string& id) const {
-  std::string value;
+  rocksdb::PinnableSlice value;
   const rocksdb::Status s = db_->Get(verified(), features_, id, &value);
   if (s.IsNotFound()) return false;
   check(s, "read features of " + id);

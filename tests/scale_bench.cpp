@@ -227,6 +227,8 @@ int main(int argc, char** argv) {
   // The prefilter's recall, in process.
   double recall = -1, index_load_s = 0, records_read_s = 0, graph_build_s = -1, graph_save_s = -1, graph_load_s = -1;
   std::vector<double> stage_ms(4, 0.0);
+  std::vector<double> record_bytes(6, 0.0);  // KB: total, sparse distances, embedding, tuple SRDs, gradients, input ids
+  int records_measured = 0;
   {
     server::ShapeStore store(db, parameters);
     auto t = Clock::now();
@@ -276,8 +278,11 @@ int main(int argc, char** argv) {
       const server::EntryPtr& e = entries[rng() % entries.size()];
       const ShapeFeatures query = server::from_proto(store.get(e->summary.id())->features());
       double s0 = thread_cpu_ms();
-      const auto pre = index.prefilter(e->descriptor, e->summary.id(), 40);
+      // The service's pool (shape_service_retrieve.cpp: max(4 · max_rerank, 1024) through the
+      // graph, every compatible shape by the exact scan), then the 40 read and matched here.
+      index.prefilter(e->descriptor, e->summary.id(), index.ann_active() ? 1024 : 0);
       prefilter_ms.push_back(thread_cpu_ms() - s0);
+      const auto pre = index.prefilter(e->descriptor, e->summary.id(), 40);
       s0 = thread_cpu_ms();
       std::vector<v1::ShapeRecord> records;
       for (const auto& [entry, d] : pre.candidates) records.push_back(*store.get(entry->summary.id()));
@@ -293,6 +298,29 @@ int main(int argc, char** argv) {
       for (const ShapeFeatures* f : pointers) rerank(query, {f}, Chirality::kSame, 2.0);
       rerank_ms.push_back(thread_cpu_ms() - s0);
     }
+    // What a stored features record's bytes are (serialized, before compression), over the first
+    // 30 records (one per base): the doubles (sparse distances, embedding) against the rest.
+    for (int i = 0; i < std::min<int64_t>(30, shapes); ++i) {
+      const v1::ShapeRecord r = *store.get(entries[static_cast<size_t>(i)]->summary.id());
+      v1::ShapeFeatures f = r.features();
+      const double total = static_cast<double>(f.ByteSizeLong());
+      auto without = [&](auto clear) {
+        v1::ShapeFeatures g = f;
+        clear(g);
+        return total - static_cast<double>(g.ByteSizeLong());
+      };
+      record_bytes[0] += total;
+      record_bytes[1] += without([](v1::ShapeFeatures& g) { g.clear_sparse_distances(); });
+      record_bytes[2] += without([](v1::ShapeFeatures& g) { g.clear_embedding(); });
+      record_bytes[3] += without([](v1::ShapeFeatures& g) { g.clear_tuple_srd_histograms(); });
+      record_bytes[4] += without([](v1::ShapeFeatures& g) { g.clear_sparse_gradients(), g.clear_sparse_normals(); });
+      record_bytes[5] += without([](v1::ShapeFeatures& g) { g.clear_input_vertex(); });
+      ++records_measured;
+    }
+    for (double& b : record_bytes) b /= std::max(records_measured, 1) * 1024.0;
+    std::fprintf(stderr, "a features record, KB before compression: %.1f; sparse distances (doubles) %.1f, embedding "
+                         "(doubles) %.1f, tuple SRDs %.1f, point gradients %.1f, input vertex ids %.1f\n",
+                 record_bytes[0], record_bytes[1], record_bytes[2], record_bytes[3], record_bytes[4], record_bytes[5]);
     stage_ms = {percentile(prefilter_ms, 0.5), percentile(read_ms, 0.5), percentile(decode_ms, 0.5),
                 percentile(rerank_ms, 0.5)};
     std::fprintf(stderr, "one Retrieve, medians (CPU ms, one thread): prefilter %.2f, read 40 records %.2f, decode %.2f, "
@@ -319,21 +347,24 @@ int main(int argc, char** argv) {
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
     const grpc::Status st = s.Retrieve(&ctx, r, &response);
     if (!st.ok()) throw std::runtime_error("Retrieve " + std::string(id) + ": " + st.error_message());
-    return response.hits_size();
+    return response.reranked();
   };
   std::mt19937_64 rng(11);
   for (int i = 0; i < 5; ++i) retrieve(*stub, static_cast<int64_t>(rng() % shapes));  // warm-up
-  std::vector<double> ms;
+  std::vector<double> ms, reranked;
   const double cpu0 = process_cpu_s(server.pid);
   for (int q = 0; q < queries; ++q) {
     const auto s = Clock::now();
-    retrieve(*stub, static_cast<int64_t>(rng() % shapes));
+    reranked.push_back(retrieve(*stub, static_cast<int64_t>(rng() % shapes)));
     ms.push_back(seconds_since(s) * 1000);
   }
   const double server_cpu_ms = (process_cpu_s(server.pid) - cpu0) * 1000 / std::max(queries, 1);
   const double p50 = percentile(ms, 0.5), p99 = percentile(ms, 0.99);
-  std::fprintf(stderr, "Retrieve k=10, one client: p50 %.2f ms, p99 %.2f ms; server CPU %.1f ms a call\n", p50, p99,
-               server_cpu_ms);
+  double reranked_mean = 0;
+  for (double x : reranked) reranked_mean += x / std::max<size_t>(reranked.size(), 1);
+  std::fprintf(stderr, "Retrieve k=10, one client: p50 %.2f ms, p99 %.2f ms; server CPU %.1f ms a call; %.1f reranked a call "
+               "(median %.0f, p99 %.0f)\n", p50, p99, server_cpu_ms, reranked_mean, percentile(reranked, 0.5),
+               percentile(reranked, 0.99));
 
   std::atomic<int64_t> done{0};
   std::atomic<bool> stop{false};
@@ -370,9 +401,12 @@ int main(int argc, char** argv) {
       "\"qps_8_clients\": %.2f, \"clients\": %d, \"rss_after_queries_mb\": %.1f, \"recall_40\": %.4f, "
       "\"index_load_s\": %.3f, \"disk_mb\": %.1f, \"disk_kb_per_shape\": %.1f, \"write_s\": %.1f, \"bases\": %d, "
       "\"prefilter_ms\": %.3f, \"read_ms\": %.2f, \"decode_ms\": %.2f, \"rerank_ms\": %.2f, \"load_average\": %.2f, \"server_cpu_ms_per_retrieve\": %.2f, "
-      "\"records_read_s\": %.3f, \"graph_build_s\": %.3f, \"graph_save_s\": %.3f, \"graph_load_s\": %.3f}\n",
+      "\"records_read_s\": %.3f, \"graph_build_s\": %.3f, \"graph_save_s\": %.3f, \"graph_load_s\": %.3f, "
+      "\"reranked_mean\": %.1f, \"reranked_p99\": %.0f, \"record_kb\": %.1f, \"record_kb_sparse_distances\": %.1f, "
+      "\"record_kb_embedding\": %.1f}\n",
       static_cast<long long>(shapes), startup_s, rss_start, p50, p99, qps, clients, rss_end, recall, index_load_s,
       disk / 1048576.0, disk / 1024.0 / static_cast<double>(shapes), ingest_s, bases_count, stage_ms[0], stage_ms[1],
-      stage_ms[2], stage_ms[3], load, server_cpu_ms, records_read_s, graph_build_s, graph_save_s, graph_load_s);
+      stage_ms[2], stage_ms[3], load, server_cpu_ms, records_read_s, graph_build_s, graph_save_s, graph_load_s,
+      reranked_mean, percentile(reranked, 0.99), record_bytes[0], record_bytes[1], record_bytes[2]);
   return 0;
 }
