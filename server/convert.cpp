@@ -72,6 +72,39 @@ void check_structure(const v1::ShapeFeatures& p) {
     inconsistent("sparse gradients without tuple SRDs");
 }
 
+// The sparse distance matrix: its strict upper triangle when the matrix is exactly symmetric with
+// a zero diagonal (every matrix the pipeline makes), else whole (field 12). Lossless either way.
+void put_sparse_distances(const Eigen::MatrixXd& d, v1::ShapeFeatures& out) {
+  const Eigen::Index n = d.rows();
+  bool symmetric = d.cols() == n;
+  for (Eigen::Index i = 0; i < n && symmetric; ++i) {
+    symmetric = d(i, i) == 0.0 && !std::signbit(d(i, i));
+    for (Eigen::Index j = i + 1; j < n && symmetric; ++j) symmetric = d(i, j) == d(j, i);
+  }
+  if (!symmetric) {
+    put_row_major(d, out.mutable_sparse_distances());
+    return;
+  }
+  auto* upper = out.mutable_sparse_distances_upper();
+  upper->Reserve(static_cast<int>(n * (n - 1) / 2));
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = i + 1; j < n; ++j) upper->AddAlreadyReserved(d(i, j));
+}
+
+Eigen::MatrixXd get_sparse_distances(const v1::ShapeFeatures& p, Eigen::Index n) {
+  if (p.sparse_distances_upper_size() == 0 && (p.sparse_distances_size() > 0 || n == 0))
+    return get_row_major<Eigen::MatrixXd>(p.sparse_distances(), n, n, "sparse_distances");
+  if (p.sparse_distances_size() > 0) inconsistent("both sparse_distances and sparse_distances_upper");
+  if (p.sparse_distances_upper_size() != n * (n - 1) / 2)
+    inconsistent("sparse_distances_upper of " + std::to_string(p.sparse_distances_upper_size()) + " values for " +
+                 std::to_string(n) + " sparse points");
+  Eigen::MatrixXd d = Eigen::MatrixXd::Zero(n, n);
+  int k = 0;
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = i + 1; j < n; ++j) d(i, j) = d(j, i) = p.sparse_distances_upper(k++);
+  return d;
+}
+
 void check_ids(const std::vector<int>& ids, int bound, const char* what) {
   for (int id : ids)
     if (id < 0 || id >= bound)
@@ -185,7 +218,7 @@ v1::ShapeFeatures to_proto(const ShapeFeatures& f) {
   out.set_hks_time(f.hks_time);
   out.mutable_sparse()->Add(f.sparse.begin(), f.sparse.end());
   out.mutable_sparse_hks()->Add(f.sparse_hks.data(), f.sparse_hks.data() + f.sparse_hks.size());
-  put_row_major(f.sparse_distances, out.mutable_sparse_distances());
+  put_sparse_distances(f.sparse_distances, out);
   out.set_sparse_radius(f.sparse_radius);
   out.mutable_extreme()->Add(f.extreme.begin(), f.extreme.end());
   out.set_embedding_dimensions(static_cast<int>(f.embedding.cols()));
@@ -224,7 +257,7 @@ ShapeFeatures from_proto(const v1::ShapeFeatures& p) {
   const auto n = static_cast<Eigen::Index>(f.sparse.size());
   f.sparse_hks = get_vector(p.sparse_hks());
   if (f.sparse_hks.size() != n) throw Error(ErrorKind::kInternal, "stored features: sparse_hks size differs");
-  f.sparse_distances = get_row_major<Eigen::MatrixXd>(p.sparse_distances(), n, n, "sparse_distances");
+  f.sparse_distances = get_sparse_distances(p, n);
   f.sparse_radius = p.sparse_radius();
   f.extreme.assign(p.extreme().begin(), p.extreme().end());
   check_ids(f.extreme, static_cast<int>(n), "extreme point");
@@ -244,6 +277,18 @@ ShapeFeatures from_proto(const v1::ShapeFeatures& p) {
   f.warnings.assign(p.warnings().begin(), p.warnings().end());
   for (const auto& [stage, ms] : p.timings_ms()) f.timings_ms[stage] = ms;
   return f;
+}
+
+bool upper_sparse_distances(v1::ShapeFeatures& p) {
+  const auto n = static_cast<Eigen::Index>(p.sparse_size());
+  if (p.sparse_distances_size() != n * n || n == 0) return false;
+  const Eigen::MatrixXd d = get_row_major<Eigen::MatrixXd>(p.sparse_distances(), n, n, "sparse_distances");
+  v1::ShapeFeatures encoded;
+  put_sparse_distances(d, encoded);
+  if (encoded.sparse_distances_size() > 0) return false;  // not exactly symmetric: kept whole
+  p.clear_sparse_distances();
+  *p.mutable_sparse_distances_upper() = std::move(*encoded.mutable_sparse_distances_upper());
+  return true;
 }
 
 v1::IndexRecord index_record(const v1::ShapeSummary& summary, const ShapeFeatures& features) {

@@ -20,9 +20,15 @@ namespace srd::server {
 v1::FeatureParameters to_proto(const FeatureParameters& parameters);
 FeatureParameters from_proto(const v1::FeatureParameters& parameters);
 
-// Everything but the dense data (vertex_sparse_distances), which goes to DenseData.
+// Everything but the dense data (vertex_sparse_distances), which goes to DenseData. The sparse
+// distances go as their strict upper triangle (sparse_distances_upper) when the matrix is exactly
+// symmetric with a zero diagonal, else whole; from_proto reads either, to the same matrix.
 v1::ShapeFeatures to_proto(const ShapeFeatures& features);
 ShapeFeatures from_proto(const v1::ShapeFeatures& features);
+// A record written whole (before store schema 3) rewritten to the upper triangle, in place,
+// nothing else touched; false when it has nothing to rewrite (already upper, or not exactly
+// symmetric). The store's schema-2 migration.
+bool upper_sparse_distances(v1::ShapeFeatures& features);
 
 // A stored shape's index record: its summary, its features' parameters and their retrieval
 // vector (core/retrieval.hpp). retrieval_vector_of reads the vector back (kInternal when its size

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <future>
 #include <mutex>
 #include <unordered_map>
 
@@ -98,41 +99,64 @@ double seconds_since(std::chrono::steady_clock::time_point t) {
 }
 }  // namespace
 
+ShapeIndex::SavedGraph ShapeIndex::read_saved_graph(ShapeStore& store) const {
+  const auto start = std::chrono::steady_clock::now();
+  SavedGraph out;
+  const int dimensions = prefilter_dimensions(parameters_);
+  std::optional<v1::AnnGraph> saved = store.saved_ann_graph(out.why);
+  if (saved && (saved->dimensions() != dimensions || saved->m() != options_.ann.m ||
+                saved->ef_construction() != options_.ann.ef_construction)) {
+    out.why = "it was saved with other dimensions or graph options (M, ef_construction)";
+    saved.reset();
+  }
+  if (saved) {
+    try {
+      out.graph = AnnIndex::load(store.ann_graph_path(), dimensions, options_.ann, saved->label_ids_size() + 1024);
+      out.description = std::move(*saved);
+    } catch (const Error& e) {
+      out.why = e.what();
+    }
+  }
+  out.seconds = seconds_since(start);
+  return out;
+}
+
 ShapeIndex::LoadReport ShapeIndex::load(std::vector<EntryPtr> entries, ShapeStore& store) {
+  return load([&] { return std::move(entries); }, store);
+}
+
+ShapeIndex::LoadReport ShapeIndex::load(const std::function<std::vector<EntryPtr>()>& read_entries, ShapeStore& store) {
+  {
+    std::shared_lock lock(mutex_);
+    if (!entries_.empty() || ann_) throw Error(ErrorKind::kInternal, "index: load() into an index that holds entries");
+  }
+  // The saved graph (digest, file, checks) on another thread while this one reads the records.
+  std::future<SavedGraph> pending = std::async(std::launch::async, [&] { return read_saved_graph(store); });
+  std::vector<EntryPtr> entries;
+  try {
+    entries = read_entries();
+  } catch (...) {
+    pending.wait();
+    throw;
+  }
+  SavedGraph saved = pending.get();
   LoadReport report;
   int64_t compatible = 0;
   for (const EntryPtr& e : entries) compatible += e->compatible;
-  {
+  if (compatible < options_.ann_threshold) {  // the exact scan serves: no graph
     std::unique_lock lock(mutex_);
-    if (!entries_.empty() || ann_) throw Error(ErrorKind::kInternal, "index: load() into an index that holds entries");
-    if (compatible < options_.ann_threshold) {  // the exact scan serves: no graph
-      for (EntryPtr& e : entries) put_locked(std::move(e));
-      return report;
-    }
+    for (EntryPtr& e : entries) put_locked(std::move(e));
+    return report;
   }
   const auto start = std::chrono::steady_clock::now();
-  const int dimensions = prefilter_dimensions(parameters_);
-  std::string why;
-  std::optional<v1::AnnGraph> saved = store.saved_ann_graph(why);
-  if (saved && (saved->dimensions() != dimensions || saved->m() != options_.ann.m ||
-                saved->ef_construction() != options_.ann.ef_construction)) {
-    why = "it was saved with other dimensions or graph options (M, ef_construction)";
-    saved.reset();
-  }
-  std::unique_ptr<AnnIndex> graph;
-  if (saved) {
-    try {
-      graph = AnnIndex::load(store.ann_graph_path(), dimensions, options_.ann,
-                             std::max<int64_t>(saved->label_ids_size(), static_cast<int64_t>(entries.size())) + 1024);
-    } catch (const Error& e) {
-      why = e.what();
-    }
-  }
+  std::unique_ptr<AnnIndex> graph = std::move(saved.graph);
+  const std::string why = saved.why;
+  const v1::AnnGraph* description = &saved.description;
   std::unique_lock lock(mutex_);
   if (graph) {
-    report.reconciled = adopt_locked(std::move(entries), std::move(graph), *saved);
+    report.reconciled = adopt_locked(std::move(entries), std::move(graph), *description);
     report.graph = LoadReport::Graph::kLoaded;
-    report.graph_s = seconds_since(start);
+    report.graph_s = saved.seconds + seconds_since(start);  // read beside the records, then reconciled
     return report;
   }
   std::fprintf(stderr, "srd index: no saved HNSW graph could be loaded (%s): building it for %lld shapes\n",

@@ -21,6 +21,7 @@
 // keeps its entry after a replace or delete.
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <shared_mutex>
@@ -77,6 +78,9 @@ class ShapeIndex {
     double save_s = 0;         // seconds to save it after a build
   };
   LoadReport load(std::vector<EntryPtr> entries, ShapeStore& store);
+  // The same with the entries from `read_entries`, which runs while the saved graph is checked
+  // and read on another thread (srd-server's start: the two take about as long).
+  LoadReport load(const std::function<std::vector<EntryPtr>()>& read_entries, ShapeStore& store);
   // Saves the graph with the store when it changed since it was loaded or saved (shutdown);
   // false when there was nothing to save.
   bool save_graph(ShapeStore& store) const;
@@ -109,6 +113,13 @@ class ShapeIndex {
   void put_locked(EntryPtr entry);
   void build_ann_locked();
   void save_locked(ShapeStore& store) const;
+  struct SavedGraph {
+    std::unique_ptr<AnnIndex> graph;  // null when none serves
+    v1::AnnGraph description;
+    std::string why;                  // why none serves
+    double seconds = 0;
+  };
+  SavedGraph read_saved_graph(ShapeStore& store) const;
   // With a loaded graph: the entries placed at their saved labels, then reconciled (header).
   int64_t adopt_locked(std::vector<EntryPtr> entries, std::unique_ptr<AnnIndex> graph, const v1::AnnGraph& saved);
 

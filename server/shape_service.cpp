@@ -75,16 +75,20 @@ ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
   const double w = options_.rerank_distortion_weight;
   if (!(w >= 0 && std::isfinite(w))) throw invalid_argument("rerank_distortion_weight must be finite and not negative");
   const auto start = Clock::now();
-  std::vector<EntryPtr> entries;
-  store_.for_each_index([&](const v1::IndexRecord& record) {
-    try {
-      entries.push_back(index_.make_entry(record));
-    } catch (const Error& e) {  // an inconsistent index record: left out, like one that does not parse
-      std::fprintf(stderr, "srd-server: the index record of %s is left out: %s\n", record.summary().id().c_str(),
-                   e.what());
-    }
-  });
-  index_load_ = index_.load(std::move(entries), store_);
+  index_load_ = index_.load(
+      [&] {
+        std::vector<EntryPtr> entries;
+        store_.for_each_index([&](const v1::IndexRecord& record) {
+          try {
+            entries.push_back(index_.make_entry(record));
+          } catch (const Error& e) {  // an inconsistent index record: left out, like one that does not parse
+            std::fprintf(stderr, "srd-server: the index record of %s is left out: %s\n", record.summary().id().c_str(),
+                         e.what());
+          }
+        });
+        return entries;
+      },
+      store_);
   load_ms_ = ms_since(start);  // no line here: srd-server's refusals must stay one line
   if (store_.previous_parameters() && !(*store_.previous_parameters() == parameters_))
     std::fprintf(stderr, "srd-server: the store's shapes were computed with other feature parameters; "

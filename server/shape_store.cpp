@@ -145,7 +145,7 @@ ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& paramet
     bool rebuild_index = false;
     if (!schema.IsNotFound()) {
       check(schema, "read schema version");
-      if (value != "1" && value != std::to_string(kSchemaVersion)) {
+      if (value != "1" && value != "2" && value != std::to_string(kSchemaVersion)) {
         const std::string found = value;
         throw Error(ErrorKind::kFailedPrecondition, "store " + path + " has schema version " + found +
                                                         ", this server writes " + std::to_string(kSchemaVersion));
@@ -159,6 +159,7 @@ ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& paramet
       rebuild_index = f.IsNotFound() || value != kIndexFormat;
     }
     if (rebuild_index) migrate(path);
+    if (opened_schema_version_ < 3) rewrite_sparse_distances(path);
     rocksdb::WriteBatch batch;
     check(batch.Put(metadata_, kSchemaKey, std::to_string(kSchemaVersion)), "batch schema version");
     check(batch.Put(metadata_, kParametersKey, to_proto(parameters).SerializeAsString()), "batch parameters");
@@ -210,6 +211,31 @@ void ShapeStore::migrate(const std::string& path) {
   }
   check(it->status(), "iterate features");
   flush(true);
+}
+
+// Schema 2 → 3: every features record whose sparse distances are stored whole rewritten with
+// their upper triangle (convert.hpp upper_sparse_distances: nothing else in the record changes,
+// and it decodes to the same matrix), in unsynced batches; the caller writes the version after,
+// synced. A crash before it leaves version 2 and the next open goes on (the records rewritten
+// already have nothing to rewrite).
+void ShapeStore::rewrite_sparse_distances(const std::string& path) {
+  std::fprintf(stderr, "srd store: %s: rewriting the sparse distances as their upper triangle (schema version %d -> %d)\n",
+               path.c_str(), opened_schema_version_, kSchemaVersion);
+  rocksdb::WriteBatch batch;
+  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator(verified(), features_));
+  for (it->SeekToFirst(); it->Valid(); it->Next()) {
+    v1::ShapeRecord record;
+    if (!record.ParseFromArray(it->value().data(), static_cast<int>(it->value().size()))) continue;  // DATA_LOSS when read
+    if (!upper_sparse_distances(*record.mutable_features())) continue;
+    check(batch.Put(features_, it->key(), record.SerializeAsString()), "batch rewritten features");
+    ++rewritten_records_;
+    if (batch.Count() >= kMigrationBatch) {
+      check(db_->Write({}, &batch), "write rewritten features");
+      batch.Clear();
+    }
+  }
+  check(it->status(), "iterate features");
+  check(db_->Write(synced(), &batch), "write rewritten features");
 }
 
 void ShapeStore::close() noexcept {

@@ -17,9 +17,11 @@
 // family; the memtables of all families together stay under StoreOptions::write_buffer_bytes.
 //
 // Schema versions: 1 had no index family; opening a version-1 store migrates it (the index
-// records are derived from the features family, in batches, then the version is written 2), and
-// so does an index_format other than kIndexFormat (the descriptor changed: the index is
-// rebuilt). A newer version is kFailedPrecondition.
+// records are derived from the features family, in batches), and so does an index_format other
+// than kIndexFormat (the descriptor changed: the index is rebuilt). 2 stored the sparse distance
+// matrix whole; opening a version-1 or -2 store rewrites each features record with its strict
+// upper triangle (lossless, half the record's largest field). The version is written last,
+// synced. A newer version is kFailedPrecondition.
 //
 // The saved HNSW graph (docs/design.md §6.1): a file in the store's directory (ann_graph_path(),
 // a name RocksDB does not use, so it ignores it) and its description (v1::AnnGraph: size,
@@ -58,7 +60,7 @@ struct StoreOptions {
 
 class ShapeStore {
  public:
-  static constexpr int kSchemaVersion = 2;
+  static constexpr int kSchemaVersion = 3;
   // The index records' vector (core retrieval_vector); a store whose
   // index was written with another has it rebuilt from the features at open.
   static constexpr const char* kIndexFormat = "retrieval_vector/shape_dna+hks+geodesic_histogram/1";
@@ -78,6 +80,8 @@ class ShapeStore {
   // index records the open wrote when it migrated or rebuilt the index (0 otherwise).
   int opened_schema_version() const { return opened_schema_version_; }
   int64_t migrated_records() const { return migrated_records_; }
+  // The features records the open rewrote to schema 3's sparse distances (0 otherwise).
+  int64_t rewritten_records() const { return rewritten_records_; }
 
   // One synced WriteBatch: the record (features family), its index record (index family) and its
   // dense data (meshes family). The two-argument form derives the index record from the record.
@@ -125,6 +129,7 @@ class ShapeStore {
  private:
   std::vector<std::string> keys(rocksdb::ColumnFamilyHandle* family) const;
   void migrate(const std::string& path);
+  void rewrite_sparse_distances(const std::string& path);
   void close() noexcept;
   std::shared_ptr<rocksdb::Cache> block_cache_;
   std::unique_ptr<rocksdb::DB> db_;
@@ -138,6 +143,7 @@ class ShapeStore {
   std::optional<FeatureParameters> previous_parameters_;
   int opened_schema_version_ = kSchemaVersion;
   int64_t migrated_records_ = 0;
+  int64_t rewritten_records_ = 0;
 };
 
 }  // namespace srd::server

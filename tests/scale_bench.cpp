@@ -196,7 +196,14 @@ int main(int argc, char** argv) {
   app.add_option("--seconds", seconds, "duration of the concurrent run");
   app.add_option("--clients", clients, "concurrent clients");
   app.add_option("--server-flag", server_flags, "extra srd-server flag (repeatable)");
+  int64_t ann_threshold = server::IndexOptions{}.ann_threshold;
+  app.add_option("--ann-threshold", ann_threshold,
+                 "compatible shapes from which the graph serves, in process and in srd-server (its --ann-threshold)");
   CLI11_PARSE(app, argc, argv);
+  server_flags.push_back("--ann-threshold");
+  server_flags.push_back(std::to_string(ann_threshold));
+  server::IndexOptions index_options;
+  index_options.ann_threshold = ann_threshold;
 
   const bool temporary = db.empty();
   if (temporary) db = (fs::temp_directory_path() / ("srd-scale-" + std::to_string(getpid()))).string();
@@ -232,7 +239,7 @@ int main(int argc, char** argv) {
   {
     server::ShapeStore store(db, parameters);
     auto t = Clock::now();
-    server::ShapeIndex index(parameters);
+    server::ShapeIndex index(parameters, index_options);
     std::vector<server::EntryPtr> entries;
     store.for_each_index([&](const v1::IndexRecord& r) { entries.push_back(index.make_entry(r)); });
     shapes = static_cast<int64_t>(entries.size());
@@ -248,7 +255,7 @@ int main(int argc, char** argv) {
                      ? (", built in " + std::to_string(built.graph_s) + " s, saved in " + std::to_string(built.save_s) + " s").c_str()
                      : built.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? ", loaded from its saved file" : "");
     if (index.ann_active()) {  // what the next start does: the saved graph loaded (digest, read, reconcile)
-      server::ShapeIndex again(parameters);
+      server::ShapeIndex again(parameters, index_options);
       std::vector<server::EntryPtr> copies = entries;
       const auto loaded = again.load(std::move(copies), store);
       graph_load_s = loaded.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? loaded.graph_s : -1;
@@ -293,9 +300,10 @@ int main(int argc, char** argv) {
       decode_ms.push_back(thread_cpu_ms() - s0);
       std::vector<const ShapeFeatures*> pointers;
       for (const auto& f : decoded) pointers.push_back(&f);
-      // The matches one at a time on this thread (rerank() of one candidate runs inline).
+      // The matches one at a time on this thread (rerank() of one candidate runs inline), with
+      // chirality any as the service's rerank asks (both orientations compared).
       s0 = thread_cpu_ms();
-      for (const ShapeFeatures* f : pointers) rerank(query, {f}, Chirality::kSame, 2.0);
+      for (const ShapeFeatures* f : pointers) rerank(query, {f}, Chirality::kAny, 2.0);
       rerank_ms.push_back(thread_cpu_ms() - s0);
     }
     // What a stored features record's bytes are (serialized, before compression), over the first

@@ -9,6 +9,7 @@
 #include <random>
 #include <set>
 
+#include <google/protobuf/util/message_differencer.h>
 #include <gtest/gtest.h>
 #include <rocksdb/db.h>
 
@@ -59,6 +60,11 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   EXPECT_EQ(back.sparse_gradients.normals, features.sparse_gradients.normals);
   EXPECT_EQ(back.sparse_gradients.gradients, features.sparse_gradients.gradients);
   EXPECT_EQ((back.embedding - features.embedding).cwiseAbs().maxCoeff(), 0.0);
+  // Schema 3: the sparse distances as their upper triangle, decoded to the same matrix bit for bit.
+  const auto n = static_cast<int>(features.sparse.size());
+  EXPECT_EQ(got->features().sparse_distances_size(), 0);
+  EXPECT_EQ(got->features().sparse_distances_upper_size(), n * (n - 1) / 2);
+  EXPECT_TRUE(back.sparse_distances == features.sparse_distances);
   EXPECT_EQ((back.vertex_sparse_distances - features.vertex_sparse_distances).cwiseAbs().maxCoeff(), 0.0f);
   EXPECT_EQ(back.dense_basis, features.dense_basis);
   EXPECT_EQ(back.vertex_mass, features.vertex_mass);
@@ -162,9 +168,87 @@ TEST(ShapeStore, SchemaOneStoreIsMigratedAndServesAsBefore) {
     }
   }
   server::ShapeStore again(db, parameters);  // migrated once
-  EXPECT_EQ(again.opened_schema_version(), 2);
+  EXPECT_EQ(again.opened_schema_version(), server::ShapeStore::kSchemaVersion);
   EXPECT_EQ(again.migrated_records(), 0);
   EXPECT_EQ(again.index_ids().size(), 2u);
+}
+
+// A store as today's schema-2 code wrote it (ShapeStore's families, each features record with the
+// sparse distance matrix whole in field 12, schema_version "2"): opened, each record is rewritten
+// with the upper triangle, nothing else changes, and Match and Retrieve answer as before.
+TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
+  test::TempDir dir;
+  const FeatureOptions options;
+  const FeatureParameters parameters = feature_parameters(options);
+  const std::string db = dir.sub("db");
+  std::vector<ShapeFeatures> computed;
+  std::vector<v1::ShapeRecord> written;
+  {
+    server::ShapeStore store(db, parameters);
+    for (const auto& [id, mesh] : std::vector<std::pair<std::string, Mesh>>{
+             {"human", humanoid({.subdivisions = 1, .pose = {}}).mesh},
+             {"mirror", mirrored(humanoid({.subdivisions = 1, .pose = {}})).mesh}}) {
+      const PreparedMesh prepared = prepare_mesh(mesh);
+      computed.push_back(compute_features(prepared, options));
+      v1::ShapeRecord record;
+      record.mutable_summary()->set_id(id);
+      *record.mutable_features() = server::to_proto(computed.back());
+      store.put(record, server::dense_to_proto(computed.back(), prepared.mesh));
+      written.push_back(record);
+    }
+  }
+  {  // back to schema 2's bytes: the matrix whole, the version 2
+    std::vector<rocksdb::ColumnFamilyDescriptor> families = {{rocksdb::kDefaultColumnFamilyName, {}},
+                                                             {"metadata", {}}, {"features", {}}, {"meshes", {}}, {"index", {}}};
+    std::vector<rocksdb::ColumnFamilyHandle*> handles;
+    rocksdb::DB* raw = nullptr;
+    ASSERT_TRUE(rocksdb::DB::Open({}, db, families, &handles, &raw).ok());
+    for (size_t i = 0; i < written.size(); ++i) {
+      v1::ShapeRecord old = written[i];
+      old.mutable_features()->clear_sparse_distances_upper();
+      const Eigen::MatrixXd& d = computed[i].sparse_distances;
+      for (Eigen::Index r = 0; r < d.rows(); ++r)
+        for (Eigen::Index c = 0; c < d.cols(); ++c) old.mutable_features()->add_sparse_distances(d(r, c));
+      ASSERT_TRUE(raw->Put({}, handles[2], old.summary().id(), old.SerializeAsString()).ok());
+      EXPECT_GT(old.ByteSizeLong(), written[i].ByteSizeLong());
+      std::printf("%s: features record %zu bytes at schema 2, %zu at schema 3\n", old.summary().id().c_str(),
+                  old.ByteSizeLong(), written[i].ByteSizeLong());
+    }
+    ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", "2").ok());
+    for (auto* h : handles) ASSERT_TRUE(raw->DestroyColumnFamilyHandle(h).ok());
+    ASSERT_TRUE(raw->Close().ok());
+    delete raw;
+  }
+  {
+    server::ShapeStore store(db, parameters);
+    EXPECT_EQ(store.opened_schema_version(), 2);
+    EXPECT_EQ(store.rewritten_records(), 2);
+    EXPECT_EQ(store.migrated_records(), 0);  // the index records stay
+    for (size_t i = 0; i < written.size(); ++i) {
+      const auto got = store.get(written[i].summary().id());
+      ASSERT_TRUE(got);
+      // What schema 3 writes, field for field (the timings map serializes in no fixed order).
+      EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(*got, written[i]));
+      EXPECT_TRUE(server::from_proto(got->features()).sparse_distances == computed[i].sparse_distances);
+    }
+    server::ServerOptions service_options;
+    service_options.log_requests = false;
+    server::ShapeService service(store, service_options);
+    v1::MatchRequest match;
+    match.mutable_source()->set_id("human");
+    match.mutable_target()->set_id("mirror");
+    match.set_chirality(v1::CHIRALITY_ANY);
+    v1::MatchResponse matched;
+    service.match(match, matched);
+    const MatchResult direct = Matcher(server::match_options_from_proto(match)).match(computed[0], computed[1]);
+    EXPECT_EQ(matched.cost(), direct.cost);
+    EXPECT_EQ(matched.distortion(), direct.distortion);
+    EXPECT_EQ(matched.mirrored(), direct.chosen_candidate().mirrored);
+    EXPECT_EQ(matched.sparse_size(), static_cast<int>(direct.sparse.size()));
+  }
+  server::ShapeStore again(db, parameters);  // rewritten once
+  EXPECT_EQ(again.opened_schema_version(), server::ShapeStore::kSchemaVersion);
+  EXPECT_EQ(again.rewritten_records(), 0);
 }
 
 TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
@@ -177,7 +261,7 @@ TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
     std::vector<rocksdb::ColumnFamilyHandle*> handles;
     rocksdb::DB* db = nullptr;
     ASSERT_TRUE(rocksdb::DB::Open({}, dir.sub("db"), families, &handles, &db).ok());
-    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "3").ok());
+    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "4").ok());
     for (auto* h : handles) ASSERT_TRUE(db->DestroyColumnFamilyHandle(h).ok());
     delete db;
   }
@@ -186,7 +270,7 @@ TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
     FAIL() << "a newer schema was opened";
   } catch (const Error& e) {
     EXPECT_EQ(e.kind(), ErrorKind::kFailedPrecondition);
-    EXPECT_NE(std::string(e.what()).find("schema version 3"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("schema version 4"), std::string::npos) << e.what();
   }
 }
 
