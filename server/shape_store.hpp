@@ -3,7 +3,8 @@
 // §7.3: one node at scale).
 //
 // Column families: "metadata" (schema_version, feature_parameters: the server's parameters at
-// the last open, index_format: the layout of the index records), "index" (id → IndexRecord: the
+// the last open, index_format: the layout of the index records, ann_graph: the saved graph's
+// description), "index" (id → IndexRecord: the
 // summary and the Retrieve prefilter's descriptor, what start-up reads and the server keeps in
 // memory, about 1 KB a shape), "features" (id → ShapeRecord: summary and features without dense
 // data, read on demand through the block cache) and "meshes" (id → DenseData: the normalised
