@@ -3,7 +3,8 @@
 // §7.3: one node at scale).
 //
 // Column families: "metadata" (schema_version, feature_parameters: the server's parameters at
-// the last open, index_format: the layout of the index records), "index" (id → IndexRecord: the
+// the last open, index_format: the layout of the index records, ann_graph: the saved graph's
+// description), "index" (id → IndexRecord: the
 // summary and the Retrieve prefilter's descriptor, what start-up reads and the server keeps in
 // memory, about 1 KB a shape), "features" (id → ShapeRecord: summary and features without dense
 // data, read on demand through the block cache) and "meshes" (id → DenseData: the normalised
@@ -17,9 +18,18 @@
 // family; the memtables of all families together stay under StoreOptions::write_buffer_bytes.
 //
 // Schema versions: 1 had no index family; opening a version-1 store migrates it (the index
-// records are derived from the features family, in batches, then the version is written 2), and
-// so does an index_format other than kIndexFormat (the descriptor changed: the index is
-// rebuilt). A newer version is kFailedPrecondition.
+// records are derived from the features family, in batches), and so does an index_format other
+// than kIndexFormat (the descriptor changed: the index is rebuilt). 2 stored the sparse distance
+// matrix whole; opening a version-1 or -2 store rewrites each features record with its strict
+// upper triangle (lossless, half the record's largest field). The version is written last,
+// synced. A newer version is kFailedPrecondition.
+//
+// The saved HNSW graph (docs/design.md §6.1): a file in the store's directory (ann_graph_path(),
+// a name RocksDB does not use, so it ignores it) and its description (v1::AnnGraph: size,
+// SHA-256, index format, parameters, labels) in the metadata family. save_ann_graph drops the
+// description (synced), writes the file beside, syncs it, renames it into place, then writes the
+// description (synced): a crash at any point leaves either no description or one that matches
+// its file. saved_ann_graph checks the file against it before anyone loads it.
 //
 // Integrity: paranoid_checks on open, and every read verifies the checksums of the blocks it
 // reads. A shape whose block fails its checksum, or whose value does not parse, reads as
@@ -51,7 +61,7 @@ struct StoreOptions {
 
 class ShapeStore {
  public:
-  static constexpr int kSchemaVersion = 2;
+  static constexpr int kSchemaVersion = 3;
   // The index records' vector (core retrieval_vector); a store whose
   // index was written with another has it rebuilt from the features at open.
   static constexpr const char* kIndexFormat = "retrieval_vector/shape_dna+hks+geodesic_histogram/1";
@@ -71,6 +81,8 @@ class ShapeStore {
   // index records the open wrote when it migrated or rebuilt the index (0 otherwise).
   int opened_schema_version() const { return opened_schema_version_; }
   int64_t migrated_records() const { return migrated_records_; }
+  // The features records the open rewrote to schema 3's sparse distances (0 otherwise).
+  int64_t rewritten_records() const { return rewritten_records_; }
 
   // One synced WriteBatch: the record (features family), its index record (index family) and its
   // dense data (meshes family). The two-argument form derives the index record from the record.
@@ -98,6 +110,18 @@ class ShapeStore {
   std::vector<std::string> mesh_ids() const;
   std::vector<std::string> index_ids() const;
 
+  // The saved graph's file, and its description when one is saved, is current (kIndexFormat
+  // and these parameters) and its file is whole (size and SHA-256 as described); otherwise
+  // nullopt and `why` says which of those failed.
+  std::string ann_graph_path() const;
+  std::optional<v1::AnnGraph> saved_ann_graph(std::string& why) const;
+  // Saves a graph: `write` writes the file at the path it is given (a temporary beside
+  // ann_graph_path()); `description` is completed with the index format, the parameters, the
+  // file's size and digest.
+  void save_ann_graph(v1::AnnGraph description, const std::function<void(const std::string& path)>& write);
+  // Removes the description (the file stays until the next save replaces it).
+  void drop_ann_graph();
+
   // Bytes of the SST files per family ("index", "features", "meshes"), and of all (measurement).
   int64_t family_bytes(const std::string& family) const;
   // Compacts every family (measurement: the disk a shape takes once compacted).
@@ -106,6 +130,7 @@ class ShapeStore {
  private:
   std::vector<std::string> keys(rocksdb::ColumnFamilyHandle* family) const;
   void migrate(const std::string& path);
+  void rewrite_sparse_distances(const std::string& path);
   void close() noexcept;
   std::shared_ptr<rocksdb::Cache> block_cache_;
   std::unique_ptr<rocksdb::DB> db_;
@@ -114,10 +139,12 @@ class ShapeStore {
   rocksdb::ColumnFamilyHandle* features_ = nullptr;
   rocksdb::ColumnFamilyHandle* meshes_ = nullptr;
   rocksdb::ColumnFamilyHandle* index_ = nullptr;
+  std::string path_;
   FeatureParameters parameters_;
   std::optional<FeatureParameters> previous_parameters_;
   int opened_schema_version_ = kSchemaVersion;
   int64_t migrated_records_ = 0;
+  int64_t rewritten_records_ = 0;
 };
 
 }  // namespace srd::server

@@ -9,7 +9,10 @@
 //    per record, clamped at 0.05), so each record has its own prefilter descriptor and its own
 //    rerank costs. No dense data (Retrieve never reads it). Written through ShapeStore::put_batch
 //    (the real store API; 64 shapes per synced batch), with their index records.
-// 3. The prefilter's recall in process: the store's index records loaded into a ShapeIndex, and
+// 3. In process, as srd-server's first start: the store's index records loaded into a ShapeIndex,
+//    the HNSW graph built (at or above the threshold) and saved with the store (graph_build_s,
+//    graph_save_s), then loaded again from its saved file as the next start does (graph_load_s).
+//    The prefilter's recall:
 //    for --recall-queries stored shapes the HNSW graph's 40 candidates (Retrieve k = 10's count)
 //    against the exact scan's.
 // 4. srd-server started on the store: start-up time (spawn to "listening"), RSS; Retrieve k = 10
@@ -193,7 +196,14 @@ int main(int argc, char** argv) {
   app.add_option("--seconds", seconds, "duration of the concurrent run");
   app.add_option("--clients", clients, "concurrent clients");
   app.add_option("--server-flag", server_flags, "extra srd-server flag (repeatable)");
+  int64_t ann_threshold = server::IndexOptions{}.ann_threshold;
+  app.add_option("--ann-threshold", ann_threshold,
+                 "compatible shapes from which the graph serves, in process and in srd-server (its --ann-threshold)");
   CLI11_PARSE(app, argc, argv);
+  server_flags.push_back("--ann-threshold");
+  server_flags.push_back(std::to_string(ann_threshold));
+  server::IndexOptions index_options;
+  index_options.ann_threshold = ann_threshold;
 
   const bool temporary = db.empty();
   if (temporary) db = (fs::temp_directory_path() / ("srd-scale-" + std::to_string(getpid()))).string();
@@ -222,19 +232,36 @@ int main(int argc, char** argv) {
   }
 
   // The prefilter's recall, in process.
-  double recall = -1, index_load_s = 0;
+  double recall = -1, index_load_s = 0, records_read_s = 0, graph_build_s = -1, graph_save_s = -1, graph_load_s = -1;
   std::vector<double> stage_ms(4, 0.0);
+  std::vector<double> record_bytes(6, 0.0);  // KB: total, sparse distances, embedding, tuple SRDs, gradients, input ids
+  int records_measured = 0;
   {
     server::ShapeStore store(db, parameters);
     auto t = Clock::now();
-    server::ShapeIndex index(parameters);
+    server::ShapeIndex index(parameters, index_options);
     std::vector<server::EntryPtr> entries;
     store.for_each_index([&](const v1::IndexRecord& r) { entries.push_back(index.make_entry(r)); });
     shapes = static_cast<int64_t>(entries.size());
-    index.put_all(entries);
+    records_read_s = seconds_since(t);
+    // The graph as srd-server's first start makes it: built (when none is saved) and saved.
+    const auto built = index.load(entries, store);
     index_load_s = seconds_since(t);
-    std::fprintf(stderr, "index of %lld loaded in %.2f s (%s), graph %.1f MB\n", static_cast<long long>(shapes),
-                 index_load_s, index.ann_active() ? "HNSW" : "exact", index.ann_memory_bytes() / 1048576.0);
+    if (built.graph == server::ShapeIndex::LoadReport::Graph::kBuilt) graph_build_s = built.graph_s, graph_save_s = built.save_s;
+    std::fprintf(stderr, "index of %lld: records read in %.2f s, loaded in %.2f s (%s), graph %.1f MB%s\n",
+                 static_cast<long long>(shapes), records_read_s, index_load_s, index.ann_active() ? "HNSW" : "exact",
+                 index.ann_memory_bytes() / 1048576.0,
+                 built.graph == server::ShapeIndex::LoadReport::Graph::kBuilt
+                     ? (", built in " + std::to_string(built.graph_s) + " s, saved in " + std::to_string(built.save_s) + " s").c_str()
+                     : built.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? ", loaded from its saved file" : "");
+    if (index.ann_active()) {  // what the next start does: the saved graph loaded (digest, read, reconcile)
+      server::ShapeIndex again(parameters, index_options);
+      std::vector<server::EntryPtr> copies = entries;
+      const auto loaded = again.load(std::move(copies), store);
+      graph_load_s = loaded.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? loaded.graph_s : -1;
+      std::fprintf(stderr, "the saved graph loaded in %.2f s (%lld reconciled)\n", graph_load_s,
+                   static_cast<long long>(loaded.reconciled));
+    }
     if (index.ann_active()) {
       std::mt19937 rng(7);
       int found = 0, wanted = 0;
@@ -258,8 +285,11 @@ int main(int argc, char** argv) {
       const server::EntryPtr& e = entries[rng() % entries.size()];
       const ShapeFeatures query = server::from_proto(store.get(e->summary.id())->features());
       double s0 = thread_cpu_ms();
-      const auto pre = index.prefilter(e->descriptor, e->summary.id(), 40);
+      // The service's pool (shape_service_retrieve.cpp: max(4 · max_rerank, 1024) through the
+      // graph, every compatible shape by the exact scan), then the 40 read and matched here.
+      index.prefilter(e->descriptor, e->summary.id(), index.ann_active() ? 1024 : 0);
       prefilter_ms.push_back(thread_cpu_ms() - s0);
+      const auto pre = index.prefilter(e->descriptor, e->summary.id(), 40);
       s0 = thread_cpu_ms();
       std::vector<v1::ShapeRecord> records;
       for (const auto& [entry, d] : pre.candidates) records.push_back(*store.get(entry->summary.id()));
@@ -270,11 +300,35 @@ int main(int argc, char** argv) {
       decode_ms.push_back(thread_cpu_ms() - s0);
       std::vector<const ShapeFeatures*> pointers;
       for (const auto& f : decoded) pointers.push_back(&f);
-      // The matches one at a time on this thread (rerank() of one candidate runs inline).
+      // The matches one at a time on this thread (rerank() of one candidate runs inline), with
+      // chirality any as the service's rerank asks (both orientations compared).
       s0 = thread_cpu_ms();
-      for (const ShapeFeatures* f : pointers) rerank(query, {f}, Chirality::kSame, 2.0);
+      for (const ShapeFeatures* f : pointers) rerank(query, {f}, Chirality::kAny, 2.0);
       rerank_ms.push_back(thread_cpu_ms() - s0);
     }
+    // What a stored features record's bytes are (serialized, before compression), over the first
+    // 30 records (one per base): the doubles (sparse distances, embedding) against the rest.
+    for (int i = 0; i < std::min<int64_t>(30, shapes); ++i) {
+      const v1::ShapeRecord r = *store.get(entries[static_cast<size_t>(i)]->summary.id());
+      v1::ShapeFeatures f = r.features();
+      const double total = static_cast<double>(f.ByteSizeLong());
+      auto without = [&](auto clear) {
+        v1::ShapeFeatures g = f;
+        clear(g);
+        return total - static_cast<double>(g.ByteSizeLong());
+      };
+      record_bytes[0] += total;
+      record_bytes[1] += without([](v1::ShapeFeatures& g) { g.clear_sparse_distances(); });
+      record_bytes[2] += without([](v1::ShapeFeatures& g) { g.clear_embedding(); });
+      record_bytes[3] += without([](v1::ShapeFeatures& g) { g.clear_tuple_srd_histograms(); });
+      record_bytes[4] += without([](v1::ShapeFeatures& g) { g.clear_sparse_gradients(), g.clear_sparse_normals(); });
+      record_bytes[5] += without([](v1::ShapeFeatures& g) { g.clear_input_vertex(); });
+      ++records_measured;
+    }
+    for (double& b : record_bytes) b /= std::max(records_measured, 1) * 1024.0;
+    std::fprintf(stderr, "a features record, KB before compression: %.1f; sparse distances (doubles) %.1f, embedding "
+                         "(doubles) %.1f, tuple SRDs %.1f, point gradients %.1f, input vertex ids %.1f\n",
+                 record_bytes[0], record_bytes[1], record_bytes[2], record_bytes[3], record_bytes[4], record_bytes[5]);
     stage_ms = {percentile(prefilter_ms, 0.5), percentile(read_ms, 0.5), percentile(decode_ms, 0.5),
                 percentile(rerank_ms, 0.5)};
     std::fprintf(stderr, "one Retrieve, medians (CPU ms, one thread): prefilter %.2f, read 40 records %.2f, decode %.2f, "
@@ -301,21 +355,24 @@ int main(int argc, char** argv) {
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
     const grpc::Status st = s.Retrieve(&ctx, r, &response);
     if (!st.ok()) throw std::runtime_error("Retrieve " + std::string(id) + ": " + st.error_message());
-    return response.hits_size();
+    return response.reranked();
   };
   std::mt19937_64 rng(11);
   for (int i = 0; i < 5; ++i) retrieve(*stub, static_cast<int64_t>(rng() % shapes));  // warm-up
-  std::vector<double> ms;
+  std::vector<double> ms, reranked;
   const double cpu0 = process_cpu_s(server.pid);
   for (int q = 0; q < queries; ++q) {
     const auto s = Clock::now();
-    retrieve(*stub, static_cast<int64_t>(rng() % shapes));
+    reranked.push_back(retrieve(*stub, static_cast<int64_t>(rng() % shapes)));
     ms.push_back(seconds_since(s) * 1000);
   }
   const double server_cpu_ms = (process_cpu_s(server.pid) - cpu0) * 1000 / std::max(queries, 1);
   const double p50 = percentile(ms, 0.5), p99 = percentile(ms, 0.99);
-  std::fprintf(stderr, "Retrieve k=10, one client: p50 %.2f ms, p99 %.2f ms; server CPU %.1f ms a call\n", p50, p99,
-               server_cpu_ms);
+  double reranked_mean = 0;
+  for (double x : reranked) reranked_mean += x / std::max<size_t>(reranked.size(), 1);
+  std::fprintf(stderr, "Retrieve k=10, one client: p50 %.2f ms, p99 %.2f ms; server CPU %.1f ms a call; %.1f reranked a call "
+               "(median %.0f, p99 %.0f)\n", p50, p99, server_cpu_ms, reranked_mean, percentile(reranked, 0.5),
+               percentile(reranked, 0.99));
 
   std::atomic<int64_t> done{0};
   std::atomic<bool> stop{false};
@@ -351,9 +408,13 @@ int main(int argc, char** argv) {
       "{\"shapes\": %lld, \"startup_s\": %.3f, \"rss_mb\": %.1f, \"retrieve_p50_ms\": %.3f, \"retrieve_p99_ms\": %.3f, "
       "\"qps_8_clients\": %.2f, \"clients\": %d, \"rss_after_queries_mb\": %.1f, \"recall_40\": %.4f, "
       "\"index_load_s\": %.3f, \"disk_mb\": %.1f, \"disk_kb_per_shape\": %.1f, \"write_s\": %.1f, \"bases\": %d, "
-      "\"prefilter_ms\": %.3f, \"read_ms\": %.2f, \"decode_ms\": %.2f, \"rerank_ms\": %.2f, \"load_average\": %.2f, \"server_cpu_ms_per_retrieve\": %.2f}\n",
+      "\"prefilter_ms\": %.3f, \"read_ms\": %.2f, \"decode_ms\": %.2f, \"rerank_ms\": %.2f, \"load_average\": %.2f, \"server_cpu_ms_per_retrieve\": %.2f, "
+      "\"records_read_s\": %.3f, \"graph_build_s\": %.3f, \"graph_save_s\": %.3f, \"graph_load_s\": %.3f, "
+      "\"reranked_mean\": %.1f, \"reranked_p99\": %.0f, \"record_kb\": %.1f, \"record_kb_sparse_distances\": %.1f, "
+      "\"record_kb_embedding\": %.1f}\n",
       static_cast<long long>(shapes), startup_s, rss_start, p50, p99, qps, clients, rss_end, recall, index_load_s,
       disk / 1048576.0, disk / 1024.0 / static_cast<double>(shapes), ingest_s, bases_count, stage_ms[0], stage_ms[1],
-      stage_ms[2], stage_ms[3], load, server_cpu_ms);
+      stage_ms[2], stage_ms[3], load, server_cpu_ms, records_read_s, graph_build_s, graph_save_s, graph_load_s,
+      reranked_mean, percentile(reranked, 0.99), record_bytes[0], record_bytes[1], record_bytes[2]);
   return 0;
 }

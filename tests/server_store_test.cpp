@@ -4,9 +4,12 @@
 // prefilter against the exact scan, with deletes and replaces.
 
 #include <algorithm>
+#include <filesystem>
+#include <fstream>
 #include <random>
 #include <set>
 
+#include <google/protobuf/util/message_differencer.h>
 #include <gtest/gtest.h>
 #include <rocksdb/db.h>
 
@@ -57,6 +60,11 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   EXPECT_EQ(back.sparse_gradients.normals, features.sparse_gradients.normals);
   EXPECT_EQ(back.sparse_gradients.gradients, features.sparse_gradients.gradients);
   EXPECT_EQ((back.embedding - features.embedding).cwiseAbs().maxCoeff(), 0.0);
+  // Schema 3: the sparse distances as their upper triangle, decoded to the same matrix bit for bit.
+  const auto n = static_cast<int>(features.sparse.size());
+  EXPECT_EQ(got->features().sparse_distances_size(), 0);
+  EXPECT_EQ(got->features().sparse_distances_upper_size(), n * (n - 1) / 2);
+  EXPECT_TRUE(back.sparse_distances == features.sparse_distances);
   EXPECT_EQ((back.vertex_sparse_distances - features.vertex_sparse_distances).cwiseAbs().maxCoeff(), 0.0f);
   EXPECT_EQ(back.dense_basis, features.dense_basis);
   EXPECT_EQ(back.vertex_mass, features.vertex_mass);
@@ -160,9 +168,87 @@ TEST(ShapeStore, SchemaOneStoreIsMigratedAndServesAsBefore) {
     }
   }
   server::ShapeStore again(db, parameters);  // migrated once
-  EXPECT_EQ(again.opened_schema_version(), 2);
+  EXPECT_EQ(again.opened_schema_version(), server::ShapeStore::kSchemaVersion);
   EXPECT_EQ(again.migrated_records(), 0);
   EXPECT_EQ(again.index_ids().size(), 2u);
+}
+
+// A store as today's schema-2 code wrote it (ShapeStore's families, each features record with the
+// sparse distance matrix whole in field 12, schema_version "2"): opened, each record is rewritten
+// with the upper triangle, nothing else changes, and Match and Retrieve answer as before.
+TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
+  test::TempDir dir;
+  const FeatureOptions options;
+  const FeatureParameters parameters = feature_parameters(options);
+  const std::string db = dir.sub("db");
+  std::vector<ShapeFeatures> computed;
+  std::vector<v1::ShapeRecord> written;
+  {
+    server::ShapeStore store(db, parameters);
+    for (const auto& [id, mesh] : std::vector<std::pair<std::string, Mesh>>{
+             {"human", humanoid({.subdivisions = 1, .pose = {}}).mesh},
+             {"mirror", mirrored(humanoid({.subdivisions = 1, .pose = {}})).mesh}}) {
+      const PreparedMesh prepared = prepare_mesh(mesh);
+      computed.push_back(compute_features(prepared, options));
+      v1::ShapeRecord record;
+      record.mutable_summary()->set_id(id);
+      *record.mutable_features() = server::to_proto(computed.back());
+      store.put(record, server::dense_to_proto(computed.back(), prepared.mesh));
+      written.push_back(record);
+    }
+  }
+  {  // back to schema 2's bytes: the matrix whole, the version 2
+    std::vector<rocksdb::ColumnFamilyDescriptor> families = {{rocksdb::kDefaultColumnFamilyName, {}},
+                                                             {"metadata", {}}, {"features", {}}, {"meshes", {}}, {"index", {}}};
+    std::vector<rocksdb::ColumnFamilyHandle*> handles;
+    rocksdb::DB* raw = nullptr;
+    ASSERT_TRUE(rocksdb::DB::Open({}, db, families, &handles, &raw).ok());
+    for (size_t i = 0; i < written.size(); ++i) {
+      v1::ShapeRecord old = written[i];
+      old.mutable_features()->clear_sparse_distances_upper();
+      const Eigen::MatrixXd& d = computed[i].sparse_distances;
+      for (Eigen::Index r = 0; r < d.rows(); ++r)
+        for (Eigen::Index c = 0; c < d.cols(); ++c) old.mutable_features()->add_sparse_distances(d(r, c));
+      ASSERT_TRUE(raw->Put({}, handles[2], old.summary().id(), old.SerializeAsString()).ok());
+      EXPECT_GT(old.ByteSizeLong(), written[i].ByteSizeLong());
+      std::printf("%s: features record %zu bytes at schema 2, %zu at schema 3\n", old.summary().id().c_str(),
+                  old.ByteSizeLong(), written[i].ByteSizeLong());
+    }
+    ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", "2").ok());
+    for (auto* h : handles) ASSERT_TRUE(raw->DestroyColumnFamilyHandle(h).ok());
+    ASSERT_TRUE(raw->Close().ok());
+    delete raw;
+  }
+  {
+    server::ShapeStore store(db, parameters);
+    EXPECT_EQ(store.opened_schema_version(), 2);
+    EXPECT_EQ(store.rewritten_records(), 2);
+    EXPECT_EQ(store.migrated_records(), 0);  // the index records stay
+    for (size_t i = 0; i < written.size(); ++i) {
+      const auto got = store.get(written[i].summary().id());
+      ASSERT_TRUE(got);
+      // What schema 3 writes, field for field (the timings map serializes in no fixed order).
+      EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(*got, written[i]));
+      EXPECT_TRUE(server::from_proto(got->features()).sparse_distances == computed[i].sparse_distances);
+    }
+    server::ServerOptions service_options;
+    service_options.log_requests = false;
+    server::ShapeService service(store, service_options);
+    v1::MatchRequest match;
+    match.mutable_source()->set_id("human");
+    match.mutable_target()->set_id("mirror");
+    match.set_chirality(v1::CHIRALITY_ANY);
+    v1::MatchResponse matched;
+    service.match(match, matched);
+    const MatchResult direct = Matcher(server::match_options_from_proto(match)).match(computed[0], computed[1]);
+    EXPECT_EQ(matched.cost(), direct.cost);
+    EXPECT_EQ(matched.distortion(), direct.distortion);
+    EXPECT_EQ(matched.mirrored(), direct.chosen_candidate().mirrored);
+    EXPECT_EQ(matched.sparse_size(), static_cast<int>(direct.sparse.size()));
+  }
+  server::ShapeStore again(db, parameters);  // rewritten once
+  EXPECT_EQ(again.opened_schema_version(), server::ShapeStore::kSchemaVersion);
+  EXPECT_EQ(again.rewritten_records(), 0);
 }
 
 TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
@@ -175,7 +261,7 @@ TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
     std::vector<rocksdb::ColumnFamilyHandle*> handles;
     rocksdb::DB* db = nullptr;
     ASSERT_TRUE(rocksdb::DB::Open({}, dir.sub("db"), families, &handles, &db).ok());
-    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "3").ok());
+    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "4").ok());
     for (auto* h : handles) ASSERT_TRUE(db->DestroyColumnFamilyHandle(h).ok());
     delete db;
   }
@@ -184,7 +270,7 @@ TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
     FAIL() << "a newer schema was opened";
   } catch (const Error& e) {
     EXPECT_EQ(e.kind(), ErrorKind::kFailedPrecondition);
-    EXPECT_NE(std::string(e.what()).find("schema version 3"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("schema version 4"), std::string::npos) << e.what();
   }
 }
 
@@ -264,6 +350,131 @@ TEST(ShapeIndex, GraphCandidatesMatchTheExactScanThroughDeletesAndReplaces) {
   EXPECT_EQ(first.candidates[0].second, 0.0);
   for (const std::string& id : ids_of(first)) EXPECT_GE(std::stoi(id.substr(1)), 500) << id << " was deleted";
   EXPECT_EQ(first.considered, 1800);
+}
+
+// The saved graph (ShapeIndex::load): built and saved at the first start, loaded at the next,
+// reconciled with index records changed after the save (deletes, replaces, adds: a crash that
+// lost the shutdown's save), and rebuilt when its file is damaged, missing or of other options.
+TEST(ShapeIndex, SavedGraphIsReloadedAndStaysExactThroughDeletesAndReplaces) {
+  using Graph = server::ShapeIndex::LoadReport::Graph;
+  test::TempDir dir;
+  const FeatureParameters p = feature_parameters(FeatureOptions{});
+  server::ShapeStore store(dir.sub("db"), p);
+  server::IndexOptions options;
+  options.ann_threshold = 500;
+  std::mt19937 rng(23);
+  std::vector<v1::IndexRecord> records;
+  for (int i = 0; i < 1500; ++i) records.push_back(random_record("s" + std::to_string(i), p, rng));
+  std::vector<std::vector<float>> queries;
+  for (int i = 0; i < 30; ++i) queries.push_back(server::retrieval_vector_of(random_record("q", p, rng)));
+  auto entries_of = [&](const server::ShapeIndex& index) {
+    std::vector<server::EntryPtr> out;
+    for (const auto& r : records) out.push_back(index.make_entry(r));
+    return out;
+  };
+  // The graph's candidates equal the exact scan's, id for id and distance for distance.
+  auto expect_exact = [&](const server::ShapeIndex& index, const char* when) {
+    for (const auto& q : queries) {
+      const auto approximate = index.prefilter(q, "", 10), exact = index.prefilter(q, "", 10, true);
+      EXPECT_TRUE(approximate.approximate) << when;
+      EXPECT_EQ(ids_of(approximate), ids_of(exact)) << when;
+      EXPECT_EQ(approximate.considered, exact.considered) << when;
+    }
+  };
+
+  std::vector<std::vector<std::string>> first_answers;
+  {
+    server::ShapeIndex index(p, options);
+    const auto report = index.load(entries_of(index), store);
+    EXPECT_EQ(report.graph, Graph::kBuilt);
+    EXPECT_EQ(report.why_built, "none is saved");
+    EXPECT_FALSE(index.save_graph(store));  // saved when built: nothing changed since
+    for (const auto& q : queries) first_answers.push_back(ids_of(index.prefilter(q, "", 40)));
+  }
+  {
+    server::ShapeIndex index(p, options);
+    const auto report = index.load(entries_of(index), store);
+    ASSERT_EQ(report.graph, Graph::kLoaded) << report.why_built;
+    EXPECT_EQ(report.reconciled, 0);
+    for (size_t i = 0; i < queries.size(); ++i) EXPECT_EQ(ids_of(index.prefilter(queries[i], "", 40)), first_answers[i]);
+  }
+  // After the save: 300 deleted, 200 replaced (one onto a query), 200 added, as the index family
+  // holds them after a crash that lost the shutdown's save.
+  records.erase(records.begin(), records.begin() + 300);  // s0..s299
+  for (int i = 0; i < 200; ++i) records[static_cast<size_t>(i)] = random_record(records[static_cast<size_t>(i)].summary().id(), p, rng);
+  records[5].clear_retrieval_vector();
+  for (float x : queries[0]) records[5].add_retrieval_vector(x);
+  for (int i = 1500; i < 1700; ++i) records.push_back(random_record("s" + std::to_string(i), p, rng));
+  {
+    server::ShapeIndex index(p, options);
+    const auto report = index.load(entries_of(index), store);
+    ASSERT_EQ(report.graph, Graph::kLoaded) << report.why_built;
+    EXPECT_EQ(report.reconciled, 700);
+    EXPECT_EQ(index.size(), 1400);
+    expect_exact(index, "reloaded after deletes, replaces and adds");
+    const auto first = index.prefilter(queries[0], "", 40);
+    ASSERT_FALSE(first.candidates.empty());
+    EXPECT_EQ(first.candidates[0].first->summary.id(), records[5].summary().id());
+    EXPECT_EQ(first.candidates[0].second, 0.0);
+    for (const std::string& id : ids_of(first)) EXPECT_GE(std::stoi(id.substr(1)), 300) << id << " was deleted";
+    // Changes while serving are saved at shutdown.
+    index.erase(records[10].summary().id());
+    records.erase(records.begin() + 10);
+    EXPECT_TRUE(index.save_graph(store));
+  }
+  {
+    server::ShapeIndex index(p, options);
+    const auto report = index.load(entries_of(index), store);
+    ASSERT_EQ(report.graph, Graph::kLoaded) << report.why_built;
+    EXPECT_EQ(report.reconciled, 0);
+    expect_exact(index, "reloaded after the shutdown's save");
+  }
+  // Damaged: one byte of the file changed.
+  {
+    std::fstream f(store.ann_graph_path(), std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(1000);
+    f.put('\x5a');
+  }
+  {
+    server::ShapeIndex index(p, options);
+    const auto report = index.load(entries_of(index), store);
+    EXPECT_EQ(report.graph, Graph::kBuilt);
+    EXPECT_NE(report.why_built.find("SHA-256"), std::string::npos) << report.why_built;
+    expect_exact(index, "rebuilt after damage");
+  }
+  // Other graph options: stale, rebuilt (and saved with them).
+  {
+    server::IndexOptions other = options;
+    other.ann.m = 8;
+    server::ShapeIndex index(p, other);
+    const auto report = index.load(entries_of(index), store);
+    EXPECT_EQ(report.graph, Graph::kBuilt);
+    EXPECT_NE(report.why_built.find("graph options"), std::string::npos) << report.why_built;
+  }
+  // hnswlib's file truncated: AnnIndex::load refuses it as DATA_LOSS (before any digest).
+  {
+    const std::string cut = dir.sub("cut.hnsw");
+    std::filesystem::copy_file(store.ann_graph_path(), cut);
+    std::filesystem::resize_file(cut, std::filesystem::file_size(cut) - 100);
+    try {
+      server::AnnIndex::load(cut, server::prefilter_dimensions(p), server::AnnOptions{.m = 8}, 2000);
+      ADD_FAILURE() << "a truncated graph was loaded";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::kDataLoss) << e.what();
+    }
+  }
+  // Missing: rebuilt.
+  std::filesystem::remove(store.ann_graph_path());
+  server::ShapeIndex index(p, options);
+  const auto report = index.load(entries_of(index), store);
+  EXPECT_EQ(report.graph, Graph::kBuilt);
+  EXPECT_EQ(report.why_built, "its file is missing");
+  // Below the threshold: no graph, none read.
+  server::IndexOptions high = options;
+  high.ann_threshold = 100000;
+  server::ShapeIndex small(p, high);
+  EXPECT_EQ(small.load(entries_of(small), store).graph, Graph::kNone);
+  EXPECT_FALSE(small.ann_active());
 }
 
 TEST(ShapeStore, SecondOpenOfAHeldStoreIsFailedPrecondition) {
