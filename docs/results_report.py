@@ -135,6 +135,45 @@ def klf11(cls, method, key="within_0.25"):
     return corr["classes"].get(cls, {}).get(method, {}).get(key)
 
 
+def table_starting(path, header):
+    """The markdown table of `path` whose header row starts with `header` (empty when absent)."""
+    if not os.path.exists(path):
+        return ""
+    lines, started = [], False
+    for line in open(path):
+        if line.startswith(header):
+            started = True
+        if started and line.startswith("|"):
+            lines.append(line.rstrip("\n"))
+        elif started:
+            break
+    return "\n".join(lines)
+
+
+def retrieval_rows():
+    """Summary rows from `srd eval retrieval`'s table in docs/retrieval.md: srd's Retrieve and
+    ShapeDNA, queries 1-10 (in-sample) and 11-20 (out-of-sample), beside issue 16's targets."""
+    table = table_starting("docs/retrieval.md", "| method | queries |")
+    if not table:
+        return []
+    lines = table.split("\n")
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    rows = {}
+    for line in lines[2:]:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = dict(zip(head, cells))
+    out = []
+    for name, label in (("srd_retrieve", "srd Retrieve"), ("shapedna_log", "ShapeDNA (log λ)")):
+        if name not in rows:
+            continue
+        r = rows[name]
+        ins = " / ".join(r[f"{m} 1-10"] for m in ("NN", "FT", "ST", "DCG"))
+        outs = " / ".join(r[f"{m} 11-20"] for m in ("NN", "FT", "ST", "DCG"))
+        goal = " (targets 0.97 / 0.80 / 0.90 / 0.94)" if name == "srd_retrieve" else ""
+        out.append(f"| retrieval NN / FT / ST / DCG, {label}{goal}; queries 1-10 / 11-20 | {ins} | {outs} |")
+    return out
+
+
 def summary_rows():
     out_classes = [c for c in corr["classes"] if c not in IN_SAMPLE]
     rows = []
@@ -173,7 +212,7 @@ other BIM classes, which were not looked at to choose them. Targets of issue 4: 
 
 | measure | in-sample (human / hand / armadillo) | out-of-sample (other classes) |
 | --- | --- | --- |
-""" + "\n".join(summary_rows()) + "\n"
+""" + "\n".join(summary_rows() + retrieval_rows()) + "\n"
 
 validation = corr["steiner_vs_exact"]
 def first_table(path):
@@ -218,7 +257,28 @@ labelled vertices kept). Nothing was tuned on these shapes.
 
 {flips}
 """)
-    return "\n".join(parts) + "\n" if parts else ""
+    retrieval = table_starting("docs/retrieval.md", "| method | queries |")
+    if retrieval:
+        parts.append(f"""## Retrieval (`srd eval retrieval`, docs/retrieval.md)
+
+All 220 SHREC'07 meshes of the 11 classes, each querying the other 219 (PSB definitions);
+columns 1-10 are the in-sample queries (where the parameters were chosen), 11-20 out-of-sample.
+
+{retrieval}
+
+![Precision-recall](images/retrieval_pr.png)
+""")
+    auto = first_table("docs/results/klf11_auto_table.md")
+    if auto:
+        parts.append(f"""## KLF11 with label-free consensus (`+auto`, docs/results/klf11_auto.md)
+
+The consensus collection of each pair is the source's top 8 by Retrieve's ranking over all 220
+meshes (no class label reaches the matcher), beside the class-label consensus and BIM.
+
+{auto}
+""")
+    parts.append(flip_calibration_and_loco())
+    return "\n".join(p for p in parts if p) + "\n" if any(parts) else ""
 
 
 def flip_calibration_and_loco():
