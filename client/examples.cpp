@@ -35,6 +35,10 @@ const std::map<std::string, std::string>& examples() {
       {"eval", "  srd eval correspondence --classes human --methods paper,partial+consensus"},
       {"eval permutation", "  srd eval permutation --bins 6 --metrics chi2 --table permutation.md"},
       {"eval correspondence", "  srd eval correspondence --classes human,hand --methods paper,partial --out klf11.json"},
+      {"eval flips", "  srd eval flips --sets poses --methods paper,partial+repair --out flips.json --table flips.md"},
+      {"eval chirality", "  srd eval chirality --hands 181,182,191,192 --out chirality.json --table chirality.md"},
+      {"eval retrieval", "  srd eval retrieval --classes human,hand,ant --cache /tmp/srd-features --table retrieval.md"},
+      {"eval loco", "  srd eval loco --classes plier,glasses --distortion-weights 0.4 --out loco.json"},
   };
   return table;
 }

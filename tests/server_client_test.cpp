@@ -1,12 +1,15 @@
 // The srd client against an in-process srd-server: ingest of a folder (recursive, with a bad
 // file), resumed ingest, health, match, retrieve, list, get, delete and their exit codes.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -122,17 +125,35 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
 namespace srd {
 namespace {
 
-// Every command's --help ends with examples (client/examples.cpp), the top level's too.
+// The subcommand names a --help lists under "Subcommands:" (CLI11's layout: two spaces, the name,
+// spaces, the description), so that a command added later cannot be left without examples.
+std::vector<std::string> listed_subcommands(const std::string& help) {
+  std::vector<std::string> names;
+  const size_t at = help.find("\nSubcommands:\n");
+  if (at == std::string::npos) return names;
+  std::istringstream lines(help.substr(at + 14));
+  for (std::string line; std::getline(lines, line) && line.rfind("  ", 0) == 0;)
+    names.push_back(line.substr(2, line.find(' ', 2) - 2));
+  return names;
+}
+
+// Every command's --help ends with examples (client/examples.cpp), the top level's too; the
+// commands are those the helps list, walked from `srd --help` down.
 TEST(ClientCli, EveryCommandsHelpEndsWithExamples) {
-  for (const char* command : {"", "info", "descriptor", "fields", "generate", "features", "match", "ingest",
-                              "retrieve", "list", "get", "delete", "stats", "health", "rank", "eval",
-                              "eval permutation", "eval correspondence"}) {
-    const test::CliRun run = test::srd_cli(std::string(command) + " --help");
+  std::vector<std::string> commands = {""};
+  for (size_t i = 0; i < commands.size(); ++i) {
+    const std::string& command = commands[i];
+    const test::CliRun run = test::srd_cli(command + " --help");
+    for (const std::string& sub : listed_subcommands(run.out)) commands.push_back(command.empty() ? sub : command + " " + sub);
     EXPECT_EQ(run.exit_code, 0) << command;
     const size_t at = run.out.rfind("\nExamples:\n");
     ASSERT_NE(at, std::string::npos) << "srd " << command << " --help has no examples";
     EXPECT_NE(run.out.find("  srd ", at), std::string::npos) << command;
   }
+  // The walk found the commands (the listing's format is what it parses): the top level's 16 and
+  // eval's 6 at least.
+  EXPECT_GE(commands.size(), 23u);
+  EXPECT_NE(std::find(commands.begin(), commands.end(), "eval loco"), commands.end());
 }
 
 }  // namespace
