@@ -90,6 +90,11 @@ void validate_retrieve(const v1::RetrieveRequest& request, const ServiceLimits& 
       if (!seen.insert(id).second) throw invalid_argument("rerank_ids names '" + id + "' twice");
     }
   }
+  if (!request.exclude_id().empty()) {
+    if (!request.query().has_features())
+      throw invalid_argument("exclude_id is read only with a query given as features (a stored id is left out by itself)");
+    validate_id(request.exclude_id());
+  }
   if (request.rerank() < 0) throw invalid_argument("rerank must not be negative");
   if (request.has_rerank_distortion_weight()) {
     const double w = request.rerank_distortion_weight();

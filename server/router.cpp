@@ -410,7 +410,7 @@ class RouterService final : public v1::Srd::Service {
       }
       v1::RetrieveRequest base = *request;
       std::vector<v1::RetrieveRequest> requests(size(), base);
-      std::string query_id;
+      std::string query_id = request->query().has_features() ? request->exclude_id() : std::string();
       if (request->query().has_id()) {
         query_id = request->query().id();
         v1::ShapeFeatures features;
@@ -418,7 +418,10 @@ class RouterService final : public v1::Srd::Service {
         if (Status s = fetch_features(ctx, query_id, features, &moving); !s.ok()) return s;
         const int home = moving ? -1 : owner_of(options_.shards, query_id);  // -1: inline to every shard
         for (int i = 0; i < size(); ++i)
-          if (i != home) *requests[i].mutable_query()->mutable_features() = features;
+          if (i != home) {
+            *requests[i].mutable_query()->mutable_features() = features;
+            requests[i].set_exclude_id(query_id);  // (rebalance) its previous owner leaves it out too
+          }
       }
       std::vector<bool> live(size(), true);
       // One phase: `prepare(i, request)` sets shard i's request, and every live shard's answer

@@ -74,8 +74,9 @@ void ShapeService::retrieve(const v1::RetrieveRequest& request, v1::RetrieveResp
   const double weight =
       request.has_rerank_distortion_weight() ? request.rerank_distortion_weight() : options_.rerank_distortion_weight;
   std::shared_ptr<const ShapeFeatures> query = resolve(request.query(), "query", false);
-  const std::string query_id = request.query().has_mesh() || request.query().has_features() ? std::string()
-                                                                                              : request.query().id();
+  const std::string query_id = request.query().has_mesh()       ? std::string()
+                               : request.query().has_features() ? request.exclude_id()
+                                                                : request.query().id();
   std::vector<std::vector<float>> expansion;
   for (const v1::RetrievalVector& v : request.expansion_vectors()) expansion.emplace_back(v.values().begin(), v.values().end());
   switch (request.stage()) {

@@ -478,6 +478,15 @@ TEST(RequestValidation, RefusesBadRequestsNamingTheField) {
   retrieve.Clear();
   retrieve.mutable_query()->set_id("a");
   retrieve.set_k(3);
+  // exclude_id: only beside a query given as features, and a valid id.
+  retrieve.set_exclude_id("a");
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("exclude_id is read only with a query given as features"),
+            std::string::npos);
+  retrieve.mutable_query()->mutable_features();
+  server::validate_retrieve(retrieve, limits);
+  retrieve.set_exclude_id(std::string(201, 'x'));
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("1 to 200 bytes"), std::string::npos);
+  retrieve.clear_exclude_id();
   retrieve.clear_query();
   EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("no query given"), std::string::npos);
 
