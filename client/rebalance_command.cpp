@@ -15,14 +15,13 @@
 #include <string>
 #include <vector>
 
-#include <google/protobuf/io/coded_stream.h>
-#include <google/protobuf/io/zero_copy_stream_impl_lite.h>
 #include <grpcpp/grpcpp.h>
 #include <nlohmann/json.hpp>
 
 #include "client/channel.hpp"
 #include "client/commands.hpp"
 #include "core/error.hpp"
+#include "server/convert.hpp"
 #include "server/placement.hpp"
 #include "srd/v1/srd.grpc.pb.h"
 
@@ -52,19 +51,6 @@ std::vector<std::string> shard_list(const std::string& text, const char* flag) {
     out.push_back(name);
   }
   if (out.empty()) throw invalid_argument(std::string(flag) + " names no shard");
-  return out;
-}
-
-// The bytes of a message with deterministic serialization (map entries in key order), so that
-// equal records give equal bytes.
-std::string canonical_bytes(const google::protobuf::Message& message) {
-  std::string out;
-  {
-    google::protobuf::io::StringOutputStream stream(&out);
-    google::protobuf::io::CodedOutputStream coded(&stream);
-    coded.SetSerializationDeterministic(true);
-    message.SerializeToCodedStream(&coded);
-  }
   return out;
 }
 
@@ -182,8 +168,8 @@ class Rebalancer {
     v1::ExportResponse back;
     s = stubs_[owner]->Export(context().get(), get, &back);
     if (!s.ok()) return fail("read back from " + owner + ": " + status_text(s));
-    if (canonical_bytes(back.record()) != canonical_bytes(shape.record()) ||
-        canonical_bytes(back.dense()) != canonical_bytes(shape.dense()))
+    if (server::canonical_bytes(back.record()) != server::canonical_bytes(shape.record()) ||
+        server::canonical_bytes(back.dense()) != server::canonical_bytes(shape.dense()))
       return fail("the records read back from " + owner + " differ from those exported (not deleted from " + holder + ")");
     v1::DeleteRequest del;
     del.set_id(id);

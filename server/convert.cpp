@@ -9,6 +9,9 @@
 #include "core/field_count.hpp"
 #include "core/mesh_io.hpp"
 
+#include <google/protobuf/io/coded_stream.h>
+#include <google/protobuf/io/zero_copy_stream_impl_lite.h>
+
 namespace srd::server {
 namespace {
 
@@ -437,6 +440,17 @@ Mesh decode_mesh(const v1::Mesh& mesh, int max_vertices, const std::string& name
       break;
   }
   throw invalid_argument(name + ": no mesh given");
+}
+
+std::string canonical_bytes(const google::protobuf::Message& message) {
+  std::string out;
+  {
+    google::protobuf::io::StringOutputStream stream(&out);
+    google::protobuf::io::CodedOutputStream coded(&stream);
+    coded.SetSerializationDeterministic(true);
+    message.SerializeToCodedStream(&coded);
+  }
+  return out;
 }
 
 }  // namespace srd::server

@@ -58,4 +58,9 @@ void set_match_options(const MatchOptions& options, v1::MatchRequest& request);
 // kResourceExhausted past `max_vertices`.
 Mesh decode_mesh(const v1::Mesh& mesh, int max_vertices, const std::string& name);
 
+// A message's bytes with deterministic serialization (map entries in key order, e.g. the
+// features' timings_ms), so that equal messages give equal bytes: how Export/Import and
+// `srd rebalance` compare records.
+std::string canonical_bytes(const google::protobuf::Message& message);
+
 }  // namespace srd::server

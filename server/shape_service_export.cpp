@@ -2,9 +2,6 @@
 // that `srd rebalance` (client/rebalance_command.cpp) moves a shape without recomputing its
 // features (docs/deploy.md "Rebalance", docs/design.md §6.3).
 
-#include <google/protobuf/io/coded_stream.h>
-#include <google/protobuf/io/zero_copy_stream_impl_lite.h>
-
 #include "core/error.hpp"
 #include "server/callback_service.hpp"
 #include "server/convert.hpp"
@@ -12,19 +9,6 @@
 
 namespace srd::server {
 namespace {
-
-// A message's bytes with deterministic serialization (map entries in key order: the features'
-// timings_ms), so that equal messages give equal bytes.
-std::string canonical_bytes(const google::protobuf::Message& message) {
-  std::string out;
-  {
-    google::protobuf::io::StringOutputStream stream(&out);
-    google::protobuf::io::CodedOutputStream coded(&stream);
-    coded.SetSerializationDeterministic(true);
-    message.SerializeToCodedStream(&coded);
-  }
-  return out;
-}
 
 // The checks of an imported record that need no store: an id, features that decode (every size
 // consistent), a summary that describes them, dense data that fits them. Returns the decoded

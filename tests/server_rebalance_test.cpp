@@ -19,11 +19,10 @@
 #include <string>
 #include <thread>
 
-#include <google/protobuf/io/coded_stream.h>
-#include <google/protobuf/io/zero_copy_stream_impl_lite.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "server/convert.hpp"
 #include "server/placement.hpp"
 #include "tests/server_fixtures.hpp"
 #include "tests/server_processes.hpp"
@@ -47,18 +46,6 @@ ServerProcess start_router(const std::vector<std::string>& shards, const std::ve
   std::vector<std::string> args = {"--shards", joined(shards), "--listen", "127.0.0.1:0", "--quiet"};
   args.insert(args.end(), extra.begin(), extra.end());
   return test::start_process("srd-router", args);
-}
-
-// Deterministic bytes (map entries in key order): equal messages, equal bytes.
-std::string canonical(const google::protobuf::Message& message) {
-  std::string out;
-  {
-    google::protobuf::io::StringOutputStream stream(&out);
-    google::protobuf::io::CodedOutputStream coded(&stream);
-    coded.SetSerializationDeterministic(true);
-    message.SerializeToCodedStream(&coded);
-  }
-  return out;
 }
 
 void ingest_all(const std::string& address, const std::vector<test::NamedMesh>& shapes) {
@@ -126,7 +113,7 @@ std::string get_bytes(const std::string& address, const std::string& id) {
   v1::GetResponse response;
   const grpc::Status s = test::stub_for(address)->Get(context().get(), request, &response);
   EXPECT_TRUE(s.ok()) << id << ": " << s.error_message();
-  return s.ok() ? canonical(response) : "";
+  return s.ok() ? server::canonical_bytes(response) : "";
 }
 
 v1::RetrieveResponse retrieve(const std::string& address, const std::string& id, v1::Chirality chirality) {
@@ -208,7 +195,7 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
   ASSERT_TRUE(export_shape(router.address, id, shape).ok());  // through the router: from the owner
   v1::ExportResponse direct;
   ASSERT_TRUE(export_shape(source.address, id, direct).ok());
-  EXPECT_EQ(canonical(shape), canonical(direct));
+  EXPECT_EQ(server::canonical_bytes(shape), server::canonical_bytes(direct));
   EXPECT_EQ(shape.record().summary().id(), id);
   EXPECT_GT(shape.dense().vertex_sparse_distances_size(), 0);
   v1::ExportResponse missing;
@@ -220,7 +207,7 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
   EXPECT_TRUE(imported.summary().parameters_match());
   v1::ExportResponse back;
   ASSERT_TRUE(export_shape(spare.address, id, back).ok());
-  EXPECT_EQ(canonical(back), canonical(shape));  // stored exactly as exported
+  EXPECT_EQ(server::canonical_bytes(back), server::canonical_bytes(shape));  // stored exactly as exported
   ASSERT_TRUE(import_shape(spare.address, shape, false, &imported).ok());  // again: idempotent
   EXPECT_FALSE(imported.stored());
 
@@ -271,7 +258,7 @@ TEST_F(Rebalance, AddingAShardMovesAQuarterAndLosesNothing) {
     got_before[s.id] = get_bytes(router_.address, s.id);
     v1::ExportResponse e;
     ASSERT_TRUE(export_shape(router_.address, s.id, e).ok()) << s.id;
-    exported_before[s.id] = canonical(e);
+    exported_before[s.id] = server::canonical_bytes(e);
   }
   const std::vector<std::string> queries = {"humanoid-2", "mirror-5", "sphere-3", "torus-7"};
   std::map<std::string, v1::RetrieveResponse> answers_before;
@@ -405,7 +392,7 @@ TEST_F(Rebalance, AddingAShardMovesAQuarterAndLosesNothing) {
     EXPECT_EQ(get_bytes(after.address, s.id), got_before[s.id]) << s.id;
     v1::ExportResponse e;
     ASSERT_TRUE(export_shape(after.address, s.id, e).ok()) << s.id;
-    EXPECT_EQ(canonical(e), exported_before[s.id]) << s.id;
+    EXPECT_EQ(server::canonical_bytes(e), exported_before[s.id]) << s.id;
   }
   for (const auto& q : queries) {
     const v1::RetrieveResponse now = retrieve(after.address, q, v1::CHIRALITY_SAME);
