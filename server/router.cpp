@@ -408,180 +408,7 @@ class RouterService final : public v1::Srd::Service {
         case v1::CHIRALITY_ANY: chirality = Chirality::kAny; break;
         default: return Status(StatusCode::INVALID_ARGUMENT, "unknown chirality " + std::to_string(request->chirality()));
       }
-      v1::RetrieveRequest base = *request;
-      std::vector<v1::RetrieveRequest> requests(size(), base);
-      std::string query_id = request->query().has_features() ? request->exclude_id() : std::string();
-      if (request->query().has_id()) {
-        query_id = request->query().id();
-        v1::ShapeFeatures features;
-        bool moving = false;  // (rebalance) the query is still on its previous owner only
-        if (Status s = fetch_features(ctx, query_id, features, &moving); !s.ok()) return s;
-        const int home = moving ? -1 : owner_of(options_.shards, query_id);  // -1: inline to every shard
-        for (int i = 0; i < size(); ++i)
-          if (i != home) {
-            *requests[i].mutable_query()->mutable_features() = features;
-            requests[i].set_exclude_id(query_id);  // (rebalance) its previous owner leaves it out too
-          }
-      }
-      std::vector<bool> live(size(), true);
-      // One phase: `prepare(i, request)` sets shard i's request, and every live shard's answer
-      // is checked; a shard that is down or late leaves the answer (missing_shards).
-      auto phase = [&](auto prepare, std::vector<bool> asked) -> std::pair<Status, std::vector<Reply<v1::RetrieveResponse>>> {
-        for (int i = 0; i < size(); ++i)
-          if (asked[i]) prepare(i, requests[i]);
-        auto replies = scatter<v1::RetrieveResponse>(ctx, options_.read_deadline, [&](int i, auto* c, auto* out, auto done) {
-          if (!asked[i]) return done(Status::OK);
-          shards_[i]->stub->async()->Retrieve(c, &requests[i], out, std::move(done));
-        });
-        for (int i = 0; i < size(); ++i) {
-          if (!asked[i]) continue;
-          const Status& s = replies[i].status;
-          if (is_down(s)) {
-            live[i] = false;
-            response->add_missing_shards(shards_[i]->name);
-          } else if (!s.ok()) {
-            return {from_shard(*shards_[i], s), {}};
-          }
-        }
-        if (std::none_of(live.begin(), live.end(), [](bool b) { return b; }))
-          return {Status(StatusCode::UNAVAILABLE, "no shard answered (" + replies[0].status.error_message() + ")"), {}};
-        return {Status::OK, std::move(replies)};
-      };
-      auto considered_incompatible = [&](const std::vector<Reply<v1::RetrieveResponse>>& replies) {
-        int considered = 0, incompatible = 0;
-        for (int i = 0; i < size(); ++i)
-          if (live[i]) considered += replies[i].response.considered(), incompatible += replies[i].response.incompatible();
-        return std::pair{considered, incompatible};
-      };
-
-      // 1. The expansion's neighbours. An inline mesh goes to one shard first, whose reply
-      // carries the features computed from it: the others and the later phases get those (one
-      // feature computation, not one per shard and phase).
-      auto neighbours_stage = [](int, v1::RetrieveRequest& r) { r.set_stage(v1::RETRIEVE_STAGE_NEIGHBOURS); };
-      std::vector<Reply<v1::RetrieveResponse>> first(size());
-      std::vector<bool> rest = live;
-      if (request->query().has_mesh()) {
-        for (int h = 0; h < size(); ++h) {
-          if (!live[h]) continue;
-          std::vector<bool> one(size(), false);
-          one[h] = true;
-          auto [status, replies] = phase(neighbours_stage, one);
-          rest[h] = false;
-          if (!status.ok()) return status;
-          if (!live[h]) continue;  // down: the next shard
-          first[h] = std::move(replies[h]);
-          for (int i = 0; i < size(); ++i) *requests[i].mutable_query()->mutable_features() = first[h].response.query_features();
-          first[h].response.clear_query_features();
-          break;
-        }
-        for (int i = 0; i < size(); ++i) rest[i] = rest[i] && live[i];
-      }
-      if (std::any_of(rest.begin(), rest.end(), [](bool b) { return b; })) {
-        auto [status1, replies] = phase(neighbours_stage, rest);
-        if (!status1.ok()) return status1;
-        for (int i = 0; i < size(); ++i)
-          if (rest[i]) first[i] = std::move(replies[i]);
-      }
-      int expansion = -1, max_rerank = -1;
-      std::vector<const v1::RetrieveHit*> nearest;
-      std::set<std::string> seen_nearest;  // (rebalance) a shape on two shards while it moves counts once
-      for (int i = 0; i < size(); ++i) {
-        if (!live[i]) continue;
-        const v1::RetrieveResponse& r = first[i].response;
-        if (expansion < 0) expansion = r.query_expansion(), max_rerank = r.max_rerank();
-        if (r.query_expansion() != expansion || r.max_rerank() != max_rerank)
-          return Status(StatusCode::FAILED_PRECONDITION,
-                        "the shards differ in query expansion or max_rerank (shard " + shards_[i]->name + ": " +
-                            std::to_string(r.query_expansion()) + ", " + std::to_string(r.max_rerank()) + "; another: " +
-                            std::to_string(expansion) + ", " + std::to_string(max_rerank) +
-                            "): one server's answer is not defined");
-        for (const v1::RetrieveHit& h : r.hits())
-          if (h.id() != query_id && seen_nearest.insert(h.id()).second) nearest.push_back(&h);  // (rebalance) dedupe
-      }
-      std::sort(nearest.begin(), nearest.end(), [](const v1::RetrieveHit* a, const v1::RetrieveHit* b) {
-        return a->retrieval_distance() != b->retrieval_distance() ? a->retrieval_distance() < b->retrieval_distance()
-                                                                  : a->id() < b->id();
-      });
-      if (static_cast<int>(nearest.size()) > expansion) nearest.resize(expansion);
-      const int n = considered_incompatible(first).first;
-      const int limit = std::min({request->rerank() > 0 ? request->rerank() : max_rerank, max_rerank, n});
-
-      // 2. The candidates by expanded distance.
-      std::vector<std::pair<const v1::RetrieveHit*, int>> candidates;  // the hit and its shard
-      std::vector<Reply<v1::RetrieveResponse>> second;
-      std::set<std::string> seen;  // (rebalance) a shape on two shards while it moves counts once
-      int considered = 0, incompatible = 0;
-      if (limit > 0) {
-        auto [status2, replies] = phase(
-            [&](int, v1::RetrieveRequest& r) {
-              r.set_stage(v1::RETRIEVE_STAGE_CANDIDATES);
-              r.set_k(limit);
-              r.set_rerank(0);
-              for (const v1::RetrieveHit* h : nearest) r.add_expansion_vectors()->mutable_values()->CopyFrom(h->retrieval_vector());
-            },
-            live);
-        if (!status2.ok()) return status2;
-        second = std::move(replies);
-        for (int i = 0; i < size(); ++i)
-          if (live[i])
-            for (const v1::RetrieveHit& h : second[i].response.hits())
-              if (h.id() != query_id && seen.insert(h.id()).second) candidates.emplace_back(&h, i);  // (rebalance) dedupe
-        std::tie(considered, incompatible) = considered_incompatible(second);
-      } else {
-        std::tie(considered, incompatible) = considered_incompatible(first);
-      }
-      std::sort(candidates.begin(), candidates.end(), [](const auto& a, const auto& b) {
-        return a.first->prefilter_distance() != b.first->prefilter_distance()
-                   ? a.first->prefilter_distance() < b.first->prefilter_distance()
-                   : a.first->id() < b.first->id();
-      });
-      const int total = std::min<int>(limit, candidates.size());
-
-      // 3. One server's rerank loop, each batch matched by its candidates' shards.
-      for (int i = 0; i < size(); ++i) {
-        requests[i].set_stage(v1::RETRIEVE_STAGE_RERANK);
-        requests[i].set_k(request->k());
-      }
-      std::vector<v1::RetrieveHit> done;
-      std::vector<bool> mirrored;
-      std::vector<double> fused;
-      int reranked = 0;
-      while (reranked < total) {
-        const int batch = std::min(kRerankBatch, total - reranked);
-        std::vector<bool> asked(size(), false);
-        for (int i = 0; i < size(); ++i) requests[i].clear_rerank_ids();
-        for (int p = reranked; p < reranked + batch; ++p) {
-          const int shard = candidates[p].second;
-          if (!live[shard]) continue;
-          asked[shard] = true;
-          requests[shard].add_rerank_ids(candidates[p].first->id());
-        }
-        auto [status3, replies] = phase([](int, v1::RetrieveRequest&) {}, asked);
-        if (!status3.ok()) return status3;
-        for (int p = reranked; p < reranked + batch; ++p) {  // in rerank order; a left-out one has no hit
-          const int shard = candidates[p].second;
-          if (!live[shard]) continue;
-          for (v1::RetrieveHit& h : *replies[shard].response.mutable_hits())
-            if (h.id() == candidates[p].first->id()) {
-              mirrored.push_back(h.mirrored());
-              fused.push_back(h.score());
-              done.push_back(std::move(h));
-              break;
-            }
-        }
-        reranked += batch;
-        if (request->rerank() > 0) continue;  // an explicit count: rerank that many
-        if (reranked >= total ||
-            rerank_decided(mirrored, fused, request->k(), chirality, candidates[reranked].first->prefilter_distance()))
-          break;
-      }
-      const std::vector<int> order = handedness_order(mirrored, fused, chirality);
-      for (int i = 0; i < std::min<int>(request->k(), done.size()); ++i) *response->add_hits() = std::move(done[order[i]]);
-      response->set_partial(response->missing_shards_size() > 0);
-      response->set_considered(considered);
-      response->set_incompatible(incompatible);
-      response->set_reranked(reranked);
-      return Status::OK;
+      return RetrieveCall(*this, ctx, *request, chirality, *response).run();
     });
   }
 
@@ -661,6 +488,236 @@ class RouterService final : public v1::Srd::Service {
   }
 
  private:
+  // One Retrieve through the router, its three phases as steps (docs/design.md §6.2; the
+  // comment above Retrieve): the shards' requests, which shards are still live, and what each
+  // phase hands the next.
+  class RetrieveCall {
+   public:
+    RetrieveCall(RouterService& router, grpc::ServerContext* ctx, const v1::RetrieveRequest& request, Chirality chirality,
+                 v1::RetrieveResponse& response)
+        : router_(router), ctx_(ctx), request_(request), chirality_(chirality), response_(response),
+          requests_(router.size(), request), live_(router.size(), true) {}
+
+    Status run() {
+      if (Status s = send_query(); !s.ok()) return s;
+      Replies first;
+      if (Status s = neighbours(first); !s.ok()) return s;
+      std::vector<const v1::RetrieveHit*> nearest;
+      int max_rerank = 0;
+      if (Status s = collection_nearest(first, nearest, max_rerank); !s.ok()) return s;
+      const int limit = std::min({request_.rerank() > 0 ? request_.rerank() : max_rerank, max_rerank,
+                                  considered_incompatible(first).first});
+      Replies second;
+      std::vector<Candidate> candidates;
+      if (Status s = candidates_by_expanded_distance(nearest, limit, second, candidates); !s.ok()) return s;
+      const auto [considered, incompatible] = considered_incompatible(limit > 0 ? second : first);
+      int reranked = 0;
+      if (Status s = rerank(candidates, std::min<int>(limit, candidates.size()), reranked); !s.ok()) return s;
+      response_.set_partial(response_.missing_shards_size() > 0);
+      response_.set_considered(considered);
+      response_.set_incompatible(incompatible);
+      response_.set_reranked(reranked);
+      return Status::OK;
+    }
+
+   private:
+    using Replies = std::vector<Reply<v1::RetrieveResponse>>;
+    using Candidate = std::pair<const v1::RetrieveHit*, int>;  // the hit and its shard
+
+    int size() const { return router_.size(); }
+
+    // A stored query is sent by id to its owner and as its features to the others (with its id
+    // to leave out: during a rebalance its previous owner may still hold it).
+    Status send_query() {
+      query_id_ = request_.query().has_features() ? request_.exclude_id() : std::string();
+      if (!request_.query().has_id()) return Status::OK;
+      query_id_ = request_.query().id();
+      v1::ShapeFeatures features;
+      bool moving = false;  // (rebalance) the query is still on its previous owner only
+      if (Status s = router_.fetch_features(ctx_, query_id_, features, &moving); !s.ok()) return s;
+      const int home = moving ? -1 : owner_of(router_.options_.shards, query_id_);  // -1: inline to every shard
+      for (int i = 0; i < size(); ++i)
+        if (i != home) {
+          *requests_[i].mutable_query()->mutable_features() = features;
+          requests_[i].set_exclude_id(query_id_);  // (rebalance) its previous owner leaves it out too
+        }
+      return Status::OK;
+    }
+
+    // One phase: `prepare(i, request)` sets shard i's request, and every asked shard's answer is
+    // checked; a shard that is down or late leaves the answer (missing_shards).
+    template <class Prepare>
+    Status phase(Prepare prepare, const std::vector<bool>& asked, Replies& replies) {
+      for (int i = 0; i < size(); ++i)
+        if (asked[i]) prepare(i, requests_[i]);
+      replies = router_.scatter<v1::RetrieveResponse>(
+          ctx_, router_.options_.read_deadline, [&](int i, auto* c, auto* out, auto done) {
+            if (!asked[i]) return done(Status::OK);
+            router_.shards_[i]->stub->async()->Retrieve(c, &requests_[i], out, std::move(done));
+          });
+      for (int i = 0; i < size(); ++i) {
+        if (!asked[i]) continue;
+        const Status& s = replies[i].status;
+        if (is_down(s)) {
+          live_[i] = false;
+          response_.add_missing_shards(router_.shards_[i]->name);
+        } else if (!s.ok()) {
+          return from_shard(*router_.shards_[i], s);
+        }
+      }
+      if (std::none_of(live_.begin(), live_.end(), [](bool b) { return b; }))
+        return Status(StatusCode::UNAVAILABLE, "no shard answered (" + replies[0].status.error_message() + ")");
+      return Status::OK;
+    }
+
+    std::pair<int, int> considered_incompatible(const Replies& replies) const {
+      int considered = 0, incompatible = 0;
+      for (int i = 0; i < size(); ++i)
+        if (live_[i]) considered += replies[i].response.considered(), incompatible += replies[i].response.incompatible();
+      return {considered, incompatible};
+    }
+
+    // 1. Every live shard's NEIGHBOURS. An inline mesh goes to one shard first, whose reply
+    // carries the features computed from it: the others and the later phases get those (one
+    // feature computation, not one per shard and phase).
+    Status neighbours(Replies& first) {
+      auto neighbours_stage = [](int, v1::RetrieveRequest& r) { r.set_stage(v1::RETRIEVE_STAGE_NEIGHBOURS); };
+      first.assign(size(), {});
+      std::vector<bool> rest = live_;
+      if (request_.query().has_mesh()) {
+        for (int h = 0; h < size(); ++h) {
+          if (!live_[h]) continue;
+          std::vector<bool> one(size(), false);
+          one[h] = true;
+          Replies replies;
+          const Status status = phase(neighbours_stage, one, replies);
+          rest[h] = false;
+          if (!status.ok()) return status;
+          if (!live_[h]) continue;  // down: the next shard
+          first[h] = std::move(replies[h]);
+          for (int i = 0; i < size(); ++i) *requests_[i].mutable_query()->mutable_features() = first[h].response.query_features();
+          first[h].response.clear_query_features();
+          break;
+        }
+        for (int i = 0; i < size(); ++i) rest[i] = rest[i] && live_[i];
+      }
+      if (std::none_of(rest.begin(), rest.end(), [](bool b) { return b; })) return Status::OK;
+      Replies replies;
+      if (Status s = phase(neighbours_stage, rest, replies); !s.ok()) return s;
+      for (int i = 0; i < size(); ++i)
+        if (rest[i]) first[i] = std::move(replies[i]);
+      return Status::OK;
+    }
+
+    // The collection's E nearest by (raw distance, id) from the shards' NEIGHBOURS, and the
+    // shards' common max_rerank (shards that differ in it or in E: FAILED_PRECONDITION).
+    Status collection_nearest(const Replies& first, std::vector<const v1::RetrieveHit*>& nearest, int& max_rerank) const {
+      int expansion = -1;
+      max_rerank = -1;
+      std::set<std::string> seen;  // (rebalance) a shape on two shards while it moves counts once
+      for (int i = 0; i < size(); ++i) {
+        if (!live_[i]) continue;
+        const v1::RetrieveResponse& r = first[i].response;
+        if (expansion < 0) expansion = r.query_expansion(), max_rerank = r.max_rerank();
+        if (r.query_expansion() != expansion || r.max_rerank() != max_rerank)
+          return Status(StatusCode::FAILED_PRECONDITION,
+                        "the shards differ in query expansion or max_rerank (shard " + router_.shards_[i]->name + ": " +
+                            std::to_string(r.query_expansion()) + ", " + std::to_string(r.max_rerank()) + "; another: " +
+                            std::to_string(expansion) + ", " + std::to_string(max_rerank) +
+                            "): one server's answer is not defined");
+        for (const v1::RetrieveHit& h : r.hits())
+          if (h.id() != query_id_ && seen.insert(h.id()).second) nearest.push_back(&h);  // (rebalance) dedupe
+      }
+      std::sort(nearest.begin(), nearest.end(), [](const v1::RetrieveHit* a, const v1::RetrieveHit* b) {
+        return a->retrieval_distance() != b->retrieval_distance() ? a->retrieval_distance() < b->retrieval_distance()
+                                                                  : a->id() < b->id();
+      });
+      if (static_cast<int>(nearest.size()) > expansion) nearest.resize(expansion);
+      return Status::OK;
+    }
+
+    // 2. Each live shard's first `limit` by the distance expanded with `nearest`, merged in
+    // (expanded distance, id) order. `second` keeps the hits `candidates` point into.
+    Status candidates_by_expanded_distance(const std::vector<const v1::RetrieveHit*>& nearest, int limit, Replies& second,
+                                           std::vector<Candidate>& candidates) {
+      if (limit <= 0) return Status::OK;
+      const Status status = phase(
+          [&](int, v1::RetrieveRequest& r) {
+            r.set_stage(v1::RETRIEVE_STAGE_CANDIDATES);
+            r.set_k(limit);
+            r.set_rerank(0);
+            for (const v1::RetrieveHit* h : nearest) r.add_expansion_vectors()->mutable_values()->CopyFrom(h->retrieval_vector());
+          },
+          live_, second);
+      if (!status.ok()) return status;
+      std::set<std::string> seen;  // (rebalance) a shape on two shards while it moves counts once
+      for (int i = 0; i < size(); ++i)
+        if (live_[i])
+          for (const v1::RetrieveHit& h : second[i].response.hits())
+            if (h.id() != query_id_ && seen.insert(h.id()).second) candidates.emplace_back(&h, i);  // (rebalance) dedupe
+      std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
+        return a.first->prefilter_distance() != b.first->prefilter_distance()
+                   ? a.first->prefilter_distance() < b.first->prefilter_distance()
+                   : a.first->id() < b.first->id();
+      });
+      return Status::OK;
+    }
+
+    // 3. One server's rerank loop over the first `total` candidates, each batch matched by its
+    // candidates' shards, then the answer in handedness order.
+    Status rerank(const std::vector<Candidate>& candidates, int total, int& reranked) {
+      for (int i = 0; i < size(); ++i) {
+        requests_[i].set_stage(v1::RETRIEVE_STAGE_RERANK);
+        requests_[i].set_k(request_.k());
+      }
+      std::vector<v1::RetrieveHit> done;
+      std::vector<bool> mirrored;
+      std::vector<double> fused;
+      reranked = 0;
+      while (reranked < total) {
+        const int batch = std::min(kRerankBatch, total - reranked);
+        std::vector<bool> asked(size(), false);
+        for (int i = 0; i < size(); ++i) requests_[i].clear_rerank_ids();
+        for (int p = reranked; p < reranked + batch; ++p) {
+          const int shard = candidates[p].second;
+          if (!live_[shard]) continue;
+          asked[shard] = true;
+          requests_[shard].add_rerank_ids(candidates[p].first->id());
+        }
+        Replies replies;
+        if (Status s = phase([](int, v1::RetrieveRequest&) {}, asked, replies); !s.ok()) return s;
+        for (int p = reranked; p < reranked + batch; ++p) {  // in rerank order; a left-out one has no hit
+          const int shard = candidates[p].second;
+          if (!live_[shard]) continue;
+          for (v1::RetrieveHit& h : *replies[shard].response.mutable_hits())
+            if (h.id() == candidates[p].first->id()) {
+              mirrored.push_back(h.mirrored());
+              fused.push_back(h.score());
+              done.push_back(std::move(h));
+              break;
+            }
+        }
+        reranked += batch;
+        if (request_.rerank() > 0) continue;  // an explicit count: rerank that many
+        if (reranked >= total ||
+            rerank_decided(mirrored, fused, request_.k(), chirality_, candidates[reranked].first->prefilter_distance()))
+          break;
+      }
+      const std::vector<int> order = handedness_order(mirrored, fused, chirality_);
+      for (int i = 0; i < std::min<int>(request_.k(), done.size()); ++i) *response_.add_hits() = std::move(done[order[i]]);
+      return Status::OK;
+    }
+
+    RouterService& router_;
+    grpc::ServerContext* ctx_;
+    const v1::RetrieveRequest& request_;
+    const Chirality chirality_;
+    v1::RetrieveResponse& response_;
+    std::vector<v1::RetrieveRequest> requests_;  // shard i's, changed by each phase
+    std::vector<bool> live_;                     // shards that have answered every phase so far
+    std::string query_id_;                       // the stored query, left out of every answer
+  };
+
   static std::string ref_name(const v1::ShapeRef& ref) { return ref.has_id() ? ref.id() : "<mesh>"; }
 
   std::chrono::system_clock::time_point deadline(const grpc::ServerContext* ctx, std::chrono::milliseconds limit) const {
