@@ -16,16 +16,10 @@
 #include "core/mesh_check.hpp"
 #include "core/orientation_consistency.hpp"
 #include "core/shapes.hpp"
+#include "tests/test_meshes.hpp"
 
 namespace srd {
 namespace {
-
-HumanoidPose bent() {
-  HumanoidPose p;
-  p.left_shoulder = 0.5, p.right_shoulder = -0.3, p.left_elbow = 0.7, p.right_elbow = 0.4;
-  p.left_hip = 0.4, p.right_hip = -0.3, p.left_knee = 0.6, p.right_knee = 0.3, p.neck = 0.2;
-  return p;
-}
 
 struct Pair {
   ShapeFeatures source, target;
@@ -45,7 +39,7 @@ ShapeFeatures features_of(const Humanoid& h) {
 const Pair& pair() {
   static const Pair p = [] {
     const Humanoid rest = humanoid({.subdivisions = 2, .pose = {}});
-    Pair out{features_of(rest), features_of(humanoid({.subdivisions = 2, .pose = bent()})), {}};
+    Pair out{features_of(rest), features_of(humanoid({.subdivisions = 2, .pose = testing::bent_pose()})), {}};
     const Eigen::MatrixXd& x = rest.mesh.vertices;
     out.reflection.resize(x.rows());
     for (Eigen::Index v = 0; v < x.rows(); ++v) {
@@ -114,7 +108,7 @@ TEST(OrientationConsistency, TheMapOntoAMirrorReversesOrientation) {
   // mirrored() keeps vertex ids, so the identity onto the mirror of a pose is the reflection
   // itself: orientation-reversing, which a mirror match expects.
   const Pair& p = pair();
-  const ShapeFeatures mirror = features_of(mirrored(humanoid({.subdivisions = 2, .pose = bent()})));
+  const ShapeFeatures mirror = features_of(mirrored(humanoid({.subdivisions = 2, .pose = testing::bent_pose()})));
   const std::vector<int> id = identity(p.source.num_vertices);
   const std::vector<int> a = extreme_images(p.source, mirror, id);
   const OrientationConsistency same = dense_orientation_consistency(p.source, mirror, a, id);

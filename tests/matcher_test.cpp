@@ -33,13 +33,6 @@ std::pair<ErrorKind, std::string> error_of(F&& f) {
   return {ErrorKind::kInternal, ""};
 }
 
-HumanoidPose bent() {
-  HumanoidPose p;
-  p.left_shoulder = 0.5, p.right_shoulder = -0.3, p.left_elbow = 0.7, p.right_elbow = 0.4;
-  p.left_hip = 0.4, p.right_hip = -0.3, p.left_knee = 0.6, p.right_knee = 0.3, p.neck = 0.2;
-  return p;
-}
-
 struct Shape {
   Humanoid humanoid;
   ShapeFeatures features;
@@ -87,7 +80,7 @@ TEST(Features, HumanoidHasItsFiveTipsAsExtremePoints) {
 }
 
 TEST(Matcher, RecoversTheIdentityOnTheTipsOfAReposedCopy) {
-  const Shape posed = shape(humanoid({3, bent()}));
+  const Shape posed = shape(humanoid({3, testing::bent_pose()}));
   for (MatchMethod method : {MatchMethod::kPaper, MatchMethod::kExhaustive}) {
     MatchOptions options;
     options.method = method;
@@ -102,7 +95,7 @@ TEST(Matcher, RecoversTheIdentityOnTheTipsOfAReposedCopy) {
 TEST(Matcher, MapsLeftToLeftOnTheMirrorWhereASymmetryBlindScoreIsAmbiguous) {
   // mirrored() swaps the labels: the mirror's left hand is on its own left. Matching
   // label-to-label is orientation-preserving and must succeed (docs/design.md §1).
-  const Shape mirror = shape(mirrored(humanoid({3, bent()})));
+  const Shape mirror = shape(mirrored(humanoid({3, testing::bent_pose()})));
   const MatchResult r = Matcher().match(rest().features, mirror.features);
   for (const auto& [from, to] : landmark_map(rest(), mirror, r))
     EXPECT_EQ(from, to) << landmark_name(static_cast<Landmark>(from)) << " went to "
@@ -155,8 +148,8 @@ TEST(Matcher, MapsLeftToLeftOnTheMirrorWhereASymmetryBlindScoreIsAmbiguous) {
 // short one: distorted; the mirror comparison (orientation-reversing) is not.
 TEST(Matcher, ExtremeDistortionSeesTheChiralMirrorsArmLengths) {
   const Shape a = shape(humanoid({.subdivisions = 2, .pose = {}, .left_arm_scale = 1.3}));
-  const Shape posed = shape(humanoid({.subdivisions = 2, .pose = bent(), .left_arm_scale = 1.3}));
-  const Shape mirror = shape(mirrored(humanoid({.subdivisions = 2, .pose = bent(), .left_arm_scale = 1.3})));
+  const Shape posed = shape(humanoid({.subdivisions = 2, .pose = testing::bent_pose(), .left_arm_scale = 1.3}));
+  const Shape mirror = shape(mirrored(humanoid({.subdivisions = 2, .pose = testing::bent_pose(), .left_arm_scale = 1.3})));
   const double to_pose = Matcher().match(a.features, posed.features).distortion;
   const MatchResult same = Matcher().match(a.features, mirror.features);
   const MatchResult reflected = Matcher({.chirality = Chirality::kMirror}).match(a.features, mirror.features);
@@ -169,7 +162,7 @@ TEST(Matcher, ExtremeDistortionSeesTheChiralMirrorsArmLengths) {
 }
 
 TEST(Matcher, SameAnswerWithOneAndTwoThreads) {
-  const Shape posed = shape(humanoid({3, bent()}));
+  const Shape posed = shape(humanoid({3, testing::bent_pose()}));
   MatchResult one, two;
   {
     tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
@@ -189,7 +182,7 @@ TEST(Matcher, SameAnswerWithOneAndTwoThreads) {
 }
 
 TEST(Matcher, DenseMapOfAReposedCopyLandsNearTheSameVertex) {
-  const Shape posed = shape(humanoid({3, bent()}));
+  const Shape posed = shape(humanoid({3, testing::bent_pose()}));
   const MatchResult r = Matcher(MatchOptions{.dense = true}).match(rest().features, posed.features);
   // Same connectivity: vertex v of one pose is vertex v of the other. Error in the target's
   // area-1 geodesic units through its distances to the sparse points (a lower bound on the
@@ -208,7 +201,7 @@ TEST(Matcher, DenseMapOfAReposedCopyLandsNearTheSameVertex) {
 // embedding's other signs, which decide where the other sparse points go. Same connectivity, so
 // a sparse point's right image is the same vertex id: measure the sparse map's error both ways.
 TEST(Matcher, OrientEmbeddingChoosesTheSignsWhoseSparseMapCarriesTheAngleFields) {
-  const Shape posed = shape(humanoid({3, bent()}));
+  const Shape posed = shape(humanoid({3, testing::bent_pose()}));
   const ShapeFeatures& fs = rest().features;
   const ShapeFeatures& ft = posed.features;
   ASSERT_EQ(fs.sparse_gradients.gradients.rows(), static_cast<Eigen::Index>(fs.sparse.size()));
@@ -265,7 +258,7 @@ TEST(Matcher, DenseBasisRefinesTheDenseMapByZoomOut) {
   FeatureOptions with_basis;
   with_basis.dense_basis = 40;
   const PreparedMesh a = prepare_mesh(humanoid({.subdivisions = 2, .pose = {}}).mesh);
-  const PreparedMesh b = prepare_mesh(humanoid({.subdivisions = 2, .pose = bent()}).mesh);
+  const PreparedMesh b = prepare_mesh(humanoid({.subdivisions = 2, .pose = testing::bent_pose()}).mesh);
   const ShapeFeatures fa = compute_features(a, with_basis), fb = compute_features(b, with_basis);
   const ShapeFeatures plain = compute_features(a);
   ASSERT_EQ(fa.dense_basis.cols(), 40);
@@ -345,7 +338,7 @@ TEST(Matcher, OrientZoomOutKeepsTheRefinedMapThatCarriesTheAngleFields) {
 // best_partial_assignment's tables and incremental sums against a direct evaluation of its score
 // for every partial injective assignment of the humanoids' extremes (written again here).
 TEST(Matcher, PartialAssignmentIsTheBestOfEveryPartialInjection) {
-  const Shape posed = shape(humanoid({.subdivisions = 2, .pose = bent()}));
+  const Shape posed = shape(humanoid({.subdivisions = 2, .pose = testing::bent_pose()}));
   const ShapeFeatures& a = rest().features;
   const ShapeFeatures& b = posed.features;
   const int ns = a.num_extreme(), nt = b.num_extreme();
@@ -558,7 +551,7 @@ TEST(Matcher, ConsensusThroughOtherHumansUndoesTheSittingHumansFlip) {
 // partial methods do (so the partial search's own assignment gives the partial match), and refuses
 // assignments that are not partial injections of at least 4 points.
 TEST(Matcher, MatchWithAGivenAssignmentKeepsItAndRefusesBadOnes) {
-  const Shape posed = shape(humanoid({3, bent()}));
+  const Shape posed = shape(humanoid({3, testing::bent_pose()}));
   const ShapeFeatures& a = rest().features;
   const ShapeFeatures& b = posed.features;
   const MatchOptions options{.method = MatchMethod::kPartial, .dense = true};
@@ -676,7 +669,7 @@ TEST(Matcher, AllTuplesCoverEverySubsetAndPartitionOnce) {
   EXPECT_EQ(parse_tuple_set("all"), TupleSet::kAll);
   EXPECT_THROW(parse_tuple_set("some"), Error);
   // On a re-posed copy the identity of the tips still scores below their left/right flip.
-  const Shape posed = shape(humanoid({3, bent()}));
+  const Shape posed = shape(humanoid({3, testing::bent_pose()}));
   MatchOptions options;
   options.tuples = TupleSet::kAll;
   const MatchResult r = Matcher(options).match(rest().features, posed.features);

@@ -12,16 +12,10 @@
 #include "core/mesh_check.hpp"
 #include "core/retrieval.hpp"
 #include "core/shapes.hpp"
+#include "tests/test_meshes.hpp"
 
 namespace srd {
 namespace {
-
-HumanoidPose bent() {
-  HumanoidPose p;
-  p.left_shoulder = 0.5, p.right_shoulder = -0.3, p.left_elbow = 0.7, p.right_elbow = 0.4;
-  p.left_hip = 0.4, p.right_hip = -0.3, p.left_knee = 0.6, p.right_knee = 0.3, p.neck = 0.2;
-  return p;
-}
 
 ShapeFeatures features_of(const Mesh& mesh) {
   FeatureOptions options;
@@ -34,8 +28,8 @@ struct Shapes {
 };
 const Shapes& shapes() {
   static const Shapes s{features_of(humanoid({.subdivisions = 2}).mesh),
-                        features_of(humanoid({.subdivisions = 2, .pose = bent()}).mesh),
-                        features_of(mirrored(humanoid({.subdivisions = 2, .pose = bent()})).mesh),
+                        features_of(humanoid({.subdivisions = 2, .pose = testing::bent_pose()}).mesh),
+                        features_of(mirrored(humanoid({.subdivisions = 2, .pose = testing::bent_pose()})).mesh),
                         features_of(icosphere(3)), features_of(torus(48, 16, 1.0, 0.35))};
   return s;
 }

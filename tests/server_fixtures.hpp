@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <grpcpp/grpcpp.h>
@@ -116,6 +117,41 @@ inline std::vector<NamedMesh> generated_set(int poses = 4) {
   out.push_back({"torus-0", "torus", torus(48, 16, 1.0, 0.35)});
   out.push_back({"torus-1", "torus", torus(48, 16, 1.0, 0.5)});
   return out;
+}
+
+// Sends every shape of `shapes` through one IngestStream to `address` (a writer thread beside
+// the reader, as a bulk ingestion job does) and returns every answer; `status` gets the stream's.
+inline std::vector<v1::IngestStreamResponse> ingest_stream(const std::string& address,
+                                                           const std::vector<NamedMesh>& shapes,
+                                                           int seconds = 600, grpc::Status* status = nullptr) {
+  auto stub = stub_for(address);
+  auto ctx = context(seconds);
+  auto stream = stub->IngestStream(ctx.get());
+  std::thread writer([&] {
+    for (const auto& s : shapes) {
+      v1::IngestRequest r;
+      r.set_id(s.id);
+      *r.mutable_mesh() = mesh_message(s.mesh);
+      if (!stream->Write(r)) break;
+    }
+    stream->WritesDone();
+  });
+  std::vector<v1::IngestStreamResponse> answers;
+  v1::IngestStreamResponse a;
+  while (stream->Read(&a)) answers.push_back(a);
+  writer.join();
+  const grpc::Status s = stream->Finish();
+  if (status) *status = s;
+  return answers;
+}
+
+// Ingests `shapes` through one IngestStream; every item must be stored.
+inline void ingest_all(const std::string& address, const std::vector<NamedMesh>& shapes) {
+  grpc::Status status;
+  const auto answers = ingest_stream(address, shapes, 600, &status);
+  for (const auto& a : answers) EXPECT_EQ(a.code(), 0) << a.id() << ": " << a.message();
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(answers.size(), shapes.size());
 }
 
 // `count` shapes for the scale-out tests, cycling through four classes: a chiral humanoid

@@ -32,6 +32,7 @@ namespace srd {
 namespace {
 
 using test::context;
+using test::ingest_all;
 using test::ServerProcess;
 
 constexpr int kShapes = 40;
@@ -46,30 +47,6 @@ ServerProcess start_router(const std::vector<std::string>& shards, const std::ve
   std::vector<std::string> args = {"--shards", joined(shards), "--listen", "127.0.0.1:0", "--quiet"};
   args.insert(args.end(), extra.begin(), extra.end());
   return test::start_process("srd-router", args);
-}
-
-void ingest_all(const std::string& address, const std::vector<test::NamedMesh>& shapes) {
-  auto stub = test::stub_for(address);
-  auto ctx = context(600);
-  auto stream = stub->IngestStream(ctx.get());
-  std::thread writer([&] {
-    for (const auto& s : shapes) {
-      v1::IngestRequest r;
-      r.set_id(s.id);
-      *r.mutable_mesh() = test::mesh_message(s.mesh);
-      if (!stream->Write(r)) break;
-    }
-    stream->WritesDone();
-  });
-  int answered = 0;
-  v1::IngestStreamResponse a;
-  while (stream->Read(&a)) {
-    EXPECT_EQ(a.code(), 0) << a.id() << ": " << a.message();
-    ++answered;
-  }
-  writer.join();
-  ASSERT_TRUE(stream->Finish().ok());
-  ASSERT_EQ(answered, static_cast<int>(shapes.size()));
 }
 
 std::vector<std::string> list_ids(const std::string& address) {

@@ -91,24 +91,25 @@ std::unique_ptr<Deployment>& deployment(bool routed) {
 
 // Ingests every shape through one IngestStream; the number stored.
 int ingest(const std::string& address) {
-  auto stub = test::stub_for(address);
-  auto ctx = test::context(3600);
-  auto stream = stub->IngestStream(ctx.get());
-  std::thread writer([&] {
-    for (const auto& s : shapes()) {
-      v1::IngestRequest r;
-      r.set_id(s.id);
-      *r.mutable_mesh() = test::mesh_message(s.mesh);
-      if (!stream->Write(r)) break;
-    }
-    stream->WritesDone();
-  });
-  int stored = 0;
-  v1::IngestStreamResponse a;
-  while (stream->Read(&a)) stored += a.code() == 0;
-  writer.join();
-  stream->Finish();
-  return stored;
+  const auto answers = test::ingest_stream(address, shapes(), 3600);
+  return static_cast<int>(std::count_if(answers.begin(), answers.end(), [](const auto& a) { return a.code() == 0; }));
+}
+
+// The deployment of BM_Retrieve and BM_Health, made and filled by the first of them that runs.
+Deployment& stored_deployment(bool routed) {
+  if (!deployment(routed)) {
+    deployment(routed) = std::make_unique<Deployment>(routed);
+    ingest(deployment(routed)->address());
+  }
+  return *deployment(routed);
+}
+
+// p50_ms and p99_ms of the calls' latencies `ms` (sorted here).
+void set_latency_counters(benchmark::State& state, std::vector<double>& ms) {
+  std::sort(ms.begin(), ms.end());
+  if (ms.empty()) return;
+  state.counters["p50_ms"] = ms[ms.size() / 2];
+  state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
 }
 
 // A fresh deployment per iteration: the rate of one whole ingest (the meshes are generated before).
@@ -148,15 +149,12 @@ BENCHMARK(BM_Ingest)->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kMillisecon
 
 void BM_Retrieve(benchmark::State& state) {
   const bool routed = state.range(0) != 0;
-  if (!deployment(routed)) {
-    deployment(routed) = std::make_unique<Deployment>(routed);
-    ingest(deployment(routed)->address());
-  }
-  auto stub = test::stub_for(deployment(routed)->address());
+  Deployment& d = stored_deployment(routed);
+  auto stub = test::stub_for(d.address());
   size_t next = 0;
   std::vector<double> ms;
   int reranked = 0;
-  const double cpu0 = deployment(routed)->cpu_ms();
+  const double cpu0 = d.cpu_ms();
   for (auto _ : state) {
     v1::RetrieveRequest request;
     request.mutable_query()->set_id(shapes()[next++ % shapes().size()].id);
@@ -171,14 +169,12 @@ void BM_Retrieve(benchmark::State& state) {
       break;
     }
   }
-  std::sort(ms.begin(), ms.end());
+  set_latency_counters(state, ms);
   if (!ms.empty()) {
-    state.counters["p50_ms"] = ms[ms.size() / 2];
-    state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
     state.counters["reranked"] = static_cast<double>(reranked) / ms.size();
     // The servers' and the router's CPU per Retrieve: what the latency would be on idle cores
     // if the work did not overlap (the machine is shared with other builds).
-    state.counters["cpu_ms/call"] = (deployment(routed)->cpu_ms() - cpu0) / ms.size();
+    state.counters["cpu_ms/call"] = (d.cpu_ms() - cpu0) / ms.size();
   }
   state.SetLabel(std::string(routed ? "router over 3 shards" : "one server") + ", " +
                  std::to_string(shapes().size()) + " stored, k = 10");
@@ -189,12 +185,9 @@ BENCHMARK(BM_Retrieve)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTi
 // The floor: an empty RPC (the health check) to the same address, router or server.
 void BM_Health(benchmark::State& state) {
   const bool routed = state.range(0) != 0;
-  if (!deployment(routed)) {
-    deployment(routed) = std::make_unique<Deployment>(routed);
-    ingest(deployment(routed)->address());
-  }
+  Deployment& d = stored_deployment(routed);
   auto health = grpc::health::v1::Health::NewStub(
-      grpc::CreateChannel(deployment(routed)->address(), grpc::InsecureChannelCredentials()));
+      grpc::CreateChannel(d.address(), grpc::InsecureChannelCredentials()));
   std::vector<double> ms;
   for (auto _ : state) {
     grpc::health::v1::HealthCheckResponse r;
@@ -206,11 +199,7 @@ void BM_Health(benchmark::State& state) {
       break;
     }
   }
-  std::sort(ms.begin(), ms.end());
-  if (!ms.empty()) {
-    state.counters["p50_ms"] = ms[ms.size() / 2];
-    state.counters["p99_ms"] = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
-  }
+  set_latency_counters(state, ms);
   state.SetLabel(routed ? "router over 3 shards" : "one server");
 }
 BENCHMARK(BM_Health)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(500);

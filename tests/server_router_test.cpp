@@ -34,6 +34,7 @@ namespace srd {
 namespace {
 
 using test::context;
+using test::ingest_all;
 using test::ServerProcess;
 
 constexpr int kShards = 3;
@@ -85,31 +86,6 @@ bool await_serving(const std::string& address, bool wanted) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   return false;
-}
-
-// Ingests `shapes` through one IngestStream; every item must be stored.
-void ingest_all(const std::string& address, const std::vector<test::NamedMesh>& shapes) {
-  auto stub = test::stub_for(address);
-  auto ctx = context(600);
-  auto stream = stub->IngestStream(ctx.get());
-  std::thread writer([&] {
-    for (const auto& s : shapes) {
-      v1::IngestRequest r;
-      r.set_id(s.id);
-      *r.mutable_mesh() = test::mesh_message(s.mesh);
-      if (!stream->Write(r)) break;
-    }
-    stream->WritesDone();
-  });
-  int answered = 0;
-  v1::IngestStreamResponse a;
-  while (stream->Read(&a)) {
-    EXPECT_EQ(a.code(), 0) << a.id() << ": " << a.message();
-    ++answered;
-  }
-  writer.join();
-  ASSERT_TRUE(stream->Finish().ok());
-  ASSERT_EQ(answered, static_cast<int>(shapes.size()));
 }
 
 v1::RetrieveResponse retrieve(const std::string& address, const v1::RetrieveRequest& request, grpc::Status* status = nullptr) {

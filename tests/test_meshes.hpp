@@ -33,6 +33,15 @@ inline Mesh unit_area(Mesh mesh) {
   return mesh;
 }
 
+// The humanoid pose most suites match the rest pose against: shoulders, elbows, hips and knees
+// bent by 0.3-0.7 rad, unevenly left and right, and the neck by 0.2.
+inline HumanoidPose bent_pose() {
+  HumanoidPose p;
+  p.left_shoulder = 0.5, p.right_shoulder = -0.3, p.left_elbow = 0.7, p.right_elbow = 0.4;
+  p.left_hip = 0.4, p.right_hip = -0.3, p.left_knee = 0.6, p.right_knee = 0.3, p.neck = 0.2;
+  return p;
+}
+
 struct Operators {
   SparseMatrix L, M;
   explicit Operators(const Mesh& mesh) : L(cotangent_laplacian(mesh)), M(mass_matrix(mesh)) {}

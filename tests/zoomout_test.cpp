@@ -15,6 +15,7 @@
 #include "core/shapes.hpp"
 #include "core/spectrum.hpp"
 #include "core/zoomout.hpp"
+#include "tests/test_meshes.hpp"
 
 namespace srd {
 namespace {
@@ -45,16 +46,9 @@ std::pair<double, double> errors(const Basis& target, const std::vector<int>& ma
   return {e[e.size() / 2], mean};
 }
 
-HumanoidPose bent() {
-  HumanoidPose p;
-  p.left_shoulder = 0.5, p.right_shoulder = -0.3, p.left_elbow = 0.7, p.right_elbow = 0.4;
-  p.left_hip = 0.4, p.right_hip = -0.3, p.left_knee = 0.6, p.right_knee = 0.3, p.neck = 0.2;
-  return p;
-}
-
 TEST(ZoomOut, RefinesTheMatchersDenseMapOfAReposedCopy) {
   const Mesh rest = humanoid({.subdivisions = 2, .pose = {}}).mesh;
-  const Mesh posed = humanoid({.subdivisions = 2, .pose = bent()}).mesh;
+  const Mesh posed = humanoid({.subdivisions = 2, .pose = testing::bent_pose()}).mesh;
   const Basis a = basis_of(rest, 40), b = basis_of(posed, 40);
   const MatchResult r = Matcher(MatchOptions{.dense = true})
                             .match(compute_features(a.prepared), compute_features(b.prepared));
@@ -71,7 +65,7 @@ TEST(ZoomOut, RefinesTheMatchersDenseMapOfAReposedCopy) {
 }
 
 TEST(ZoomOut, KeepsTheIdentityOfAShapeWithItself) {
-  const Basis a = basis_of(humanoid({.subdivisions = 2, .pose = bent()}).mesh, 30);
+  const Basis a = basis_of(humanoid({.subdivisions = 2, .pose = testing::bent_pose()}).mesh, 30);
   std::vector<int> identity(a.phi.rows());
   std::iota(identity.begin(), identity.end(), 0);
   // Every vertex: C_k = ΦᵀMΦ = I exactly, so the identity is a fixed point.
@@ -91,7 +85,7 @@ TEST(ZoomOut, KeepsTheIdentityOfAShapeWithItself) {
 // vertices' entries of the whole map (the matcher compares runs that way before converting one).
 TEST(ZoomOut, FunctionalMapConvertedOnSomeVerticesAgreesWithTheWholeMap) {
   const Mesh rest = humanoid({.subdivisions = 2, .pose = {}}).mesh;
-  const Mesh posed = humanoid({.subdivisions = 2, .pose = bent()}).mesh;
+  const Mesh posed = humanoid({.subdivisions = 2, .pose = testing::bent_pose()}).mesh;
   const Basis a = basis_of(rest, 30), b = basis_of(posed, 30);
   std::vector<int> start(a.phi.rows());
   std::iota(start.begin(), start.end(), 0);
