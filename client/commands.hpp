@@ -75,6 +75,7 @@ struct MatchReport {
   double cost = 0, distortion = 0;
   bool srd_decided = true, mirrored = false;
   double chirality_margin = std::numeric_limits<double>::quiet_NaN();  // NaN: not decided
+  double chirality_frame = std::numeric_limits<double>::quiet_NaN();   // offline only; NaN: the frame did not decide
   double orientation_consistency = std::numeric_limits<double>::quiet_NaN();  // the flip detector; NaN: not measured
   std::optional<int> candidates;
   std::optional<bool> jain_zhang_choice_agrees;
@@ -87,7 +88,7 @@ struct MatchReport {
 };
 
 // {"source", "target", "method", "extreme": [[s, t], ...], "sparse": [[s, t], ...], "dense" (when
-// asked), "signs", "order", "cost", "distortion", "srd_decided", "mirrored", "chirality_margin"
+// asked), "signs", "order", "cost", "distortion", "srd_decided", "mirrored", "chirality_margin", "chirality_frame"
 // (null when not decided), "orientation_consistency" (the flip detector; null when not measured), "candidates",
 // "jain_zhang_choice_agrees", "zoomout_start" (when refined), "consensus": {"through", "support",
 // "direct_support"} (when asked), "warnings", "timings_ms"}.

@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <memory>
 #include <string>
@@ -14,6 +16,9 @@
 #include "client/commands.hpp"
 #include "client/eval/chirality.hpp"
 #include "client/eval_commands.hpp"
+#include "core/error.hpp"
+#include "server/convert.hpp"
+#include "srd/v1/srd.pb.h"
 
 namespace srd::cli {
 namespace {
@@ -24,6 +29,7 @@ using eval::ChiralityShape;
 struct ChiralityArgs {
   std::string data = std::string(SRD_DATA_DIR) + "/shrec07";
   std::string out, table;
+  std::string features_cache;
   std::string method = match_method_name(MatchOptions{}.method);
   std::string tuples = tuple_set_name(MatchOptions{}.tuples);
   std::vector<int> hands;
@@ -31,7 +37,41 @@ struct ChiralityArgs {
   double tip_radius = eval::ChiralityOptions{}.tip_radius;
   double distortion_weight = MatchOptions{}.chirality_distortion_weight;
   double hks_weight = MatchOptions{}.chirality_hks_weight;
+  double frame_margin = MatchOptions{}.chirality_frame_margin;
+  double frame_base = MatchOptions{}.chirality_frame_base;
 };
+
+// --features-cache: a shape's features (DIR/NAME.pb) and dense data (DIR/NAME.dense.pb), reused when
+// their parameters are `options`', else computed and written.
+std::function<ShapeFeatures(const std::string&, const PreparedMesh&)> feature_cache(const std::string& dir,
+                                                                                   const FeatureOptions& options) {
+  std::filesystem::create_directories(dir);
+  return [dir, options](const std::string& name, const PreparedMesh& prepared) {
+    const std::string path = dir + "/" + name + ".pb", dense_path = dir + "/" + name + ".dense.pb";
+    {
+      std::ifstream in(path, std::ios::binary), dense_in(dense_path, std::ios::binary);
+      v1::ShapeFeatures proto;
+      v1::DenseData dense;
+      if (in && dense_in && proto.ParseFromIstream(&in) && dense.ParseFromIstream(&dense_in)) {
+        ShapeFeatures f = server::from_proto(proto);
+        server::attach_dense(dense, f);
+        if (f.parameters == feature_parameters(options) && f.num_vertices == prepared.mesh.num_vertices() &&
+            f.sparse_positions.rows() == static_cast<Eigen::Index>(f.sparse.size()))
+          return f;
+      }
+    }
+    ShapeFeatures f = compute_features(prepared, options);
+    auto write = [](const google::protobuf::Message& message, const std::string& file) {
+      std::ofstream out(file + ".tmp", std::ios::binary);
+      if (!message.SerializeToOstream(&out)) throw Error(ErrorKind::kInternal, "cannot write " + file);
+      out.close();
+      std::filesystem::rename(file + ".tmp", file);
+    };
+    write(server::to_proto(f), path);
+    write(server::dense_to_proto(f, prepared.mesh), dense_path);
+    return f;
+  };
+}
 
 struct Column {
   std::string name;
@@ -63,15 +103,19 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
   options.match.tuples = parse_tuple_set(args.tuples);
   options.match.chirality_distortion_weight = args.distortion_weight;
   options.match.chirality_hks_weight = args.hks_weight;
+  options.match.chirality_frame_margin = args.frame_margin;
+  options.match.chirality_frame_base = args.frame_base;
   options.hands = args.hands;
   options.humanoid_poses = args.poses;
   options.tip_radius = args.tip_radius;
+  if (!args.features_cache.empty()) options.features_of = feature_cache(args.features_cache, options.features);
   const eval::ChiralityRun run =
       eval::run_chirality(data, options, [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); });
 
   json out = {{"data", args.data}, {"method", args.method}, {"tuples", args.tuples},
               {"tip_radius", args.tip_radius}, {"chirality_distortion_weight", args.distortion_weight},
-              {"chirality_hks_weight", args.hks_weight}, {"last_in_sample_hand", options.last_in_sample_hand},
+              {"chirality_hks_weight", args.hks_weight},
+              {"chirality_frame_margin", args.frame_margin}, {"chirality_frame_base", args.frame_base}, {"last_in_sample_hand", options.last_in_sample_hand},
               {"feature_seconds", run.feature_seconds}, {"match_seconds", run.match_seconds}};
   std::string table =
       "| column | pairs | queries | accuracy | AUC same | own mirror below | tips accuracy | palm accuracy |\n"
@@ -108,7 +152,9 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
     pairs.push_back({{"a", run.shapes[p.a].name}, {"b", run.shapes[p.b].name}, {"truth_mirrored", p.truth},
                      {"mirrored", p.mirrored}, {"margin", std::isnan(p.margin) ? json() : json(p.margin)},
                      {"similarity", p.similarity}, {"tips_mirrored", p.tips_mirrored}, {"tips_margin", p.tips_margin},
-                     {"palm_mirrored", p.palm_mirrored}, {"match_ms", p.match_ms}});
+                     {"palm_mirrored", p.palm_mirrored}, {"assignment", p.assignment},
+                     {"same_assignment", p.same_assignment}, {"mirror_assignment", p.mirror_assignment},
+                     {"frame", std::isnan(p.frame) ? json() : json(p.frame)}, {"match_ms", p.match_ms}});
   }
   for (size_t i = 0; i < run.shapes.size(); ++i) {
     const ChiralityShape& s = run.shapes[i];
@@ -149,6 +195,8 @@ void add_eval_chirality_command(CLI::App* eval) {
       ->check(CLI::IsMember({"paper", "exhaustive", "partial"}))->capture_default_str();
   cmd->add_option("--tuples", args->tuples, "tuples of the SRD cost: cyclic or all")
       ->check(CLI::IsMember({"cyclic", "all"}))->capture_default_str();
+  cmd->add_option("--features-cache", args->features_cache,
+                  "keep the shapes' features in DIR and reuse them (for measuring matcher changes)");
   cmd->add_option("--hands", args->hands, "the hands (default 181-200)")->delimiter(',');
   cmd->add_option("--poses", args->poses, "humanoid poses")->capture_default_str();
   cmd->add_option("--tip-radius", args->tip_radius, "geodesic radius (area 1) within which an extreme finds a tip")
@@ -156,6 +204,11 @@ void add_eval_chirality_command(CLI::App* eval) {
   cmd->add_option("--chirality-distortion-weight", args->distortion_weight,
                   "MatchOptions::chirality_distortion_weight of the kAny decision")->capture_default_str();
   cmd->add_option("--chirality-hks-weight", args->hks_weight, "MatchOptions::chirality_hks_weight of the kAny decision")
+      ->capture_default_str();
+  cmd->add_option("--chirality-frame-margin", args->frame_margin,
+                  "MatchOptions::chirality_frame_margin: below this margin the protrusion frame decides (0: never)")
+      ->capture_default_str();
+  cmd->add_option("--chirality-frame-base", args->frame_base, "MatchOptions::chirality_frame_base")
       ->capture_default_str();
 }
 

@@ -171,6 +171,7 @@ MatchReport offline_match(const MatchArgs& args, const MatchOptions& options) {
   report.srd_decided = r.srd_decided;
   report.mirrored = chosen.mirrored;
   report.chirality_margin = r.chirality_margin;
+  report.chirality_frame = r.chirality_frame;
   report.orientation_consistency = r.orientation_consistency;
   report.candidates = static_cast<int>(r.candidates.size());
   report.jain_zhang_choice_agrees = r.jain_zhang_choice == r.chosen;
@@ -238,6 +239,7 @@ nlohmann::ordered_json match_json(const MatchReport& r) {
   out["srd_decided"] = r.srd_decided;
   out["mirrored"] = r.mirrored;
   out["chirality_margin"] = std::isfinite(r.chirality_margin) ? nlohmann::ordered_json(r.chirality_margin) : nlohmann::ordered_json();
+  out["chirality_frame"] = std::isfinite(r.chirality_frame) ? nlohmann::ordered_json(r.chirality_frame) : nlohmann::ordered_json();
   out["orientation_consistency"] = std::isfinite(r.orientation_consistency) ? nlohmann::ordered_json(r.orientation_consistency) : nlohmann::ordered_json();
   out["candidates"] = or_null(r.candidates);
   out["jain_zhang_choice_agrees"] = or_null(r.jain_zhang_choice_agrees);

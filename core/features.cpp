@@ -137,6 +137,9 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   out.extreme = sparse.extreme;
   out.sparse_hks.resize(static_cast<Eigen::Index>(out.sparse.size()));
   for (size_t i = 0; i < out.sparse.size(); ++i) out.sparse_hks[static_cast<Eigen::Index>(i)] = hks[out.sparse[i]];
+  out.sparse_positions.resize(static_cast<Eigen::Index>(out.sparse.size()), 3);
+  for (size_t i = 0; i < out.sparse.size(); ++i)
+    out.sparse_positions.row(static_cast<Eigen::Index>(i)) = mesh.vertices.row(out.sparse[i]);
   timer.stage("sparse_points");
 
   const SpectralEmbedding embedding = jain_zhang_embedding(out.sparse_distances, options.embedding);

@@ -91,6 +91,9 @@ struct ShapeFeatures {
   Eigen::VectorXd sparse_hks;
   Eigen::MatrixXd sparse_distances;
   double sparse_radius = 0;
+  // The sparse points' prepared (normalised) positions, n × 3: the protrusion frame's
+  // (core/protrusion_frame.hpp). Empty in features stored before them.
+  Eigen::MatrixXd sparse_positions;
 
   // Extreme points: positions into `sparse`, descending HKS (the canonical order of docs/design.md §3).
   std::vector<int> extreme;

@@ -13,6 +13,7 @@
 #include "core/assignment.hpp"
 #include "core/error.hpp"
 #include "core/orientation_consistency.hpp"
+#include "core/protrusion_frame.hpp"
 #include "core/stopwatch.hpp"
 #include "core/zoomout.hpp"
 
@@ -536,6 +537,10 @@ void MatchOptions::validate() const {
           "chirality_distortion_weight is " + std::to_string(chirality_distortion_weight) + "; it must be finite and ≥ 0");
   require(std::isfinite(chirality_hks_weight) && chirality_hks_weight >= 0,
           "chirality_hks_weight is " + std::to_string(chirality_hks_weight) + "; it must be finite and ≥ 0");
+  require(std::isfinite(chirality_frame_margin) && chirality_frame_margin >= 0 && chirality_frame_margin <= 1,
+          "chirality_frame_margin is " + std::to_string(chirality_frame_margin) + "; it must be in [0, 1]");
+  require(std::isfinite(chirality_frame_base) && chirality_frame_base > 0 && chirality_frame_base < 1,
+          "chirality_frame_base is " + std::to_string(chirality_frame_base) + "; it must be in (0, 1)");
   require(dense_landmarks >= 1, "dense_landmarks is " + std::to_string(dense_landmarks) + "; it must be ≥ 1");
   require(max_exhaustive_points >= 4 && max_exhaustive_points <= kMaxExhaustivePoints,
           "max_exhaustive_points is " + std::to_string(max_exhaustive_points) + "; it must be 4 to " +
@@ -634,6 +639,15 @@ MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& targe
     // The decision is the assignment search's; the chosen embedding carries it.
     result.candidates[result.chosen].mirrored = decision.mirrored;
     result.chirality_margin = chirality_margin(decision.best_same, decision.best_mirror);
+    // A small margin: the SRD cannot tell, the protrusion frame decides (docs/design.md §4.4).
+    if (result.chirality_margin < options_.chirality_frame_margin) {
+      const double rho = protrusion_frame_agreement(source, target, result.extreme_assignment,
+                                                    options_.chirality_frame_base);
+      if (std::isfinite(rho) && rho != 0) {
+        result.chirality_frame = rho;
+        result.candidates[result.chosen].mirrored = rho < 0;
+      }
+    }
   }
 
   // 4. The sparse map in the chosen embedding (already made when orient_embedding chose it); the

@@ -89,6 +89,15 @@ struct MatchOptions {
   // on the in-sample data; 0 and 0: the SRD alone.
   double chirality_distortion_weight = 0.2;
   double chirality_hks_weight = 0.5;
+  // Chirality kAny, any method: when chirality_margin is below chirality_frame_margin, the
+  // handedness is decided instead by the protrusion frame of the chosen extreme assignment
+  // (core/protrusion_frame.hpp, docs/design.md §4.4): mirrored when its agreement ρ < 0. The SRD
+  // cannot tell a hand's palm from its back (a thin plate's mid-plane reflection is an
+  // orientation-reversing near-isometry that fixes the tips), the frame's curl side can.
+  // chirality_frame_base is its base_fraction. Both chosen on the in-sample hands 181-190 and the
+  // humanoids (docs/chirality.md); chirality_frame_margin 0: the SRD score alone.
+  double chirality_frame_margin = 0.2;
+  double chirality_frame_base = 0.375;
 
   // Throws kInvalidArgument naming the first bad field: an enum out of range, degenerate_gap or
   // a chirality weight negative or not finite, dense_landmarks < 1, max_exhaustive_points outside 4 to
@@ -140,6 +149,11 @@ struct MatchResult {
   // gives the measured distributions on the SHREC'07 hands). NaN when the match did not decide it
   // (chirality other than kAny, or !srd_decided).
   double chirality_margin = std::numeric_limits<double>::quiet_NaN();
+  // Chirality kAny with chirality_margin below MatchOptions::chirality_frame_margin: the protrusion
+  // frame's agreement ρ ∈ [−1, 1] of the chosen assignment (core/protrusion_frame.hpp), which then
+  // decided `mirrored` (ρ < 0); NaN when it did not decide (a larger margin, features without
+  // sparse positions, fewer than 3 assigned extremes).
+  double chirality_frame = std::numeric_limits<double>::quiet_NaN();
   // The flip detector on the final map (core/orientation_consistency.hpp): in [0, 1], 1 when the
   // map keeps every signed angle of the assignment's tuples, 0 when it reverses them (a
   // left-right flip); NaN when not measured (no sparse gradients, fewer than 4 assigned extremes).

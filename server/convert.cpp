@@ -233,6 +233,7 @@ v1::ShapeFeatures to_proto(const ShapeFeatures& f) {
   const auto& h = f.tuple_srds.histograms();
   out.mutable_tuple_srd_histograms()->Add(h.begin(), h.end());
   put_row_major(f.sparse_gradients.normals, out.mutable_sparse_normals());
+  put_row_major(f.sparse_positions, out.mutable_sparse_positions());
   put_row_major(f.sparse_gradients.gradients, out.mutable_sparse_gradients());
   for (const auto& w : f.warnings) out.add_warnings(w);
   for (const auto& [stage, ms] : f.timings_ms) (*out.mutable_timings_ms())[stage] = ms;
@@ -277,6 +278,8 @@ ShapeFeatures from_proto(const v1::ShapeFeatures& p) {
     f.sparse_gradients.gradients =
         get_row_major<Eigen::MatrixXf>(p.sparse_gradients(), n, 3 * (m * (m - 1) / 2), "sparse_gradients");
   }
+  if (p.sparse_positions_size() > 0)
+    f.sparse_positions = get_row_major<Eigen::MatrixXd>(p.sparse_positions(), n, 3, "sparse_positions");
   f.warnings.assign(p.warnings().begin(), p.warnings().end());
   for (const auto& [stage, ms] : p.timings_ms()) f.timings_ms[stage] = ms;
   return f;

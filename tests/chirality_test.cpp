@@ -15,6 +15,7 @@
 #include "core/features.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh_io.hpp"
+#include "core/protrusion_frame.hpp"
 #include "core/shapes.hpp"
 
 namespace srd {
@@ -125,7 +126,64 @@ TEST(Chirality, ShrecHandPairTheSrdAloneGotWrong) {
   EXPECT_TRUE(Matcher(any()).match(a, hand(188, true)).chosen_candidate().mirrored);
 }
 
+// Hands 185 and 189 have opposite handedness (junction frames +0.96 and −0.90, in-sample). The
+// SRD score decides them same-handed with a margin of 0.012: with the true assignment of the tips
+// the same and the mirrored comparisons cost alike, the palm-back near-symmetry of a thin hand.
+// The protrusion frame (core/protrusion_frame.hpp) decides them mirrored, ρ = −1.
+TEST(Chirality, ShrecHandPairTheProtrusionFrameDecides) {
+  if (!std::filesystem::exists(hand_path(185))) GTEST_SKIP() << "no SHREC'07 data at " << hand_path(185);
+  const ShapeFeatures a = hand(185, false), b = hand(189, false);
+  MatchOptions srd_score = any();
+  srd_score.chirality_frame_margin = 0;
+  const MatchResult before = Matcher(srd_score).match(a, b);
+  const MatchResult now = Matcher(any()).match(a, b);
+  std::printf("185 -> 189: SRD score mirrored=%d margin %.3f; now mirrored=%d, frame %.3f\n",
+              before.chosen_candidate().mirrored, before.chirality_margin, now.chosen_candidate().mirrored,
+              now.chirality_frame);
+  EXPECT_FALSE(before.chosen_candidate().mirrored);
+  EXPECT_TRUE(std::isnan(before.chirality_frame));
+  EXPECT_LT(before.chirality_margin, MatchOptions{}.chirality_frame_margin);
+  EXPECT_TRUE(now.chosen_candidate().mirrored);
+  EXPECT_LT(now.chirality_frame, -0.5);
+  EXPECT_DOUBLE_EQ(now.chirality_margin, before.chirality_margin);  // the margin stays the SRD score's
+  // And 189's own mirror, which has 185's handedness, is decided same-handed.
+  EXPECT_FALSE(Matcher(any()).match(a, hand(189, true)).chosen_candidate().mirrored);
+}
+
+// The frame of a shape against its exact mirror reverses every turn (ρ = −1) and against itself
+// keeps every one (+1), whatever the pose; without sparse positions (features stored before them)
+// there is no test.
+TEST(Chirality, ProtrusionFrameOfAnExactMirrorIsReversed) {
+  for (int n : {0, 3}) {
+    const ShapeFeatures a = chiral_humanoid(n, false), b = chiral_humanoid(n, true);
+    ASSERT_EQ(a.sparse_positions.rows(), static_cast<Eigen::Index>(a.sparse.size()));
+    ASSERT_EQ(a.num_extreme(), b.num_extreme());
+    std::vector<int> identity(a.num_extreme());
+    for (int i = 0; i < a.num_extreme(); ++i) identity[i] = i;
+    EXPECT_NEAR(protrusion_frame_agreement(a, a, identity, 0.375), 1.0, 1e-12);
+    EXPECT_NEAR(protrusion_frame_agreement(a, b, identity, 0.375), -1.0, 1e-9);
+    ShapeFeatures old = b;
+    old.sparse_positions.resize(0, 3);
+    EXPECT_TRUE(std::isnan(protrusion_frame_agreement(a, old, identity, 0.375)));
+    std::vector<int> two(a.num_extreme(), -1);
+    two[0] = 0, two[1] = 1;
+    EXPECT_TRUE(std::isnan(protrusion_frame_agreement(a, b, two, 0.375)));  // 2 assigned
+  }
+}
+
 TEST(Chirality, OptionsRefuseABadChiralityWeight) {
+  MatchOptions frame_margin = any(), frame_base = any();
+  frame_margin.chirality_frame_margin = 1.5, frame_base.chirality_frame_base = 0;
+  for (const auto& [options, field] : {std::pair{frame_margin, "chirality_frame_margin"},
+                                       std::pair{frame_base, "chirality_frame_base"}}) {
+    try {
+      Matcher{options};
+      ADD_FAILURE() << field << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::kInvalidArgument);
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  }
   for (const auto& [distortion, hks, field] : {std::tuple{-0.1, 0.5, "chirality_distortion_weight"},
                                                std::tuple{0.2, std::nan(""), "chirality_hks_weight"}}) {
     try {
@@ -152,6 +210,20 @@ TEST(Chirality, PrintsTheLatencyOfAnAnyMatchBesideASameMatch) {
   std::printf("mean match ms (humanoid, 5 extremes): same %.3f, any SRD alone %.3f, any %.3f\n", same, any_srd_alone,
               any_now);
   EXPECT_GT(same, 0.0);
+  // On a hand pair whose margin is small, the protrusion frame runs (185 -> 189, margin 0.012).
+  if (!std::filesystem::exists(hand_path(185))) return;
+  const ShapeFeatures h = hand(185, false), g = hand(189, false);
+  auto hand_ms = [&](const MatchOptions& o) {
+    const Matcher m(o);
+    double total = 0;
+    for (int i = 0; i < 40; ++i) total += m.match(h, g).timings_ms.at("total");
+    return total / 40;
+  };
+  MatchOptions frame_off = any();
+  frame_off.chirality_frame_margin = 0;
+  const double off = hand_ms(frame_off), on = hand_ms(any()), off_again = hand_ms(frame_off);
+  std::printf("mean match ms (hands 185 -> 189): any without the frame %.3f, with it %.3f, without again %.3f\n", off,
+              on, off_again);
 }
 }  // namespace
 }  // namespace srd

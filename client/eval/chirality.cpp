@@ -45,7 +45,7 @@ void prepare_hand(const ShrecData& data, int mesh_id, bool mirror, const Chirali
   s.palm_frame = palm_frame_handedness(prepared.mesh, s.palm, s.tips[0], s.tips[4]);
   s.junction_frame = hand_handedness(prepared.mesh, frame[0], frame[1], frame[2], frame[3]);
   s.handedness = s.junction_frame > 0 ? 1 : -1;
-  s.features = compute_features(prepared, options.features);
+  s.features = options.features_of ? options.features_of(s.name, prepared) : compute_features(prepared, options.features);
   PointSetOptions tip_options;
   tip_options.bins = {options.features.srd.bins};
   s.tip_srds = point_set_data(prepared.mesh, s.tips, tip_options);
@@ -63,6 +63,19 @@ void prepare_hand(const ShrecData& data, int mesh_id, bool mirror, const Chirali
   s.tips_found = static_cast<int>(std::count_if(s.tip_distance.begin(), s.tip_distance.end(),
                                                 [&](double d) { return d <= options.tip_radius; }));
   s.mesh = prepared.mesh;
+}
+
+// How an extreme assignment carries the tips of A onto those of B (ChiralityPair::assignment).
+std::string tip_assignment(const ChiralityShape& a, const ChiralityShape& b, const std::vector<int>& assignment) {
+  int right = 0, exchanged = 0, known = 0;
+  for (size_t i = 0; i < assignment.size() && i < a.extreme_tip.size(); ++i) {
+    if (a.extreme_tip[i] < 0 || assignment[i] < 0) continue;
+    const int to = b.extreme_tip[assignment[i]];
+    ++known;
+    right += to == a.extreme_tip[i], exchanged += to == 4 - a.extreme_tip[i];
+  }
+  if (known < 5) return "other";
+  return right == known ? "true" : exchanged == known ? "exchanged" : "other";
 }
 
 }  // namespace
@@ -101,7 +114,9 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
     } else {
       Humanoid h = humanoid({.subdivisions = 2, .pose = chirality_pose(s.base), .left_arm_scale = 1.3});
       if (s.mirror) h = mirrored(h);
-      s.features = compute_features(prepare_mesh(h.mesh), options.features);
+      const PreparedMesh prepared = prepare_mesh(h.mesh);
+      s.features = options.features_of ? options.features_of(s.name, prepared) : compute_features(prepared, options.features);
+      s.mesh = prepared.mesh;
     }
     if (progress) {
       char line[160];
@@ -116,8 +131,11 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
   // 2. A kAny match per ordered pair within a group, with the decisions it is compared with.
   for (int a = 0; a < static_cast<int>(run.shapes.size()); ++a)
     for (int b = 0; b < static_cast<int>(run.shapes.size()); ++b)
-      if (a != b && run.shapes[a].group == run.shapes[b].group)
-        run.pairs.push_back({.a = a, .b = b, .truth = run.shapes[a].handedness != run.shapes[b].handedness});
+      if (a != b && run.shapes[a].group == run.shapes[b].group) {
+        ChiralityPair pair;
+        pair.a = a, pair.b = b, pair.truth = run.shapes[a].handedness != run.shapes[b].handedness;
+        run.pairs.push_back(std::move(pair));
+      }
   MatchOptions match = options.match;
   match.chirality = Chirality::kAny;
   const Matcher matcher(match);
@@ -133,7 +151,20 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
     const int tuples = std::min(A.features.num_extreme(), B.features.num_extreme());
     pair.similarity = r.srd_decided ? r.cost / tuples : std::numeric_limits<double>::infinity();
     pair.tips_found_a = A.tips_found, pair.tips_found_b = B.tips_found;
+    pair.frame = r.chirality_frame;
     if (A.group != "hand") return;
+    if (r.srd_decided) {
+      pair.assignment = tip_assignment(A, B, r.extreme_assignment);
+      int best_same = -1, best_mirror = -1;
+      for (int c = 0; c < static_cast<int>(r.candidates.size()); ++c) {
+        const MatchCandidate& x = r.candidates[c];
+        if (std::isnan(x.same_score)) continue;
+        if (best_same < 0 || x.same_score < r.candidates[best_same].same_score) best_same = c;
+        if (best_mirror < 0 || x.mirror_score < r.candidates[best_mirror].mirror_score) best_mirror = c;
+      }
+      if (best_same >= 0) pair.same_assignment = tip_assignment(A, B, r.candidates[best_same].extreme_target);
+      if (best_mirror >= 0) pair.mirror_assignment = tip_assignment(A, B, r.candidates[best_mirror].extreme_target);
+    }
     const int k = options.features.srd.bins;
     const std::vector<int> identity = {0, 1, 2, 3, 4};
     const double same = srd_assignment_cost(A.tip_srds.srds.at(k), B.tip_srds.srds.at(k), identity, match.metric,

@@ -23,6 +23,7 @@
 // tuple (MatchResult::cost / min(n_s, n_t), core/retrieval.cpp's srd_cost, lower first).
 
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -42,6 +43,10 @@ struct ChiralityOptions {
   // A labelled finger tip counts as found when an extreme point lies within this geodesic distance
   // (area-1 units, ShapeFeatures::vertex_sparse_distances) of it.
   double tip_radius = 0.05;
+  // Where a shape's features come from (name: ChiralityShape::name); empty: compute_features with
+  // `features`. srd eval chirality's --features-cache passes one that keeps them on disk, so that a
+  // change to the matcher is measured without recomputing them.
+  std::function<ShapeFeatures(const std::string& name, const PreparedMesh& prepared)> features_of;
 };
 
 struct ChiralityShape {
@@ -75,6 +80,13 @@ struct ChiralityPair {
   bool tips_mirrored = false;  // hands
   double tips_margin = 0;
   bool palm_mirrored = false;  // hands
+  // Hands: how the tips go under the chosen candidate's assignment and under the best
+  // orientation-preserving (S) and orientation-reversing (R) candidates' (sign search only):
+  // "true" (each tip found on both to the same tip), "exchanged" (thumb ↔ little, fore ↔ ring,
+  // middle to middle), "other", or "" when not known.
+  std::string assignment, same_assignment, mirror_assignment;
+  // MatchResult::chirality_frame: the protrusion frame's agreement where it decided, else NaN.
+  double frame = std::numeric_limits<double>::quiet_NaN();
   double match_ms = 0;
 };
 

@@ -1,0 +1,39 @@
+#pragma once
+// The protrusion frame (docs/design.md §4.4): an extrinsic orientation test of an extreme
+// assignment, for the handedness decisions the SRD cannot make (chirality any, small margin).
+//
+// Why the SRD cannot make them on a hand: a hand is a thin plate, and the reflection through the
+// plate's mid-plane (palm ↔ back, every finger tip fixed) is an orientation-reversing near-isometry.
+// Every intrinsic measure that sees orientation — the SRD's signed angles, their histograms, a
+// cyclic order of geodesic directions — reads the same under it, up to the palm-back asymmetry
+// that is left. What tells a palm from a back is extrinsic: the fingers curl toward the palm.
+//
+// The frame of a shape, given m ≥ 3 of its extreme points (in the order an assignment pairs them):
+//   - the centre c: the sparse point whose largest geodesic distance to them is the smallest;
+//   - each extreme e's base b_e: the sparse point nearest the geodesic from c to e at the fraction
+//     `base_fraction` of its length (minimising |d(x, c) − α d(c, e)| + d(x, c) + d(x, e) − d(c, e)):
+//     on a hand the root of the finger, where the palm is near rigid whatever the finger does;
+//   - the up direction u: the normal of the least-squares plane through c and the bases, turned to
+//     the side the extremes lie on (Σ_e (p_e − p_c) · u > 0): the side the fingers curl toward;
+//   - per pair of extremes (i, j), s_ij = ((b_i − c) × (b_j − c)) · u, the turn from i's root to j's
+//     seen from that side. A mirror image negates every s_ij.
+// Two shapes' frames agree by ρ = Σ s_ij s'_π(i)π(j) / Σ |s_ij s'_π(i)π(j)| ∈ [−1, 1]: +1 the assignment
+// keeps every turn (same handedness), −1 reverses every one (mirror images).
+//
+// It needs the sparse points' positions (ShapeFeatures::sparse_positions); features stored before
+// them have none and the test is not made. It is not bending invariant: a shape whose extremes do
+// not lie to one side of the plane through their roots (a standing body, a flat hand) has no
+// curl side, and its ρ is noise — the matcher uses it only where the SRD's margin is small.
+
+#include <vector>
+
+#include "core/features.hpp"
+
+namespace srd {
+
+// ρ of the frames of the assigned extremes (per source extreme its target extreme or −1; at least
+// 3 assigned); NaN when either shape has no sparse positions or fewer than 3 are assigned.
+double protrusion_frame_agreement(const ShapeFeatures& source, const ShapeFeatures& target,
+                                  const std::vector<int>& assignment, double base_fraction);
+
+}  // namespace srd
