@@ -92,7 +92,9 @@ std::vector<Column> columns(int last_in_sample) {
 json summary_json(const eval::ChiralitySummary& s) {
   return {{"pairs", s.pairs},       {"queries", s.queries},       {"accuracy", s.accuracy},
           {"auc_same", s.auc},      {"own_mirror_below", s.own_mirror_below},
-          {"tips_accuracy", s.tips_accuracy}, {"palm_accuracy", s.palm_accuracy}};
+          {"tips_accuracy", s.tips_accuracy}, {"palm_accuracy", s.palm_accuracy}, {"frame_decided", s.frame_decided},
+          {"assignment_true", s.assignment_true}, {"assignment_exchanged", s.assignment_exchanged},
+          {"assignment_other", s.assignment_other}, {"right_given_true_assignment", s.right_given_true}};
 }
 
 EvalOutput run_chirality_eval(const ChiralityArgs& args) {
@@ -136,6 +138,18 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
     table += line;
   }
   out["summary"] = summaries;
+  // Where the decisions come from: the protrusion frame (below chirality_frame_margin) or the SRD
+  // score, and how the chosen assignment carries the labelled tips.
+  table += "\n| column | decided by the frame | tips assigned truly | exchanged | other | right given the true assignment |\n"
+           "| --- | --- | --- | --- | --- | --- |\n";
+  for (const Column& c : columns(options.last_in_sample_hand)) {
+    if (c.name == "humanoids") continue;
+    const eval::ChiralitySummary s = eval::summarise(run, c.query, c.target);
+    std::snprintf(line, sizeof line, "| %s | %d / %d | %d | %d | %d | %.3f |\n", c.name.c_str(), s.frame_decided,
+                  s.pairs, s.assignment_true, s.assignment_exchanged, s.assignment_other,
+                  s.assignment_true ? 1.0 * s.right_given_true / s.assignment_true : 0.0);
+    table += line;
+  }
 
   // Per shape: extreme points, tips, the frames, and its decisions as a query.
   table += "\n| shape | sample | handedness | palm frame | junction frame | extreme | on tips | tips found | accuracy as query |"

@@ -191,6 +191,10 @@ ChiralitySummary summarise(const ChiralityRun& run, const std::function<bool(con
   for (const ChiralityPair& p : run.pairs) {
     if (!query(run.shapes[p.a]) || !target(run.shapes[p.b])) continue;
     ++out.pairs;
+    out.frame_decided += !std::isnan(p.frame);
+    if (p.assignment == "true") ++out.assignment_true, out.right_given_true += p.mirrored == p.truth;
+    else if (p.assignment == "exchanged") ++out.assignment_exchanged;
+    else if (!p.assignment.empty()) ++out.assignment_other;
     right += p.mirrored == p.truth, tips_right += p.tips_mirrored == p.truth, palm_right += p.palm_mirrored == p.truth;
     by_query[p.a].push_back(&p);
   }

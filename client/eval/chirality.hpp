@@ -109,6 +109,9 @@ struct ChiralitySummary {
   double accuracy = 0, tips_accuracy = 0, palm_accuracy = 0;
   double auc = 0;
   int own_mirror_below = 0;
+  int frame_decided = 0;  // pairs the protrusion frame decided (MatchResult::chirality_frame finite)
+  // Hands: pairs by ChiralityPair::assignment, and the decisions right among the "true" ones.
+  int assignment_true = 0, assignment_exchanged = 0, assignment_other = 0, right_given_true = 0;
 };
 ChiralitySummary summarise(const ChiralityRun& run, const std::function<bool(const ChiralityShape&)>& query,
                            const std::function<bool(const ChiralityShape&)>& target);
