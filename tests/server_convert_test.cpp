@@ -65,6 +65,19 @@ TEST(ConvertFeatures, ConsistentRecordDecodesAndMatchesItself) {
   const MatchResult r = Matcher().match(f, f);
   EXPECT_TRUE(r.srd_decided);
   EXPECT_EQ(r.extreme.size(), 4u);
+  EXPECT_EQ(f.sparse_positions.rows(), 0);  // a record without them (stored before field 26)
+}
+
+// The sparse points' positions (field 26): n × 3 read back, a wrong count refused by name.
+TEST(ConvertFeatures, SparsePositionsRoundTripOrAreRefused) {
+  v1::ShapeFeatures p = small_record();
+  for (int i = 0; i < 15; ++i) p.add_sparse_positions(0.5 * i);
+  const ShapeFeatures f = server::from_proto(p);
+  ASSERT_EQ(f.sparse_positions.rows(), 5);
+  EXPECT_EQ(f.sparse_positions(4, 2), 0.5 * 14);
+  EXPECT_EQ(server::to_proto(f).sparse_positions_size(), 15);
+  p.mutable_sparse_positions()->RemoveLast();
+  expect_refused(p, "sparse_positions has 14 values, expected 5 x 3");
 }
 
 TEST(ConvertFeatures, InconsistentRecordsAreRefusedByName) {

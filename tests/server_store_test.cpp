@@ -60,6 +60,8 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   EXPECT_EQ(back.sparse_gradients.normals, features.sparse_gradients.normals);
   EXPECT_EQ(back.sparse_gradients.gradients, features.sparse_gradients.gradients);
   EXPECT_EQ((back.embedding - features.embedding).cwiseAbs().maxCoeff(), 0.0);
+  ASSERT_EQ(features.sparse_positions.rows(), static_cast<Eigen::Index>(features.sparse.size()));
+  EXPECT_TRUE(back.sparse_positions == features.sparse_positions);
   // Schema 3: the sparse distances as their upper triangle, decoded to the same matrix bit for bit.
   const auto n = static_cast<int>(features.sparse.size());
   EXPECT_EQ(got->features().sparse_distances_size(), 0);
