@@ -93,6 +93,7 @@ json summary_json(const eval::ChiralitySummary& s) {
   return {{"pairs", s.pairs},       {"queries", s.queries},       {"accuracy", s.accuracy},
           {"auc_same", s.auc},      {"own_mirror_below", s.own_mirror_below},
           {"tips_accuracy", s.tips_accuracy}, {"palm_accuracy", s.palm_accuracy}, {"frame_decided", s.frame_decided},
+          {"rerank_accuracy", s.rerank_accuracy},
           {"assignment_true", s.assignment_true}, {"assignment_exchanged", s.assignment_exchanged},
           {"assignment_other", s.assignment_other}, {"right_given_true_assignment", s.right_given_true}};
 }
@@ -140,14 +141,16 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
   out["summary"] = summaries;
   // Where the decisions come from: the protrusion frame (below chirality_frame_margin) or the SRD
   // score, and how the chosen assignment carries the labelled tips.
-  table += "\n| column | decided by the frame | tips assigned truly | exchanged | other | right given the true assignment |\n"
-           "| --- | --- | --- | --- | --- | --- |\n";
+  table += "\n| column | decided by the frame | tips assigned truly | exchanged | other | right given the true assignment | Retrieve's rerank decision |\n"
+           "| --- | --- | --- | --- | --- | --- | --- |\n";
   for (const Column& c : columns(options.last_in_sample_hand)) {
-    if (c.name == "humanoids") continue;
     const eval::ChiralitySummary s = eval::summarise(run, c.query, c.target);
-    std::snprintf(line, sizeof line, "| %s | %d / %d | %d | %d | %d | %.3f |\n", c.name.c_str(), s.frame_decided,
+    std::snprintf(line, sizeof line, "| %s | %d / %d | %d | %d | %d | %.3f | %.3f |\n", c.name.c_str(), s.frame_decided,
                   s.pairs, s.assignment_true, s.assignment_exchanged, s.assignment_other,
-                  s.assignment_true ? 1.0 * s.right_given_true / s.assignment_true : 0.0);
+                  s.assignment_true ? 1.0 * s.right_given_true / s.assignment_true : 0.0, s.rerank_accuracy);
+    if (c.name == "humanoids")  // no labelled tips
+      std::snprintf(line, sizeof line, "| %s | %d / %d | — | — | — | — | %.3f |\n", c.name.c_str(), s.frame_decided,
+                    s.pairs, s.rerank_accuracy);
     table += line;
   }
 
@@ -168,7 +171,7 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
                      {"similarity", p.similarity}, {"tips_mirrored", p.tips_mirrored}, {"tips_margin", p.tips_margin},
                      {"palm_mirrored", p.palm_mirrored}, {"assignment", p.assignment},
                      {"same_assignment", p.same_assignment}, {"mirror_assignment", p.mirror_assignment},
-                     {"frame", std::isnan(p.frame) ? json() : json(p.frame)}, {"match_ms", p.match_ms}});
+                     {"frame", std::isnan(p.frame) ? json() : json(p.frame)}, {"rerank_mirrored", p.rerank_mirrored}, {"match_ms", p.match_ms}});
   }
   for (size_t i = 0; i < run.shapes.size(); ++i) {
     const ChiralityShape& s = run.shapes[i];

@@ -12,6 +12,7 @@
 
 #include "core/handedness.hpp"
 #include "core/mesh_io.hpp"
+#include "core/retrieval.hpp"
 #include "core/shapes.hpp"
 #include "core/stopwatch.hpp"
 
@@ -152,6 +153,9 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
     pair.similarity = r.srd_decided ? r.cost / tuples : std::numeric_limits<double>::infinity();
     pair.tips_found_a = A.tips_found, pair.tips_found_b = B.tips_found;
     pair.frame = r.chirality_frame;
+    // What Retrieve's rerank with chirality any decides (core/retrieval.cpp: a kSame and a kMirror
+    // match, the lower rerank score), at srd-server's default distortion weight.
+    pair.rerank_mirrored = rerank(A.features, {&B.features}, Chirality::kAny, options.rerank_distortion_weight)[0].mirrored;
     if (A.group != "hand") return;
     if (r.srd_decided) {
       pair.assignment = tip_assignment(A, B, r.extreme_assignment);
@@ -186,7 +190,7 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
 ChiralitySummary summarise(const ChiralityRun& run, const std::function<bool(const ChiralityShape&)>& query,
                            const std::function<bool(const ChiralityShape&)>& target) {
   ChiralitySummary out;
-  int right = 0, tips_right = 0, palm_right = 0;
+  int right = 0, tips_right = 0, palm_right = 0, rerank_right = 0;
   std::vector<std::vector<const ChiralityPair*>> by_query(run.shapes.size());
   for (const ChiralityPair& p : run.pairs) {
     if (!query(run.shapes[p.a]) || !target(run.shapes[p.b])) continue;
@@ -195,6 +199,7 @@ ChiralitySummary summarise(const ChiralityRun& run, const std::function<bool(con
     if (p.assignment == "true") ++out.assignment_true, out.right_given_true += p.mirrored == p.truth;
     else if (p.assignment == "exchanged") ++out.assignment_exchanged;
     else if (!p.assignment.empty()) ++out.assignment_other;
+    rerank_right += p.rerank_mirrored == p.truth;
     right += p.mirrored == p.truth, tips_right += p.tips_mirrored == p.truth, palm_right += p.palm_mirrored == p.truth;
     by_query[p.a].push_back(&p);
   }
@@ -202,6 +207,7 @@ ChiralitySummary summarise(const ChiralityRun& run, const std::function<bool(con
   out.accuracy = static_cast<double>(right) / out.pairs;
   out.tips_accuracy = static_cast<double>(tips_right) / out.pairs;
   out.palm_accuracy = static_cast<double>(palm_right) / out.pairs;
+  out.rerank_accuracy = static_cast<double>(rerank_right) / out.pairs;
   double auc_sum = 0;
   for (size_t q = 0; q < by_query.size(); ++q) {
     const auto& others = by_query[q];

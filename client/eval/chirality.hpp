@@ -43,6 +43,9 @@ struct ChiralityOptions {
   // A labelled finger tip counts as found when an extreme point lies within this geodesic distance
   // (area-1 units, ShapeFeatures::vertex_sparse_distances) of it.
   double tip_radius = 0.05;
+  // Retrieve's rerank decision is measured beside the matcher's at this distortion weight
+  // (srd-server's ServerOptions::rerank_distortion_weight default).
+  double rerank_distortion_weight = 2.0;
   // Where a shape's features come from (name: ChiralityShape::name); empty: compute_features with
   // `features`. srd eval chirality's --features-cache passes one that keeps them on disk, so that a
   // change to the matcher is measured without recomputing them.
@@ -87,6 +90,7 @@ struct ChiralityPair {
   std::string assignment, same_assignment, mirror_assignment;
   // MatchResult::chirality_frame: the protrusion frame's agreement where it decided, else NaN.
   double frame = std::numeric_limits<double>::quiet_NaN();
+  bool rerank_mirrored = false;  // Retrieve's rerank with chirality any (core/retrieval.hpp rerank)
   double match_ms = 0;
 };
 
@@ -107,6 +111,7 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
 struct ChiralitySummary {
   int pairs = 0, queries = 0;
   double accuracy = 0, tips_accuracy = 0, palm_accuracy = 0;
+  double rerank_accuracy = 0;  // Retrieve's rerank decision (ChiralityPair::rerank_mirrored)
   double auc = 0;
   int own_mirror_below = 0;
   int frame_decided = 0;  // pairs the protrusion frame decided (MatchResult::chirality_frame finite)
