@@ -23,6 +23,7 @@
 // tuple (MatchResult::cost / min(n_s, n_t), core/retrieval.cpp's srd_cost, lower first).
 
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -42,6 +43,13 @@ struct ChiralityOptions {
   // A labelled finger tip counts as found when an extreme point lies within this geodesic distance
   // (area-1 units, ShapeFeatures::vertex_sparse_distances) of it.
   double tip_radius = 0.05;
+  // Retrieve's rerank decision is measured beside the matcher's at this distortion weight
+  // (srd-server's ServerOptions::rerank_distortion_weight default).
+  double rerank_distortion_weight = 2.0;
+  // Where a shape's features come from (name: ChiralityShape::name); empty: compute_features with
+  // `features`. srd eval chirality's --features-cache passes one that keeps them on disk, so that a
+  // change to the matcher is measured without recomputing them.
+  std::function<ShapeFeatures(const std::string& name, const PreparedMesh& prepared)> features_of;
 };
 
 struct ChiralityShape {
@@ -75,6 +83,14 @@ struct ChiralityPair {
   bool tips_mirrored = false;  // hands
   double tips_margin = 0;
   bool palm_mirrored = false;  // hands
+  // Hands: how the tips go under the chosen candidate's assignment and under the best
+  // orientation-preserving (S) and orientation-reversing (R) candidates' (sign search only):
+  // "true" (each tip found on both to the same tip), "exchanged" (thumb ↔ little, fore ↔ ring,
+  // middle to middle), "other", or "" when not known.
+  std::string assignment, same_assignment, mirror_assignment;
+  // MatchResult::chirality_frame: the protrusion frame's agreement where it decided, else NaN.
+  double frame = std::numeric_limits<double>::quiet_NaN();
+  bool rerank_mirrored = false;  // Retrieve's rerank with chirality any (core/retrieval.hpp rerank)
   double match_ms = 0;
 };
 
@@ -95,8 +111,12 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
 struct ChiralitySummary {
   int pairs = 0, queries = 0;
   double accuracy = 0, tips_accuracy = 0, palm_accuracy = 0;
+  double rerank_accuracy = 0;  // Retrieve's rerank decision (ChiralityPair::rerank_mirrored)
   double auc = 0;
   int own_mirror_below = 0;
+  int frame_decided = 0;  // pairs the protrusion frame decided (MatchResult::chirality_frame finite)
+  // Hands: pairs by ChiralityPair::assignment, and the decisions right among the "true" ones.
+  int assignment_true = 0, assignment_exchanged = 0, assignment_other = 0, right_given_true = 0;
 };
 ChiralitySummary summarise(const ChiralityRun& run, const std::function<bool(const ChiralityShape&)>& query,
                            const std::function<bool(const ChiralityShape&)>& target);
