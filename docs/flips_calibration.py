@@ -185,17 +185,19 @@ with open(os.path.join(out, "flips_calibration.dat"), "w") as f:
             f.write("\n\n")
             series.append((block, name, s))
             block += 1
-colour = {"paper": "#1f77b4", "repair candidates": "#d62728"}
+# The project's plot style (docs/results_report.py): paper blue; the repair candidates, not a
+# method, purple (red is partial+consensus there).
+colour = {"paper": "#1f77b4", "repair candidates": "#9467bd"}
 dat = os.path.join(out, "flips_calibration.dat")
 with open(os.path.join(out, "flips_calibration.gp"), "w") as f:
-    f.write("set terminal svg size 820,420 dynamic font 'sans,11'\n")
+    f.write("set terminal svg size 760,400 dynamic font 'sans,11'\n")
     f.write(f"set output '{os.path.join(out, 'flips_calibration.svg')}'\n")
     f.write("set title 'flip detector: precision and recall against the threshold (11 BIM classes)' noenhanced\n")
     f.write("set xlabel 'threshold on orientation_consistency (flagged below)' noenhanced\nset ylabel 'precision / recall'\n")
-    f.write("set xrange [0:1]\nset yrange [0:1.05]\nset grid\n")
+    f.write("set xrange [0:1]\nset yrange [0:1.02]\nset grid\n")
     f.write("set key outside right top vertical Left reverse noenhanced\n")
     t = chosen[("paper", "dense")]
-    f.write(f"set arrow from {t},0 to {t},1.05 nohead lc rgb '#000000' dt 2\n")
+    f.write(f"set arrow from {t},0 to {t},1.02 nohead lc rgb '#000000' dt 2\n")
     parts = []
     for block, name, s in series:
         dash = 1 if s == "in" else 2

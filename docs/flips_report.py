@@ -165,6 +165,53 @@ for method in [m for m in ("paper+repair", "partial+repair", "partial+consensus+
     emit(f"| all | | {method} | {totals[0]} | {totals[1]} | {totals[2]} | {totals[3]} | {totals[4]} | {totals[5]} | |")
 emit("")
 
+
+def half(mesh):
+    return "in" if (mesh - 1) % 20 < 10 else "out"
+
+
+def pair_sample(p):
+    a, b = half(p["source"]), half(p["target"])
+    return a if a == b else "mixed"
+
+
+# The same repair by pair sample (docs/design.md §4.3: in-sample = both meshes among 1-10 of their
+# class, out-of-sample = both among 11-20), replayed from the candidates at 0.5 and at the threshold
+# docs/flips_calibration.py chose on the in-sample pairs (when its JSON is there).
+calibration_path = os.path.join("docs", "results", "flips_calibration.json")
+calibration = json.load(open(calibration_path)) if os.path.exists(calibration_path) else None
+emit("By pair sample (in: both meshes among 1-10 of their class; out: both among 11-20; mixed: one of "
+     "each), pooled over the 11 classes, at 0.5 and at the detector's threshold chosen on the in-sample "
+     "pairs (docs/results/flips_calibration.md):\n")
+emit("| method | threshold | pair sample | pairs | flagged | flipped before | flipped after | fixed | broke |")
+emit("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+for method in [m for m in ("paper+repair", "partial+repair") if m in corr["classes"][classes[0]]]:
+    thresholds = [(THRESHOLD, "0.50 (fixed)")]
+    entry = (calibration or {}).get("methods", {}).get(f"{method.replace('+repair', '')} (dense)")
+    if entry and abs(entry["chosen_threshold"] - THRESHOLD) > 1e-9:
+        thresholds.append((entry["chosen_threshold"], f"{entry['chosen_threshold']:.2f} (chosen in-sample)"))
+    for t, label in thresholds:
+        for s in ("in", "out", "mixed"):
+            ps = [p for _, p in pairs_of(method) if pair_sample(p) == s]
+            n = [0, 0, 0, 0, 0]  # flagged, before, after, fixed, broke
+            for p in ps:
+                d = p["repair"]["direct"]
+                k = choose(d["orientation_consistency"], p["repair"]["alternatives"], t)
+                after = d["flipped"] if k < 0 else p["repair"]["alternatives"][k]["flipped"]
+                n[0] += finite(d["orientation_consistency"]) and d["orientation_consistency"] < t
+                n[1] += d["flipped"]
+                n[2] += after
+                n[3] += d["flipped"] and not after
+                n[4] += (not d["flipped"]) and after
+            emit(f"| {method} | {label} | {s} | {len(ps)} | {' | '.join(str(int(v)) for v in n)} |")
+# The replay at 0.5 must give the repair's own verdicts (core/flip_repair.cpp's choose_repair).
+replayed = [(p["repair"]["alternatives"][k]["flipped"] if k >= 0 else p["repair"]["direct"]["flipped"]) == p["flipped"]
+            for m in ("paper+repair", "partial+repair") if m in corr["classes"][classes[0]]
+            for _, p in pairs_of(m)
+            for k in [choose(p["repair"]["direct"]["orientation_consistency"], p["repair"]["alternatives"], THRESHOLD)]]
+emit(f"\n(The replay at 0.5 gives the repair's own flipped verdict on {sum(replayed)} of {len(replayed)} pairs.)")
+emit("")
+
 # Leave one class out for the repair: the threshold chosen (fewest flipped pairs after the repair)
 # on the other 10 classes.
 emit("### Leave-one-class-out: the repair's threshold chosen on the other 10 classes\n")

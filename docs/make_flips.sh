@@ -3,8 +3,8 @@
 #   srd eval correspondence on all 11 BIM classes with the flip detector recorded on every pair and
 #   the repair's candidates on every pair (+repair), then srd eval loco (the partial search's
 #   weights and the SRD metric on a grid, for leave-one-class-out), then srd eval flips (the unseen
-#   sets), then docs/flips_report.py, docs/flips_calibration.py (the detector's calibration:
-#   docs/results/flips_calibration.*), docs/loco_report.py (docs/results/loco.*) and gnuplot. The
+#   sets), then docs/flips_calibration.py (the detector's calibration:
+#   docs/results/flips_calibration.*), docs/flips_report.py, docs/loco_report.py (docs/results/loco.*) and gnuplot. The
 #   remeshed meshes are kept in $SRD_REMESH_CACHE (default /tmp/srd-remesh), outside the repository.
 #   bash docs/make_flips.sh                 # about 100 minutes on 2 shared cores at load ~14
 #   SKIP_FLIPS=1 SKIP_LOCO=1 bash docs/make_flips.sh   # not srd eval flips / loco (keeps their JSON)
@@ -32,8 +32,9 @@ if [ "${REPORT_ONLY:-0}" != 1 ]; then
   [ "${SKIP_FLIPS:-0}" = 1 ] || $srd eval flips --data "$data" --cache "${SRD_REMESH_CACHE:-/tmp/srd-remesh}" \
     --out "$out/flips.json" --table "$out/flips.md"
 fi
-/usr/bin/python3 docs/flips_report.py "$out" > /dev/null
+# The calibration first: docs/flips_report.py replays the repair at the threshold it chose.
 /usr/bin/python3 docs/flips_calibration.py "$out/correspondence.json" docs/results > /dev/null
+/usr/bin/python3 docs/flips_report.py "$out" > /dev/null
 loco_grid="$out/loco_grid.json"; [ -f "$loco_grid" ] || loco_grid=-
 /usr/bin/python3 docs/loco_report.py "$loco_grid" "$out/correspondence.json" docs/results > /dev/null
 for plot in "$out/detector" docs/results/flips_calibration; do

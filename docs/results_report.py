@@ -202,6 +202,78 @@ def summary_rows():
     return rows
 
 
+# Issue 22 (docs/flips.md): the flip detector's calibration (docs/results/flips_calibration.json,
+# docs/make_flips.sh), the unseen sets (docs/flips/flips.json) and the 18 BIM human pairs. Absent
+# files give no rows.
+def load_json(path):
+    return json.load(open(path)) if os.path.exists(path) else None
+
+
+calibration = load_json(os.path.join(out, "flips_calibration.json"))
+unseen = load_json("docs/flips/flips.json")
+flips_corr = load_json("docs/flips/correspondence.json")
+
+
+def detector_cells(name):
+    """(threshold, in-sample 'P / R', out-of-sample 'P / R', met) of one calibration set at the
+    threshold chosen on the in-sample pairs (both meshes among 1-10 of their class)."""
+    entry = calibration["methods"][name]
+    t = entry["chosen_threshold"]
+    at = entry[f"{t:.2f}"]
+    cell = lambda s: f"{fmt3(at[s]['precision'])} / {fmt3(at[s]['recall'])} ({at[s]['flipped']} flipped of {at[s]['pairs']})"
+    ok = lambda s: all(isinstance(at[s][k], (int, float)) and at[s][k] == at[s][k] and at[s][k] >= 0.9
+                       for k in ("precision", "recall"))
+    return t, cell("in"), cell("out"), ok("in"), ok("out")
+
+
+def fmt3(x):
+    return "–" if x is None or x != x else f"{x:.3f}"
+
+
+issue22_rows, issue22_summary = [], []
+def target22(name, value, goal, met):
+    issue22_rows.append(f"| {name} | {value} | {goal} | {'met' if met else 'NOT met'} |")
+
+
+if calibration:
+    for name, label in (("paper (dense)", "the default method's matches (paper, dense map)"),
+                        ("repair candidates (dense)", "every match the repair tries (paper+repair, partial+repair)")):
+        if name not in calibration["methods"]:
+            continue
+        t, ins, outs, ok_in, ok_out = detector_cells(name)
+        issue22_summary.append(f"| flip detector precision / recall on {label}, threshold {t:.2f} chosen on the "
+                               f"pairs of meshes 1-10 (target ≥ 0.9); pairs 1-10 / 11-20 | {ins} | {outs} |")
+        target22(f"flip detector ≥ 0.9, {label}: pairs of meshes 1-10 (in-sample, threshold {t:.2f} chosen there)",
+                 ins, "precision and recall ≥ 0.9", ok_in)
+        target22(f"flip detector ≥ 0.9, {label}: pairs of meshes 11-20 (out-of-sample)", outs,
+                 "precision and recall ≥ 0.9", ok_out)
+    loco = calibration.get("loco", {}).get("paper")
+    if loco:
+        ok = all(loco[k] is not None and loco[k] == loco[k] and loco[k] >= 0.9 for k in ("precision", "recall"))
+        target22("flip detector ≥ 0.9, paper (dense): each class at the threshold chosen on the other 10 (LOCO, pooled)",
+                 f"{fmt3(loco['precision'])} / {fmt3(loco['recall'])} ({loco['tp'] + loco['fn']} flipped)",
+                 "precision and recall ≥ 0.9", ok)
+if unseen:
+    cells = []
+    for set_name, entry in unseen["sets"].items():
+        m = entry["methods"].get("paper")
+        if m:
+            cells.append(f"{set_name} {m['flipped_pairs']} of {m['pairs']}")
+            target22(f"flipped pairs on the unseen set {set_name}, default method (paper; out-of-sample)",
+                     f"{m['flipped_pairs']} of {m['pairs']}", "0", m["flipped_pairs"] == 0)
+    issue22_summary.append(f"| flipped pairs on the unseen sets, default method (target 0; nothing was tuned on them) "
+                           f"| | {'; '.join(cells)} |")
+for label, source in (("docs/results/correspondence.json", corr), ("docs/flips/correspondence.json", flips_corr)):
+    human = (source or {}).get("classes", {}).get("human", {})
+    for method in ("paper", "paper+repair"):
+        if method in human:
+            right = human[method]["pairs"] - human[method]["flipped_pairs"]
+            target22(f"BIM human pairs on the correct side, {method} ({label}; human is in-sample)",
+                     f"{right} of {human[method]['pairs']}", "18 of 18", right == human[method]["pairs"])
+            if method == "paper" and source is corr:
+                issue22_summary.append(f"| BIM human pairs on the correct side, default method (target 18 of 18) "
+                                       f"| {right} of {human[method]['pairs']} | |")
+
 met = sum(r.endswith("| met |") for r in rows)
 summary = f"""## Summary
 
@@ -212,7 +284,7 @@ other BIM classes, which were not looked at to choose them. Targets of issue 4: 
 
 | measure | in-sample (human / hand / armadillo) | out-of-sample (other classes) |
 | --- | --- | --- |
-""" + "\n".join(summary_rows() + retrieval_rows()) + "\n"
+""" + "\n".join(summary_rows() + retrieval_rows() + issue22_summary) + "\n"
 
 validation = corr["steiner_vs_exact"]
 def first_table(path):
@@ -291,13 +363,26 @@ def flip_calibration_and_loco():
     if os.path.exists(path):
         parts.append(f"""## The flip detector on every KLF11 pair (`orientation_consistency`, docs/flips.md)
 
-Every BIM pair of the 11 classes, by the default method and the others; flagged below the
-threshold, the truth KLF11's `flipped`. The threshold is chosen (best F1) on the pairs whose two
-meshes are among the first 10 of their class and reported on those among 11-20 apart.
-
 {open(path).read().split(chr(10), 2)[2].strip()}
 
 ![Precision and recall against the threshold](results/flips_calibration.png)
+""")
+    repair = table_starting("docs/flips/tables.md", "| class | sample | method | pairs | flagged |")
+    by_sample = table_starting("docs/flips/tables.md", "| method | threshold | pair sample |")
+    if repair:
+        parts.append(f"""## The flip repair on every KLF11 pair (`+repair`, docs/flips.md)
+
+On a flagged match (consistency below the threshold) the repair tries the sign search's other extreme
+assignments and the partial search's, and keeps the most consistent if it reaches the threshold.
+Fixed: flipped before, not after; broke: not flipped before, flipped after. *sample*: the class's
+status for the matcher's tuned parameters (human, hand, armadillo in-sample).
+
+{repair}
+
+By pair sample (in: both meshes among 1-10 of their class; out: both among 11-20; mixed: one of each),
+pooled over the 11 classes:
+
+{by_sample}
 """)
     path = os.path.join(out, "loco.md")
     if os.path.exists(path):
@@ -320,7 +405,16 @@ read in place. Wall time of this run: permutation test {read('permutation.time')
 
 | target | measured | goal | |
 | --- | --- | --- | --- |
-""" + "\n".join(rows) + f"""
+""" + "\n".join(rows) + (f"""
+
+## Targets of issue 22 (flips: the detector, the repair, unseen shapes; docs/flips.md)
+
+{sum(r.endswith("| met |") for r in issue22_rows)} of {len(issue22_rows)} rows met. The Match RPC latency
+target (p50 ≤ 2 ms) is measured by tests/server_bench.cpp (docs/speed.md), not here.
+
+| target | measured | goal | |
+| --- | --- | --- | --- |
+""" + "\n".join(issue22_rows) if issue22_rows else "") + f"""
 
 ## Permutation test (the paper's Figure 5)
 
