@@ -190,7 +190,7 @@ with open(os.path.join(out, "flips_calibration.dat"), "w") as f:
 colour = {"paper": "#1f77b4", "repair candidates": "#9467bd"}
 dat = os.path.join(out, "flips_calibration.dat")
 with open(os.path.join(out, "flips_calibration.gp"), "w") as f:
-    f.write("set terminal svg size 760,400 dynamic font 'sans,11'\n")
+    f.write("set terminal svg size 900,400 dynamic font 'sans,11'\n")
     f.write(f"set output '{os.path.join(out, 'flips_calibration.svg')}'\n")
     f.write("set title 'flip detector: precision and recall against the threshold (11 BIM classes)' noenhanced\n")
     f.write("set xlabel 'threshold on orientation_consistency (flagged below)' noenhanced\nset ylabel 'precision / recall'\n")
@@ -201,11 +201,11 @@ with open(os.path.join(out, "flips_calibration.gp"), "w") as f:
     parts = []
     for block, name, s in series:
         dash = 1 if s == "in" else 2
-        label = "in-sample" if s == "in" else "out-of-sample"
+        label = "pairs 1-10 (in-sample)" if s == "in" else "pairs 11-20 (out-of-sample)"
         parts.append(f"'{dat}' index {block} using 1:2 with lines lc rgb '{colour[name]}' lw 2 dt {dash} "
                      f"title '{name}: precision, {label}'")
         parts.append(f"'{dat}' index {block} using 1:3 with linespoints pt 7 ps 0.3 lc rgb '{colour[name]}' lw 1 "
                      f"dt {dash} title '{name}: recall, {label}'")
-    parts.append(f"1/0 with lines lc rgb '#000000' dt 2 title 'threshold chosen in-sample ({t:.2f})'")
+    parts.append(f"1/0 with lines lc rgb '#000000' dt 2 title 'paper: threshold chosen on pairs 1-10 ({t:.2f})'")
     f.write("plot " + ", \\\n     ".join(parts) + "\n")
 print("\n".join(lines))

@@ -23,10 +23,23 @@ if [ "${REPORT_ONLY:-0}" != 1 ]; then
   # CONSENSUS=1: also partial+consensus, whose consensus_candidate lets docs/loco_report.py replay
   # every margin (4,180 extra partial searches, the ants' ~2 s each: about an hour more at load 15).
   [ "${CONSENSUS:-0}" = 1 ] && methods="$methods,partial+consensus"
-  $srd eval correspondence --data "$data" \
-    --classes human,hand,armadillo,glasses,airplane,ant,teddy,plier,fish,bird,fourleg \
-    --methods "$methods" --validate-exact 0 --steiner-points 1 \
-    --out "$out/correspondence.json" --table "$out/correspondence.md"
+  # One class at a time into $SRD_FLIPS_CACHE (default /tmp/srd-flips, outside the repository),
+  # a class already there is not rerun (delete the cache after changing the matcher), then merged:
+  # a stopped run keeps its finished classes. The whole run needs ~60 CPU minutes (the +repair
+  # candidates' dense maps), more than one session had in one go.
+  cache="${SRD_FLIPS_CACHE:-/tmp/srd-flips}"
+  mkdir -p "$cache"
+  classes=(human hand armadillo glasses airplane ant teddy plier fish bird fourleg)
+  for cls in "${classes[@]}"; do
+    [ -s "$cache/correspondence_$cls.json" ] && { echo "== $cls: cached" >&2; continue; }
+    echo "== srd eval correspondence --classes $cls ($(date -u +%H:%M:%S))" >&2
+    $srd eval correspondence --data "$data" --classes "$cls" \
+      --methods "$methods" --validate-exact 0 --steiner-points 1 \
+      --out "$cache/correspondence_$cls.json.part" --table "$cache/correspondence_$cls.md"
+    mv "$cache/correspondence_$cls.json.part" "$cache/correspondence_$cls.json"
+  done
+  /usr/bin/python3 docs/merge_correspondence.py "$out/correspondence.json" "$out/correspondence.md" \
+    "${classes[@]/#/$cache/correspondence_}"
   [ "${SKIP_LOCO:-0}" = 1 ] || $srd eval loco --data "$data" --steiner-points 1 \
     --out "$out/loco_grid.json" --table "$out/loco_grid.md"
   [ "${SKIP_FLIPS:-0}" = 1 ] || $srd eval flips --data "$data" --cache "${SRD_REMESH_CACHE:-/tmp/srd-remesh}" \
