@@ -253,6 +253,11 @@ if calibration:
         target22("flip detector ≥ 0.9, paper (dense): each class at the threshold chosen on the other 10 (LOCO, pooled)",
                  f"{fmt3(loco['precision'])} / {fmt3(loco['recall'])} ({loco['tp'] + loco['fn']} flipped)",
                  "precision and recall ≥ 0.9", ok)
+else:
+    target22("flip detector precision and recall on all classes' KLF11 pairs",
+             "not measured (docs/results/flips_calibration.json absent: docs/flips.md)", "≥ 0.9", False)
+    issue22_summary.append("| flip detector precision / recall on the KLF11 pairs of the 11 classes (target ≥ 0.9) "
+                           "| not measured (docs/flips.md) | not measured |")
 if unseen:
     cells = []
     for set_name, entry in unseen["sets"].items():
