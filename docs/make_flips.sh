@@ -3,8 +3,8 @@
 #   srd eval correspondence on all 11 BIM classes with the flip detector recorded on every pair and
 #   the repair's candidates on every pair (+repair), then srd eval loco (the partial search's
 #   weights and the SRD metric on a grid, for leave-one-class-out), then srd eval flips (the unseen
-#   sets), then docs/flips_report.py, docs/flips_calibration.py (the detector's calibration:
-#   docs/results/flips_calibration.*), docs/loco_report.py (docs/results/loco.*) and gnuplot. The
+#   sets), then docs/flips_calibration.py (the detector's calibration:
+#   docs/results/flips_calibration.*), docs/flips_report.py, docs/loco_report.py (docs/results/loco.*) and gnuplot. The
 #   remeshed meshes are kept in $SRD_REMESH_CACHE (default /tmp/srd-remesh), outside the repository.
 #   bash docs/make_flips.sh                 # about 100 minutes on 2 shared cores at load ~14
 #   SKIP_FLIPS=1 SKIP_LOCO=1 bash docs/make_flips.sh   # not srd eval flips / loco (keeps their JSON)
@@ -23,17 +23,31 @@ if [ "${REPORT_ONLY:-0}" != 1 ]; then
   # CONSENSUS=1: also partial+consensus, whose consensus_candidate lets docs/loco_report.py replay
   # every margin (4,180 extra partial searches, the ants' ~2 s each: about an hour more at load 15).
   [ "${CONSENSUS:-0}" = 1 ] && methods="$methods,partial+consensus"
-  $srd eval correspondence --data "$data" \
-    --classes human,hand,armadillo,glasses,airplane,ant,teddy,plier,fish,bird,fourleg \
-    --methods "$methods" --validate-exact 0 --steiner-points 1 \
-    --out "$out/correspondence.json" --table "$out/correspondence.md"
+  # One class at a time into $SRD_FLIPS_CACHE (default /tmp/srd-flips, outside the repository),
+  # a class already there is not rerun (delete the cache after changing the matcher), then merged:
+  # a stopped run keeps its finished classes. The whole run needs ~60 CPU minutes (the +repair
+  # candidates' dense maps), more than one session had in one go.
+  cache="${SRD_FLIPS_CACHE:-/tmp/srd-flips}"
+  mkdir -p "$cache"
+  classes=(human hand armadillo glasses airplane ant teddy plier fish bird fourleg)
+  for cls in "${classes[@]}"; do
+    [ -s "$cache/correspondence_$cls.json" ] && { echo "== $cls: cached" >&2; continue; }
+    echo "== srd eval correspondence --classes $cls ($(date -u +%H:%M:%S))" >&2
+    $srd eval correspondence --data "$data" --classes "$cls" \
+      --methods "$methods" --validate-exact 0 --steiner-points 1 \
+      --out "$cache/correspondence_$cls.json.part" --table "$cache/correspondence_$cls.md"
+    mv "$cache/correspondence_$cls.json.part" "$cache/correspondence_$cls.json"
+  done
+  /usr/bin/python3 docs/merge_correspondence.py "$out/correspondence.json" "$out/correspondence.md" \
+    "${classes[@]/#/$cache/correspondence_}"
   [ "${SKIP_LOCO:-0}" = 1 ] || $srd eval loco --data "$data" --steiner-points 1 \
     --out "$out/loco_grid.json" --table "$out/loco_grid.md"
   [ "${SKIP_FLIPS:-0}" = 1 ] || $srd eval flips --data "$data" --cache "${SRD_REMESH_CACHE:-/tmp/srd-remesh}" \
     --out "$out/flips.json" --table "$out/flips.md"
 fi
-/usr/bin/python3 docs/flips_report.py "$out" > /dev/null
+# The calibration first: docs/flips_report.py replays the repair at the threshold it chose.
 /usr/bin/python3 docs/flips_calibration.py "$out/correspondence.json" docs/results > /dev/null
+/usr/bin/python3 docs/flips_report.py "$out" > /dev/null
 loco_grid="$out/loco_grid.json"; [ -f "$loco_grid" ] || loco_grid=-
 /usr/bin/python3 docs/loco_report.py "$loco_grid" "$out/correspondence.json" docs/results > /dev/null
 for plot in "$out/detector" docs/results/flips_calibration; do
