@@ -142,7 +142,7 @@ std::vector<std::string> listed_subcommands(const std::string& help) {
 TEST(ClientCli, EveryCommandsHelpEndsWithExamples) {
   std::vector<std::string> commands = {""};
   for (size_t i = 0; i < commands.size(); ++i) {
-    const std::string& command = commands[i];
+    const std::string command = commands[i];  // a copy: push_back below may reallocate `commands`
     const test::CliRun run = test::srd_cli(command + " --help");
     for (const std::string& sub : listed_subcommands(run.out)) commands.push_back(command.empty() ? sub : command + " " + sub);
     EXPECT_EQ(run.exit_code, 0) << command;

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <deque>
 #include <fstream>
 #include <sstream>
 #include <map>
@@ -114,10 +115,18 @@ void expect_same_hits(const v1::RetrieveResponse& want, const v1::RetrieveRespon
   }
 }
 
+// Kills and reaps the test's processes at its end, also when an assertion returns early: those
+// declared before it (`processes`) and those it owns (`keep`; a deque, so the references handed
+// out stay valid). A process started after the Reaper must be kept by it: a pointer to a later
+// local would be read after that local's end (ASan: stack-use-after-scope).
 struct Reaper {
+  explicit Reaper(std::vector<ServerProcess*> before) : processes(std::move(before)) {}
   std::vector<ServerProcess*> processes;
+  std::deque<ServerProcess> owned;
+  ServerProcess& keep(ServerProcess p) { return owned.emplace_back(std::move(p)); }
   ~Reaper() {
     for (ServerProcess* p : processes) test::reap(*p);
+    for (ServerProcess& p : owned) test::reap(p);
   }
 };
 
@@ -166,8 +175,7 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
   const std::vector<test::NamedMesh> one = test::mixed_set(1);
   const std::string id = one[0].id;  // a humanoid, with dense data
   ingest_all(source.address, one);
-  ServerProcess router = start_router({source.address});
-  reaper.processes.push_back(&router);
+  ServerProcess& router = reaper.keep(start_router({source.address}));
   v1::ExportResponse shape;
   ASSERT_TRUE(export_shape(router.address, id, shape).ok());  // through the router: from the owner
   v1::ExportResponse direct;
@@ -261,8 +269,7 @@ TEST_F(Rebalance, AddingAShardMovesAQuarterAndLosesNothing) {
   ASSERT_LE(moving.size(), 25u);
   const int first_moves = std::min<int>(3, static_cast<int>(moving.size()) - 2);
 
-  ServerProcess during = start_router(to, {"--previous-shards", joined(names_)});
-  reaper.processes.push_back(&during);
+  ServerProcess& during = reaper.keep(start_router(to, {"--previous-shards", joined(names_)}));
   const std::string command = "rebalance --from " + joined(names_) + " --to " + joined(to) + " --json";
 
   // First run: stopped after 3 moves (a killed rebalance leaves the same state).
@@ -324,8 +331,7 @@ TEST_F(Rebalance, AddingAShardMovesAQuarterAndLosesNothing) {
   }
   // Without --previous-shards, a shape not moved yet is not found through the new placement.
   {
-    ServerProcess plain = start_router(to);
-    reaper.processes.push_back(&plain);
+    ServerProcess& plain = reaper.keep(start_router(to));
     v1::GetRequest get;
     get.set_id(unmoved);
     v1::GetResponse r;
@@ -363,8 +369,7 @@ TEST_F(Rebalance, AddingAShardMovesAQuarterAndLosesNothing) {
       ++total;
     }
   EXPECT_EQ(total, kShapes);
-  ServerProcess after = start_router(to);
-  reaper.processes.push_back(&after);
+  ServerProcess& after = reaper.keep(start_router(to));
   for (const auto& s : shapes_) {
     EXPECT_EQ(get_bytes(after.address, s.id), got_before[s.id]) << s.id;
     v1::ExportResponse e;
