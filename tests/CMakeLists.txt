@@ -3,6 +3,13 @@ include(GoogleTest)
 
 # One executable per concept (tests/<concept>_test.cpp), discovered by ctest.
 file(GLOB SRD_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+# A test's time limit: 600 s, three times that in a sanitizer tree, where the router's 40-shape
+# comparisons alone took 600 s under ASan (docs/hardening.md) and the limit, not a report, failed them.
+if(SRD_SANITIZE)
+  set(srd_test_timeout 1800)
+else()
+  set(srd_test_timeout 600)
+endif()
 foreach(src ${SRD_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
@@ -17,7 +24,7 @@ foreach(src ${SRD_TEST_SOURCES})
   target_compile_definitions(${name} PRIVATE
     SRD_DATA_DIR="${SRD_DATA_DIR}" SRD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     SRD_BINARY_DIR="${CMAKE_BINARY_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${srd_test_timeout})
 endforeach()
 
 if(SRD_BUILD_BENCHMARKS)
