@@ -31,7 +31,9 @@ class ViewerApi : public ::testing::Test {
     test::ingest_viewer_shapes(server_->grpc_address);
   }
   static void TearDownTestSuite() {
-    EXPECT_EQ(test::stop_viewer_server(*server_), 0);
+    if (server_) {  // null when SetUpTestSuite threw (under TSan: a server that stopped on a report)
+      EXPECT_EQ(test::stop_viewer_server(*server_), 0);
+    }
     delete server_;
     delete dir_;
   }
