@@ -98,6 +98,27 @@ json summary_json(const eval::ChiralitySummary& s) {
           {"assignment_other", s.assignment_other}, {"right_given_true_assignment", s.right_given_true}};
 }
 
+// Where the decisions come from, per column: the protrusion frame (below chirality_frame_margin)
+// or the SRD score, and how the chosen assignment carries the labelled tips.
+std::string decision_sources_table(const eval::ChiralityRun& run, int last_in_sample_hand) {
+  std::string table =
+      "\n| column | decided by the frame | tips assigned truly | exchanged | other | right given the true assignment | Retrieve's rerank decision |\n"
+      "| --- | --- | --- | --- | --- | --- | --- |\n";
+  char line[512];
+  for (const Column& c : columns(last_in_sample_hand)) {
+    const eval::ChiralitySummary s = eval::summarise(run, c.query, c.target);
+    if (c.name == "humanoids")  // no labelled tips
+      std::snprintf(line, sizeof line, "| %s | %d / %d | — | — | — | — | %.3f |\n", c.name.c_str(), s.frame_decided,
+                    s.pairs, s.rerank_accuracy);
+    else
+      std::snprintf(line, sizeof line, "| %s | %d / %d | %d | %d | %d | %.3f | %.3f |\n", c.name.c_str(), s.frame_decided,
+                    s.pairs, s.assignment_true, s.assignment_exchanged, s.assignment_other,
+                    s.assignment_true ? 1.0 * s.right_given_true / s.assignment_true : 0.0, s.rerank_accuracy);
+    table += line;
+  }
+  return table;
+}
+
 EvalOutput run_chirality_eval(const ChiralityArgs& args) {
   const auto start = Clock::now();
   const eval::ShrecData data(args.data);
@@ -139,20 +160,7 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
     table += line;
   }
   out["summary"] = summaries;
-  // Where the decisions come from: the protrusion frame (below chirality_frame_margin) or the SRD
-  // score, and how the chosen assignment carries the labelled tips.
-  table += "\n| column | decided by the frame | tips assigned truly | exchanged | other | right given the true assignment | Retrieve's rerank decision |\n"
-           "| --- | --- | --- | --- | --- | --- | --- |\n";
-  for (const Column& c : columns(options.last_in_sample_hand)) {
-    const eval::ChiralitySummary s = eval::summarise(run, c.query, c.target);
-    std::snprintf(line, sizeof line, "| %s | %d / %d | %d | %d | %d | %.3f | %.3f |\n", c.name.c_str(), s.frame_decided,
-                  s.pairs, s.assignment_true, s.assignment_exchanged, s.assignment_other,
-                  s.assignment_true ? 1.0 * s.right_given_true / s.assignment_true : 0.0, s.rerank_accuracy);
-    if (c.name == "humanoids")  // no labelled tips
-      std::snprintf(line, sizeof line, "| %s | %d / %d | — | — | — | — | %.3f |\n", c.name.c_str(), s.frame_decided,
-                    s.pairs, s.rerank_accuracy);
-    table += line;
-  }
+  table += decision_sources_table(run, options.last_in_sample_hand);
 
   // Per shape: extreme points, tips, the frames, and its decisions as a query.
   table += "\n| shape | sample | handedness | palm frame | junction frame | extreme | on tips | tips found | accuracy as query |"

@@ -135,11 +135,8 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   out.sparse_radius = sparse.radius;
   out.sparse_distances = sparse.distances;
   out.extreme = sparse.extreme;
-  out.sparse_hks.resize(static_cast<Eigen::Index>(out.sparse.size()));
-  for (size_t i = 0; i < out.sparse.size(); ++i) out.sparse_hks[static_cast<Eigen::Index>(i)] = hks[out.sparse[i]];
-  out.sparse_positions.resize(static_cast<Eigen::Index>(out.sparse.size()), 3);
-  for (size_t i = 0; i < out.sparse.size(); ++i)
-    out.sparse_positions.row(static_cast<Eigen::Index>(i)) = mesh.vertices.row(out.sparse[i]);
+  out.sparse_hks = hks(out.sparse);
+  out.sparse_positions = mesh.vertices(out.sparse, Eigen::all);
   timer.stage("sparse_points");
 
   const SpectralEmbedding embedding = jain_zhang_embedding(out.sparse_distances, options.embedding);

@@ -520,6 +520,17 @@ void require(bool ok, const std::string& message) {
   if (!ok) throw invalid_argument("match option " + message);
 }
 
+// Chirality kAny: below MatchOptions::chirality_frame_margin the SRD cannot tell, and the protrusion
+// frame of the chosen assignment decides (docs/design.md §4.4): its agreement ρ, mirrored when
+// ρ < 0; NaN where it does not decide (a larger margin, no sparse positions, ρ undefined or 0).
+double frame_decision(const ShapeFeatures& source, const ShapeFeatures& target, const MatchResult& result,
+                      const MatchOptions& options) {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  if (!(result.chirality_margin < options.chirality_frame_margin)) return kNaN;
+  const double rho = protrusion_frame_agreement(source, target, result.extreme_assignment, options.chirality_frame_base);
+  return std::isfinite(rho) && rho != 0 ? rho : kNaN;
+}
+
 }  // namespace
 
 void MatchOptions::validate() const {
@@ -639,15 +650,8 @@ MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& targe
     // The decision is the assignment search's; the chosen embedding carries it.
     result.candidates[result.chosen].mirrored = decision.mirrored;
     result.chirality_margin = chirality_margin(decision.best_same, decision.best_mirror);
-    // A small margin: the SRD cannot tell, the protrusion frame decides (docs/design.md §4.4).
-    if (result.chirality_margin < options_.chirality_frame_margin) {
-      const double rho = protrusion_frame_agreement(source, target, result.extreme_assignment,
-                                                    options_.chirality_frame_base);
-      if (std::isfinite(rho) && rho != 0) {
-        result.chirality_frame = rho;
-        result.candidates[result.chosen].mirrored = rho < 0;
-      }
-    }
+    result.chirality_frame = frame_decision(source, target, result, options_);
+    if (!std::isnan(result.chirality_frame)) result.candidates[result.chosen].mirrored = result.chirality_frame < 0;
   }
 
   // 4. The sparse map in the chosen embedding (already made when orient_embedding chose it); the

@@ -79,6 +79,17 @@ std::string tip_assignment(const ChiralityShape& a, const ChiralityShape& b, con
   return right == known ? "true" : exchanged == known ? "exchanged" : "other";
 }
 
+// tip_assignment of the sign-search candidate with the lowest `score` (same_score: the best
+// orientation-preserving, mirror_score: the best orientation-reversing) among the scored ones; ""
+// when none is scored.
+std::string best_candidate_assignment(const ChiralityShape& a, const ChiralityShape& b, const MatchResult& r,
+                                      double MatchCandidate::*score) {
+  const MatchCandidate* best = nullptr;
+  for (const MatchCandidate& x : r.candidates)
+    if (!std::isnan(x.same_score) && (!best || x.*score < best->*score)) best = &x;
+  return best ? tip_assignment(a, b, best->extreme_target) : "";
+}
+
 }  // namespace
 
 ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& options,
@@ -159,15 +170,8 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
     if (A.group != "hand") return;
     if (r.srd_decided) {
       pair.assignment = tip_assignment(A, B, r.extreme_assignment);
-      int best_same = -1, best_mirror = -1;
-      for (int c = 0; c < static_cast<int>(r.candidates.size()); ++c) {
-        const MatchCandidate& x = r.candidates[c];
-        if (std::isnan(x.same_score)) continue;
-        if (best_same < 0 || x.same_score < r.candidates[best_same].same_score) best_same = c;
-        if (best_mirror < 0 || x.mirror_score < r.candidates[best_mirror].mirror_score) best_mirror = c;
-      }
-      if (best_same >= 0) pair.same_assignment = tip_assignment(A, B, r.candidates[best_same].extreme_target);
-      if (best_mirror >= 0) pair.mirror_assignment = tip_assignment(A, B, r.candidates[best_mirror].extreme_target);
+      pair.same_assignment = best_candidate_assignment(A, B, r, &MatchCandidate::same_score);
+      pair.mirror_assignment = best_candidate_assignment(A, B, r, &MatchCandidate::mirror_score);
     }
     const int k = options.features.srd.bins;
     const std::vector<int> identity = {0, 1, 2, 3, 4};
