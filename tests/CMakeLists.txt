@@ -23,7 +23,7 @@ foreach(src ${SRD_TEST_SOURCES})
   endif()
   target_compile_definitions(${name} PRIVATE
     SRD_DATA_DIR="${SRD_DATA_DIR}" SRD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-    SRD_BINARY_DIR="${CMAKE_BINARY_DIR}")
+    SRD_BINARY_DIR="${CMAKE_BINARY_DIR}" $<$<BOOL:${SRD_SANITIZE}>:SRD_TEST_SANITIZED=1>)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${srd_test_timeout})
 endforeach()
 

@@ -35,6 +35,15 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// A sanitizer tree (SRD_TEST_SANITIZED, tests/CMakeLists.txt) runs every call about 10× slower:
+// the work floors are divided by that and each call gets 60 s instead of 20.
+#ifdef SRD_TEST_SANITIZED
+constexpr int kSlowdown = 10;
+#else
+constexpr int kSlowdown = 1;
+#endif
+constexpr int kDeadline = kSlowdown == 1 ? 20 : 60;
+
 // A port that was free a moment ago (the server binds it again after each restart; gRPC sets
 // SO_REUSEADDR, so a killed server's port is not held by TIME_WAIT).
 int free_port() {
@@ -114,7 +123,7 @@ void client_loop(int thread, const std::string& address, const std::atomic<bool>
       const double x = std::uniform_real_distribution<double>(0, 1)(random);
       *r.mutable_mesh() = test::mesh_message(next % 2 ? torus(32, 12, 1.0, 0.25 + 0.2 * x) : icosphere(3, 1.0 + x));
       v1::IngestResponse response;
-      const grpc::Status s = timed("Ingest", id, [&] { return stub->Ingest(test::context(20).get(), r, &response); });
+      const grpc::Status s = timed("Ingest", id, [&] { return stub->Ingest(test::context(kDeadline).get(), r, &response); });
       std::lock_guard lock(ledger.mutex);
       if (s.ok()) ledger.ingested.insert(id), live.push_back(id);
       else ledger.uncertain.insert(id);  // stored or not: never used again
@@ -124,14 +133,14 @@ void client_loop(int thread, const std::string& address, const std::atomic<bool>
       m.mutable_target()->set_id(live[random() % live.size()]);
       m.set_dense(random() % 2 == 0);
       v1::MatchResponse response;
-      timed("Match", m.source().id(), [&] { return stub->Match(test::context(20).get(), m, &response); });
+      timed("Match", m.source().id(), [&] { return stub->Match(test::context(kDeadline).get(), m, &response); });
     } else if (op <= 7) {  // retrieve, 20%
       v1::RetrieveRequest q;
       q.mutable_query()->set_id(live[random() % live.size()]);
       q.set_k(2);
       q.set_chirality(v1::CHIRALITY_ANY);
       v1::RetrieveResponse response;
-      timed("Retrieve", q.query().id(), [&] { return stub->Retrieve(test::context(20).get(), q, &response); });
+      timed("Retrieve", q.query().id(), [&] { return stub->Retrieve(test::context(kDeadline).get(), q, &response); });
     } else {  // delete, 20%
       const size_t at = random() % live.size();
       const std::string id = live[at];
@@ -139,7 +148,7 @@ void client_loop(int thread, const std::string& address, const std::atomic<bool>
       v1::DeleteRequest d;
       d.set_id(id);
       v1::DeleteResponse response;
-      const grpc::Status s = timed("Delete", id, [&] { return stub->Delete(test::context(20).get(), d, &response); });
+      const grpc::Status s = timed("Delete", id, [&] { return stub->Delete(test::context(kDeadline).get(), d, &response); });
       std::lock_guard lock(ledger.mutex);
       if (s.ok()) ledger.deleted.insert(id);
       else ledger.uncertain.insert(id);
@@ -215,9 +224,11 @@ TEST(Soak, EightClientsThroughThreeKillNineRestartsLoseNothingAcknowledged) {
   for (const auto& [kind, tw] : last_message) std::printf("  last (%.1f s) %s\n", tw.first, tw.second.c_str());
   EXPECT_TRUE(ledger.unexpected.empty());
   for (const auto& u : ledger.unexpected) ADD_FAILURE() << u;
-  EXPECT_GE(ledger.codes["Ingest"]["OK"], seconds / 3);  // the soak did real work (60 s: 20, 6, 4)
-  EXPECT_GE(ledger.codes["Match"]["OK"], seconds / 10);
-  EXPECT_GE(ledger.codes["Delete"]["OK"], seconds / 15);
+  // The soak did real work (60 s: 20, 6, 4). Under a sanitizer every call costs ~10× (ASan's
+  // Ingest p50 was 4 s at load ~13, docs/hardening.md): at least 2 of each there.
+  EXPECT_GE(ledger.codes["Ingest"]["OK"], std::max(2, seconds / 3 / kSlowdown));
+  EXPECT_GE(ledger.codes["Match"]["OK"], std::max(2, seconds / 10 / kSlowdown));
+  EXPECT_GE(ledger.codes["Delete"]["OK"], std::max(2, seconds / 15 / kSlowdown));
 
   // Straight from the store: both shape families hold the same ids; every acknowledged ingest
   // that was not deleted is there and whole, every acknowledged delete is gone.
