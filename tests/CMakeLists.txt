@@ -5,10 +5,13 @@ include(GoogleTest)
 file(GLOB SRD_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 # A test's time limit: 600 s, three times that in a sanitizer tree, where the router's 40-shape
 # comparisons alone took 600 s under ASan (docs/hardening.md) and the limit, not a report, failed them.
+# SRD_TEST_SANITIZED tells a test that every call is slower (the soak's work floors).
 if(SRD_SANITIZE)
   set(srd_test_timeout 1800)
+  set(srd_test_sanitized SRD_TEST_SANITIZED=1)
 else()
   set(srd_test_timeout 600)
+  set(srd_test_sanitized "")
 endif()
 foreach(src ${SRD_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
@@ -23,7 +26,7 @@ foreach(src ${SRD_TEST_SOURCES})
   endif()
   target_compile_definitions(${name} PRIVATE
     SRD_DATA_DIR="${SRD_DATA_DIR}" SRD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-    SRD_BINARY_DIR="${CMAKE_BINARY_DIR}" $<$<BOOL:${SRD_SANITIZE}>:SRD_TEST_SANITIZED=1>)
+    SRD_BINARY_DIR="${CMAKE_BINARY_DIR}" ${srd_test_sanitized})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${srd_test_timeout})
 endforeach()
 
