@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
 #include <string>
@@ -421,6 +422,19 @@ TEST_F(RouterCluster, ShardRefusesInlineFeaturesOfOtherParameters) {
   EXPECT_NE(s.error_message().find("other feature parameters"), std::string::npos) << s.error_message();
 }
 
+// Whether process `pid` is stopped ('T' in /proc/PID/stat) within `seconds`.
+bool await_stopped(pid_t pid, int seconds = 10) {
+  for (int i = 0; i < seconds * 100; ++i) {
+    std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+    std::string line;
+    std::getline(stat, line);
+    const size_t paren = line.rfind(')');  // "PID (comm) STATE ...": comm may hold spaces
+    if (paren != std::string::npos && paren + 2 < line.size() && line[paren + 2] == 'T') return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
 // Last in the suite (it stops a shard and starts it again): a frozen shard (SIGSTOP) misses the
 // router's per-shard deadline (3 s), a stopped one (SIGTERM) refuses connections; both give
 // partial answers that name it, over the live shards only; writes to it are UNAVAILABLE; the
@@ -477,6 +491,10 @@ TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
   };
 
   ASSERT_EQ(kill(shards_[down].pid, SIGSTOP), 0);
+  // kill() returns before every thread of the shard has stopped: once in a dozen runs under load
+  // the shard still answered the first two phases (considered 39, its shapes among the query's
+  // nearest) and only missed the rerank. The query goes once /proc says the process is stopped.
+  ASSERT_TRUE(await_stopped(shards_[down].pid)) << "shard " << names_[down] << " did not stop";
   const auto start = std::chrono::steady_clock::now();
   check_partial(retrieve(router_.address, request), "frozen");
   const double frozen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
