@@ -75,7 +75,7 @@ struct MatchReport {
   double cost = 0, distortion = 0;
   bool srd_decided = true, mirrored = false;
   double chirality_margin = std::numeric_limits<double>::quiet_NaN();  // NaN: not decided
-  double chirality_frame = std::numeric_limits<double>::quiet_NaN();   // offline only; NaN: the frame did not decide
+  double chirality_frame = std::numeric_limits<double>::quiet_NaN();   // NaN: the frame did not decide (offline and --server)
   double orientation_consistency = std::numeric_limits<double>::quiet_NaN();  // the flip detector; NaN: not measured
   std::optional<int> candidates;
   std::optional<bool> jain_zhang_choice_agrees;

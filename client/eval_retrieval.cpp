@@ -86,16 +86,17 @@ std::vector<std::vector<RerankScore>> all_matches(const std::vector<MeshEntry>& 
   for (const MeshEntry& m : meshes) sum += m.mesh;
   const std::string key = std::to_string(n) + "-" + std::to_string(meshes.front().mesh) + "-" +
                           std::to_string(meshes.back().mesh) + "-" + std::to_string(sum);
-  const std::string path = args.cache.empty() ? "" : args.cache + "/matches-" + key + ".bin";
+  // "kany-": the rerank's one kAny match (a cache of the former two one-sided matches is not read).
+  const std::string path = args.cache.empty() ? "" : args.cache + "/matches-kany-" + key + ".bin";
   std::vector<std::vector<RerankScore>> matches(n, std::vector<RerankScore>(n));
   if (!path.empty()) {
     std::ifstream in(path, std::ios::binary);
-    std::vector<double> raw(static_cast<size_t>(n) * n * 5);
+    std::vector<double> raw(static_cast<size_t>(n) * n * 6);
     if (in && in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(raw.size() * sizeof(double)))) {
       for (int i = 0; i < n; ++i)
         for (int j = 0; j < n; ++j) {
-          const double* r = &raw[(static_cast<size_t>(i) * n + j) * 5];
-          matches[i][j] = {r[0], r[1], r[2], r[3] != 0, r[4]};
+          const double* r = &raw[(static_cast<size_t>(i) * n + j) * 6];
+          matches[i][j] = {r[0], r[1], r[2], r[3] != 0, r[4], r[5]};
         }
       return matches;
     }
@@ -104,14 +105,15 @@ std::vector<std::vector<RerankScore>> all_matches(const std::vector<MeshEntry>& 
   tbb::parallel_for(0, n, [&](int i) {
     std::vector<const ShapeFeatures*> others;
     for (int j = 0; j < n; ++j) others.push_back(&meshes[j].features);
-    matches[i] = rerank(meshes[i].features, others, Chirality::kAny, server::ServerOptions{}.rerank_distortion_weight);
+    matches[i] = rerank(meshes[i].features, others, server::ServerOptions{}.rerank_distortion_weight);
     std::fprintf(stderr, "\r[%3d/%d] matched", ++done, n);
   });
   std::fprintf(stderr, "\n");
   if (!path.empty()) {
     std::vector<double> raw;
     for (const auto& row : matches)
-      for (const RerankScore& r : row) raw.insert(raw.end(), {r.score, r.srd_cost, r.distortion, r.mirrored ? 1.0 : 0.0, r.chirality_margin});
+      for (const RerankScore& r : row) raw.insert(raw.end(), {r.score, r.srd_cost, r.distortion, r.mirrored ? 1.0 : 0.0, r.chirality_margin,
+                                      r.chirality_frame});
     std::ofstream out(path, std::ios::binary);
     out.write(reinterpret_cast<const char*>(raw.data()), static_cast<std::streamsize>(raw.size() * sizeof(double)));
   }

@@ -252,7 +252,8 @@ void run_retrieve(const RetrieveArgs& args) {
                       {"srd_cost", std::isinf(h.srd_cost()) ? json(nullptr) : json(h.srd_cost())},
                       {"distortion", h.distortion()}, {"prefilter_distance", h.prefilter_distance()},
                       {"mirrored", h.mirrored()},
-                      {"chirality_margin", h.has_chirality_margin() ? nlohmann::ordered_json(h.chirality_margin()) : nlohmann::ordered_json()}});
+                      {"chirality_margin", h.has_chirality_margin() ? nlohmann::ordered_json(h.chirality_margin()) : nlohmann::ordered_json()},
+                      {"chirality_frame", h.has_chirality_frame() ? nlohmann::ordered_json(h.chirality_frame()) : nlohmann::ordered_json()}});
     std::printf("%s\n", json{{"query", args.query}, {"chirality", args.chirality}, {"hits", hits},
                              {"considered", response.considered()}, {"reranked", response.reranked()},
                              {"incompatible", response.incompatible()}, {"partial", response.partial()},
@@ -434,6 +435,7 @@ MatchReport remote_match(const std::string& server, const ChannelOptions& securi
   report.mirrored = r.mirrored();
   if (r.has_chirality_margin()) report.chirality_margin = r.chirality_margin();
   if (r.has_orientation_consistency()) report.orientation_consistency = r.orientation_consistency();
+  if (r.has_chirality_frame()) report.chirality_frame = r.chirality_frame();
   report.zoomout_start = r.zoomout_start();
   if (!through.empty())
     report.consensus = ConsensusReport{

@@ -125,34 +125,26 @@ double prefilter_distance(const GlobalDescriptor& q, const GlobalDescriptor& c, 
   return hks + srd;
 }
 
+MatchOptions rerank_match_options() {
+  MatchOptions options;
+  options.chirality = Chirality::kAny;
+  return options;
+}
+
 std::vector<RerankScore> rerank(const ShapeFeatures& query, const std::vector<const ShapeFeatures*>& candidates,
-                                Chirality chirality, double rerank_distortion_weight) {
-  // kAny: both orientations matched and compared by the whole score, distortion included — the
-  // SRD alone hardly sees a chiral body's swapped limb lengths (RerankScore).
-  std::vector<Chirality> sides = chirality == Chirality::kAny ? std::vector<Chirality>{Chirality::kSame, Chirality::kMirror}
-                                                              : std::vector<Chirality>{chirality};
+                                double rerank_distortion_weight) {
+  const Matcher matcher(rerank_match_options());
   std::vector<RerankScore> scores(candidates.size());
   tbb::parallel_for(0, static_cast<int>(candidates.size()), [&](int i) {
     const ShapeFeatures& candidate = *candidates[i];
-    const int tuples = std::min(query.num_extreme(), candidate.num_extreme());
-    std::vector<RerankScore> side(sides.size());
-    for (size_t k = 0; k < sides.size(); ++k) {
-      MatchOptions options;
-      options.chirality = sides[k];
-      const MatchResult r = Matcher(options).match(query, candidate);
-      RerankScore& s = side[k];
-      if (r.srd_decided) s.srd_cost = r.cost / tuples;
-      s.distortion = r.distortion;
-      s.score = s.srd_cost + rerank_distortion_weight * s.distortion;
-      s.mirrored = r.chosen_candidate().mirrored;
-    }
+    const MatchResult r = matcher.match(query, candidate);
     RerankScore& s = scores[i];
-    s = side.size() == 2 && side[1].score < side[0].score ? side[1] : side[0];
-    if (side.size() == 2) {
-      s.mirrored = side[1].score < side[0].score;
-      if (std::isfinite(side[0].score) && std::isfinite(side[1].score))
-        s.chirality_margin = std::abs(side[1].score - side[0].score);
-    }
+    if (r.srd_decided) s.srd_cost = r.cost / std::min(query.num_extreme(), candidate.num_extreme());
+    s.distortion = r.distortion;
+    s.score = s.srd_cost + rerank_distortion_weight * s.distortion;
+    s.mirrored = r.chosen_candidate().mirrored;  // false when SRD cannot decide (the Match RPC's `mirrored`)
+    s.chirality_margin = r.chirality_margin;
+    s.chirality_frame = r.chirality_frame;
   });
   return scores;
 }

@@ -61,18 +61,25 @@ GlobalDescriptor global_descriptor(const ShapeFeatures& features, const FeatureP
 // reflected, bin (i, j) ↔ (k−1−i, k−1−j), for kMirror, the smaller of both for kAny.
 double prefilter_distance(const GlobalDescriptor& query, const GlobalDescriptor& candidate, Chirality chirality);
 
-// A candidate's rerank score: srd_cost + rerank_distortion_weight · distortion, where srd_cost
-// is the match's SRD cost per cyclic tuple (+inf when SRD cannot decide: fewer than 4 extreme
-// points) and distortion the geodesic distortion of its extreme assignment. The SRD alone decides
-// orientation but hardly sees limb lengths, so with it alone an orientation-preserving but
-// non-isometric map (a chiral body's mirror with its left and right limbs swapped) can score
-// like a pose; the distortion term sees it (ServerOptions::rerank_distortion_weight).
+// A candidate's rerank score, from one kAny match of the query against it (rerank()):
+// srd_cost + rerank_distortion_weight · distortion, where srd_cost is that match's SRD cost per
+// cyclic tuple (MatchResult::cost / tuples: the chosen candidate's C(π) under the comparison its
+// decision score of docs/design.md §4.1 preferred; +inf when SRD cannot decide: fewer than 4
+// extreme points) and distortion the geodesic distortion of its extreme assignment. So the score
+// is the match's similarity up to handedness: where the protrusion frame overrode `mirrored`,
+// srd_cost stays the cost of the comparison the decision score preferred. The SRD alone hardly
+// sees limb lengths, so with it alone an orientation-preserving but non-isometric map (a chiral
+// body's mirror with its left and right limbs swapped) can score like a pose; the distortion term
+// sees it (ServerOptions::rerank_distortion_weight). The handedness fields are the match's own
+// decision (MatchResult), exactly what a Match RPC or `srd match --chirality any` with the same
+// features reports.
 struct RerankScore {
   double score = std::numeric_limits<double>::infinity();
   double srd_cost = std::numeric_limits<double>::infinity();
   double distortion = 0;
-  bool mirrored = false;  // kAny: the mirrored comparison was the smaller
+  bool mirrored = false;  // the kAny decision, MatchResult::chosen_candidate().mirrored (false when SRD cannot decide)
   double chirality_margin = std::numeric_limits<double>::quiet_NaN();  // MatchResult::chirality_margin
+  double chirality_frame = std::numeric_limits<double>::quiet_NaN();   // MatchResult::chirality_frame
 };
 
 // The fused score of Retrieve: the (expanded) retrieval distance plus rerank_weight times the
@@ -103,13 +110,17 @@ struct RetrievalOptions {
   double rerank_weight = 0;
 };
 
-// The query matched against every candidate (the matcher's defaults with `chirality`), in
-// parallel, each into its own slot: deterministic. For kAny both orientations are matched (kSame
-// and kMirror) and the smaller rerank score wins: `mirrored` is that decision and
-// chirality_margin the gap between the two scores. The matcher's own kAny choice compares SRD
-// costs alone, which on the chiral generated humanoid decide 51 of 96 (same-handed, mirror) pairs
-// the right way against 96 of 96 for the whole score (tests/server_test.cpp, Retrieval).
+// The matcher's options of the rerank: MatchOptions' defaults with chirality kAny — those of
+// `srd match --chirality any` and of a Match RPC asking only chirality ANY (no dense map: the
+// rerank needs the decision and the scores, not the map).
+MatchOptions rerank_match_options();
+
+// The query matched once against every candidate with rerank_match_options() (docs/design.md
+// §3.1), in parallel, each into its own slot: deterministic. `mirrored`, chirality_margin and
+// chirality_frame are that match's kAny decision (the decision score of §4.1, the protrusion
+// frame of §4.4 below chirality_frame_margin), whatever chirality the Retrieve asked: SAME and
+// MIRROR group the hits by it (core/handedness.hpp). One match, not one per orientation.
 std::vector<RerankScore> rerank(const ShapeFeatures& query, const std::vector<const ShapeFeatures*>& candidates,
-                                Chirality chirality, double rerank_distortion_weight);
+                                double rerank_distortion_weight);
 
 }  // namespace srd

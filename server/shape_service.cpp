@@ -63,6 +63,7 @@ void set_match_response(const MatchResult& result, const ShapeFeatures& source, 
   response.set_mirrored(result.chosen_candidate().mirrored);
   if (std::isfinite(result.chirality_margin)) response.set_chirality_margin(result.chirality_margin);
   if (std::isfinite(result.orientation_consistency)) response.set_orientation_consistency(result.orientation_consistency);
+  if (std::isfinite(result.chirality_frame)) response.set_chirality_frame(result.chirality_frame);
   for (const auto& w : result.warnings) response.add_warnings(w);
 }
 

@@ -1,9 +1,10 @@
 // ShapeService::retrieve, docs/design.md §3 retrieval: every compatible stored shape's retrieval
 // vector distance to the query (core/retrieval.hpp), expanded by the query's nearest stored
-// shapes; then, in that order and in batches, kAny matches that add the rerank score (the fused
-// score), until the next candidate's distance cannot beat the k-th answer; the answer in
-// handedness order (core/handedness.hpp): with SAME (MIRROR) the shapes decided to have the
-// query's (the opposite) handedness first, each group by fused score. The scores are
+// shapes; then, in that order and in batches, one kAny match per candidate (core rerank: the
+// handedness decision, the matcher's own, and the rerank score of the fused score), until the
+// next candidate's distance cannot beat the k-th answer; the answer in handedness order
+// (core/handedness.hpp): with SAME (MIRROR) the shapes decided to have the query's (the opposite)
+// handedness first, each group by fused score. The scores are
 // core/retrieval.hpp's; this file picks the candidates and encodes the answer.
 //
 // srd-router's stages (RetrieveRequest.stage, docs/design.md §6.2) are the same steps cut apart:
@@ -63,6 +64,7 @@ void add_hit(const Candidate& c, v1::RetrieveResponse& response) {
   hit->set_retrieval_distance(c.raw);
   hit->set_mirrored(c.rerank.mirrored);
   if (std::isfinite(c.rerank.chirality_margin)) hit->set_chirality_margin(c.rerank.chirality_margin);
+  if (std::isfinite(c.rerank.chirality_frame)) hit->set_chirality_frame(c.rerank.chirality_frame);
   hit->set_srd_cost(c.rerank.srd_cost);
   hit->set_distortion(c.rerank.distortion);
 }
@@ -177,7 +179,7 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
     });
     for (int i = 0; i < batch; ++i)
       if (loaded[i]) features.push_back(loaded[i].get()), positions.push_back(reranked + i);
-    const std::vector<RerankScore> scores = rerank(query, features, Chirality::kAny, distortion_weight);
+    const std::vector<RerankScore> scores = rerank(query, features, distortion_weight);
     for (size_t i = 0; i < positions.size(); ++i) {
       Candidate& c = candidates[positions[i]];
       c.rerank = scores[i];
@@ -225,7 +227,7 @@ void ShapeService::rerank_ids(const ShapeFeatures& query, const v1::RetrieveRequ
   std::vector<const std::vector<float>*> neighbours;
   for (const std::vector<float>& v : expansion) neighbours.push_back(&v);
   expand(kept, neighbours);
-  const std::vector<RerankScore> scores = rerank(query, features, Chirality::kAny, distortion_weight);
+  const std::vector<RerankScore> scores = rerank(query, features, distortion_weight);
   for (size_t i = 0; i < kept.size(); ++i) {
     kept[i].rerank = scores[i];
     kept[i].fused = fused_score(kept[i].distance, kept[i].rerank, options_.retrieval.rerank_weight);

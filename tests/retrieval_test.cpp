@@ -1,7 +1,10 @@
 // core/retrieval.hpp: the retrieval vector (size, invariance to a reflection, poses nearer than
-// other shapes), its distance, the query expansion, the fused score, the ShapeDNA baselines.
+// other shapes), its distance, the query expansion, the fused score, the ShapeDNA baselines, and
+// the rerank: one kAny match of the matcher per candidate.
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <vector>
 
@@ -9,6 +12,7 @@
 
 #include "core/error.hpp"
 #include "core/features.hpp"
+#include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
 #include "core/retrieval.hpp"
 #include "core/shapes.hpp"
@@ -113,11 +117,40 @@ TEST(ShapeDnaDistance, ZeroForItselfSymmetricAndPoseNearer) {
 
 TEST(Rerank, ReportsTheMatchAndItsHandedness) {
   const Shapes& s = shapes();
-  const std::vector<RerankScore> r = rerank(s.posed, {&s.rest, &s.sphere}, Chirality::kAny, 2.0);
-  ASSERT_EQ(r.size(), 2u);
+  const std::vector<RerankScore> r = rerank(s.posed, {&s.rest, &s.sphere, &s.mirror}, 2.0);
+  ASSERT_EQ(r.size(), 3u);
   EXPECT_TRUE(std::isfinite(r[0].score));
   EXPECT_DOUBLE_EQ(r[0].score, r[0].srd_cost + 2.0 * r[0].distortion);
   EXPECT_GT(r[1].score, r[0].score);  // the sphere is matched worse than the other pose
+  EXPECT_FALSE(r[0].mirrored);        // the rest pose has the query's handedness
+  EXPECT_TRUE(r[2].mirrored);         // its own exact mirror
+  std::printf("margins: rest %.4f, mirror %.4f\n", r[0].chirality_margin, r[2].chirality_margin);
+}
+
+// The rerank's handedness is the matcher's kAny decision itself — one match with the options of
+// `srd match --chirality any` — and its score that match's cost per tuple and distortion.
+TEST(Rerank, IsOneKAnyMatchOfTheMatcher) {
+  const Shapes& s = shapes();
+  const std::vector<const ShapeFeatures*> candidates = {&s.rest, &s.mirror, &s.sphere, &s.torus};
+  const std::vector<RerankScore> r = rerank(s.posed, candidates, 2.0);
+  MatchOptions any;
+  any.chirality = Chirality::kAny;
+  const Matcher matcher(any);
+  ASSERT_EQ(r.size(), candidates.size());
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    const MatchResult m = matcher.match(s.posed, *candidates[i]);
+    const int tuples = std::min(s.posed.num_extreme(), candidates[i]->num_extreme());
+    EXPECT_EQ(r[i].mirrored, m.chosen_candidate().mirrored) << i;
+    EXPECT_EQ(std::isnan(r[i].chirality_margin), std::isnan(m.chirality_margin)) << i;
+    if (!std::isnan(m.chirality_margin)) EXPECT_EQ(r[i].chirality_margin, m.chirality_margin) << i;
+    EXPECT_EQ(std::isnan(r[i].chirality_frame), std::isnan(m.chirality_frame)) << i;
+    if (!std::isnan(m.chirality_frame)) EXPECT_EQ(r[i].chirality_frame, m.chirality_frame) << i;
+    EXPECT_EQ(r[i].distortion, m.distortion) << i;
+    if (m.srd_decided) EXPECT_EQ(r[i].srd_cost, m.cost / tuples) << i;
+    else EXPECT_TRUE(std::isinf(r[i].srd_cost)) << i;
+  }
+  EXPECT_EQ(rerank_match_options().chirality, Chirality::kAny);
+  EXPECT_FALSE(rerank_match_options().dense);
 }
 
 }  // namespace

@@ -300,10 +300,10 @@ int main(int argc, char** argv) {
       decode_ms.push_back(thread_cpu_ms() - s0);
       std::vector<const ShapeFeatures*> pointers;
       for (const auto& f : decoded) pointers.push_back(&f);
-      // The matches one at a time on this thread (rerank() of one candidate runs inline), with
-      // chirality any as the service's rerank asks (both orientations compared).
+      // The matches one at a time on this thread (rerank() of one candidate runs inline): one
+      // kAny match each, as the service's rerank runs.
       s0 = thread_cpu_ms();
-      for (const ShapeFeatures* f : pointers) rerank(query, {f}, Chirality::kAny, 2.0);
+      for (const ShapeFeatures* f : pointers) rerank(query, {f}, 2.0);
       rerank_ms.push_back(thread_cpu_ms() - s0);
     }
     // What a stored features record's bytes are (serialized, before compression), over the first

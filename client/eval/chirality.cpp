@@ -164,9 +164,10 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
     pair.similarity = r.srd_decided ? r.cost / tuples : std::numeric_limits<double>::infinity();
     pair.tips_found_a = A.tips_found, pair.tips_found_b = B.tips_found;
     pair.frame = r.chirality_frame;
-    // What Retrieve's rerank with chirality any decides (core/retrieval.cpp: a kSame and a kMirror
-    // match, the lower rerank score), at srd-server's default distortion weight.
-    pair.rerank_mirrored = rerank(A.features, {&B.features}, Chirality::kAny, options.rerank_distortion_weight)[0].mirrored;
+    // What Retrieve's rerank decides (core/retrieval.cpp: one match with the server's
+    // rerank_match_options(), whatever this run's --chirality-* options), run on its own: with the
+    // defaults it must equal `mirrored` above.
+    pair.rerank_mirrored = rerank(A.features, {&B.features}, options.rerank_distortion_weight)[0].mirrored;
     if (A.group != "hand") return;
     if (r.srd_decided) {
       pair.assignment = tip_assignment(A, B, r.extreme_assignment);

@@ -43,8 +43,9 @@ struct ChiralityOptions {
   // A labelled finger tip counts as found when an extreme point lies within this geodesic distance
   // (area-1 units, ShapeFeatures::vertex_sparse_distances) of it.
   double tip_radius = 0.05;
-  // Retrieve's rerank decision is measured beside the matcher's at this distortion weight
-  // (srd-server's ServerOptions::rerank_distortion_weight default).
+  // Retrieve's rerank decision is measured beside the matcher's (core/retrieval.hpp rerank) at
+  // this distortion weight (srd-server's ServerOptions::rerank_distortion_weight default), which
+  // weighs the rerank score only: the decision is the rerank's one kAny match's.
   double rerank_distortion_weight = 2.0;
   // Where a shape's features come from (name: ChiralityShape::name); empty: compute_features with
   // `features`. srd eval chirality's --features-cache passes one that keeps them on disk, so that a
@@ -90,7 +91,7 @@ struct ChiralityPair {
   std::string assignment, same_assignment, mirror_assignment;
   // MatchResult::chirality_frame: the protrusion frame's agreement where it decided, else NaN.
   double frame = std::numeric_limits<double>::quiet_NaN();
-  bool rerank_mirrored = false;  // Retrieve's rerank with chirality any (core/retrieval.hpp rerank)
+  bool rerank_mirrored = false;  // Retrieve's rerank decision (core/retrieval.hpp rerank, the server's match options)
   double match_ms = 0;
 };
 
