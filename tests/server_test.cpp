@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <optional>
 #include <set>
@@ -13,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "core/consensus_auto.hpp"
+#include "core/mesh_io.hpp"
 #include "core/retrieval.hpp"
 #include "core/shapes.hpp"
 #include "server/convert.hpp"
@@ -642,9 +644,10 @@ TEST_F(Retrieval, AnyOrderIsTheCoreRetrievalOrder) {
 // swap, so no descriptor can rank a mirror below the poses; the generated humanoid is chiral
 // (left arm 1.3× the right, test::kChiralLeftArm). With the SRD cost alone the mirrors still
 // scored like poses (42 of 96 pairs, chance: the swap maps the long arm to the short one
-// orientation-preservingly and the SRD hardly sees limb length); the extreme distortion term of
-// the score (ServerOptions::rerank_distortion_weight = 2) sees it. Measured: 92 of 96 with w = 2.
-// With MIRROR the roles swap: the mirrors lead. Both tested, and w = 0 as the control.
+// orientation-preservingly and the SRD hardly sees limb length). The rerank's handedness is now
+// the matcher's kAny decision (its decision score's distortion and HKS terms see the limbs,
+// docs/design.md §4.1, §6.6): measured 96 of 96 for SAME and MIRROR, as the former two-match
+// decision by the whole score. With MIRROR the roles swap: the mirrors lead; ANY is the control.
 TEST_F(Retrieval, MirrorRanksBelowSameHandedPosesWithChiralitySame) {
   auto stub = test::stub_for(server_->address());
   // Of the (same-handed pose, mirror) pairs of each humanoid query, how many the wanted side
@@ -674,6 +677,72 @@ TEST_F(Retrieval, MirrorRanksBelowSameHandedPosesWithChiralitySame) {
   // reflection (core/retrieval.hpp), so the handedness of the kAny matches is what SAME and
   // MIRROR add.
   EXPECT_LE(wanted_first(v1::CHIRALITY_ANY, std::nullopt), 72);  // measured 40
+}
+
+// A Retrieve hit's handedness is the rerank's one kAny match (core/retrieval.hpp rerank): the
+// same `mirrored`, chirality_margin and chirality_frame (present or absent alike) as a Match RPC
+// of the query and the hit with chirality ANY, whatever chirality the Retrieve asked; its
+// distortion is that match's too.
+void expect_hits_decide_as_match_rpcs(v1::Srd::Stub& stub, const std::string& query, const v1::RetrieveResponse& r,
+                                      int* frames = nullptr) {
+  for (const v1::RetrieveHit& hit : r.hits()) {
+    const v1::MatchResponse m =
+        match_with(stub, query, hit.id(), [](v1::MatchRequest& q) { q.set_chirality(v1::CHIRALITY_ANY); });
+    EXPECT_EQ(hit.mirrored(), m.mirrored()) << query << " " << hit.id();
+    EXPECT_EQ(hit.has_chirality_margin(), m.has_chirality_margin()) << query << " " << hit.id();
+    EXPECT_EQ(hit.chirality_margin(), m.chirality_margin()) << query << " " << hit.id();
+    EXPECT_EQ(hit.has_chirality_frame(), m.has_chirality_frame()) << query << " " << hit.id();
+    EXPECT_EQ(hit.chirality_frame(), m.chirality_frame()) << query << " " << hit.id();
+    EXPECT_EQ(hit.distortion(), m.distortion()) << query << " " << hit.id();
+    EXPECT_EQ(hit.has_chirality_margin(), m.srd_decided()) << query << " " << hit.id();  // decided: ≥ 4 extremes a side
+    if (frames) *frames += hit.has_chirality_frame();
+  }
+}
+
+TEST_F(Retrieval, EveryHitDecidesHandednessAsTheMatchRpc) {
+  auto stub = test::stub_for(server_->address());
+  int hits = 0, mirrored = 0, decided = 0;
+  for (const auto& [id, cls] : class_)
+    for (const v1::Chirality chirality : {v1::CHIRALITY_ANY, v1::CHIRALITY_SAME, v1::CHIRALITY_MIRROR}) {
+      const v1::RetrieveResponse r = retrieve(*stub, id, 11, chirality);
+      ASSERT_EQ(r.hits_size(), 11);
+      expect_hits_decide_as_match_rpcs(*stub, id, r);
+      hits += r.hits_size();
+      for (const v1::RetrieveHit& h : r.hits()) mirrored += h.mirrored(), decided += h.has_chirality_margin();
+    }
+  std::printf("%d hits, %d with a margin (both shapes with ≥ 4 extremes), %d decided mirrored, each as its Match RPC\n",
+              hits, decided, mirrored);
+  EXPECT_EQ(hits, 12 * 3 * 11);
+  EXPECT_GT(decided, hits / 2);  // measured 330 of 396: a sphere has fewer than 4 extremes
+}
+
+// The same on SHREC'07 hands, where the protrusion frame decides (docs/chirality.md): 185 and
+// 189 and 189's exact mirror, in process (skipped without the data).
+TEST(RetrievalShrec, HandHitsDecideAsTheMatchRpc) {
+  const std::string meshes = std::string(SRD_DATA_DIR) + "/shrec07/meshes";
+  if (!std::filesystem::exists(meshes + "/185.off")) GTEST_SKIP() << "no SHREC'07 data at " << meshes;
+  test::TempDir dir;
+  server::Server server(options_for(dir.sub("db")));
+  auto stub = test::stub_for(server.address());
+  const Mesh h185 = read_mesh(meshes + "/185.off"), h189 = read_mesh(meshes + "/189.off");
+  ASSERT_TRUE(ingest(*stub, "185", h185).ok());
+  ASSERT_TRUE(ingest(*stub, "189", h189).ok());
+  ASSERT_TRUE(ingest(*stub, "189m", mirrored(h189)).ok());
+  int frames = 0;
+  for (const v1::Chirality chirality : {v1::CHIRALITY_ANY, v1::CHIRALITY_SAME}) {
+    const v1::RetrieveResponse r = retrieve(*stub, "185", 2, chirality);
+    ASSERT_EQ(r.hits_size(), 2);
+    expect_hits_decide_as_match_rpcs(*stub, "185", r, &frames);
+    std::map<std::string, bool> decided;
+    for (const v1::RetrieveHit& h : r.hits()) {
+      decided[h.id()] = h.mirrored();
+      std::printf("185 -> %s: mirrored %d, margin %.4f, frame %s\n", h.id().c_str(), h.mirrored(), h.chirality_margin(),
+                  h.has_chirality_frame() ? std::to_string(h.chirality_frame()).c_str() : "absent");
+    }
+    EXPECT_NE(decided.at("189"), decided.at("189m"));  // an exact mirror pair is decided apart
+    EXPECT_TRUE(decided.at("189"));  // and rightly: 185 and 189 differ in handedness (the junction frame)
+  }
+  EXPECT_GT(frames, 0);  // the frame decided at least one hit (185 -> 189: margin 0.012, docs/chirality.md)
 }
 
 }  // namespace
