@@ -112,8 +112,8 @@ std::vector<std::vector<RerankScore>> all_matches(const std::vector<MeshEntry>& 
   if (!path.empty()) {
     std::vector<double> raw;
     for (const auto& row : matches)
-      for (const RerankScore& r : row) raw.insert(raw.end(), {r.score, r.srd_cost, r.distortion, r.mirrored ? 1.0 : 0.0, r.chirality_margin,
-                                      r.chirality_frame});
+      for (const RerankScore& r : row)
+        raw.insert(raw.end(), {r.score, r.srd_cost, r.distortion, r.mirrored ? 1.0 : 0.0, r.chirality_margin, r.chirality_frame});
     std::ofstream out(path, std::ios::binary);
     out.write(reinterpret_cast<const char*>(raw.data()), static_cast<std::streamsize>(raw.size() * sizeof(double)));
   }

@@ -116,7 +116,7 @@ struct RetrievalOptions {
 MatchOptions rerank_match_options();
 
 // The query matched once against every candidate with rerank_match_options() (docs/design.md
-// §3.1), in parallel, each into its own slot: deterministic. `mirrored`, chirality_margin and
+// §6.6), in parallel, each into its own slot: deterministic. `mirrored`, chirality_margin and
 // chirality_frame are that match's kAny decision (the decision score of §4.1, the protrusion
 // frame of §4.4 below chirality_frame_margin), whatever chirality the Retrieve asked: SAME and
 // MIRROR group the hits by it (core/handedness.hpp). One match, not one per orientation.
