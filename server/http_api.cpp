@@ -58,10 +58,15 @@ int http_status(ErrorKind kind) {
 json finite_or_null(double value) { return std::isfinite(value) ? json(value) : json(nullptr); }
 
 // The handedness decision of a match or hit: which comparison won and by how much; "undecided"
-// when the service gives no margin (SRD undecided, or a chirality that decides nothing).
-json decision_json(bool mirrored, bool has_margin, double margin) {
-  if (!has_margin || !std::isfinite(margin)) return {{"decision", "undecided"}, {"chirality_margin", nullptr}};
-  return {{"decision", mirrored ? "mirrored" : "same"}, {"chirality_margin", margin}};
+// when the service gives no margin (SRD undecided, or a chirality that decides nothing). Beside
+// it the protrusion frame's agreement where the frame decided (chirality_frame), else null.
+template <class Message>
+json decision_json(const Message& m) {
+  const json frame = m.has_chirality_frame() ? json(m.chirality_frame()) : json(nullptr);
+  if (!m.has_chirality_margin() || !std::isfinite(m.chirality_margin()))
+    return {{"decision", "undecided"}, {"chirality_margin", nullptr}, {"chirality_frame", frame}};
+  return {{"decision", m.mirrored() ? "mirrored" : "same"}, {"chirality_margin", m.chirality_margin()},
+          {"chirality_frame", frame}};
 }
 
 json summary_json(const v1::ShapeSummary& s) {
@@ -362,7 +367,7 @@ struct HttpApi::Impl {
     body["distortion"] = finite_or_null(m.distortion());
     body["srd_decided"] = m.srd_decided();
     body["mirrored"] = m.mirrored();
-    body.update(decision_json(m.mirrored(), m.has_chirality_margin(), m.chirality_margin()));
+    body.update(decision_json(m));
     body["zoomout_start"] = m.zoomout_start();
     body["warnings"] = std::vector<std::string>(m.warnings().begin(), m.warnings().end());
     body["match_ms"] = m.match_ms();
@@ -388,7 +393,7 @@ struct HttpApi::Impl {
                   {"distortion", finite_or_null(h.distortion())},
                   {"prefilter_distance", h.prefilter_distance()},
                   {"mirrored", h.mirrored()}};
-      hit.update(decision_json(h.mirrored(), h.has_chirality_margin(), h.chirality_margin()));
+      hit.update(decision_json(h));
       hits.push_back(hit);
     }
     send_json(res, {{"query", request.query().id()}, {"k", request.k()}, {"chirality", chirality_name(chirality)},

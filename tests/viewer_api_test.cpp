@@ -186,6 +186,8 @@ TEST_F(ViewerApi, MatchIsTheMatchRpcsAnswer) {
       EXPECT_TRUE(body["chirality_margin"].is_null());
       EXPECT_EQ(body["decision"], "undecided");
     }
+    EXPECT_EQ(body["chirality_frame"].is_null(), !rpc.has_chirality_frame());
+    if (rpc.has_chirality_frame()) EXPECT_DOUBLE_EQ(body["chirality_frame"].get<double>(), rpc.chirality_frame());
   }
   const auto [status, sparse_only] = get_json("/api/match?source=humanoid-0&target=mirror-0&dense=0");
   ASSERT_EQ(status, 200);
@@ -248,6 +250,7 @@ TEST_F(ViewerApi, RetrieveIsTheRetrieveRpcsAnswer) {
       EXPECT_EQ(h["mirrored"], rpc.hits(i).mirrored());
       EXPECT_EQ(h["decision"] == "undecided", !rpc.hits(i).has_chirality_margin());
       EXPECT_EQ(h["chirality_margin"].is_null(), !rpc.hits(i).has_chirality_margin());
+      EXPECT_EQ(h["chirality_frame"].is_null(), !rpc.hits(i).has_chirality_frame());
     }
   }
   // k defaults to 10, capped by the store: the other three.
