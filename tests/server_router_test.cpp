@@ -147,6 +147,11 @@ class RouterCluster : public testing::Test {
 
   static int owner(const std::string& id) { return server::owner_of(names_, id); }
 
+  // ZStoppedShardGivesFlaggedPartialAnswers's expectations (defined beside it).
+  using Ranking = std::vector<std::pair<double, std::string>>;  // (expanded distance, id), nearest first
+  static void expected_partial_answer(const std::string& query, int down, Ranking* expected);
+  static void check_partial(const v1::RetrieveResponse& r, const char* how, int down, const Ranking& expected);
+
   static inline test::TempDir* dir_ = nullptr;
   static inline ServerProcess single_, router_;
   static inline std::vector<ServerProcess> shards_;
@@ -435,6 +440,54 @@ bool await_stopped(pid_t pid, int seconds = 10) {
   return false;
 }
 
+// The partial answer with shard `down` stopped is one server's over the live shards' shapes: with
+// chirality ANY and the default fused score (the expanded distance), the live shapes other than
+// `query` by their retrieval distance expanded with the query's 3 nearest live shapes (docs/design.md
+// §3 retrieval), computed here from every shape's stored features (read through the router while
+// all shards are up). (Not the whole answer less the stopped shard's hits: a neighbour on the
+// stopped shard changes every expanded distance.) At least 10 of them.
+void RouterCluster::expected_partial_answer(const std::string& query, int down, Ranking* expected) {
+  auto stub = test::stub_for(router_.address);
+  std::map<std::string, std::vector<float>> vectors;
+  for (const auto& s : shapes_) {
+    v1::GetRequest get;
+    get.set_id(s.id);
+    get.set_include_features(true);
+    v1::GetResponse got;
+    ASSERT_TRUE(stub->Get(context().get(), get, &got).ok()) << s.id;
+    vectors[s.id] = retrieval_vector(server::from_proto(got.record().features()));
+  }
+  Ranking raw;
+  for (const auto& [id, v] : vectors)
+    if (id != query && owner(id) != down) raw.emplace_back(retrieval_distance(vectors[query], v), id);
+  std::sort(raw.begin(), raw.end());
+  ASSERT_GE(raw.size(), 10u);
+  expected->clear();
+  for (const auto& [d, id] : raw) {
+    double sum = d;
+    for (int m = 0; m < 3; ++m) sum += retrieval_distance(vectors[raw[m].second], vectors[id]);
+    expected->emplace_back(sum / 4, id);
+  }
+  std::sort(expected->begin(), expected->end());
+}
+
+// `r` (`how` the shard was down) is flagged partial, names shard `down` as the one missing,
+// considered every live shape but the query, and its 10 hits are `expected`'s first 10.
+void RouterCluster::check_partial(const v1::RetrieveResponse& r, const char* how, int down, const Ranking& expected) {
+  int on_down = 0;
+  for (const auto& s : shapes_) on_down += owner(s.id) == down;
+  EXPECT_TRUE(r.partial()) << how;
+  ASSERT_EQ(r.missing_shards_size(), 1) << how;
+  EXPECT_EQ(r.missing_shards(0), names_[down]) << how;
+  EXPECT_EQ(r.considered(), kShapes - 1 - on_down) << how;
+  ASSERT_EQ(r.hits_size(), 10) << how;
+  for (int i = 0; i < 10; ++i) {
+    EXPECT_NE(owner(r.hits(i).id()), down) << how << ": " << r.hits(i).id();
+    EXPECT_EQ(r.hits(i).id(), expected[i].second) << how << " rank " << i;
+    EXPECT_NEAR(r.hits(i).prefilter_distance(), expected[i].first, 1e-12) << how << " rank " << i;
+  }
+}
+
 // Last in the suite (it stops a shard and starts it again): a frozen shard (SIGSTOP) misses the
 // router's per-shard deadline (3 s), a stopped one (SIGTERM) refuses connections; both give
 // partial answers that name it, over the live shards only; writes to it are UNAVAILABLE; the
@@ -447,48 +500,8 @@ TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
   request.mutable_query()->set_id(query);
   request.set_k(10);
   request.set_chirality(v1::CHIRALITY_ANY);
-  int on_down = 0;
-  for (const auto& s : shapes_) on_down += owner(s.id) == down;
-
-  // The partial answer is one server's over the live shards' shapes: with chirality ANY and the
-  // default fused score (the expanded distance), the first 10 of them by their retrieval distance
-  // expanded with the query's 3 nearest live shapes (docs/design.md §3 retrieval), computed here
-  // from every shape's stored features. (Not the whole answer less the stopped shard's hits: a
-  // neighbour on the stopped shard changes every expanded distance.)
-  auto stub = test::stub_for(router_.address);
-  std::map<std::string, std::vector<float>> vectors;
-  for (const auto& s : shapes_) {
-    v1::GetRequest get;
-    get.set_id(s.id);
-    get.set_include_features(true);
-    v1::GetResponse got;
-    ASSERT_TRUE(stub->Get(context().get(), get, &got).ok()) << s.id;
-    vectors[s.id] = retrieval_vector(server::from_proto(got.record().features()));
-  }
-  std::vector<std::pair<double, std::string>> raw;
-  for (const auto& [id, v] : vectors)
-    if (id != query && owner(id) != down) raw.emplace_back(retrieval_distance(vectors[query], v), id);
-  std::sort(raw.begin(), raw.end());
-  ASSERT_GE(raw.size(), 10u);
-  std::vector<std::pair<double, std::string>> expected;
-  for (const auto& [d, id] : raw) {
-    double sum = d;
-    for (int m = 0; m < 3; ++m) sum += retrieval_distance(vectors[raw[m].second], vectors[id]);
-    expected.emplace_back(sum / 4, id);
-  }
-  std::sort(expected.begin(), expected.end());
-  auto check_partial = [&](const v1::RetrieveResponse& r, const char* how) {
-    EXPECT_TRUE(r.partial()) << how;
-    ASSERT_EQ(r.missing_shards_size(), 1) << how;
-    EXPECT_EQ(r.missing_shards(0), names_[down]) << how;
-    EXPECT_EQ(r.considered(), kShapes - 1 - on_down) << how;
-    ASSERT_EQ(r.hits_size(), 10) << how;
-    for (int i = 0; i < 10; ++i) {
-      EXPECT_NE(owner(r.hits(i).id()), down) << how << ": " << r.hits(i).id();
-      EXPECT_EQ(r.hits(i).id(), expected[i].second) << how << " rank " << i;
-      EXPECT_NEAR(r.hits(i).prefilter_distance(), expected[i].first, 1e-12) << how << " rank " << i;
-    }
-  };
+  Ranking expected;
+  ASSERT_NO_FATAL_FAILURE(expected_partial_answer(query, down, &expected));
 
   ASSERT_EQ(kill(shards_[down].pid, SIGSTOP), 0);
   // kill() returns before every thread of the shard has stopped: once in a dozen runs under load
@@ -496,7 +509,7 @@ TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
   // nearest) and only missed the rerank. The query goes once /proc says the process is stopped.
   ASSERT_TRUE(await_stopped(shards_[down].pid)) << "shard " << names_[down] << " did not stop";
   const auto start = std::chrono::steady_clock::now();
-  check_partial(retrieve(router_.address, request), "frozen");
+  check_partial(retrieve(router_.address, request), "frozen", down, expected);
   const double frozen_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::printf("partial answer with a frozen shard in %.2f s (per-shard deadline %.0f s)\n", frozen_s,
               shard_deadline_ms() / 1000.0);
@@ -504,7 +517,7 @@ TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
   kill(shards_[down].pid, SIGCONT);
 
   EXPECT_EQ(stop(shards_[down]), 0);
-  check_partial(retrieve(router_.address, request), "stopped");
+  check_partial(retrieve(router_.address, request), "stopped", down, expected);
   EXPECT_TRUE(await_serving(router_.address, false)) << "the router follows its shards' health";
 
   // The CLI prints the flag and the missing shard.
@@ -520,7 +533,7 @@ TEST_F(RouterCluster, ZStoppedShardGivesFlaggedPartialAnswers) {
     const std::string id = "late-" + std::to_string(i);
     (owner(id) == down ? to_down : to_live) = id;
   }
-  auto& router = stub;
+  auto router = test::stub_for(router_.address);
   v1::IngestRequest ingest;
   *ingest.mutable_mesh() = test::mesh_message(icosphere(2));
   v1::IngestResponse ignored;
