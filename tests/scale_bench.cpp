@@ -19,6 +19,9 @@
 //    of --queries stored ids from one client (p50, p99); then 8 clients for --seconds (qps).
 // The last line with --json: one object with shapes, startup_s, rss_mb, retrieve_p50_ms,
 // retrieve_p99_ms, qps_8_clients (and the other figures measured).
+//
+// Each stage is a function that returns its figures: write_store (1, 2), measure_in_process (3),
+// measure_server (4), then print_result; main parses the options and calls them in turn.
 
 #include <poll.h>
 #include <time.h>
@@ -175,188 +178,214 @@ int64_t directory_bytes(const fs::path& dir) {
     if (e.is_regular_file()) total += static_cast<int64_t>(e.file_size());
   return total;
 }
-
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"scale_bench: srd-server at N stored shapes (docs/scale.md)"};
+// The command line (main's options; --server-flag gets --ann-threshold appended after parsing).
+struct Options {
   int64_t shapes = 10000;
   bool json = false, keep = false, reuse = false;
   std::string db;
   int shrec = 40, queries = 300, recall_queries = 200, seconds = 10, clients = 8;
   std::vector<std::string> server_flags;
-  app.add_option("--shapes", shapes, "stored shapes")->check(CLI::PositiveNumber);
-  app.add_flag("--json", json, "last line: one JSON object");
-  app.add_option("--db", db, "store directory (default: a temporary one, removed after)");
-  app.add_flag("--keep", keep, "keep the store");
-  app.add_flag("--reuse", reuse, "use the store at --db as it is (made by an earlier --keep run)");
-  app.add_option("--shrec", shrec, "SHREC'07 meshes among the bases (first by model number)");
-  app.add_option("--queries", queries, "sequential Retrieve calls (p50, p99)");
-  app.add_option("--recall-queries", recall_queries, "stored shapes whose candidates are checked");
-  app.add_option("--seconds", seconds, "duration of the concurrent run");
-  app.add_option("--clients", clients, "concurrent clients");
-  app.add_option("--server-flag", server_flags, "extra srd-server flag (repeatable)");
   int64_t ann_threshold = server::IndexOptions{}.ann_threshold;
-  app.add_option("--ann-threshold", ann_threshold,
-                 "compatible shapes from which the graph serves, in process and in srd-server (its --ann-threshold)");
-  CLI11_PARSE(app, argc, argv);
-  server_flags.push_back("--ann-threshold");
-  server_flags.push_back(std::to_string(ann_threshold));
-  server::IndexOptions index_options;
-  index_options.ann_threshold = ann_threshold;
+};
 
-  const bool temporary = db.empty();
-  if (temporary) db = (fs::temp_directory_path() / ("srd-scale-" + std::to_string(getpid()))).string();
-  const FeatureParameters parameters = feature_parameters(FeatureOptions{});
-  double ingest_s = 0;
-  int bases_count = 0;
-  if (!reuse) {
-    fs::remove_all(db);
-    auto t = Clock::now();
-    const std::vector<Base> bases = base_features(shrec);
-    bases_count = static_cast<int>(bases.size());
-    std::fprintf(stderr, "%d bases in %.1f s\n", bases_count, seconds_since(t));
-    t = Clock::now();
-    server::ShapeStore store(db, parameters);
-    constexpr int kBatch = 64;
-    std::vector<server::ShapeStore::Shape> batch(kBatch);
-    for (int64_t i = 0; i < shapes; i += kBatch) {
-      const int n = static_cast<int>(std::min<int64_t>(kBatch, shapes - i));
-      batch.resize(static_cast<size_t>(n));
-      tbb::parallel_for(0, n, [&](int j) { batch[static_cast<size_t>(j)] = perturbed(bases, i + j); });
-      store.put_batch(batch);
-      if ((i / kBatch) % 200 == 0) std::fprintf(stderr, "\r%lld shapes written", static_cast<long long>(i + n));
-    }
-    ingest_s = seconds_since(t);
-    std::fprintf(stderr, "\r%lld shapes written in %.1f s\n", static_cast<long long>(shapes), ingest_s);
-  }
+// Stage 2: the store at `db` (removed first) with `shapes` perturbed records, in synced batches.
+struct Ingest {
+  double write_s = 0;  // records computed and written, after the bases
+  int bases = 0;
+};
 
-  // The prefilter's recall, in process.
-  double recall = -1, index_load_s = 0, records_read_s = 0, graph_build_s = -1, graph_save_s = -1, graph_load_s = -1;
-  std::vector<double> stage_ms(4, 0.0);
-  std::vector<double> record_bytes(6, 0.0);  // KB: total, sparse distances, embedding, tuple SRDs, gradients, input ids
-  int records_measured = 0;
-  {
-    server::ShapeStore store(db, parameters);
-    auto t = Clock::now();
-    server::ShapeIndex index(parameters, index_options);
-    std::vector<server::EntryPtr> entries;
-    store.for_each_index([&](const v1::IndexRecord& r) { entries.push_back(index.make_entry(r)); });
-    shapes = static_cast<int64_t>(entries.size());
-    records_read_s = seconds_since(t);
-    // The graph as srd-server's first start makes it: built (when none is saved) and saved.
-    const auto built = index.load(entries, store);
-    index_load_s = seconds_since(t);
-    if (built.graph == server::ShapeIndex::LoadReport::Graph::kBuilt) graph_build_s = built.graph_s, graph_save_s = built.save_s;
-    std::fprintf(stderr, "index of %lld: records read in %.2f s, loaded in %.2f s (%s), graph %.1f MB%s\n",
-                 static_cast<long long>(shapes), records_read_s, index_load_s, index.ann_active() ? "HNSW" : "exact",
-                 index.ann_memory_bytes() / 1048576.0,
-                 built.graph == server::ShapeIndex::LoadReport::Graph::kBuilt
-                     ? (", built in " + std::to_string(built.graph_s) + " s, saved in " + std::to_string(built.save_s) + " s").c_str()
-                     : built.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? ", loaded from its saved file" : "");
-    if (index.ann_active()) {  // what the next start does: the saved graph loaded (digest, read, reconcile)
-      server::ShapeIndex again(parameters, index_options);
-      std::vector<server::EntryPtr> copies = entries;
-      const auto loaded = again.load(std::move(copies), store);
-      graph_load_s = loaded.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? loaded.graph_s : -1;
-      std::fprintf(stderr, "the saved graph loaded in %.2f s (%lld reconciled)\n", graph_load_s,
-                   static_cast<long long>(loaded.reconciled));
-    }
-    if (index.ann_active()) {
-      std::mt19937 rng(7);
-      int found = 0, wanted = 0;
-      for (int q = 0; q < recall_queries; ++q) {
-        const server::EntryPtr& e = entries[rng() % entries.size()];
-        const auto exact = index.prefilter(e->descriptor, e->summary.id(), 40, true);
-        const auto approx = index.prefilter(e->descriptor, e->summary.id(), 40);
-        std::set<std::string> got;
-        for (const auto& [entry, d] : approx.candidates) got.insert(entry->summary.id());
-        for (const auto& [entry, d] : exact.candidates) found += static_cast<int>(got.count(entry->summary.id()));
-        wanted += static_cast<int>(exact.candidates.size());
-      }
-      recall = static_cast<double>(found) / wanted;
-      std::fprintf(stderr, "recall of the graph's 40 candidates against the exact scan: %.4f\n", recall);
-    }
-    // Where one Retrieve's time goes, in process, single-threaded, in CPU time: the prefilter, reading and
-    // decoding the 40 candidates' features, and the rerank's 40 matches.
-    std::mt19937 rng(3);
-    std::vector<double> prefilter_ms, read_ms, decode_ms, rerank_ms;
-    for (int q = 0; q < 20; ++q) {
-      const server::EntryPtr& e = entries[rng() % entries.size()];
-      const ShapeFeatures query = server::from_proto(store.get(e->summary.id())->features());
-      double s0 = thread_cpu_ms();
-      // The service's pool (shape_service_retrieve.cpp: max(4 · max_rerank, 1024) through the
-      // graph, every compatible shape by the exact scan), then the 40 read and matched here.
-      index.prefilter(e->descriptor, e->summary.id(), index.ann_active() ? 1024 : 0);
-      prefilter_ms.push_back(thread_cpu_ms() - s0);
-      const auto pre = index.prefilter(e->descriptor, e->summary.id(), 40);
-      s0 = thread_cpu_ms();
-      std::vector<v1::ShapeRecord> records;
-      for (const auto& [entry, d] : pre.candidates) records.push_back(*store.get(entry->summary.id()));
-      read_ms.push_back(thread_cpu_ms() - s0);
-      s0 = thread_cpu_ms();
-      std::vector<ShapeFeatures> decoded;
-      for (const auto& r : records) decoded.push_back(server::from_proto(r.features()));
-      decode_ms.push_back(thread_cpu_ms() - s0);
-      std::vector<const ShapeFeatures*> pointers;
-      for (const auto& f : decoded) pointers.push_back(&f);
-      // The matches one at a time on this thread (rerank() of one candidate runs inline): one
-      // kAny match each, as the service's rerank runs.
-      s0 = thread_cpu_ms();
-      for (const ShapeFeatures* f : pointers) rerank(query, {f}, 2.0);
-      rerank_ms.push_back(thread_cpu_ms() - s0);
-    }
-    // What a stored features record's bytes are (serialized, before compression), over the first
-    // 30 records (one per base): the doubles (sparse distances, embedding) against the rest.
-    for (int i = 0; i < std::min<int64_t>(30, shapes); ++i) {
-      const v1::ShapeRecord r = *store.get(entries[static_cast<size_t>(i)]->summary.id());
-      v1::ShapeFeatures f = r.features();
-      const double total = static_cast<double>(f.ByteSizeLong());
-      auto without = [&](auto clear) {
-        v1::ShapeFeatures g = f;
-        clear(g);
-        return total - static_cast<double>(g.ByteSizeLong());
-      };
-      record_bytes[0] += total;
-      record_bytes[1] += without([](v1::ShapeFeatures& g) { g.clear_sparse_distances(); });
-      record_bytes[2] += without([](v1::ShapeFeatures& g) { g.clear_embedding(); });
-      record_bytes[3] += without([](v1::ShapeFeatures& g) { g.clear_tuple_srd_histograms(); });
-      record_bytes[4] += without([](v1::ShapeFeatures& g) { g.clear_sparse_gradients(), g.clear_sparse_normals(); });
-      record_bytes[5] += without([](v1::ShapeFeatures& g) { g.clear_input_vertex(); });
-      ++records_measured;
-    }
-    for (double& b : record_bytes) b /= std::max(records_measured, 1) * 1024.0;
-    std::fprintf(stderr, "a features record, KB before compression: %.1f; sparse distances (doubles) %.1f, embedding "
-                         "(doubles) %.1f, tuple SRDs %.1f, point gradients %.1f, input vertex ids %.1f\n",
-                 record_bytes[0], record_bytes[1], record_bytes[2], record_bytes[3], record_bytes[4], record_bytes[5]);
-    stage_ms = {percentile(prefilter_ms, 0.5), percentile(read_ms, 0.5), percentile(decode_ms, 0.5),
-                percentile(rerank_ms, 0.5)};
-    std::fprintf(stderr, "one Retrieve, medians (CPU ms, one thread): prefilter %.2f, read 40 records %.2f, decode %.2f, "
-                         "rerank 40 matches %.2f\n", stage_ms[0], stage_ms[1], stage_ms[2], stage_ms[3]);
-  }
-  const int64_t disk = directory_bytes(db);
-
+Ingest write_store(const std::string& db, const FeatureParameters& parameters, int64_t shapes, int shrec) {
+  fs::remove_all(db);
+  Ingest out;
   auto t = Clock::now();
-  test::ServerProcess server = start_server(db, server_flags, 600);
-  const double startup_s = seconds_since(t);
-  const double rss_start = rss_mb(server.pid);
-  std::fprintf(stderr, "srd-server up in %.2f s, RSS %.0f MB\n", startup_s, rss_start);
+  const std::vector<Base> bases = base_features(shrec);
+  out.bases = static_cast<int>(bases.size());
+  std::fprintf(stderr, "%d bases in %.1f s\n", out.bases, seconds_since(t));
+  t = Clock::now();
+  server::ShapeStore store(db, parameters);
+  constexpr int kBatch = 64;
+  std::vector<server::ShapeStore::Shape> batch(kBatch);
+  for (int64_t i = 0; i < shapes; i += kBatch) {
+    const int n = static_cast<int>(std::min<int64_t>(kBatch, shapes - i));
+    batch.resize(static_cast<size_t>(n));
+    tbb::parallel_for(0, n, [&](int j) { batch[static_cast<size_t>(j)] = perturbed(bases, i + j); });
+    store.put_batch(batch);
+    if ((i / kBatch) % 200 == 0) std::fprintf(stderr, "\r%lld shapes written", static_cast<long long>(i + n));
+  }
+  out.write_s = seconds_since(t);
+  std::fprintf(stderr, "\r%lld shapes written in %.1f s\n", static_cast<long long>(shapes), out.write_s);
+  return out;
+}
 
-  auto channel = grpc::CreateChannel(server.address, grpc::InsecureChannelCredentials());
-  auto stub = v1::Srd::NewStub(channel);
-  auto retrieve = [&](v1::Srd::Stub& s, int64_t i) {
-    char id[32];
-    std::snprintf(id, sizeof id, "s%08lld", static_cast<long long>(i));
-    v1::RetrieveRequest r;
-    r.mutable_query()->set_id(id);
-    r.set_k(10);
-    v1::RetrieveResponse response;
-    grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
-    const grpc::Status st = s.Retrieve(&ctx, r, &response);
-    if (!st.ok()) throw std::runtime_error("Retrieve " + std::string(id) + ": " + st.error_message());
-    return response.reranked();
-  };
+// Stage 3, in process: everything measured on the store without srd-server.
+struct InProcess {
+  int64_t shapes = 0;  // the index records read from the store
+  double records_read_s = 0, index_load_s = 0;
+  double graph_build_s = -1, graph_save_s = -1, graph_load_s = -1;  // -1: not built / not loaded
+  double recall = -1;                                               // -1: no graph
+  std::vector<double> stage_ms = std::vector<double>(4, 0.0);  // CPU medians: prefilter, read, decode, rerank
+  std::vector<double> record_kb = std::vector<double>(6, 0.0);  // total, sparse distances, embedding, tuple SRDs,
+                                                                // gradients, input ids
+};
+
+// The index loaded as srd-server's first start loads it (the graph built when none is saved, and
+// saved), then, with a graph, loaded again from its saved file as the next start does.
+void load_index(server::ShapeStore& store, const FeatureParameters& parameters,
+                const server::IndexOptions& index_options, server::ShapeIndex& index,
+                std::vector<server::EntryPtr>& entries, InProcess& out) {
+  auto t = Clock::now();
+  store.for_each_index([&](const v1::IndexRecord& r) { entries.push_back(index.make_entry(r)); });
+  out.shapes = static_cast<int64_t>(entries.size());
+  out.records_read_s = seconds_since(t);
+  const auto built = index.load(entries, store);
+  out.index_load_s = seconds_since(t);
+  if (built.graph == server::ShapeIndex::LoadReport::Graph::kBuilt) out.graph_build_s = built.graph_s, out.graph_save_s = built.save_s;
+  std::fprintf(stderr, "index of %lld: records read in %.2f s, loaded in %.2f s (%s), graph %.1f MB%s\n",
+               static_cast<long long>(out.shapes), out.records_read_s, out.index_load_s,
+               index.ann_active() ? "HNSW" : "exact", index.ann_memory_bytes() / 1048576.0,
+               built.graph == server::ShapeIndex::LoadReport::Graph::kBuilt
+                   ? (", built in " + std::to_string(built.graph_s) + " s, saved in " + std::to_string(built.save_s) + " s").c_str()
+                   : built.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? ", loaded from its saved file" : "");
+  if (!index.ann_active()) return;
+  server::ShapeIndex again(parameters, index_options);  // digest, read, reconcile
+  std::vector<server::EntryPtr> copies = entries;
+  const auto loaded = again.load(std::move(copies), store);
+  out.graph_load_s = loaded.graph == server::ShapeIndex::LoadReport::Graph::kLoaded ? loaded.graph_s : -1;
+  std::fprintf(stderr, "the saved graph loaded in %.2f s (%lld reconciled)\n", out.graph_load_s,
+               static_cast<long long>(loaded.reconciled));
+}
+
+// The prefilter's recall: for `queries` stored shapes (seed 7), the graph's 40 candidates (Retrieve
+// k = 10's count) against the exact scan's.
+double prefilter_recall(const server::ShapeIndex& index, const std::vector<server::EntryPtr>& entries, int queries) {
+  std::mt19937 rng(7);
+  int found = 0, wanted = 0;
+  for (int q = 0; q < queries; ++q) {
+    const server::EntryPtr& e = entries[rng() % entries.size()];
+    const auto exact = index.prefilter(e->descriptor, e->summary.id(), 40, true);
+    const auto approx = index.prefilter(e->descriptor, e->summary.id(), 40);
+    std::set<std::string> got;
+    for (const auto& [entry, d] : approx.candidates) got.insert(entry->summary.id());
+    for (const auto& [entry, d] : exact.candidates) found += static_cast<int>(got.count(entry->summary.id()));
+    wanted += static_cast<int>(exact.candidates.size());
+  }
+  const double recall = static_cast<double>(found) / wanted;
+  std::fprintf(stderr, "recall of the graph's 40 candidates against the exact scan: %.4f\n", recall);
+  return recall;
+}
+
+// Where one Retrieve's time goes, in process, single-threaded, in CPU time, over 20 stored shapes
+// (seed 3): the medians of the prefilter, reading and decoding the 40 candidates' features, and the
+// rerank's 40 matches.
+std::vector<double> retrieve_stage_ms(const server::ShapeIndex& index, server::ShapeStore& store,
+                                      const std::vector<server::EntryPtr>& entries) {
+  std::mt19937 rng(3);
+  std::vector<double> prefilter_ms, read_ms, decode_ms, rerank_ms;
+  for (int q = 0; q < 20; ++q) {
+    const server::EntryPtr& e = entries[rng() % entries.size()];
+    const ShapeFeatures query = server::from_proto(store.get(e->summary.id())->features());
+    double s0 = thread_cpu_ms();
+    // The service's pool (shape_service_retrieve.cpp: max(4 · max_rerank, 1024) through the
+    // graph, every compatible shape by the exact scan), then the 40 read and matched here.
+    index.prefilter(e->descriptor, e->summary.id(), index.ann_active() ? 1024 : 0);
+    prefilter_ms.push_back(thread_cpu_ms() - s0);
+    const auto pre = index.prefilter(e->descriptor, e->summary.id(), 40);
+    s0 = thread_cpu_ms();
+    std::vector<v1::ShapeRecord> records;
+    for (const auto& [entry, d] : pre.candidates) records.push_back(*store.get(entry->summary.id()));
+    read_ms.push_back(thread_cpu_ms() - s0);
+    s0 = thread_cpu_ms();
+    std::vector<ShapeFeatures> decoded;
+    for (const auto& r : records) decoded.push_back(server::from_proto(r.features()));
+    decode_ms.push_back(thread_cpu_ms() - s0);
+    std::vector<const ShapeFeatures*> pointers;
+    for (const auto& f : decoded) pointers.push_back(&f);
+    // The matches one at a time on this thread (rerank() of one candidate runs inline): one
+    // kAny match each, as the service's rerank runs.
+    s0 = thread_cpu_ms();
+    for (const ShapeFeatures* f : pointers) rerank(query, {f}, 2.0);
+    rerank_ms.push_back(thread_cpu_ms() - s0);
+  }
+  return {percentile(prefilter_ms, 0.5), percentile(read_ms, 0.5), percentile(decode_ms, 0.5),
+          percentile(rerank_ms, 0.5)};
+}
+
+// What a stored features record's bytes are (KB, serialized, before compression), the mean over
+// the first 30 records (one per base): the doubles (sparse distances, embedding) against the rest.
+std::vector<double> record_kb(server::ShapeStore& store, const std::vector<server::EntryPtr>& entries) {
+  std::vector<double> kb(6, 0.0);
+  int measured = 0;
+  for (int i = 0; i < std::min<int64_t>(30, static_cast<int64_t>(entries.size())); ++i) {
+    const v1::ShapeRecord r = *store.get(entries[static_cast<size_t>(i)]->summary.id());
+    v1::ShapeFeatures f = r.features();
+    const double total = static_cast<double>(f.ByteSizeLong());
+    auto without = [&](auto clear) {
+      v1::ShapeFeatures g = f;
+      clear(g);
+      return total - static_cast<double>(g.ByteSizeLong());
+    };
+    kb[0] += total;
+    kb[1] += without([](v1::ShapeFeatures& g) { g.clear_sparse_distances(); });
+    kb[2] += without([](v1::ShapeFeatures& g) { g.clear_embedding(); });
+    kb[3] += without([](v1::ShapeFeatures& g) { g.clear_tuple_srd_histograms(); });
+    kb[4] += without([](v1::ShapeFeatures& g) { g.clear_sparse_gradients(), g.clear_sparse_normals(); });
+    kb[5] += without([](v1::ShapeFeatures& g) { g.clear_input_vertex(); });
+    ++measured;
+  }
+  for (double& b : kb) b /= std::max(measured, 1) * 1024.0;
+  std::fprintf(stderr, "a features record, KB before compression: %.1f; sparse distances (doubles) %.1f, embedding "
+                       "(doubles) %.1f, tuple SRDs %.1f, point gradients %.1f, input vertex ids %.1f\n",
+               kb[0], kb[1], kb[2], kb[3], kb[4], kb[5]);
+  return kb;
+}
+
+InProcess measure_in_process(const std::string& db, const FeatureParameters& parameters,
+                             const server::IndexOptions& index_options, int recall_queries) {
+  InProcess out;
+  server::ShapeStore store(db, parameters);
+  server::ShapeIndex index(parameters, index_options);
+  std::vector<server::EntryPtr> entries;
+  load_index(store, parameters, index_options, index, entries, out);
+  if (index.ann_active()) out.recall = prefilter_recall(index, entries, recall_queries);
+  out.stage_ms = retrieve_stage_ms(index, store, entries);
+  out.record_kb = record_kb(store, entries);
+  std::fprintf(stderr, "one Retrieve, medians (CPU ms, one thread): prefilter %.2f, read 40 records %.2f, decode %.2f, "
+                       "rerank 40 matches %.2f\n", out.stage_ms[0], out.stage_ms[1], out.stage_ms[2], out.stage_ms[3]);
+  return out;
+}
+
+// Stage 4: srd-server on the store.
+struct Sequential {  // Retrieve k = 10 from one client
+  double p50_ms = 0, p99_ms = 0, server_cpu_ms = 0;  // latency; the server's CPU time a call
+  double reranked_mean = 0, reranked_p99 = 0;
+};
+
+struct Served {
+  double startup_s = 0, rss_start_mb = 0, rss_end_mb = 0;
+  Sequential sequential;
+  double qps = 0;  // concurrent clients
+};
+
+// Retrieve k = 10 of stored shape i; its count of reranked candidates.
+int retrieve(v1::Srd::Stub& stub, int64_t i) {
+  char id[32];
+  std::snprintf(id, sizeof id, "s%08lld", static_cast<long long>(i));
+  v1::RetrieveRequest r;
+  r.mutable_query()->set_id(id);
+  r.set_k(10);
+  v1::RetrieveResponse response;
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  const grpc::Status st = stub.Retrieve(&ctx, r, &response);
+  if (!st.ok()) throw std::runtime_error("Retrieve " + std::string(id) + ": " + st.error_message());
+  return response.reranked();
+}
+
+// From one client, after 5 warm-up calls: `queries` Retrieve calls of random stored ids (seed 11),
+// their latency and the server's CPU time a call.
+Sequential sequential_retrieves(const test::ServerProcess& server, int64_t shapes, int queries) {
+  Sequential out;
+  auto stub = v1::Srd::NewStub(grpc::CreateChannel(server.address, grpc::InsecureChannelCredentials()));
   std::mt19937_64 rng(11);
   for (int i = 0; i < 5; ++i) retrieve(*stub, static_cast<int64_t>(rng() % shapes));  // warm-up
   std::vector<double> ms, reranked;
@@ -366,21 +395,25 @@ int main(int argc, char** argv) {
     reranked.push_back(retrieve(*stub, static_cast<int64_t>(rng() % shapes)));
     ms.push_back(seconds_since(s) * 1000);
   }
-  const double server_cpu_ms = (process_cpu_s(server.pid) - cpu0) * 1000 / std::max(queries, 1);
-  const double p50 = percentile(ms, 0.5), p99 = percentile(ms, 0.99);
-  double reranked_mean = 0;
-  for (double x : reranked) reranked_mean += x / std::max<size_t>(reranked.size(), 1);
+  out.server_cpu_ms = (process_cpu_s(server.pid) - cpu0) * 1000 / std::max(queries, 1);
+  out.p50_ms = percentile(ms, 0.5), out.p99_ms = percentile(ms, 0.99);
+  for (double x : reranked) out.reranked_mean += x / std::max<size_t>(reranked.size(), 1);
+  out.reranked_p99 = percentile(reranked, 0.99);
   std::fprintf(stderr, "Retrieve k=10, one client: p50 %.2f ms, p99 %.2f ms; server CPU %.1f ms a call; %.1f reranked a call "
-               "(median %.0f, p99 %.0f)\n", p50, p99, server_cpu_ms, reranked_mean, percentile(reranked, 0.5),
-               percentile(reranked, 0.99));
+               "(median %.0f, p99 %.0f)\n", out.p50_ms, out.p99_ms, out.server_cpu_ms, out.reranked_mean,
+               percentile(reranked, 0.5), out.reranked_p99);
+  return out;
+}
 
+// `clients` clients, each on its own channel (seed 100 + c), calling Retrieve for `seconds`: calls a second.
+double concurrent_qps(const std::string& address, int64_t shapes, int clients, int seconds) {
   std::atomic<int64_t> done{0};
   std::atomic<bool> stop{false};
   std::vector<std::thread> threads;
   const auto c0 = Clock::now();
   for (int c = 0; c < clients; ++c)
     threads.emplace_back([&, c] {
-      auto own = v1::Srd::NewStub(grpc::CreateChannel(server.address, grpc::InsecureChannelCredentials()));
+      auto own = v1::Srd::NewStub(grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
       std::mt19937_64 r(100 + c);
       while (!stop) {
         retrieve(*own, static_cast<int64_t>(r() % shapes));
@@ -390,19 +423,34 @@ int main(int argc, char** argv) {
   std::this_thread::sleep_for(std::chrono::seconds(seconds));
   stop = true;
   for (auto& th : threads) th.join();
-  const double qps = done / seconds_since(c0);
-  const double rss_end = rss_mb(server.pid);
-  std::fprintf(stderr, "%d clients: %.1f Retrieve/s; RSS after %.0f MB\n", clients, qps, rss_end);
+  return done / seconds_since(c0);
+}
+
+Served measure_server(const Options& o, int64_t shapes) {
+  Served out;
+  auto t = Clock::now();
+  test::ServerProcess server = start_server(o.db, o.server_flags, 600);
+  out.startup_s = seconds_since(t);
+  out.rss_start_mb = rss_mb(server.pid);
+  std::fprintf(stderr, "srd-server up in %.2f s, RSS %.0f MB\n", out.startup_s, out.rss_start_mb);
+  out.sequential = sequential_retrieves(server, shapes, o.queries);
+  out.qps = concurrent_qps(server.address, shapes, o.clients, o.seconds);
+  out.rss_end_mb = rss_mb(server.pid);
+  std::fprintf(stderr, "%d clients: %.1f Retrieve/s; RSS after %.0f MB\n", o.clients, out.qps, out.rss_end_mb);
   kill(server.pid, SIGTERM);
   waitpid(server.pid, nullptr, 0);
-  if (temporary && !keep) fs::remove_all(db);
+  return out;
+}
 
+// The last line: the summary, or with --json one object of every figure.
+void print_result(const Options& o, const Ingest& ingest, const InProcess& in, int64_t disk, const Served& s) {
   double load = 0;
   if (std::ifstream l("/proc/loadavg"); l) l >> load;
-  if (!json) {
+  const Sequential& q = s.sequential;
+  if (!o.json) {
     std::printf("%lld shapes: start-up %.2f s, RSS %.0f MB, Retrieve k=10 p50 %.2f ms p99 %.2f ms, %.1f qps with %d clients\n",
-                static_cast<long long>(shapes), startup_s, rss_start, p50, p99, qps, clients);
-    return 0;
+                static_cast<long long>(in.shapes), s.startup_s, s.rss_start_mb, q.p50_ms, q.p99_ms, s.qps, o.clients);
+    return;
   }
   std::printf(
       "{\"shapes\": %lld, \"startup_s\": %.3f, \"rss_mb\": %.1f, \"retrieve_p50_ms\": %.3f, \"retrieve_p99_ms\": %.3f, "
@@ -412,9 +460,45 @@ int main(int argc, char** argv) {
       "\"records_read_s\": %.3f, \"graph_build_s\": %.3f, \"graph_save_s\": %.3f, \"graph_load_s\": %.3f, "
       "\"reranked_mean\": %.1f, \"reranked_p99\": %.0f, \"record_kb\": %.1f, \"record_kb_sparse_distances\": %.1f, "
       "\"record_kb_embedding\": %.1f}\n",
-      static_cast<long long>(shapes), startup_s, rss_start, p50, p99, qps, clients, rss_end, recall, index_load_s,
-      disk / 1048576.0, disk / 1024.0 / static_cast<double>(shapes), ingest_s, bases_count, stage_ms[0], stage_ms[1],
-      stage_ms[2], stage_ms[3], load, server_cpu_ms, records_read_s, graph_build_s, graph_save_s, graph_load_s,
-      reranked_mean, percentile(reranked, 0.99), record_bytes[0], record_bytes[1], record_bytes[2]);
+      static_cast<long long>(in.shapes), s.startup_s, s.rss_start_mb, q.p50_ms, q.p99_ms, s.qps, o.clients, s.rss_end_mb,
+      in.recall, in.index_load_s, disk / 1048576.0, disk / 1024.0 / static_cast<double>(in.shapes), ingest.write_s,
+      ingest.bases, in.stage_ms[0], in.stage_ms[1], in.stage_ms[2], in.stage_ms[3], load, q.server_cpu_ms,
+      in.records_read_s, in.graph_build_s, in.graph_save_s, in.graph_load_s, q.reranked_mean, q.reranked_p99,
+      in.record_kb[0], in.record_kb[1], in.record_kb[2]);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"scale_bench: srd-server at N stored shapes (docs/scale.md)"};
+  Options o;
+  app.add_option("--shapes", o.shapes, "stored shapes")->check(CLI::PositiveNumber);
+  app.add_flag("--json", o.json, "last line: one JSON object");
+  app.add_option("--db", o.db, "store directory (default: a temporary one, removed after)");
+  app.add_flag("--keep", o.keep, "keep the store");
+  app.add_flag("--reuse", o.reuse, "use the store at --db as it is (made by an earlier --keep run)");
+  app.add_option("--shrec", o.shrec, "SHREC'07 meshes among the bases (first by model number)");
+  app.add_option("--queries", o.queries, "sequential Retrieve calls (p50, p99)");
+  app.add_option("--recall-queries", o.recall_queries, "stored shapes whose candidates are checked");
+  app.add_option("--seconds", o.seconds, "duration of the concurrent run");
+  app.add_option("--clients", o.clients, "concurrent clients");
+  app.add_option("--server-flag", o.server_flags, "extra srd-server flag (repeatable)");
+  app.add_option("--ann-threshold", o.ann_threshold,
+                 "compatible shapes from which the graph serves, in process and in srd-server (its --ann-threshold)");
+  CLI11_PARSE(app, argc, argv);
+  o.server_flags.push_back("--ann-threshold");
+  o.server_flags.push_back(std::to_string(o.ann_threshold));
+  server::IndexOptions index_options;
+  index_options.ann_threshold = o.ann_threshold;
+
+  const bool temporary = o.db.empty();
+  if (temporary) o.db = (fs::temp_directory_path() / ("srd-scale-" + std::to_string(getpid()))).string();
+  const FeatureParameters parameters = feature_parameters(FeatureOptions{});
+  const Ingest ingest = o.reuse ? Ingest{} : write_store(o.db, parameters, o.shapes, o.shrec);
+  const InProcess in = measure_in_process(o.db, parameters, index_options, o.recall_queries);
+  const int64_t disk = directory_bytes(o.db);
+  const Served served = measure_server(o, in.shapes);
+  if (temporary && !o.keep) fs::remove_all(o.db);
+  print_result(o, ingest, in, disk, served);
   return 0;
 }
