@@ -718,8 +718,9 @@ class RouterTls : public testing::Test {
                                  certs_.client_cert, "--auth-token-file", shard_tokens_});
   }
   void TearDown() override {
-    for (ServerProcess* p : {&router_, &shard_})
+    for (ServerProcess* p : {&router_, &shard_}) {
       if (p->pid > 0) EXPECT_EQ(stop(*p), 0);
+    }
   }
 
   // The router over the one shard, with the listening side's TLS and token file, and `shard_token`.
