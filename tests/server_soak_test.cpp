@@ -35,14 +35,18 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// A sanitizer tree (SRD_TEST_SANITIZED, tests/CMakeLists.txt) runs every call about 10× slower:
-// the work floors are divided by that and each call gets 60 s instead of 20.
+// A sanitizer tree (SRD_TEST_SANITIZED, tests/CMakeLists.txt) runs every call about 10× slower
+// (ASan at load ~8: Ingest p50 4.4 s, 22 ingests in 60 s over 8 clients): each call gets 60 s
+// instead of 20, a client matches, retrieves and deletes once it holds 1 shape instead of 3, and
+// the work floors are divided by the slowdown, at least 1 of each.
 #ifdef SRD_TEST_SANITIZED
 constexpr int kSlowdown = 10;
 #else
 constexpr int kSlowdown = 1;
 #endif
 constexpr int kDeadline = kSlowdown == 1 ? 20 : 60;
+constexpr size_t kMinLive = kSlowdown == 1 ? 3 : 1;
+constexpr int kMinOk = kSlowdown == 1 ? 2 : 1;
 
 // A port that was free a moment ago (the server binds it again after each restart; gRPC sets
 // SO_REUSEADDR, so a killed server's port is not held by TIME_WAIT).
@@ -115,7 +119,7 @@ void client_loop(int thread, const std::string& address, const std::atomic<bool>
     return s;
   };
   while (!stop) {
-    const int op = live.size() < 3 ? 0 : std::uniform_int_distribution<int>(0, 9)(random);
+    const int op = live.size() < kMinLive ? 0 : std::uniform_int_distribution<int>(0, 9)(random);
     if (op <= 3) {  // ingest, 40%
       const std::string id = "t" + std::to_string(thread) + "-" + std::to_string(next++);
       v1::IngestRequest r;
@@ -224,11 +228,10 @@ TEST(Soak, EightClientsThroughThreeKillNineRestartsLoseNothingAcknowledged) {
   for (const auto& [kind, tw] : last_message) std::printf("  last (%.1f s) %s\n", tw.first, tw.second.c_str());
   EXPECT_TRUE(ledger.unexpected.empty());
   for (const auto& u : ledger.unexpected) ADD_FAILURE() << u;
-  // The soak did real work (60 s: 20, 6, 4). Under a sanitizer every call costs ~10× (ASan's
-  // Ingest p50 was 4 s at load ~13, docs/hardening.md): at least 2 of each there.
-  EXPECT_GE(ledger.codes["Ingest"]["OK"], std::max(2, seconds / 3 / kSlowdown));
-  EXPECT_GE(ledger.codes["Match"]["OK"], std::max(2, seconds / 10 / kSlowdown));
-  EXPECT_GE(ledger.codes["Delete"]["OK"], std::max(2, seconds / 15 / kSlowdown));
+  // The soak did real work (60 s: 20, 6, 4; under a sanitizer 2, 1, 1).
+  EXPECT_GE(ledger.codes["Ingest"]["OK"], std::max(kMinOk, seconds / 3 / kSlowdown));
+  EXPECT_GE(ledger.codes["Match"]["OK"], std::max(kMinOk, seconds / 10 / kSlowdown));
+  EXPECT_GE(ledger.codes["Delete"]["OK"], std::max(kMinOk, seconds / 15 / kSlowdown));
 
   // Straight from the store: both shape families hold the same ids; every acknowledged ingest
   // that was not deleted is there and whole, every acknowledged delete is gone.
