@@ -72,9 +72,17 @@ class SrdCallbackService::IngestStreamReactor final
   }
 
   void OnDone() override {
-    owner_.log("IngestStream", "", grpc::Status::OK, ms_since(start_),
-               " items=" + std::to_string(next_sequence_) + " stored=" + std::to_string(stored_) +
-                   " skipped=" + std::to_string(skipped_) + " failed=" + std::to_string(failed_));
+    // gRPC calls OnDone after every other reaction has returned, but orders them inside libgrpc,
+    // where ThreadSanitizer cannot see it (docs/hardening.md, "TSan"): taking mutex_ makes the
+    // order explicit, so the counters read here and the members destroyed below come after the
+    // last item's critical section.
+    std::string counts;
+    {
+      std::lock_guard lock(mutex_);
+      counts = " items=" + std::to_string(next_sequence_) + " stored=" + std::to_string(stored_) +
+               " skipped=" + std::to_string(skipped_) + " failed=" + std::to_string(failed_);
+    }
+    owner_.log("IngestStream", "", grpc::Status::OK, ms_since(start_), counts);
     delete this;
   }
 
