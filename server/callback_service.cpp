@@ -37,7 +37,12 @@ class SrdCallbackService::IngestStreamReactor final
     : public grpc::ServerBidiReactor<v1::IngestRequest, v1::IngestStreamResponse> {
  public:
   explicit IngestStreamReactor(SrdCallbackService& owner) : owner_(owner), start_(Clock::now()) {
-    reading_ = true;
+    {
+      // The reactions run on other gRPC threads, ordered after this constructor inside libgrpc
+      // (invisible to TSan, as in OnDone): releasing mutex_ here publishes the members to them.
+      std::lock_guard lock(mutex_);
+      reading_ = true;
+    }
     StartRead(&incoming_);
   }
 
