@@ -47,6 +47,39 @@ FeatureParameters feature_parameters(const FeatureOptions& o) {
           .lanczos_tolerance = o.spectrum.tolerance};
 }
 
+namespace {
+
+// The pipeline's geodesics, one construction for compute_features and vertex_sparse_distances:
+// the heat step's M + tL numerically factorized over L's analysis, the Poisson step on the
+// grounded factor of L (which the harmonic fields share, docs/design.md §2), t_factor 1.
+struct PipelineGeodesics {
+  std::shared_ptr<const GroundedLaplacian> poisson;
+  std::optional<HeatMethodDistance> heat;
+};
+void build_geodesics(const Mesh& mesh, const SparseMatrix& L, const SparseMatrix& M,
+                     const CholeskyAnalysis& analysis, PipelineGeodesics& out) {
+  out.poisson = std::make_shared<const GroundedLaplacian>(L, 0);
+  out.heat.emplace(mesh, L, M, out.poisson, 1.0, &analysis);
+}
+
+// The dense data kept from the vertex distances of the sparse points' solve (float: the dense
+// map compares them, nothing sums them).
+Eigen::MatrixXf dense_distances(const Eigen::MatrixXd& vertex_distances) { return vertex_distances.cast<float>(); }
+
+}  // namespace
+
+Eigen::MatrixXf vertex_sparse_distances(const Mesh& mesh, const std::vector<int>& sparse) {
+  if (mesh.num_vertices() == 0) throw invalid_argument("vertex_sparse_distances: empty mesh");
+  const SparseMatrix L = cotangent_laplacian(mesh);
+  const SparseMatrix M = mass_matrix(mesh);
+  const CholeskyAnalysis analysis(L);
+  PipelineGeodesics geodesics;
+  build_geodesics(mesh, L, M, analysis, geodesics);
+  // HeatMethodDistance::distances checks the ids; sparse_points solved for the same ids in the
+  // same order, and the blocks of the solve are fixed by the column count alone.
+  return dense_distances(geodesics.heat->distances(sparse));
+}
+
 std::vector<std::pair<int, int>> input_vertex_pairs(const ShapeFeatures& source, const ShapeFeatures& target,
                                                     const std::vector<std::pair<int, int>>& pairs) {
   std::vector<std::pair<int, int>> out;
@@ -95,8 +128,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   // timings are each branch's own; with two threads they overlap, and "total" is the wall clock.
   const int basis = out.parameters.dense_basis;  // 0 without dense data
   Eigen::VectorXd hks;
-  std::shared_ptr<const GroundedLaplacian> poisson;
-  std::optional<HeatMethodDistance> geodesics;
+  PipelineGeodesics geodesics;
   double spectrum_ms = 0, hks_ms = 0, factorizations_ms = 0;
   tbb::parallel_invoke(
       [&] {
@@ -121,8 +153,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
       [&] {
         const Clock::time_point t0 = Clock::now();
         // One grounded factorization serves the heat method's Poisson step and the harmonic fields.
-        poisson = std::make_shared<const GroundedLaplacian>(L, 0);
-        geodesics.emplace(mesh, L, M, poisson, 1.0, &analysis);
+        build_geodesics(mesh, L, M, analysis, geodesics);
         factorizations_ms = ms_since(t0);
       });
   out.timings_ms["spectrum"] = spectrum_ms;
@@ -130,7 +161,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   out.timings_ms["factorizations"] = factorizations_ms;
   timer.stage("spectrum_and_factorizations");
 
-  const SparsePoints sparse = sparse_points(mesh, hks, *geodesics, options.sampling);
+  const SparsePoints sparse = sparse_points(mesh, hks, *geodesics.heat, options.sampling);
   out.sparse = sparse.vertices;
   out.sparse_radius = sparse.radius;
   out.sparse_distances = sparse.distances;
@@ -147,9 +178,9 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   if (out.num_extreme() >= 4) {
     std::vector<int> sources(out.extreme.size());
     for (int i = 0; i < out.num_extreme(); ++i) sources[i] = out.extreme_vertex(i);
-    const HarmonicFields fields(*poisson, sources);
+    const HarmonicFields fields(*geodesics.poisson, sources);
     timer.stage("harmonic_fields");
-    const PairGradients gradients(mesh, geodesics->gradient(), fields, options.srd);
+    const PairGradients gradients(mesh, geodesics.heat->gradient(), fields, options.srd);
     out.tuple_srds = TupleDescriptors(gradients);
     out.sparse_gradients = point_gradients(mesh, gradients, out.sparse);
     timer.stage("srds");
@@ -158,7 +189,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
                            " extreme points: SRD needs 4 and cannot decide the embedding's signs");
   }
 
-  if (options.dense_data) out.vertex_sparse_distances = sparse.vertex_distances.cast<float>();
+  if (options.dense_data) out.vertex_sparse_distances = dense_distances(sparse.vertex_distances);
   out.timings_ms["total"] = ms_since(start);
   return out;
 }

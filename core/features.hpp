@@ -143,4 +143,15 @@ std::vector<int> input_vertex_dense_map(const ShapeFeatures& source, const Shape
 // The whole per-shape pipeline, one shape in one task (docs/design.md §6). Throws srd::Error.
 ShapeFeatures compute_features(const PreparedMesh& mesh, const FeatureOptions& options = {});
 
+// The dense data's distances (ShapeFeatures::vertex_sparse_distances) recomputed from the
+// prepared mesh and the sparse points' prepared vertex ids (ShapeFeatures::sparse): bit for bit
+// what compute_features kept, because compute_features computes them through the same two
+// functions (the pipeline's heat-method solver, then its one multi-column solve; docs/design.md
+// §6.7). What the store keeps instead of the V × n floats. Costs the geodesic stage of the
+// pipeline: L, M, one analysis, two factorizations and one solve of n columns (docs/scale.md).
+// Deterministic whatever the thread count (core/cholesky.hpp, core/geodesic.hpp). Throws
+// kInvalidArgument for an empty mesh or a sparse id out of range, kNotPositiveDefinite on a
+// disconnected mesh.
+Eigen::MatrixXf vertex_sparse_distances(const Mesh& prepared, const std::vector<int>& sparse);
+
 }  // namespace srd
