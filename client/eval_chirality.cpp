@@ -68,7 +68,9 @@ std::function<ShapeFeatures(const std::string&, const PreparedMesh&)> feature_ca
       std::filesystem::rename(file + ".tmp", file);
     };
     write(server::to_proto(f), path);
-    write(server::dense_to_proto(f, prepared.mesh), dense_path);
+    v1::DenseData dense = server::dense_to_proto(f, prepared.mesh);
+    server::put_dense_distances(f, dense);  // the cache keeps them: reading must not recompute
+    write(dense, dense_path);
     return f;
   };
 }

@@ -11,7 +11,8 @@ target_include_directories(srd_auth PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_auth PUBLIC srd_core srd_proto gRPC::grpc++ OpenSSL::Crypto)
 add_library(srd_server STATIC
   status.cpp shape_store.cpp request_stats.cpp feature_pool.cpp ann_index.cpp shape_index.cpp
-  request_validation.cpp shape_service.cpp shape_service_retrieve.cpp shape_service_export.cpp callback_service.cpp server.cpp)
+  request_validation.cpp shape_service.cpp shape_service_retrieve.cpp shape_service_export.cpp callback_service.cpp server.cpp
+  dense_distances.cpp)
 target_include_directories(srd_server PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(srd_server PUBLIC srd_core srd_convert srd_proto srd_auth gRPC::grpc++ gRPC::grpc++_reflection
                       RocksDB::rocksdb-shared TBB::tbb OpenSSL::Crypto)

@@ -48,9 +48,8 @@ class SrdCallbackService final : public v1::Srd::CallbackService {
                                   v1::MatchResponse* response) override {
     const std::string id = ref_name(request->source()) + "->" + ref_name(request->target());
     auto work = [this, request, response] { service_.match(*request, *response); };
-    // Inline meshes and consensus (2·|consensus_ids| + 1 matches) are pool work.
-    const bool heavy = ShapeService::needs_features(*request) || request->consensus_ids_size() > 0;
-    return heavy ? pooled(ctx, "Match", id, work) : now(ctx, "Match", id, work);
+    // Inline meshes, consensus and dense maps are pool work (ShapeService::pool_work).
+    return ShapeService::pool_work(*request) ? pooled(ctx, "Match", id, work) : now(ctx, "Match", id, work);
   }
   grpc::ServerUnaryReactor* Retrieve(grpc::CallbackServerContext* ctx, const v1::RetrieveRequest* request,
                                      v1::RetrieveResponse* response) override {

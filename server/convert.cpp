@@ -325,13 +325,19 @@ v1::TriangleMesh to_proto(const Mesh& mesh) {
 v1::DenseData dense_to_proto(const ShapeFeatures& f, const Mesh& prepared) {
   v1::DenseData out;
   *out.mutable_mesh() = to_proto(prepared);
+  // Store schema 4: the sizes say that a dense map can be asked; the distances themselves are
+  // recomputed from the mesh (docs/design.md §6.7).
   out.set_rows(static_cast<int>(f.vertex_sparse_distances.rows()));
   out.set_cols(static_cast<int>(f.vertex_sparse_distances.cols()));
-  put_row_major(f.vertex_sparse_distances, out.mutable_vertex_sparse_distances());
   out.set_basis_cols(static_cast<int>(f.dense_basis.cols()));
   put_row_major(f.dense_basis, out.mutable_dense_basis());
   for (Eigen::Index i = 0; i < f.vertex_mass.size(); ++i) out.add_vertex_mass(f.vertex_mass[i]);
   return out;
+}
+
+void put_dense_distances(const ShapeFeatures& f, v1::DenseData& dense) {
+  dense.clear_vertex_sparse_distances();
+  put_row_major(f.vertex_sparse_distances, dense.mutable_vertex_sparse_distances());
 }
 
 void attach_dense(const v1::DenseData& dense, ShapeFeatures& f) {
@@ -339,9 +345,10 @@ void attach_dense(const v1::DenseData& dense, ShapeFeatures& f) {
   if (dense.rows() != f.num_vertices || dense.cols() != static_cast<int>(f.sparse.size()))
     throw Error(ErrorKind::kInternal, "stored dense data: " + std::to_string(dense.rows()) + " x " +
                                           std::to_string(dense.cols()) + " does not fit the features");
-  f.vertex_sparse_distances =
-      get_row_major<Eigen::MatrixXf>(dense.vertex_sparse_distances(), dense.rows(), dense.cols(),
-                                     "vertex_sparse_distances");
+  if (dense.vertex_sparse_distances_size() > 0)  // written before store schema 4
+    f.vertex_sparse_distances =
+        get_row_major<Eigen::MatrixXf>(dense.vertex_sparse_distances(), dense.rows(), dense.cols(),
+                                       "vertex_sparse_distances");
   if (dense.basis_cols() == 0) return;
   if (dense.vertex_mass_size() != dense.rows())
     throw Error(ErrorKind::kInternal, "stored dense data: " + std::to_string(dense.vertex_mass_size()) +

@@ -37,8 +37,16 @@ v1::IndexRecord index_record(const v1::ShapeSummary& summary, const ShapeFeature
 std::vector<float> retrieval_vector_of(const v1::IndexRecord& record);
 
 v1::TriangleMesh to_proto(const Mesh& mesh);
+// The meshes family's value (store schema 4, docs/design.md §6.7): the prepared mesh, the dense
+// distances' sizes (rows = V, cols = n; 0 without dense data) but not the distances, which are
+// recomputed from the mesh (server/dense_distances.hpp), and the ZoomOut basis when kept.
 v1::DenseData dense_to_proto(const ShapeFeatures& features, const Mesh& prepared);
-// Sets features.vertex_sparse_distances from `dense` (sizes checked against the features).
+// Adds the distances themselves to a DenseData (the layout before store schema 4): for files that
+// cache features (srd eval chirality --features-cache) and tests that write older stores.
+void put_dense_distances(const ShapeFeatures& features, v1::DenseData& dense);
+// Sets features.vertex_sparse_distances from `dense` when it holds them (written before schema 4)
+// and the ZoomOut basis, sizes checked against the features (kInternal). A schema-4 value leaves
+// the distances empty: DenseDistances::attach recomputes them.
 void attach_dense(const v1::DenseData& dense, ShapeFeatures& features);
 
 // Enums from one table each (convert.cpp). kInvalidArgument for an unknown or unset proto value.

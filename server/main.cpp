@@ -58,6 +58,9 @@ int main(int argc, char** argv) {
   app.add_option("--block-cache-mb", block_cache_mb,
                  "RocksDB block cache (MB) through which Match and Retrieve read the stored features")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--dense-cache", options.dense_cache_shapes,
+                 "shapes whose dense distances, recomputed from the stored mesh for dense maps, are kept (0: none)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--ann-threshold", options.index.ann_threshold,
                  "compatible shapes from which Retrieve's prefilter asks the HNSW graph instead of scanning")
       ->check(CLI::NonNegativeNumber)->capture_default_str();

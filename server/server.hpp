@@ -39,6 +39,9 @@ struct ServerOptions {
   // pairs, 55% at w = 2 (README.md, the service).
   double rerank_distortion_weight = 2.0;
   StoreOptions store;   // the block cache and write buffers (server/shape_store.hpp)
+  // Shapes whose dense distances, recomputed from the stored mesh for a dense map, are kept
+  // (server/dense_distances.hpp): about V × n × 4 bytes each, 4.4 MB at 11k vertices.
+  int dense_cache_shapes = 4;
   IndexOptions index;   // the prefilter's exact scan / HNSW threshold (server/shape_index.hpp)
   // Retrieve's query expansion and the weight of the match in its fused score (core/retrieval.hpp).
   RetrievalOptions retrieval;

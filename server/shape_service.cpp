@@ -71,7 +71,7 @@ void set_match_response(const MatchResult& result, const ShapeFeatures& source, 
 
 ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
     : options_(options), limits_(options), parameters_(feature_parameters(options.features)), store_(store),
-      index_(parameters_, options.index) {
+      index_(parameters_, options.index), dense_distances_(options.dense_cache_shapes) {
   if (!(store_.parameters() == parameters_))
     throw invalid_argument("the store was opened with other feature parameters than the service's");
   const double w = options_.rerank_distortion_weight;
@@ -258,7 +258,7 @@ std::shared_ptr<const ShapeFeatures> ShapeService::resolve(const v1::ShapeRef& r
   if (!dense) return features;
   std::optional<v1::DenseData> data = store_.get_dense(ref.id());
   if (!data) throw Error(ErrorKind::kNotFound, std::string(role) + ": no dense data for '" + ref.id() + "'");
-  attach_dense(*data, *features);
+  dense_distances_.attach(ref.id(), *data, *features);  // recomputed from the stored mesh (§6.7)
   return features;
 }
 

@@ -9,7 +9,8 @@
 // stores them as one synced batch, then indexes them. The index holds summaries and prefilter
 // descriptors only (server/shape_index.hpp): Match and Retrieve read the features of the shapes
 // they compare from the store, through its block cache (and dense data when a dense map is
-// asked); an inline mesh's features are computed for the request only. The files: shape_service.cpp (ingest, get, list, delete, match, stats),
+// asked: the stored mesh, from which the distances are recomputed, docs/design.md §6.7); an
+// inline mesh's features are computed for the request only. The files: shape_service.cpp (ingest, get, list, delete, match, stats),
 // shape_service_retrieve.cpp (retrieve),
 // shape_service_export.cpp (export, import: srd rebalance).
 
@@ -20,6 +21,7 @@
 
 #include "core/error.hpp"
 #include "core/features.hpp"
+#include "server/dense_distances.hpp"
 #include "server/request_validation.hpp"
 #include "server/server.hpp"
 #include "server/shape_index.hpp"
@@ -80,6 +82,13 @@ class ShapeService {
   // True when the request names an inline mesh (features computed here: pool work).
   static bool needs_features(const v1::MatchRequest& r) { return r.source().has_mesh() || r.target().has_mesh(); }
   static bool needs_features(const v1::RetrieveRequest& r) { return r.query().has_mesh(); }
+  // True when a Match may take more than a few ms: inline meshes, consensus (2·|consensus_ids|
+  // + 1 matches), a dense map (its stored shapes' distances recomputed unless cached).
+  static bool pool_work(const v1::MatchRequest& r) {
+    return needs_features(r) || r.consensus_ids_size() > 0 || r.dense();
+  }
+  // The recomputed dense distances kept (--dense-cache), its hits and recomputations.
+  const DenseDistances& dense_distances() const { return dense_distances_; }
 
  private:
   ShapeService(std::unique_ptr<ShapeStore> owned, const ServerOptions& options);
@@ -120,6 +129,7 @@ class ShapeService {
   ShapeIndex index_;
   double load_ms_ = 0;
   ShapeIndex::LoadReport index_load_;
+  mutable DenseDistances dense_distances_;
   std::atomic<int> ingests_running_{0};
 };
 

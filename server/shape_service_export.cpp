@@ -41,6 +41,10 @@ ShapeFeatures checked_import(const v1::ImportRequest& request) {
                            std::to_string(mesh.vertices_size() / 3) + " vertices and " +
                            std::to_string(mesh.faces_size() / 3) + " faces, the features " +
                            std::to_string(features.num_vertices) + " and " + std::to_string(features.num_faces));
+  // Store schema 4 recomputes the dense distances from the mesh: without them, the mesh is needed.
+  if (dense.rows() > 0 && dense.vertex_sparse_distances_size() == 0 &&
+      (mesh.vertices_size() == 0 || mesh.faces_size() == 0))
+    throw invalid_argument("malformed dense data for '" + id + "': neither its distances nor its mesh were sent");
   try {
     ShapeFeatures with_dense = features;
     attach_dense(dense, with_dense);

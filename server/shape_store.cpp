@@ -145,7 +145,7 @@ ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& paramet
     bool rebuild_index = false;
     if (!schema.IsNotFound()) {
       check(schema, "read schema version");
-      if (value != "1" && value != "2" && value != std::to_string(kSchemaVersion)) {
+      if (value != "1" && value != "2" && value != "3" && value != std::to_string(kSchemaVersion)) {
         const std::string found = value;
         throw Error(ErrorKind::kFailedPrecondition, "store " + path + " has schema version " + found +
                                                         ", this server writes " + std::to_string(kSchemaVersion));
@@ -160,6 +160,7 @@ ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& paramet
     }
     if (rebuild_index) migrate(path);
     if (opened_schema_version_ < 3) rewrite_sparse_distances(path);
+    if (opened_schema_version_ < 4) drop_dense_distances(path);
     rocksdb::WriteBatch batch;
     check(batch.Put(metadata_, kSchemaKey, std::to_string(kSchemaVersion)), "batch schema version");
     check(batch.Put(metadata_, kParametersKey, to_proto(parameters).SerializeAsString()), "batch parameters");
@@ -236,6 +237,36 @@ void ShapeStore::rewrite_sparse_distances(const std::string& path) {
   }
   check(it->status(), "iterate features");
   check(db_->Write(synced(), &batch), "write rewritten features");
+}
+
+// Schema 3 → 4 (docs/design.md §6.7): every meshes record that holds the dense distances
+// rewritten without them (the mesh, the sizes and the ZoomOut basis stay), in unsynced batches;
+// the caller writes the version after, synced (a crash before it: the next open goes on). The
+// distances are then recomputed from the mesh when a dense map is asked, bit for bit those
+// dropped when the build computes as the one that ingested (tested on a store written by the
+// schema-3 code). The family is compacted after, so that the disk is given back now.
+void ShapeStore::drop_dense_distances(const std::string& path) {
+  std::fprintf(stderr, "srd store: %s: dropping the stored dense distances, recomputed from the mesh when asked "
+                       "(schema version %d -> %d)\n", path.c_str(), opened_schema_version_, kSchemaVersion);
+  rocksdb::WriteBatch batch;
+  std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator(verified(), meshes_));
+  for (it->SeekToFirst(); it->Valid(); it->Next()) {
+    v1::DenseData dense;
+    if (!dense.ParseFromArray(it->value().data(), static_cast<int>(it->value().size()))) continue;  // DATA_LOSS when read
+    if (dense.vertex_sparse_distances_size() == 0) continue;
+    dense.clear_vertex_sparse_distances();
+    check(batch.Put(meshes_, it->key(), dense.SerializeAsString()), "batch dense data without distances");
+    ++dropped_dense_records_;
+    if (batch.Count() >= kMigrationBatch) {
+      check(db_->Write({}, &batch), "write dense data without distances");
+      batch.Clear();
+    }
+  }
+  check(it->status(), "iterate meshes");
+  check(db_->Write(synced(), &batch), "write dense data without distances");
+  if (dropped_dense_records_ == 0) return;
+  check(db_->Flush({}, meshes_), "flush meshes");
+  check(db_->CompactRange({}, meshes_, nullptr, nullptr), "compact meshes");
 }
 
 void ShapeStore::close() noexcept {

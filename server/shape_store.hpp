@@ -8,7 +8,7 @@
 // summary and the Retrieve prefilter's descriptor, what start-up reads and the server keeps in
 // memory, about 1 KB a shape), "features" (id → ShapeRecord: summary and features without dense
 // data, read on demand through the block cache) and "meshes" (id → DenseData: the normalised
-// mesh and the dense-map distances). One WriteBatch per shape across the three shape families,
+// mesh, from which the dense-map distances are recomputed when asked). One WriteBatch per shape across the three shape families,
 // WAL on, synced: an acknowledged shape is whole after a crash, and an unacknowledged one is
 // whole or absent. Every rocksdb::Status goes through server::check (one mapping). Thread-safe
 // (RocksDB is).
@@ -21,8 +21,11 @@
 // records are derived from the features family, in batches), and so does an index_format other
 // than kIndexFormat (the descriptor changed: the index is rebuilt). 2 stored the sparse distance
 // matrix whole; opening a version-1 or -2 store rewrites each features record with its strict
-// upper triangle (lossless, half the record's largest field). The version is written last,
-// synced. A newer version is kFailedPrecondition.
+// upper triangle (lossless, half the record's largest field). 3 stored the dense distances
+// (V × n floats, most of the disk) beside the mesh; opening a version-1 to -3 store drops them
+// from each meshes record and compacts that family (docs/design.md §6.7: they are recomputed
+// from the mesh; a record that still holds them, imported from an older server, is read as it
+// is). The version is written last, synced. A newer version is kFailedPrecondition.
 //
 // The saved HNSW graph (docs/design.md §6.1): a file in the store's directory (ann_graph_path(),
 // a name RocksDB does not use, so it ignores it) and its description (v1::AnnGraph: size,
@@ -61,7 +64,7 @@ struct StoreOptions {
 
 class ShapeStore {
  public:
-  static constexpr int kSchemaVersion = 3;
+  static constexpr int kSchemaVersion = 4;
   // The index records' vector (core retrieval_vector); a store whose
   // index was written with another has it rebuilt from the features at open.
   static constexpr const char* kIndexFormat = "retrieval_vector/shape_dna+hks+geodesic_histogram/1";
@@ -83,6 +86,8 @@ class ShapeStore {
   int64_t migrated_records() const { return migrated_records_; }
   // The features records the open rewrote to schema 3's sparse distances (0 otherwise).
   int64_t rewritten_records() const { return rewritten_records_; }
+  // The meshes records whose dense distances the open dropped (schema 4; 0 otherwise).
+  int64_t dropped_dense_records() const { return dropped_dense_records_; }
 
   // One synced WriteBatch: the record (features family), its index record (index family) and its
   // dense data (meshes family). The two-argument form derives the index record from the record.
@@ -131,6 +136,7 @@ class ShapeStore {
   std::vector<std::string> keys(rocksdb::ColumnFamilyHandle* family) const;
   void migrate(const std::string& path);
   void rewrite_sparse_distances(const std::string& path);
+  void drop_dense_distances(const std::string& path);
   void close() noexcept;
   std::shared_ptr<rocksdb::Cache> block_cache_;
   std::unique_ptr<rocksdb::DB> db_;
@@ -145,6 +151,7 @@ class ShapeStore {
   int opened_schema_version_ = kSchemaVersion;
   int64_t migrated_records_ = 0;
   int64_t rewritten_records_ = 0;
+  int64_t dropped_dense_records_ = 0;
 };
 
 }  // namespace srd::server

@@ -72,7 +72,8 @@ TEST(ServerProcess, KillNineMidIngestKeepsEveryAcknowledgedShapeWhole) {
       ASSERT_TRUE(record && dense) << id;
       ShapeFeatures f = server::from_proto(record->features());
       server::attach_dense(*dense, f);
-      EXPECT_EQ(f.vertex_sparse_distances.rows(), f.num_vertices) << id;
+      EXPECT_EQ(dense->rows(), f.num_vertices) << id;  // schema 4: the distances are recomputed from the mesh
+      EXPECT_EQ(dense->cols(), static_cast<int>(f.sparse.size())) << id;
       EXPECT_EQ(dense->mesh().vertices_size(), 3 * f.num_vertices) << id;
       EXPECT_EQ(record->summary().id(), id);
     }

@@ -182,7 +182,8 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
   ASSERT_TRUE(export_shape(source.address, id, direct).ok());
   EXPECT_EQ(server::canonical_bytes(shape), server::canonical_bytes(direct));
   EXPECT_EQ(shape.record().summary().id(), id);
-  EXPECT_GT(shape.dense().vertex_sparse_distances_size(), 0);
+  EXPECT_GT(shape.dense().rows(), 0);  // dense data, its distances recomputed from the mesh (schema 4)
+  EXPECT_EQ(shape.dense().mesh().vertices_size(), 3 * shape.dense().rows());
   v1::ExportResponse missing;
   EXPECT_EQ(export_shape(spare.address, id, missing).error_code(), grpc::StatusCode::NOT_FOUND);
 

@@ -18,6 +18,7 @@
 #include "core/mesh_check.hpp"
 #include "core/shapes.hpp"
 #include "server/convert.hpp"
+#include "server/dense_distances.hpp"
 #include "server/shape_index.hpp"
 #include "server/shape_service.hpp"
 #include "server/shape_store.hpp"
@@ -51,7 +52,7 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   const auto dense = store.get_dense("s");
   ASSERT_TRUE(got && dense);
   ShapeFeatures back = server::from_proto(got->features());
-  server::attach_dense(*dense, back);
+  server::attach_dense(*dense, back);  // the ZoomOut basis (the distances: below)
   EXPECT_EQ(back.sparse, features.sparse);
   EXPECT_EQ(back.extreme, features.extreme);
   EXPECT_EQ(back.tuple_srds.histograms(), features.tuple_srds.histograms());
@@ -67,7 +68,17 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   EXPECT_EQ(got->features().sparse_distances_size(), 0);
   EXPECT_EQ(got->features().sparse_distances_upper_size(), n * (n - 1) / 2);
   EXPECT_TRUE(back.sparse_distances == features.sparse_distances);
-  EXPECT_EQ((back.vertex_sparse_distances - features.vertex_sparse_distances).cwiseAbs().maxCoeff(), 0.0f);
+  // Schema 4: the mesh and the sizes, not the dense distances; recomputed from the mesh, they are
+  // the computed ones bit for bit.
+  EXPECT_EQ(dense->vertex_sparse_distances_size(), 0);
+  EXPECT_EQ(dense->rows(), features.num_vertices);
+  EXPECT_EQ(dense->cols(), n);
+  EXPECT_FALSE(back.has_dense_data());
+  server::DenseDistances recompute(1);
+  recompute.attach("s", *dense, back);
+  EXPECT_TRUE(back.vertex_sparse_distances == features.vertex_sparse_distances);
+  EXPECT_TRUE(server::stored_mesh(*dense, back).vertices == prepared.mesh.vertices);
+  EXPECT_TRUE(server::stored_mesh(*dense, back).faces == prepared.mesh.faces);
   EXPECT_EQ(back.dense_basis, features.dense_basis);
   EXPECT_EQ(back.vertex_mass, features.vertex_mass);
   EXPECT_EQ(back.parameters.dense_basis, 12);
@@ -253,6 +264,137 @@ TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
   EXPECT_EQ(again.rewritten_records(), 0);
 }
 
+// Sets a store's schema_version by hand (the families as ShapeStore opens them).
+void set_schema_version(const std::string& db, const std::string& version) {
+  std::vector<rocksdb::ColumnFamilyDescriptor> families = {{rocksdb::kDefaultColumnFamilyName, {}},
+                                                           {"metadata", {}}, {"features", {}}, {"meshes", {}}, {"index", {}}};
+  std::vector<rocksdb::ColumnFamilyHandle*> handles;
+  rocksdb::DB* raw = nullptr;
+  ASSERT_TRUE(rocksdb::DB::Open({}, db, families, &handles, &raw).ok());
+  ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", version).ok());
+  for (auto* h : handles) ASSERT_TRUE(raw->DestroyColumnFamilyHandle(h).ok());
+  ASSERT_TRUE(raw->Close().ok());
+  delete raw;
+}
+
+// A store as the schema-3 code wrote it (each meshes record with the V × n dense distances,
+// version 3): opened, the distances are dropped from every record and nothing else in it changes,
+// the family shrinks, and a dense Match through the service — its distances recomputed from the
+// stored mesh — is the direct match of the computed features, every vertex of the dense map.
+TEST(ShapeStore, SchemaThreeStoreDropsTheDenseDistancesAndDenseMatchesAsBefore) {
+  test::TempDir dir;
+  const FeatureOptions options;
+  const FeatureParameters parameters = feature_parameters(options);
+  const std::string db = dir.sub("db");
+  std::vector<ShapeFeatures> computed;
+  std::vector<v1::DenseData> written;  // schema 3's values
+  int64_t bytes_before = 0;
+  {
+    server::ShapeStore store(db, parameters);
+    for (const auto& [id, mesh] : std::vector<std::pair<std::string, Mesh>>{
+             {"human", humanoid({.subdivisions = 1, .pose = {}}).mesh},
+             {"mirror", mirrored(humanoid({.subdivisions = 1, .pose = {}})).mesh}}) {
+      const PreparedMesh prepared = prepare_mesh(mesh);
+      computed.push_back(compute_features(prepared, options));
+      v1::ShapeRecord record;
+      record.mutable_summary()->set_id(id);
+      record.mutable_summary()->set_has_dense_data(true);
+      *record.mutable_features() = server::to_proto(computed.back());
+      v1::DenseData dense = server::dense_to_proto(computed.back(), prepared.mesh);
+      server::put_dense_distances(computed.back(), dense);
+      store.put(record, dense);
+      written.push_back(dense);
+    }
+    store.compact();
+    bytes_before = store.family_bytes("meshes");
+  }
+  set_schema_version(db, "3");
+  server::ShapeStore store(db, parameters);
+  EXPECT_EQ(store.opened_schema_version(), 3);
+  EXPECT_EQ(store.dropped_dense_records(), 2);
+  EXPECT_EQ(store.rewritten_records(), 0);
+  EXPECT_EQ(store.migrated_records(), 0);
+  const int64_t bytes_after = store.family_bytes("meshes");
+  std::printf("meshes family: %lld bytes at schema 3, %lld after the drop\n", static_cast<long long>(bytes_before),
+              static_cast<long long>(bytes_after));
+  EXPECT_LT(bytes_after, bytes_before / 2);
+  const std::vector<std::string> ids = {"human", "mirror"};
+  for (size_t i = 0; i < ids.size(); ++i) {
+    const auto got = store.get_dense(ids[i]);
+    ASSERT_TRUE(got);
+    EXPECT_EQ(got->vertex_sparse_distances_size(), 0);
+    v1::DenseData expected = written[i];
+    expected.clear_vertex_sparse_distances();
+    EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(*got, expected));
+  }
+  server::ServerOptions service_options;
+  service_options.log_requests = false;
+  server::ShapeService service(store, service_options);
+  v1::MatchRequest match;
+  match.mutable_source()->set_id("human");
+  match.mutable_target()->set_id("mirror");
+  match.set_chirality(v1::CHIRALITY_ANY);
+  match.set_dense(true);
+  const MatchResult direct = Matcher(server::match_options_from_proto(match)).match(computed[0], computed[1]);
+  const std::vector<int> direct_dense = input_vertex_dense_map(computed[0], computed[1], direct.dense);
+  for (int round = 0; round < 2; ++round) {  // recomputed, then from the cache
+    v1::MatchResponse matched;
+    service.match(match, matched);
+    EXPECT_EQ(matched.cost(), direct.cost);
+    EXPECT_EQ(matched.distortion(), direct.distortion);
+    EXPECT_EQ(matched.mirrored(), direct.chosen_candidate().mirrored);
+    EXPECT_EQ(std::vector<int>(matched.dense().begin(), matched.dense().end()), direct_dense) << "round " << round;
+  }
+  EXPECT_EQ(service.dense_distances().recomputed(), 2);
+  EXPECT_EQ(service.dense_distances().hits(), 2);
+  // A value that still holds the distances (imported from a schema-3 server) is read as it is.
+  server::DenseDistances uncached(0);
+  ShapeFeatures imported = server::from_proto(store.get("human")->features());
+  uncached.attach("human", written[0], imported);
+  EXPECT_EQ(uncached.recomputed(), 0);
+  EXPECT_TRUE(imported.vertex_sparse_distances == computed[0].vertex_sparse_distances);
+}
+
+// The cache of recomputed distances answers only the very mesh and sparse ids it computed from:
+// a replaced shape (another mesh under the id) recomputes; the least recently used goes first.
+TEST(DenseDistances, CacheAnswersOnlyTheSameMeshAndKeepsTheLastUsed) {
+  std::vector<ShapeFeatures> features;
+  std::vector<v1::DenseData> dense;
+  for (const Mesh& mesh : {icosphere(2), torus(24, 10, 1.0, 0.3), icosphere(3)}) {
+    const PreparedMesh prepared = prepare_mesh(mesh);
+    features.push_back(compute_features(prepared));
+    dense.push_back(server::dense_to_proto(features.back(), prepared.mesh));
+  }
+  server::DenseDistances cache(2);
+  auto attach = [&](const std::string& id, int i) {
+    ShapeFeatures f = server::from_proto(server::to_proto(features[i]));
+    cache.attach(id, dense[i], f);
+    EXPECT_TRUE(f.vertex_sparse_distances == features[i].vertex_sparse_distances) << id << " " << i;
+  };
+  attach("a", 0);
+  attach("a", 0);
+  EXPECT_EQ(cache.recomputed(), 1);
+  EXPECT_EQ(cache.hits(), 1);
+  attach("a", 1);  // replaced by another mesh
+  EXPECT_EQ(cache.recomputed(), 2);
+  attach("b", 2);
+  attach("a", 1);
+  EXPECT_EQ(cache.hits(), 2);
+  attach("c", 0);  // evicts b, the least recently used
+  attach("b", 2);
+  EXPECT_EQ(cache.recomputed(), 5);
+  EXPECT_THROW(server::DenseDistances(-1), Error);
+  v1::DenseData truncated = dense[0];
+  truncated.mutable_mesh()->mutable_faces()->RemoveLast();
+  ShapeFeatures f = server::from_proto(server::to_proto(features[0]));
+  try {
+    cache.attach("a", truncated, f);
+    ADD_FAILURE() << "a truncated mesh was used";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kInternal) << e.what();
+  }
+}
+
 TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
   test::TempDir dir;
   const FeatureParameters parameters = feature_parameters(FeatureOptions{});
@@ -263,7 +405,7 @@ TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
     std::vector<rocksdb::ColumnFamilyHandle*> handles;
     rocksdb::DB* db = nullptr;
     ASSERT_TRUE(rocksdb::DB::Open({}, dir.sub("db"), families, &handles, &db).ok());
-    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "4").ok());
+    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "5").ok());
     for (auto* h : handles) ASSERT_TRUE(db->DestroyColumnFamilyHandle(h).ok());
     delete db;
   }
@@ -272,7 +414,7 @@ TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
     FAIL() << "a newer schema was opened";
   } catch (const Error& e) {
     EXPECT_EQ(e.kind(), ErrorKind::kFailedPrecondition);
-    EXPECT_NE(std::string(e.what()).find("schema version 4"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("schema version 5"), std::string::npos) << e.what();
   }
 }
 
