@@ -102,6 +102,21 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   EXPECT_EQ(offline_json["method"], "partial");
   EXPECT_TRUE(nlohmann::json::parse(through.out)["signs"].is_null());  // not in a MatchResponse
 
+  // A dense map from the server (its distances recomputed from the stored mesh, store schema 4)
+  // is the offline one of the same files, vertex for vertex; twice: the second from the cache.
+  CliRun dense_offline = srd_cli("match " + (meshes / "rest.ply").string() + " " +
+                                 (meshes / "nested" / "posed.ply").string() + " --dense");
+  ASSERT_EQ(dense_offline.exit_code, 0);
+  const nlohmann::json dense_want = nlohmann::json::parse(dense_offline.out);
+  ASSERT_EQ(dense_want["dense"].size(), humanoid({.subdivisions = 2, .pose = {}}).mesh.num_vertices());
+  for (int round = 0; round < 2; ++round) {
+    CliRun dense_served = srd_cli("match rest posed --dense" + addr);
+    ASSERT_EQ(dense_served.exit_code, 0);
+    const nlohmann::json dense_got = nlohmann::json::parse(dense_served.out);
+    for (const char* key : {"dense", "sparse", "extreme", "cost", "distortion", "orientation_consistency"})
+      EXPECT_EQ(dense_got[key], dense_want[key]) << key << ", round " << round;
+  }
+
   CliRun retrieve = srd_cli("retrieve rest -k 2 --chirality any --json" + addr);
   ASSERT_EQ(retrieve.exit_code, 0);
   j = nlohmann::json::parse(retrieve.out);
