@@ -6,19 +6,26 @@
 
 #include <algorithm>
 #include <atomic>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <thread>
 #include <vector>
 
 #include <sys/resource.h>
 
 #include "core/features.hpp"
+#include "core/grounded_laplacian.hpp"
+#include "core/laplacian.hpp"
 #include "core/mesh_check.hpp"
+#include "core/mesh_io.hpp"
 #include "core/stopwatch.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "tbb/task_arena.h"
+#include "server/convert.hpp"
+#include "server/dense_distances.hpp"
 #include "server/server.hpp"
 #include "server/shape_service.hpp"
 #include "server/shape_store.hpp"
@@ -214,6 +221,95 @@ void BM_RetrieveRpc(benchmark::State& state) {
   state.counters["stored"] = s.stored;
 }
 BENCHMARK(BM_RetrieveRpc)->Arg(12)->Arg(220)->Arg(1000)->ArgName("stored")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(100);
+
+// A dense Match of two stored SHREC'07 humans, models 1 and 8 (11,015 vertices), through the
+// RPC, beside its floors measured in the same run (docs/scale.md, "Dense maps"). The three
+// arguments are where the dense distances come from: 0 "stored", the V × n floats in the store
+// (what every store held before schema 4: the records imported with their distances); 1
+// "recomputed" from the stored mesh at every call (--dense-cache 0); 2 "cached" (--dense-cache 4,
+// recomputed at the first call only).
+std::string shrec_path(int model) {
+  return std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(model) + ".off";
+}
+
+struct DenseServer {
+  explicit DenseServer(int mode) {
+    server::ServerOptions o = bench_options(dir.sub("db"), 2);
+    o.dense_cache_shapes = mode == 2 ? 4 : 0;
+    server.emplace(o);
+    stub = test::stub_for(server->address());
+    for (const int model : {1, 8}) {
+      v1::IngestRequest r;
+      r.set_id(std::to_string(model));
+      *r.mutable_mesh() = test::mesh_message(read_mesh(shrec_path(model)));
+      v1::IngestResponse response;
+      grpc::ClientContext ctx;
+      ok = ok && stub->Ingest(&ctx, r, &response).ok();
+      if (mode == 0 && ok) ok = store_distances(r.id());
+    }
+  }
+  // The shape re-imported with its distances in its meshes record (schema 3's layout).
+  bool store_distances(const std::string& id) {
+    v1::ExportRequest e;
+    e.set_id(id);
+    v1::ExportResponse exported;
+    grpc::ClientContext ctx;
+    if (!stub->Export(&ctx, e, &exported).ok()) return false;
+    ShapeFeatures f = server::from_proto(exported.record().features());
+    server::DenseDistances(0).attach(id, exported.dense(), f);
+    v1::ImportRequest i;
+    *i.mutable_record() = exported.record();
+    *i.mutable_dense() = exported.dense();
+    server::put_dense_distances(f, *i.mutable_dense());
+    i.set_replace(true);
+    v1::ImportResponse imported;
+    grpc::ClientContext ctx2;
+    return stub->Import(&ctx2, i, &imported).ok() && imported.stored();
+  }
+  test::TempDir dir;
+  std::optional<server::Server> server;
+  std::unique_ptr<v1::Srd::Stub> stub;
+  bool ok = true;
+};
+
+void BM_DenseMatchRpc(benchmark::State& state) {
+  if (!std::filesystem::exists(shrec_path(8))) return state.SkipWithError("SHREC'07 data not found");
+  DenseServer s(static_cast<int>(state.range(0)));
+  if (!s.ok) return state.SkipWithError("ingest failed");
+  v1::MatchRequest request;
+  request.mutable_source()->set_id("1");
+  request.mutable_target()->set_id("8");
+  request.set_dense(true);
+  time_calls(state, [&] {
+    grpc::ClientContext ctx;
+    v1::MatchResponse r;
+    if (!s.stub->Match(&ctx, request, &r).ok()) state.SkipWithError("match failed");
+  });
+  state.SetLabel(state.range(0) == 0 ? "stored" : state.range(0) == 1 ? "recomputed" : "cached");
+}
+BENCHMARK(BM_DenseMatchRpc)->DenseRange(0, 2)->ArgName("distances")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(20);
+
+// Its floors, model 8 on one thread: the bare factorization (Laplacian, analysis, numeric
+// factorization of the grounded Laplacian), and the recomputation alone (core
+// vertex_sparse_distances of the features' sparse points: two factorizations and one solve).
+void BM_DenseFloor(benchmark::State& state) {
+  if (!std::filesystem::exists(shrec_path(8))) return state.SkipWithError("SHREC'07 data not found");
+  const PreparedMesh prepared = prepare_mesh(read_mesh(shrec_path(8)));
+  const std::vector<int> sparse = compute_features(prepared).sparse;
+  const bool bare = state.range(0) == 0;
+  tbb::task_arena(1).execute([&] {
+    time_calls(state, [&] {
+      if (bare) {
+        const SparseMatrix L = cotangent_laplacian(prepared.mesh);
+        benchmark::DoNotOptimize(GroundedLaplacian(L, 0));
+      } else {
+        benchmark::DoNotOptimize(vertex_sparse_distances(prepared.mesh, sparse));
+      }
+    });
+  });
+  state.SetLabel(bare ? "bare factorization, model 8" : "vertex_sparse_distances, model 8");
+}
+BENCHMARK(BM_DenseFloor)->DenseRange(0, 1)->ArgName("stage")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(20);
 
 // The 12 generated shapes in a ShapeService over its own store, called without gRPC.
 struct StoredService {
