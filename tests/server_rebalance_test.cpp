@@ -225,6 +225,12 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
   bad.mutable_dense()->set_rows(shape.dense().rows() - 1);
   s = import_shape(spare.address, bad, false);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+  bad = shape;  // dense data without its distances (schema 4) nor the mesh to recompute them from
+  bad.mutable_record()->mutable_summary()->set_id("bad-4");
+  bad.mutable_dense()->clear_mesh();
+  s = import_shape(spare.address, bad, false);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+  EXPECT_NE(s.error_message().find("nor its mesh"), std::string::npos) << s.error_message();
   bad = shape;  // no id
   bad.mutable_record()->mutable_summary()->clear_id();
   EXPECT_EQ(import_shape(spare.address, bad, false).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
