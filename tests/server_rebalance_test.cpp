@@ -182,7 +182,8 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
   ASSERT_TRUE(export_shape(source.address, id, direct).ok());
   EXPECT_EQ(server::canonical_bytes(shape), server::canonical_bytes(direct));
   EXPECT_EQ(shape.record().summary().id(), id);
-  EXPECT_GT(shape.dense().vertex_sparse_distances_size(), 0);
+  EXPECT_GT(shape.dense().rows(), 0);  // dense data, its distances recomputed from the mesh (schema 4)
+  EXPECT_EQ(shape.dense().mesh().vertices_size(), 3 * shape.dense().rows());
   v1::ExportResponse missing;
   EXPECT_EQ(export_shape(spare.address, id, missing).error_code(), grpc::StatusCode::NOT_FOUND);
 
@@ -224,6 +225,12 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
   bad.mutable_dense()->set_rows(shape.dense().rows() - 1);
   s = import_shape(spare.address, bad, false);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+  bad = shape;  // dense data without its distances (schema 4) nor the mesh to recompute them from
+  bad.mutable_record()->mutable_summary()->set_id("bad-4");
+  bad.mutable_dense()->clear_mesh();
+  s = import_shape(spare.address, bad, false);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+  EXPECT_NE(s.error_message().find("nor its mesh"), std::string::npos) << s.error_message();
   bad = shape;  // no id
   bad.mutable_record()->mutable_summary()->clear_id();
   EXPECT_EQ(import_shape(spare.address, bad, false).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
