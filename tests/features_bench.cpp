@@ -94,7 +94,12 @@ std::vector<std::unique_ptr<BenchShape>>& shapes() {
     if (wanted("torus_20k")) add("torus_20k", torus(200, 100));
     if (wanted("torus_100k")) add("torus_100k", torus(500, 200));
     if (wanted("humanoid_L3")) add("humanoid_L3", humanoid({3, {}}).mesh);
-    for (int id : {8, 292, 1, 2}) {
+    if (wanted("humanoid_L3_posed")) {  // the retrieval pair: a pose of the chiral humanoid
+      HumanoidOptions posed{3, {}};
+      posed.pose.left_shoulder = 0.6, posed.pose.right_knee = 0.5, posed.left_arm_scale = 1.3;
+      add("humanoid_L3_posed", humanoid(posed).mesh);
+    }
+    for (int id : {8, 292, 1, 2, 15, 181, 185}) {
       const std::string path = std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(id) + ".off";
       if (std::filesystem::exists(path)) add("shrec_" + std::to_string(id), read_mesh(path));
     }
@@ -163,6 +168,29 @@ void BM_Match(benchmark::State& state, const BenchShape* a, const BenchShape* b,
   state.counters["target_extreme"] = b->features.num_extreme();
 }
 
+// The rerank's match (core/retrieval.hpp rerank_match_options(): chirality kAny, no dense map), with
+// each stage's mean ms (MatchResult::timings_ms) as a counter.
+void BM_MatchAny(benchmark::State& state, const BenchShape* a, const BenchShape* b) {
+  MatchOptions options;
+  options.chirality = Chirality::kAny;
+  const Matcher matcher(options);
+  std::vector<double> times;
+  std::map<std::string, double> stages;
+  for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
+    const MatchResult r = matcher.match(a->features, b->features);
+    times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+    for (const auto& [name, ms] : r.timings_ms) stages[name] += ms;
+    state.counters["candidates"] = static_cast<double>(r.candidates.size());
+  }
+  std::sort(times.begin(), times.end());
+  state.counters["p50_ms"] = times[times.size() / 2];
+  state.counters["p99_ms"] = times[std::min(times.size() - 1, times.size() * 99 / 100)];
+  for (const auto& [name, ms] : stages) state.counters["ms_" + name] = ms / static_cast<double>(state.iterations());
+  state.counters["source_extreme"] = a->features.num_extreme();
+  state.counters["target_extreme"] = b->features.num_extreme();
+}
+
 void register_all() {
   for (const auto& owned : shapes()) {
     const BenchShape* s = owned.get();
@@ -185,6 +213,14 @@ void register_all() {
         ->Unit(benchmark::kMicrosecond)->Iterations(50);
     benchmark::RegisterBenchmark(("Match_paper_dense/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, true, true)
         ->Unit(benchmark::kMillisecond)->Iterations(5);
+  }
+  std::pair<const char*, const char*> any_pairs[] = {
+      {"shrec_8", "shrec_15"}, {"shrec_181", "shrec_185"}, {"shrec_1", "shrec_2"}, {"humanoid_L3", "humanoid_L3_posed"}};
+  for (const auto& [x, y] : any_pairs) {
+    const BenchShape *a = find(x), *b = find(y);
+    if (a == nullptr || b == nullptr) continue;
+    benchmark::RegisterBenchmark(("Match_any/" + std::string(x) + "_" + y).c_str(), BM_MatchAny, a, b)
+        ->Unit(benchmark::kMicrosecond)->Iterations(300);
   }
 }
 
