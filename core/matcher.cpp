@@ -53,14 +53,21 @@ double row_distance(const Eigen::MatrixXd& a, Eigen::Index i, const Eigen::Matri
   return (a.row(i) - b.row(j)).norm();
 }
 
-// Nearest target row for each source row.
+// Nearest target row for each source row. The rows are read as contiguous columns of the
+// transposes, and each squared distance summed dimension by dimension in order, as Eigen sums a
+// row of a column-major matrix: the same numbers, so the same ties (docs/design.md §6.7).
 std::vector<int> nearest_rows(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y) {
+  const Eigen::MatrixXd xt = x.transpose(), yt = y.transpose();
+  const Eigen::Index d = x.cols();
   std::vector<int> nearest(x.rows());
   for (Eigen::Index i = 0; i < x.rows(); ++i) {
+    const double* a = xt.col(i).data();
     double best = std::numeric_limits<double>::infinity();
     for (Eigen::Index j = 0; j < y.rows(); ++j) {
-      const double d = (x.row(i) - y.row(j)).squaredNorm();
-      if (d < best) best = d, nearest[i] = static_cast<int>(j);
+      const double* b = yt.col(j).data();
+      double dist = 0;  // 0 + e₀ = e₀: squares are never −0
+      for (Eigen::Index k = 0; k < d; ++k) dist += (a[k] - b[k]) * (a[k] - b[k]);
+      if (dist < best) best = dist, nearest[i] = static_cast<int>(j);
     }
   }
   return nearest;
@@ -90,16 +97,19 @@ std::vector<int> sparse_map(const ShapeFeatures& source, const ShapeFeatures& ta
 // Jain-Zhang's criterion for every candidate: Σ_i min_j |x_i − S P y_j|. With
 // |x − S y|² = |x|² + |y|² − 2 Σ_d s_d x_d y_d, one order's 2^d sign vectors are visited in Gray-code
 // order, so each candidate changes the cross term by one dimension's product matrix: O(n²) per
-// candidate instead of O(n² d), and the same sums whatever the thread count.
+// candidate instead of O(n² d), and the same sums whatever the thread count. The cross term is
+// held target × source, so each source point's minimum runs down a contiguous column (the same
+// products and sums element by element as source × target, so the same bits; docs/design.md §6.7).
 void embedding_costs(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y, std::vector<MatchCandidate>& candidates) {
   const int d = static_cast<int>(y.cols());
   const Eigen::VectorXd xx = x.rowwise().squaredNorm(), yy = y.rowwise().squaredNorm();
-  std::vector<Eigen::MatrixXd> products(d);  // products[k](i, j) = x_i,k · y_j,k' for column k' of y
+  std::vector<Eigen::MatrixXd> products(d);  // products[k](j, i) = y_j,k' · x_i,k for column k' of y
   const int per_order = 1 << d;
+  Eigen::MatrixXd cross(y.rows(), x.rows());
   for (size_t first = 0; first < candidates.size(); first += per_order) {
     const std::vector<int>& order = candidates[first].order;
-    for (int k = 0; k < d; ++k) products[k] = x.col(k) * y.col(order[k]).transpose();
-    Eigen::MatrixXd cross = Eigen::MatrixXd::Zero(x.rows(), y.rows());
+    for (int k = 0; k < d; ++k) products[k] = y.col(order[k]) * x.col(k).transpose();
+    cross.setZero();
     for (int k = 0; k < d; ++k) cross += products[k];  // all signs +1: mask 0
     int mask = 0;
     for (int step = 0; step < per_order; ++step) {
@@ -111,7 +121,7 @@ void embedding_costs(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y, std::ve
       }
       double total = 0;
       for (Eigen::Index i = 0; i < x.rows(); ++i) {
-        const double best = ((-2.0 * cross.row(i)).array() + yy.transpose().array()).minCoeff() + xx[i];
+        const double best = ((-2.0 * cross.col(i)).array() + yy.array()).minCoeff() + xx[i];
         total += std::sqrt(std::max(0.0, best));
       }
       candidates[first + mask].embedding_cost = total;
@@ -213,8 +223,52 @@ struct SignSearch {
   int chosen = -1;
 };
 
+// A candidate's C(π) (and with kAny its decision scores) from its extreme assignment alone.
+void score_assignment(const ShapeFeatures& source, const ShapeFeatures& target, const SourceTuples& tuples,
+                      const MatchOptions& options, MatchCandidate& c) {
+  if (options.chirality == Chirality::kAny) {
+    int counted = 0;
+    const ChiralCosts both = chiral_tuple_costs(tuples, target.tuple_srds, c.extreme_target, options.metric, &counted);
+    const double shared = options.chirality_distortion_weight * extreme_distortion(source, target, c.extreme_target) +
+                          options.chirality_hks_weight * hks_difference(source, target, c.extreme_target);
+    c.same_cost = both.same, c.mirror_cost = both.mirror;
+    c.same_score = both.same / std::max(counted, 1) + shared;
+    c.mirror_score = both.mirror / std::max(counted, 1) + shared;
+    c.mirrored = c.mirror_score < c.same_score;
+    c.srd_cost = c.mirrored ? both.mirror : both.same;
+  } else {
+    c.srd_cost = tuple_cost(tuples, target.tuple_srds, c.extreme_target, options.metric, options.chirality, &c.mirrored);
+  }
+}
+
+// Every candidate scored by score_assignment. Many candidates share an assignment (they differ in
+// signs the extremes do not see), and the score is a function of the assignment: each distinct
+// one is scored once, in parallel, and copied to the others — the same numbers (docs/design.md §6.7).
+void score_candidates(const ShapeFeatures& source, const ShapeFeatures& target, const SourceTuples& tuples,
+                      const MatchOptions& options, std::vector<MatchCandidate>& candidates) {
+  std::map<std::vector<int>, int> first;  // assignment → the first candidate giving it
+  std::vector<int> owner(candidates.size()), distinct;
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    const auto [at, added] = first.emplace(candidates[i].extreme_target, static_cast<int>(i));
+    if (added) distinct.push_back(static_cast<int>(i));
+    owner[i] = at->second;
+  }
+  tbb::parallel_for(0, static_cast<int>(distinct.size()),
+                    [&](int u) { score_assignment(source, target, tuples, options, candidates[distinct[u]]); });
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    if (owner[i] == static_cast<int>(i)) continue;
+    MatchCandidate& c = candidates[i];
+    const MatchCandidate& o = candidates[owner[i]];
+    c.srd_cost = o.srd_cost, c.mirrored = o.mirrored;
+    c.same_cost = o.same_cost, c.mirror_cost = o.mirror_cost, c.same_score = o.same_score, c.mirror_score = o.mirror_score;
+  }
+}
+
+// `jain_zhang`: compute Jain-Zhang's criterion (MatchCandidate::embedding_cost, jain_zhang_choice);
+// the callers ask for it whenever the SRD cannot decide, where it chooses. Without it
+// jain_zhang_choice stays −1.
 SignSearch sign_search(const ShapeFeatures& source, const ShapeFeatures& target, const SourceTuples& tuples, int m,
-                       bool srd_decided, const MatchOptions& options) {
+                       bool srd_decided, const MatchOptions& options, bool jain_zhang = true) {
   SignSearch out;
   std::vector<MatchCandidate>& candidates = out.candidates;
   const int nt = target.num_extreme();
@@ -236,29 +290,16 @@ SignSearch sign_search(const ShapeFeatures& source, const ShapeFeatures& target,
     for (int i = 0; i < m; ++i)
       for (int j = 0; j < nt; ++j) cost(i, j) = row_distance(xs, source.extreme[i], yt, target.extreme[j]);
     c.extreme_target = m > 0 ? min_cost_assignment(cost) : std::vector<int>{};
-    if (srd_decided && options.chirality == Chirality::kAny) {
-      int counted = 0;
-      const ChiralCosts both = chiral_tuple_costs(tuples, target.tuple_srds, c.extreme_target, options.metric, &counted);
-      const double shared = options.chirality_distortion_weight * extreme_distortion(source, target, c.extreme_target) +
-                            options.chirality_hks_weight * hks_difference(source, target, c.extreme_target);
-      c.same_cost = both.same, c.mirror_cost = both.mirror;
-      c.same_score = both.same / std::max(counted, 1) + shared;
-      c.mirror_score = both.mirror / std::max(counted, 1) + shared;
-      c.mirrored = c.mirror_score < c.same_score;
-      c.srd_cost = c.mirrored ? both.mirror : both.same;
-    } else if (srd_decided) {
-      c.srd_cost = tuple_cost(tuples, target.tuple_srds, c.extreme_target, options.metric, options.chirality,
-                              &c.mirrored);
-    }
   });
-  embedding_costs(xs, target.embedding, candidates);
+  if (srd_decided) score_candidates(source, target, tuples, options, candidates);
+  if (jain_zhang) embedding_costs(xs, target.embedding, candidates);
   auto argmin = [&](auto key) {  // ties: the lower index
     int best = 0;
     for (int i = 1; i < static_cast<int>(candidates.size()); ++i)
       if (key(candidates[i]) < key(candidates[best])) best = i;
     return best;
   };
-  out.jain_zhang_choice = argmin([](const MatchCandidate& c) { return c.embedding_cost; });
+  out.jain_zhang_choice = jain_zhang ? argmin([](const MatchCandidate& c) { return c.embedding_cost; }) : -1;
   if (!srd_decided) out.chosen = out.jain_zhang_choice;
   else if (options.chirality == Chirality::kAny)  // the decision score of the comparison it won
     out.chosen = argmin([](const MatchCandidate& c) { return std::min(c.same_score, c.mirror_score); });
@@ -589,13 +630,25 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
   return run(source, target, &extreme_assignment);
 }
 
-MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>* given) const {
+namespace {
+
+// Stages 1 and 2 and the handedness decision, shared by Matcher::run and Matcher::decide: fills
+// `result`'s srd_decided, warnings, jain_zhang_choice, cost, chosen, distortion,
+// extreme_assignment, chirality_margin, chirality_frame and the "sign_search" (and method)
+// timings; returns the sign search, the assignment decision and `mirrored`, the decision the
+// chosen candidate carries (MatchResult::chosen_candidate().mirrored).
+struct DecidedStages {
+  SignSearch search;
+  AssignmentDecision decision;
+  bool mirrored = false;
+};
+
+DecidedStages decided_stages(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>* given,
+                             const MatchOptions& options, bool jain_zhang, Clock::time_point start, MatchResult& result) {
   if (!(source.parameters == target.parameters))
     throw Error(ErrorKind::kFailedPrecondition, "the two shapes' features were computed with different parameters");
-  if (options_.dense && (!source.has_dense_data() || !target.has_dense_data()))
+  if (options.dense && (!source.has_dense_data() || !target.has_dense_data()))
     throw Error(ErrorKind::kFailedPrecondition, "a dense map needs features computed with dense data");
-  const auto start = Clock::now();
-  MatchResult result;
   const int ns = source.num_extreme(), nt = target.num_extreme();
   const int m = std::min(ns, nt);  // the n_s − m lowest-HKS source extremes are left out
   result.srd_decided = m >= 4;
@@ -603,28 +656,69 @@ MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& targe
     result.warnings.push_back("fewer than 4 extreme points (" + std::to_string(ns) + ", " +
                               std::to_string(nt) + "): SRD cannot decide; Jain-Zhang's criterion used");
   // The partial search chooses which extremes to leave out, a given assignment decides itself.
-  if (ns > nt && !partial_search_runs(source, target, result.srd_decided, options_) && given == nullptr)
+  if (ns > nt && !partial_search_runs(source, target, result.srd_decided, options) && given == nullptr)
     result.warnings.push_back(std::to_string(ns - nt) + " lowest-HKS source extreme points left out");
 
   // 1. Sign search.
-  const SourceTuples tuples(source.tuple_srds, result.srd_decided ? m : 0, options_.tuples);
-  SignSearch search = sign_search(source, target, tuples, m, result.srd_decided, options_);
-  result.jain_zhang_choice = search.jain_zhang_choice;
+  const SourceTuples tuples(source.tuple_srds, result.srd_decided ? m : 0, options.tuples);
+  DecidedStages out;
+  out.search = sign_search(source, target, tuples, m, result.srd_decided, options, jain_zhang);
+  result.jain_zhang_choice = out.search.jain_zhang_choice;
   result.timings_ms["sign_search"] = ms_since(start);
 
   // 2. The extreme assignment.
   const auto t0 = Clock::now();
-  AssignmentDecision decision =
-      decide_assignment(source, target, search, tuples, m, result.srd_decided, given, options_);
-  if (given == nullptr && options_.method != MatchMethod::kPaper)
-    result.timings_ms[match_method_name(options_.method)] = ms_since(t0);  // "exhaustive", "partial"
-  result.warnings.insert(result.warnings.end(), decision.warnings.begin(), decision.warnings.end());
-  const std::vector<int>& assignment = decision.assignment;
-  result.cost = decision.cost;
-  result.chosen = decision.chosen;
+  out.decision = decide_assignment(source, target, out.search, tuples, m, result.srd_decided, given, options);
+  if (given == nullptr && options.method != MatchMethod::kPaper)
+    result.timings_ms[match_method_name(options.method)] = ms_since(t0);  // "exhaustive", "partial"
+  result.warnings.insert(result.warnings.end(), out.decision.warnings.begin(), out.decision.warnings.end());
+  const std::vector<int>& assignment = out.decision.assignment;
+  result.cost = out.decision.cost;
+  result.chosen = out.decision.chosen;
   result.distortion = extreme_distortion(source, target, assignment);
   result.extreme_assignment = assignment;
   result.extreme_assignment.resize(ns, -1);  // the sign search's covers the first m
+
+  // The handedness: kAny, the assignment search's decision, overridden by the protrusion frame
+  // below its margin. Otherwise every candidate carries the same `mirrored` (the comparison
+  // asked; false when the SRD cannot decide), so the orientation stage cannot change it.
+  out.mirrored = out.search.candidates[out.decision.chosen].mirrored;
+  if (options.chirality == Chirality::kAny && result.srd_decided) {
+    out.mirrored = out.decision.mirrored;
+    result.chirality_margin = chirality_margin(out.decision.best_same, out.decision.best_mirror);
+    result.chirality_frame = frame_decision(source, target, result, options);
+    if (!std::isnan(result.chirality_frame)) out.mirrored = result.chirality_frame < 0;
+  }
+  return out;
+}
+
+}  // namespace
+
+MatchDecision Matcher::decide(const ShapeFeatures& source, const ShapeFeatures& target) const {
+  MatchResult result;
+  // Jain-Zhang's criterion only where it chooses: when the SRD cannot decide (a side with fewer than 4 extremes).
+  const bool jain_zhang = source.num_extreme() < 4 || target.num_extreme() < 4;
+  const DecidedStages stages = decided_stages(source, target, nullptr, options_, jain_zhang, Clock::now(), result);
+  MatchDecision out;
+  out.srd_decided = result.srd_decided;
+  out.extreme_assignment = std::move(result.extreme_assignment);
+  out.cost = result.cost;
+  out.distortion = result.distortion;
+  out.mirrored = stages.mirrored;
+  out.chirality_margin = result.chirality_margin;
+  out.chirality_frame = result.chirality_frame;
+  out.warnings = std::move(result.warnings);
+  return out;
+}
+
+MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>* given) const {
+  const auto start = Clock::now();
+  MatchResult result;
+  const bool jain_zhang = options_.jain_zhang || source.num_extreme() < 4 || target.num_extreme() < 4;
+  DecidedStages stages = decided_stages(source, target, given, options_, jain_zhang, start, result);
+  SignSearch& search = stages.search;
+  const AssignmentDecision& decision = stages.decision;
+  const std::vector<int>& assignment = decision.assignment;
 
   // 3. Orient the embedding among the winners, by the tuples' angle fields (also orient_zoomout's).
   const int basis = static_cast<int>(std::min(source.dense_basis.cols(), target.dense_basis.cols()));
@@ -646,13 +740,8 @@ MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& targe
     result.timings_ms["orient_embedding"] = ms_since(t1);
   }
   result.candidates = std::move(search.candidates);
-  if (options_.chirality == Chirality::kAny && result.srd_decided) {
-    // The decision is the assignment search's; the chosen embedding carries it.
-    result.candidates[result.chosen].mirrored = decision.mirrored;
-    result.chirality_margin = chirality_margin(decision.best_same, decision.best_mirror);
-    result.chirality_frame = frame_decision(source, target, result, options_);
-    if (!std::isnan(result.chirality_frame)) result.candidates[result.chosen].mirrored = result.chirality_frame < 0;
-  }
+  // The decision is the assignment search's (and the frame's); the chosen embedding carries it.
+  if (options_.chirality == Chirality::kAny && result.srd_decided) result.candidates[result.chosen].mirrored = stages.mirrored;
 
   // 4. The sparse map in the chosen embedding (already made when orient_embedding chose it); the
   // extreme points keep their assignment.

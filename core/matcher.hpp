@@ -98,6 +98,12 @@ struct MatchOptions {
   // humanoids (docs/chirality.md); chirality_frame_margin 0: the SRD score alone.
   double chirality_frame_margin = 0.2;
   double chirality_frame_base = 0.375;
+  // Jain-Zhang's criterion (MatchCandidate::embedding_cost, MatchResult::jain_zhang_choice) for
+  // every candidate also when the SRD decides, where it chooses nothing and is only reported
+  // (`srd match`'s jain_zhang_choice_agrees). It is most of the sign search's time; false (the
+  // Match RPC, which does not report it): computed only when the SRD cannot decide, and
+  // jain_zhang_choice is −1 otherwise. No other field changes (docs/design.md §6.7).
+  bool jain_zhang = true;
 
   // Throws kInvalidArgument naming the first bad field: an enum out of range, degenerate_gap or
   // a chirality weight negative or not finite, dense_landmarks < 1, max_exhaustive_points outside 4 to
@@ -166,6 +172,20 @@ struct MatchResult {
   const MatchCandidate& chosen_candidate() const { return candidates.at(chosen); }
 };
 
+// What a match decides about the extreme assignment and the handedness, without the maps
+// (Matcher::decide): each field is the MatchResult field of the same name of Matcher::match with
+// the same options and features, bit for bit (docs/design.md §6.7).
+struct MatchDecision {
+  bool srd_decided = true;
+  std::vector<int> extreme_assignment;
+  double cost = 0;
+  double distortion = 0;
+  bool mirrored = false;  // MatchResult::chosen_candidate().mirrored
+  double chirality_margin = std::numeric_limits<double>::quiet_NaN();
+  double chirality_frame = std::numeric_limits<double>::quiet_NaN();
+  std::vector<std::string> warnings;  // those of the sign search and the extreme assignment
+};
+
 class Matcher {
  public:
   // Throws kInvalidArgument for bad options (MatchOptions::validate).
@@ -181,6 +201,12 @@ class Matcher {
   // kFailedPrecondition for features without the SRDs of every extreme tuple (and as above).
   MatchResult match(const ShapeFeatures& source, const ShapeFeatures& target,
                     const std::vector<int>& extreme_assignment) const;
+  // The match's stages up to its handedness decision only: the sign search (without Jain-Zhang's
+  // criterion), the extreme assignment, chirality_margin and the protrusion frame. Orienting the
+  // embedding, the sparse and dense maps and the flip detector come after the decision and do not
+  // change it, so they are left out: what Retrieve's rerank needs (core/retrieval.hpp), at a
+  // fraction of the cost. Throws as match() does.
+  MatchDecision decide(const ShapeFeatures& source, const ShapeFeatures& target) const;
   const MatchOptions& options() const { return options_; }
 
  private:

@@ -181,6 +181,65 @@ TEST(Matcher, SameAnswerWithOneAndTwoThreads) {
     EXPECT_EQ(one.candidates[i].srd_cost, two.candidates[i].srd_cost);
 }
 
+// Matcher::decide stops at the decision (docs/design.md §6.7): every field is match()'s, bit for
+// bit, for each method and chirality, on a pose, the mirror and a chiral body's mirror.
+TEST(Matcher, DecideIsTheMatchsDecisionBitForBit) {
+  const Shape posed = shape(humanoid({3, testing::bent_pose()}));
+  const Shape mirror = shape(mirrored(humanoid({3, testing::bent_pose()})));
+  const Shape chiral = shape(mirrored(humanoid({3, {}, 1.3})));
+  int compared = 0;
+  for (const Shape* target : {&posed, &mirror, &chiral})
+    for (const MatchMethod method : {MatchMethod::kPaper, MatchMethod::kExhaustive, MatchMethod::kPartial})
+      for (const Chirality chirality : {Chirality::kAny, Chirality::kSame, Chirality::kMirror}) {
+        const Matcher matcher(MatchOptions{.method = method, .chirality = chirality});
+        const MatchResult full = matcher.match(rest().features, target->features);
+        const MatchDecision d = matcher.decide(rest().features, target->features);
+        const std::string what = std::string(match_method_name(method)) + " " + std::to_string(static_cast<int>(chirality));
+        EXPECT_EQ(d.srd_decided, full.srd_decided) << what;
+        EXPECT_EQ(d.extreme_assignment, full.extreme_assignment) << what;
+        EXPECT_EQ(d.cost, full.cost) << what;
+        EXPECT_EQ(d.distortion, full.distortion) << what;
+        EXPECT_EQ(d.mirrored, full.chosen_candidate().mirrored) << what;
+        EXPECT_EQ(std::isnan(d.chirality_margin), std::isnan(full.chirality_margin)) << what;
+        if (!std::isnan(full.chirality_margin)) {
+          EXPECT_EQ(d.chirality_margin, full.chirality_margin) << what;
+        }
+        EXPECT_EQ(std::isnan(d.chirality_frame), std::isnan(full.chirality_frame)) << what;
+        if (!std::isnan(full.chirality_frame)) {
+          EXPECT_EQ(d.chirality_frame, full.chirality_frame) << what;
+        }
+        EXPECT_EQ(d.warnings, full.warnings) << what;
+        // Without Jain-Zhang's criterion (the Match RPC's) the whole match is the same but for it.
+        MatchOptions without{.method = method, .chirality = chirality};
+        without.jain_zhang = false;
+        const MatchResult lean = Matcher(without).match(rest().features, target->features);
+        EXPECT_EQ(lean.chosen, full.chosen) << what;
+        EXPECT_EQ(lean.extreme, full.extreme) << what;
+        EXPECT_EQ(lean.sparse, full.sparse) << what;
+        EXPECT_EQ(lean.cost, full.cost) << what;
+        EXPECT_EQ(lean.chosen_candidate().mirrored, full.chosen_candidate().mirrored) << what;
+        EXPECT_EQ(std::isnan(lean.orientation_consistency), std::isnan(full.orientation_consistency)) << what;
+        if (!std::isnan(full.orientation_consistency)) {
+          EXPECT_EQ(lean.orientation_consistency, full.orientation_consistency) << what;
+        }
+        EXPECT_EQ(lean.jain_zhang_choice, -1) << what;
+        ++compared;
+      }
+  EXPECT_EQ(compared, 27);
+  // Fewer than 4 extremes a side (the pose's first 3): SRD cannot decide, and neither says mirrored.
+  ShapeFeatures three = posed.features;
+  three.extreme.resize(3);
+  ASSERT_EQ(three.num_extreme(), 3);
+  const Matcher any(MatchOptions{.chirality = Chirality::kAny});
+  const MatchDecision d = any.decide(rest().features, three);
+  const MatchResult full = any.match(rest().features, three);
+  EXPECT_FALSE(d.srd_decided);
+  EXPECT_EQ(d.srd_decided, full.srd_decided);
+  EXPECT_EQ(d.mirrored, full.chosen_candidate().mirrored);
+  EXPECT_EQ(d.extreme_assignment, full.extreme_assignment);
+  EXPECT_EQ(d.distortion, full.distortion);
+}
+
 TEST(Matcher, DenseMapOfAReposedCopyLandsNearTheSameVertex) {
   const Shape posed = shape(humanoid({3, testing::bent_pose()}));
   const MatchResult r = Matcher(MatchOptions{.dense = true}).match(rest().features, posed.features);
