@@ -82,15 +82,25 @@ double fused_score(double distance, const RerankScore& rerank, double rerank_wei
   return rerank_weight == 0 ? distance : distance + rerank_weight * rerank.score;
 }
 
-bool rerank_decided(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
-                    double next) {
+int rerank_missing(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
+                   double next) {
   if (mirrored.size() != fused.size()) throw invalid_argument("rerank_decided: mirrored and fused differ in size");
   int below = 0;
   for (size_t i = 0; i < fused.size(); ++i) {
     const bool wanted = chirality == Chirality::kAny || mirrored[i] == (chirality == Chirality::kMirror);
     below += wanted && fused[i] <= next;
   }
-  return below >= k;
+  return std::max(0, k - below);
+}
+
+bool rerank_decided(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
+                    double next) {
+  return rerank_missing(mirrored, fused, k, chirality, next) == 0;
+}
+
+int rerank_batch(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
+                 double next, int remaining) {
+  return std::min(std::max(1, rerank_missing(mirrored, fused, k, chirality, next)), remaining);
 }
 
 GlobalDescriptor global_descriptor(const ShapeFeatures& f, const FeatureParameters& parameters) {
@@ -137,12 +147,13 @@ std::vector<RerankScore> rerank(const ShapeFeatures& query, const std::vector<co
   std::vector<RerankScore> scores(candidates.size());
   tbb::parallel_for(0, static_cast<int>(candidates.size()), [&](int i) {
     const ShapeFeatures& candidate = *candidates[i];
-    const MatchResult r = matcher.match(query, candidate);
+    // The match's decision alone: its fields are match()'s, bit for bit (docs/design.md §6.7).
+    const MatchDecision r = matcher.decide(query, candidate);
     RerankScore& s = scores[i];
     if (r.srd_decided) s.srd_cost = r.cost / std::min(query.num_extreme(), candidate.num_extreme());
     s.distortion = r.distortion;
     s.score = s.srd_cost + rerank_distortion_weight * s.distortion;
-    s.mirrored = r.chosen_candidate().mirrored;  // false when SRD cannot decide (the Match RPC's `mirrored`)
+    s.mirrored = r.mirrored;  // false when SRD cannot decide (the Match RPC's `mirrored`)
     s.chirality_margin = r.chirality_margin;
     s.chirality_frame = r.chirality_frame;
   });

@@ -88,16 +88,24 @@ struct RerankScore {
 // candidate's distance cannot beat the k-th fused score (ShapeService::retrieve).
 double fused_score(double distance, const RerankScore& rerank, double rerank_weight);
 
-// Retrieve's rerank runs in batches of kRerankBatch candidates (in expanded-distance order) until
-// rerank_decided: enough to keep the cores busy, few enough that a clear answer stops early. One
-// srd-server and srd-router's merge (docs/design.md §6.2) run this same rule.
-inline constexpr int kRerankBatch = 8;
-// Whether the candidates reranked so far (their `mirrored` and fused scores) decide the first k
-// answers: at least k of them of the wanted handedness (any, for kAny) have a fused score ≤
-// `next`, the distance of the first candidate not reranked yet, which is below every fused score
-// it could reach. Throws kInvalidArgument for unequal sizes.
+// Retrieve's rerank runs in batches of rerank_batch candidates (in expanded-distance order) until
+// rerank_decided. One srd-server and srd-router's merge (docs/design.md §6.2) run this same rule.
+// How many of the candidates reranked so far (their `mirrored` and fused scores) are still
+// missing from the first k answers: k minus those of the wanted handedness (any, for kAny) with a
+// fused score ≤ `next`, the distance of the first candidate not reranked yet, which is below every
+// fused score it could reach; 0 when decided. Throws kInvalidArgument for unequal sizes.
+int rerank_missing(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
+                   double next);
+// Whether they decide the first k answers: rerank_missing is 0.
 bool rerank_decided(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
                     double next);
+// The next batch of the rerank: the candidates still missing (rerank_missing, at least 1), at most
+// `remaining`. Every one of them could be an answer, and no fewer can decide, so no batch
+// matches a candidate the stopping rule would not have needed: the answer is the one of any
+// smaller batches (the first k of handedness_order over the reranked prefix cannot change once
+// decided), and for kAny with rerank_weight 0 exactly k are matched (docs/design.md §6.7).
+int rerank_batch(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
+                 double next, int remaining);
 
 // Retrieve's choices beyond the vector (ServerOptions::retrieval; the evaluation's defaults too),
 // chosen on SHREC'07 meshes 1-10 of each class (docs/retrieval.md).

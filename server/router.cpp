@@ -376,7 +376,7 @@ class RouterService final : public v1::Srd::Service {
   // Exact scatter-gather in three phases (docs/design.md §6.2): one server's Retrieve run over
   // the shards' stores. One srd-server ranks every compatible shape by its retrieval distance
   // expanded with the query's E = query_expansion nearest stored shapes, then reranks in batches
-  // of kRerankBatch in that order until rerank_decided (or exactly `rerank` of them), at most
+  // of rerank_batch in that order until rerank_decided (or exactly `rerank` of them), at most
   // max_rerank, and answers the first k in handedness order. Here:
   //  1. NEIGHBOURS: each shard's E nearest by raw distance, with their vectors; the global E
   //     nearest by (distance, id) are among them, so the router has one server's neighbours.
@@ -675,7 +675,10 @@ class RouterService final : public v1::Srd::Service {
       std::vector<double> fused;
       reranked = 0;
       while (reranked < total) {
-        const int batch = std::min(kRerankBatch, total - reranked);
+        // One server's batches (core rerank_batch), so the count reranked is one server's too.
+        const int batch = request_.rerank() > 0 ? total - reranked
+                                                : rerank_batch(mirrored, fused, request_.k(), chirality_,
+                                                               candidates[reranked].first->prefilter_distance(), total - reranked);
         std::vector<bool> asked(size(), false);
         for (int i = 0; i < size(); ++i) requests_[i].clear_rerank_ids();
         for (int p = reranked; p < reranked + batch; ++p) {

@@ -162,7 +162,10 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
   std::vector<bool> mirrored;  // of `done`, for rerank_decided and handedness_order
   std::vector<double> fused;
   while (reranked < limit) {
-    const int batch = std::min(kRerankBatch, limit - reranked);
+    // An explicit count: all at once; else what is still missing (rerank_batch, docs/design.md §6.7).
+    const int batch = rerank_limit > 0
+                          ? limit - reranked
+                          : rerank_batch(mirrored, fused, k, chirality, candidates[reranked].distance, limit - reranked);
     std::vector<const ShapeFeatures*> features;
     std::vector<std::shared_ptr<const ShapeFeatures>> loaded(batch);
     std::vector<int> positions;

@@ -106,6 +106,20 @@ TEST(RerankDecided, CountsTheWantedHandednessBelowTheNextDistance) {
   EXPECT_THROW(rerank_decided({true}, {}, 1, Chirality::kAny, 0.0), Error);
 }
 
+TEST(RerankBatch, MatchesWhatIsStillMissingAndAtLeastOne) {
+  const std::vector<bool> mirrored = {false, true, false, true};
+  const std::vector<double> fused = {1.0, 1.5, 2.0, 3.5};
+  EXPECT_EQ(rerank_batch({}, {}, 10, Chirality::kAny, 0.0, 100), 10);  // none yet: k
+  EXPECT_EQ(rerank_batch({}, {}, 10, Chirality::kAny, 0.0, 6), 6);     // at most what is left
+  EXPECT_EQ(rerank_missing(mirrored, fused, 10, Chirality::kAny, 2.0), 7);  // 1, 1.5, 2 ≤ 2
+  EXPECT_EQ(rerank_batch(mirrored, fused, 10, Chirality::kAny, 2.0, 100), 7);
+  EXPECT_EQ(rerank_missing(mirrored, fused, 5, Chirality::kSame, 9.0), 3);    // the unmirrored 1 and 2
+  EXPECT_EQ(rerank_missing(mirrored, fused, 2, Chirality::kMirror, 3.0), 1);  // 1.5 only; 3.5 > 3
+  EXPECT_EQ(rerank_missing(mirrored, fused, 3, Chirality::kAny, 2.0), 0);     // decided
+  EXPECT_EQ(rerank_batch(mirrored, fused, 3, Chirality::kAny, 2.0, 100), 1);  // never 0
+  EXPECT_THROW(rerank_batch({true}, {}, 1, Chirality::kAny, 0.0, 1), Error);
+}
+
 TEST(ShapeDnaDistance, ZeroForItselfSymmetricAndPoseNearer) {
   const Shapes& s = shapes();
   for (ShapeDna v : {ShapeDna::kLog, ShapeDna::kOverIndex}) {
