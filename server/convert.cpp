@@ -382,6 +382,7 @@ MatchOptions match_options_from_proto(const v1::MatchRequest& request) {
   if (request.has_orient_embedding()) options.orient_embedding = request.orient_embedding();
   if (request.has_zoomout()) options.zoomout = request.zoomout();
   if (request.has_orient_zoomout()) options.orient_zoomout = request.orient_zoomout();
+  options.jain_zhang = false;  // MatchResponse does not report it (core/matcher.hpp)
   return options;
 }
 
