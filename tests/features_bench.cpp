@@ -170,10 +170,14 @@ void BM_Match(benchmark::State& state, const BenchShape* a, const BenchShape* b,
 
 // The rerank's match (core/retrieval.hpp rerank_match_options(): chirality kAny, no dense map), with
 // each stage's mean ms (MatchResult::timings_ms) as a counter.
-void BM_MatchAny(benchmark::State& state, const BenchShape* a, const BenchShape* b) {
+MatchOptions rerank_options() {
   MatchOptions options;
   options.chirality = Chirality::kAny;
-  const Matcher matcher(options);
+  return options;
+}
+
+void BM_MatchAny(benchmark::State& state, const BenchShape* a, const BenchShape* b) {
+  const Matcher matcher(rerank_options());
   std::vector<double> times;
   std::map<std::string, double> stages;
   for (auto _ : state) {
@@ -189,6 +193,21 @@ void BM_MatchAny(benchmark::State& state, const BenchShape* a, const BenchShape*
   for (const auto& [name, ms] : stages) state.counters["ms_" + name] = ms / static_cast<double>(state.iterations());
   state.counters["source_extreme"] = a->features.num_extreme();
   state.counters["target_extreme"] = b->features.num_extreme();
+}
+
+// Matcher::decide with the rerank's options: what Retrieve's rerank runs per candidate
+// (core/retrieval.hpp rerank(); docs/design.md §6.7).
+void BM_DecideAny(benchmark::State& state, const BenchShape* a, const BenchShape* b) {
+  const Matcher matcher(rerank_options());
+  std::vector<double> times;
+  for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(matcher.decide(a->features, b->features));
+    times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+  }
+  std::sort(times.begin(), times.end());
+  state.counters["p50_ms"] = times[times.size() / 2];
+  state.counters["p99_ms"] = times[std::min(times.size() - 1, times.size() * 99 / 100)];
 }
 
 void register_all() {
@@ -220,6 +239,8 @@ void register_all() {
     const BenchShape *a = find(x), *b = find(y);
     if (a == nullptr || b == nullptr) continue;
     benchmark::RegisterBenchmark(("Match_any/" + std::string(x) + "_" + y).c_str(), BM_MatchAny, a, b)
+        ->Unit(benchmark::kMicrosecond)->Iterations(300);
+    benchmark::RegisterBenchmark(("Decide_any/" + std::string(x) + "_" + y).c_str(), BM_DecideAny, a, b)
         ->Unit(benchmark::kMicrosecond)->Iterations(300);
   }
 }
