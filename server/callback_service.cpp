@@ -22,9 +22,9 @@ grpc::ServerUnaryReactor* SrdCallbackService::Ingest(grpc::CallbackServerContext
   const auto start = Clock::now();
   const grpc::Status pre = mapped_status([&] { answered = service_.ingest_precheck(*request, *response); });
   if (!pre.ok() || answered) {
-    auto* reactor = ctx->DefaultReactor();
+    auto* reactor = UnaryReactor::make();
     log("Ingest", request->id(), pre, ms_since(start), answered ? " skipped" : "");
-    reactor->Finish(pre);
+    reactor->finish(pre);
     return reactor;
   }
   return pooled(ctx, "Ingest", request->id(), [this, request, response] { service_.ingest(*request, *response); });
@@ -47,33 +47,31 @@ class SrdCallbackService::IngestStreamReactor final
   }
 
   void OnReadDone(bool ok) override {
-    Actions actions;
-    {
-      std::lock_guard lock(mutex_);
-      reading_ = false;
-      if (!ok) {
-        read_done_ = true;
-      } else {
-        auto request = std::make_shared<v1::IngestRequest>(std::move(incoming_));
+    std::lock_guard lock(mutex_);
+    reading_ = false;
+    if (!ok) {
+      read_done_ = true;
+    } else {
+      // incoming_ is gRPC's to parse the next request into, on its thread, before any srd code
+      // runs there: taken out unrecorded (server/tsan_annotations.hpp).
+      auto request = [this] {
+        SrdTsanIgnoreScope ignore;
+        auto taken = std::make_shared<v1::IngestRequest>(std::move(incoming_));
         incoming_.Clear();
-        const uint64_t sequence = next_sequence_++;
-        ++in_flight_;
-        owner_.pool_.submit([this, request, sequence] { process(*request, sequence); });
-      }
-      actions = next_actions();
+        return taken;
+      }();
+      const uint64_t sequence = next_sequence_++;
+      ++in_flight_;
+      owner_.pool_.submit([this, request, sequence] { process(*request, sequence); });
     }
-    run(actions);
+    run(next_actions());
   }
 
   void OnWriteDone(bool ok) override {
-    Actions actions;
-    {
-      std::lock_guard lock(mutex_);
-      writing_ = false;
-      if (!ok) broken_ = true;  // the client is gone: the remaining answers are dropped
-      actions = next_actions();
-    }
-    run(actions);
+    std::lock_guard lock(mutex_);
+    writing_ = false;
+    if (!ok) broken_ = true;  // the client is gone: the remaining answers are dropped
+    run(next_actions());
   }
 
   void OnDone() override {
@@ -108,17 +106,13 @@ class SrdCallbackService::IngestStreamReactor final
     if (owner_.service_.options().log_requests)
       std::fprintf(stderr, "srd-server: IngestStream.item id=%s status=%s ms=%.2f\n", request.id().c_str(),
                    status_code_name(status.error_code()), ms_since(start));
-    Actions actions;
-    {
-      std::lock_guard lock(mutex_);
-      --in_flight_;
-      if (!status.ok()) ++failed_;
-      else if (answer.result().skipped()) ++skipped_;
-      else ++stored_;
-      pending_.push_back(std::move(answer));
-      actions = next_actions();
-    }
-    run(actions);
+    std::lock_guard lock(mutex_);
+    --in_flight_;
+    if (!status.ok()) ++failed_;
+    else if (answer.result().skipped()) ++skipped_;
+    else ++stored_;
+    pending_.push_back(std::move(answer));
+    run(next_actions());
   }
 
   // Under mutex_: what to start next, with the flags set before the lock is released.
@@ -143,6 +137,10 @@ class SrdCallbackService::IngestStreamReactor final
     return a;
   }
 
+  // Under mutex_ too: gRPC serialises outgoing_ inside StartWrite, and the next reaction (on
+  // another thread, after its own lock) overwrites or destroys it; gRPC orders them inside libgrpc,
+  // invisibly to TSan, and the lock makes that order visible. No reaction runs inside a Start* or
+  // Finish call (gRPC schedules them), so holding the lock there cannot deadlock.
   void run(const Actions& a) {
     if (a.write) StartWrite(&outgoing_);
     if (a.read) StartRead(&incoming_);
@@ -163,6 +161,9 @@ class SrdCallbackService::IngestStreamReactor final
 
 grpc::ServerBidiReactor<v1::IngestRequest, v1::IngestStreamResponse>* SrdCallbackService::IngestStream(
     grpc::CallbackServerContext*) {
+  // Built unrecorded, like UnaryReactor (callback_service.hpp): gRPC's threads read it, and parse
+  // into its incoming_, before any srd code runs on them.
+  SrdTsanIgnoreScope ignore;
   return new IngestStreamReactor(*this);
 }
 

@@ -6,6 +6,7 @@
 // the FeaturePool, or is answered RESOURCE_EXHAUSTED when it is full. IngestStream computes up to
 // ServerOptions::stream_window items at once (callback_service.cpp).
 
+#include <mutex>
 #include <string>
 #include <utility>
 
@@ -16,9 +17,71 @@
 #include "server/request_stats.hpp"
 #include "server/shape_service.hpp"
 #include "server/status.hpp"
+#include "server/tsan_annotations.hpp"
 #include "srd/v1/srd.grpc.pb.h"
 
 namespace srd::server {
+
+// The reactor of every unary handler: what ctx->DefaultReactor() does, with the hand-offs made
+// visible to TSan (docs/design.md §6.7). srd reads the request and writes the response on its own
+// thread (a gRPC thread or the pool's), then finish(); gRPC serialises the response on the thread
+// that performs the Finish, and destroys both messages after OnDone on one of its threads.
+// - A finish() before gRPC has bound the reactor (the handler has not returned yet: fast pool
+//   work) is performed when it binds, on gRPC's thread. gRPC keeps that backlog under its own
+//   mutex, which TSan cannot see, so this reactor keeps it under a std::mutex instead
+//   (InternalBindCall, which gRPC documents as overridable by its own implementations; its
+//   private backlog then stays unused, so Finish must not be called, only finish()).
+// - finish() releases and OnDone acquires, so srd's accesses happen before the destruction; one
+//   touching the messages after finish() is still reported (tests/tsan_gate.cpp).
+// Inlineable like the default reactor (OnDone is trivial): OnDone runs on the thread that
+// completes the call, without an executor hop.
+class UnaryReactor final : public grpc::ServerUnaryReactor {
+ public:
+  // Built unrecorded: srd creates it and returns it to gRPC, whose threads read it (its vtable)
+  // before any srd code runs on them, so no acquire can order them (server/tsan_annotations.hpp).
+  static UnaryReactor* make() {
+    SrdTsanIgnoreScope ignore;
+    return new UnaryReactor;
+  }
+
+  void finish(grpc::Status status) {
+    SRD_TSAN_RELEASE(this);
+    grpc::ServerCallbackUnary* call = nullptr;
+    {
+      std::lock_guard lock(mutex_);
+      if (call_ == nullptr) {
+        backlog_ = std::move(status);
+        finish_wanted_ = true;
+        return;
+      }
+      call = call_;
+    }
+    call->Finish(std::move(status));
+  }
+  void OnDone() override {
+    SRD_TSAN_ACQUIRE(this);
+    delete this;
+  }
+
+ private:
+  UnaryReactor() = default;
+
+  void InternalBindCall(grpc::ServerCallbackUnary* call) override {
+    bool finish = false;
+    {
+      std::lock_guard lock(mutex_);
+      call_ = call;
+      finish = finish_wanted_;
+    }
+    if (finish) call->Finish(std::move(backlog_));
+  }
+  bool InternalInlineable() override { return true; }
+
+  std::mutex mutex_;
+  grpc::ServerCallbackUnary* call_ = nullptr;  // under mutex_
+  bool finish_wanted_ = false;                 // under mutex_
+  grpc::Status backlog_;                       // written before finish_wanted_, read after
+};
 
 class SrdCallbackService final : public v1::Srd::CallbackService {
  public:
@@ -84,12 +147,12 @@ class SrdCallbackService final : public v1::Srd::CallbackService {
 
   // Runs `work` now (cheap calls: the store, the index, stored-feature matching).
   template <class Work>
-  grpc::ServerUnaryReactor* now(grpc::CallbackServerContext* ctx, const char* method, const std::string& id, Work&& work) {
+  grpc::ServerUnaryReactor* now(grpc::CallbackServerContext* /*ctx*/, const char* method, const std::string& id, Work&& work) {
     const auto start = Clock::now();
-    auto* reactor = ctx->DefaultReactor();
+    auto* reactor = UnaryReactor::make();
     const grpc::Status status = mapped_status(work);
     log(method, id, status, ms_since(start));
-    reactor->Finish(status);
+    reactor->finish(status);
     return reactor;
   }
 
@@ -97,18 +160,18 @@ class SrdCallbackService final : public v1::Srd::CallbackService {
   template <class Work>
   grpc::ServerUnaryReactor* pooled(grpc::CallbackServerContext* ctx, const char* method, std::string id, Work work) {
     const auto start = Clock::now();
-    auto* reactor = ctx->DefaultReactor();
+    auto* reactor = UnaryReactor::make();
     const bool queued = pool_.try_submit([this, ctx, reactor, method, id, start, work = std::move(work)] {
       const grpc::Status status = ctx->IsCancelled()
                                       ? grpc::Status(grpc::StatusCode::CANCELLED, "cancelled before the work started")
                                       : mapped_status(work);
       log(method, id, status, ms_since(start));
-      reactor->Finish(status);
+      reactor->finish(status);
     });
     if (!queued) {
       const grpc::Status status(grpc::StatusCode::RESOURCE_EXHAUSTED, "feature computations at their limit; retry later");
       log(method, id, status, ms_since(start));
-      reactor->Finish(status);
+      reactor->finish(status);
     }
     return reactor;
   }

@@ -24,6 +24,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/auth.hpp"
 #include "server/server.hpp"
+#include "server/tsan_annotations.hpp"
 #include "srd/v1/srd.grpc.pb.h"
 
 namespace srd::server {
@@ -453,13 +454,16 @@ class RouterService final : public v1::Srd::Service {
         ++in_flight[i];
         ++total_in_flight;
       }
-      auto call = std::make_shared<Call>();
+      auto call = [] {  // its response is parsed on gRPC's thread: built unrecorded, as in scatter
+        SrdTsanIgnoreScope ignore;
+        return std::make_shared<Call>();
+      }();
       call->request = std::move(request);
       request.Clear();
       call->context.set_deadline(deadline(ctx, options_.write_deadline));
       await_reconnect({shards_[i].get()}, call->context.deadline());
       shards_[i]->stub->async()->Ingest(
-          &call->context, &call->request, &call->response, [&, call, i, seq = sequence++](Status status) {
+          &call->context, &call->request, &call->response, ordered_completion([&, call, i, seq = sequence++](Status status) {
             v1::IngestStreamResponse answer;
             answer.set_sequence(seq);
             answer.set_id(call->request.id());
@@ -474,7 +478,7 @@ class RouterService final : public v1::Srd::Service {
             --total_in_flight;
             answers.push_back(std::move(answer));
             changed.notify_all();
-          });
+          }));
     }
     {
       std::lock_guard lock(mutex);
@@ -737,7 +741,12 @@ class RouterService final : public v1::Srd::Service {
   template <class Response, class Start>
   std::vector<Reply<Response>> scatter(const grpc::ServerContext* ctx, std::chrono::milliseconds limit, Start start,
                                        bool await = true) {
-    std::vector<Reply<Response>> replies(size());
+    // gRPC parses each answer into its reply on a completion thread before any srd code runs
+    // there: built unrecorded (server/tsan_annotations.hpp); the callbacks are ordered after this.
+    std::vector<Reply<Response>> replies = [&] {
+      SrdTsanIgnoreScope ignore;
+      return std::vector<Reply<Response>>(size());
+    }();
     std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
     for (int i = 0; i < size(); ++i) contexts.push_back(shard_context(ctx, limit));
     if (await) {
@@ -749,7 +758,7 @@ class RouterService final : public v1::Srd::Service {
     std::condition_variable done;
     int left = size();
     for (int i = 0; i < size(); ++i) {
-      start(i, contexts[i].get(), &replies[i].response, std::function<void(Status)>([&, i](Status s) {
+      start(i, contexts[i].get(), &replies[i].response, ordered_completion([&, i](Status s) {
               std::lock_guard lock(mutex);
               replies[i].status = std::move(s);
               if (--left == 0) done.notify_all();

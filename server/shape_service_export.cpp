@@ -94,10 +94,10 @@ grpc::ServerUnaryReactor* SrdCallbackService::Export(grpc::CallbackServerContext
   return now(ctx, "Export", request->id(), [&] { service_.export_shape(*request, *response); });
 }
 
-grpc::ServerUnaryReactor* SrdCallbackService::Import(grpc::CallbackServerContext* ctx, const v1::ImportRequest* request,
+grpc::ServerUnaryReactor* SrdCallbackService::Import(grpc::CallbackServerContext* /*ctx*/, const v1::ImportRequest* request,
                                                      v1::ImportResponse* response) {
   const auto start = Clock::now();
-  auto* reactor = ctx->DefaultReactor();
+  auto* reactor = UnaryReactor::make();
   std::string conflict;
   grpc::Status status = mapped_status([&] {
     try {
@@ -108,7 +108,7 @@ grpc::ServerUnaryReactor* SrdCallbackService::Import(grpc::CallbackServerContext
   });
   if (!conflict.empty()) status = grpc::Status(grpc::StatusCode::ALREADY_EXISTS, conflict);
   log("Import", request->record().summary().id(), status, ms_since(start));
-  reactor->Finish(status);
+  reactor->finish(status);
   return reactor;
 }
 

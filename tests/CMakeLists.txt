@@ -45,6 +45,17 @@ if(SRD_BUILD_BENCHMARKS)
   endforeach()
 endif()
 
+# The TSan tree only: the check that its report filter (cmake/tsan_report_filter.cpp) and
+# .ci/tsan.supp still let a race in srd's code be reported (tests/tsan_gate.cpp runs itself as the
+# child it checks; its own main).
+if(SRD_SANITIZE MATCHES "thread")
+  add_executable(tsan_gate_test tsan_gate.cpp)
+  target_link_libraries(tsan_gate_test PRIVATE srd_core srd_server GTest::gtest srd_allocator)
+  target_compile_definitions(tsan_gate_test PRIVATE SRD_BINARY_DIR="${CMAKE_BINARY_DIR}"
+                             SRD_TSAN_SUPPRESSIONS="${CMAKE_SOURCE_DIR}/.ci/tsan.supp")
+  gtest_discover_tests(tsan_gate_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()
+
 # The router's tests run the real srd-router beside the shards.
 if(TARGET server_router_test)
   target_link_libraries(server_router_test PRIVATE srd_router)
