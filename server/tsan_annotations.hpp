@@ -13,7 +13,7 @@
 //   call's response message, parsed by libprotobuf): no acquire is possible on that side. Keep it
 //   around the construction only.
 // - ordered_completion(body): a client call's completion callback whose body is ordered after its
-//   creation (a release by its creator, an acquire on entry, on the callable's own address).
+//   creation (each copy of the callable releases on its own address, the body acquires on it).
 #if defined(__SANITIZE_THREAD__)
 #define SRD_TSAN 1
 #elif defined(__has_feature)
@@ -52,24 +52,24 @@ class SrdTsanIgnoreScope {
   SrdTsanIgnoreScope& operator=(const SrdTsanIgnoreScope&) = delete;
 };
 
-// gRPC moves the std::function into its own storage and runs it on a completion thread. Its
-// callable is not trivially copyable, so it lives on the heap and keeps its address through the
-// moves: what the creator did before this call happens before the body, and nothing is read
-// before the acquire (the body's captures are read after it).
+// gRPC copies and moves the std::function into its own storage (CallbackUnaryCallImpl copies it)
+// and runs it on a completion thread. Every copy of the callable releases on its own address when
+// it is made, on the thread that makes it, and the body acquires on its own address first: so
+// what that thread did before (its creator's work, gRPC's copy) happens before the body, and
+// nothing of the callable is read before the acquire (the body's captures are read after it).
 template <class Body>
 std::function<void(grpc::Status)> ordered_completion(Body body) {
   struct Ordered {
     Body body;
-    explicit Ordered(Body b) : body(std::move(b)) {}
-    Ordered(const Ordered& other) : body(other.body) {}
+    explicit Ordered(Body b) : body(std::move(b)) { SRD_TSAN_RELEASE(this); }
+    Ordered(const Ordered& other) : body(other.body) { SRD_TSAN_RELEASE(this); }
+    Ordered(Ordered&& other) noexcept : body(std::move(other.body)) { SRD_TSAN_RELEASE(this); }
     void operator()(grpc::Status status) {
       SRD_TSAN_ACQUIRE(this);
       body(std::move(status));
     }
   };
-  std::function<void(grpc::Status)> f(Ordered(std::move(body)));
-  SRD_TSAN_RELEASE(f.template target<Ordered>());
-  return f;
+  return std::function<void(grpc::Status)>(Ordered(std::move(body)));
 }
 
 }  // namespace srd::server
