@@ -47,6 +47,7 @@ class SrdTsanIgnoreScope {
   ~SrdTsanIgnoreScope() { __tsan_ignore_thread_end(); }
 #else
   SrdTsanIgnoreScope() = default;
+  ~SrdTsanIgnoreScope() {}  // user-provided: no unused-variable warning for a scope guard
 #endif
   SrdTsanIgnoreScope(const SrdTsanIgnoreScope&) = delete;
   SrdTsanIgnoreScope& operator=(const SrdTsanIgnoreScope&) = delete;
