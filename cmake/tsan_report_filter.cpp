@@ -1,6 +1,6 @@
 // Linked into every program of a ThreadSanitizer tree (SRD_SANITIZE=thread, core/CMakeLists.txt),
 // beside tsan_serial_tbb.cpp: the one filter of TSan's data-race reports that .ci/tsan.supp cannot
-// express (docs/hardening.md "TSan", docs/design.md §6.7).
+// express (docs/hardening.md "TSan", docs/design.md §6.8).
 //
 // Debian's gRPC, protobuf and abseil are not built with -fsanitize=thread, but their headers' inline
 // code (gRPC's callback API, CallOpSet, protobuf's containers) is compiled into srd and instrumented.

@@ -23,7 +23,7 @@
 namespace srd::server {
 
 // The reactor of every unary handler: what ctx->DefaultReactor() does, with the hand-offs made
-// visible to TSan (docs/design.md §6.7). srd reads the request and writes the response on its own
+// visible to TSan (docs/design.md §6.8). srd reads the request and writes the response on its own
 // thread (a gRPC thread or the pool's), then finish(); gRPC serialises the response on the thread
 // that performs the Finish, and destroys both messages after OnDone on one of its threads.
 // - A finish() before gRPC has bound the reactor (the handler has not returned yet: fast pool

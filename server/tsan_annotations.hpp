@@ -1,5 +1,5 @@
 #pragma once
-// ThreadSanitizer annotations of the hand-offs srd makes through gRPC (docs/design.md §6.7). gRPC
+// ThreadSanitizer annotations of the hand-offs srd makes through gRPC (docs/design.md §6.8). gRPC
 // orders them inside libgrpc, which Debian builds without TSan, so TSan cannot see the order and
 // reports srd's accesses before a hand-off against gRPC's after it. Each macro compiles to nothing
 // outside a TSan build (clang's __has_feature(thread_sanitizer), gcc's __SANITIZE_THREAD__).
