@@ -28,9 +28,12 @@ namespace srd::server {
 // that performs the Finish, and destroys both messages after OnDone on one of its threads.
 // - A finish() before gRPC has bound the reactor (the handler has not returned yet: fast pool
 //   work) is performed when it binds, on gRPC's thread. gRPC keeps that backlog under its own
-//   mutex, which TSan cannot see, so this reactor keeps it under a std::mutex instead
-//   (InternalBindCall, which gRPC documents as overridable by its own implementations; its
-//   private backlog then stays unused, so Finish must not be called, only finish()).
+//   mutex, which TSan cannot see, so this reactor keeps it under a std::mutex instead. It
+//   overrides InternalBindCall, a private virtual that gRPC (1.51, Debian 12's) overrides only
+//   in its own reactors and calls "not a public customization point": a newer gRPC must be
+//   checked against it (TsanGate's pooled child and every Service test exercise it). The base's
+//   backlog stays unused, so Finish must never be called on this reactor, only finish() (a
+//   Finish before the bind would wait in the base's backlog forever).
 // - finish() releases and OnDone acquires, so srd's accesses happen before the destruction; one
 //   touching the messages after finish() is still reported (tests/tsan_gate.cpp).
 // Inlineable like the default reactor (OnDone is trivial): OnDone runs on the thread that
