@@ -170,7 +170,10 @@ TEST(TsanGate, WorkOnAnSrdThreadFinishedThroughUnaryReactorWritesNoReport) {
 }
 
 TEST(TsanGate, WithoutTheFilterTheSameServerReportsGrpcAgainstItself) {
-  const ChildRun r = run("clean", "SRD_TSAN_FILTER=off");
+  // Whether two gRPC threads run the same call's inline code is timing: in about 1 run of 5 the
+  // 60 calls have none (run 7), so up to 5 children, the first that reports is read.
+  ChildRun r;
+  for (int attempt = 0; attempt < 5 && r.files == 0; ++attempt) r = run("clean", "SRD_TSAN_FILTER=off");
   EXPECT_EQ(r.exit_code, kTsanExit);
   ASSERT_EQ(r.files, 1);
   EXPECT_NE(r.reports.find("WARNING: ThreadSanitizer: data race"), std::string::npos) << r.reports.substr(0, 4000);
