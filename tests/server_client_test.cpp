@@ -26,12 +26,17 @@ namespace {
 using test::CliRun;
 using test::srd_cli;
 
-TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
-  test::TempDir dir;
-  server::Server server(test::quiet_options(dir.sub("db")));
-  const std::string addr = " --server " + server.address();
+// The stages of ClientCli.IngestsAFolderResumablyAndQueries, each on the folder and server it made.
+struct CliFolder {
+  std::filesystem::path meshes;
+  std::string addr;  // " --server host:port"
+  std::string file(const char* relative) const { return (meshes / relative).string(); }
+};
 
-  const std::filesystem::path meshes = dir.sub("meshes");
+// Five files (one broken, one not a mesh) in a nested folder; ingested twice, the second resumed.
+void ingest_folder(const CliFolder& f) {
+  const std::filesystem::path& meshes = f.meshes;
+  const std::string& addr = f.addr;
   std::filesystem::create_directories(meshes / "nested");
   write_ply((meshes / "rest.ply").string(), humanoid({.subdivisions = 2, .pose = {}}).mesh);
   write_ply((meshes / "nested" / "posed.ply").string(),
@@ -60,10 +65,15 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   CliRun health = srd_cli("health" + addr);
   EXPECT_EQ(health.exit_code, 0);
   EXPECT_NE(health.out.find("SERVING"), std::string::npos);
+}
 
+// Match of stored ids: the matcher's options travel, feature options are refused; consensus
+// through a stored shape equals the offline one of the files, with one key set.
+void match_stored(const CliFolder& f) {
+  const std::string& addr = f.addr;
   CliRun match = srd_cli("match rest posed" + addr);
   ASSERT_EQ(match.exit_code, 0);
-  j = nlohmann::json::parse(match.out);
+  const nlohmann::json j = nlohmann::json::parse(match.out);
   EXPECT_GE(j["extreme"].size(), 4u);
   EXPECT_TRUE(j["srd_decided"].get<bool>());
   // The matcher's options travel with the request; feature options cannot (the server's apply).
@@ -87,8 +97,8 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   EXPECT_EQ(c["support"], 10);
   EXPECT_EQ(srd_cli("match rest posed --through rest" + addr).exit_code, 3);  // the source itself
   // The same offline, on the files.
-  CliRun offline = srd_cli("match " + (meshes / "rest.ply").string() + " " + (meshes / "nested" / "posed.ply").string() +
-                           " --method partial --through " + (meshes / "nested" / "posed2.ply").string());
+  CliRun offline = srd_cli("match " + f.file("rest.ply") + " " + f.file("nested/posed.ply") + " --method partial --through " +
+                           f.file("nested/posed2.ply"));
   ASSERT_EQ(offline.exit_code, 0);
   const nlohmann::json offline_json = nlohmann::json::parse(offline.out);
   EXPECT_EQ(offline_json["consensus"], c);
@@ -101,25 +111,30 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   EXPECT_EQ(keys(offline_json), keys(nlohmann::json::parse(through.out)));
   EXPECT_EQ(offline_json["method"], "partial");
   EXPECT_TRUE(nlohmann::json::parse(through.out)["signs"].is_null());  // not in a MatchResponse
+}
 
-  // A dense map from the server (its distances recomputed from the stored mesh, store schema 4)
-  // is the offline one of the same files, vertex for vertex; twice: the second from the cache.
-  CliRun dense_offline = srd_cli("match " + (meshes / "rest.ply").string() + " " +
-                                 (meshes / "nested" / "posed.ply").string() + " --dense");
+// A dense map from the server (its distances recomputed from the stored mesh, store schema 4) is
+// the offline one of the same files, vertex for vertex; twice: the second from the cache.
+void dense_match_equals_offline(const CliFolder& f) {
+  CliRun dense_offline = srd_cli("match " + f.file("rest.ply") + " " + f.file("nested/posed.ply") + " --dense");
   ASSERT_EQ(dense_offline.exit_code, 0);
   const nlohmann::json dense_want = nlohmann::json::parse(dense_offline.out);
   ASSERT_EQ(dense_want["dense"].size(), humanoid({.subdivisions = 2, .pose = {}}).mesh.num_vertices());
   for (int round = 0; round < 2; ++round) {
-    CliRun dense_served = srd_cli("match rest posed --dense" + addr);
+    CliRun dense_served = srd_cli("match rest posed --dense" + f.addr);
     ASSERT_EQ(dense_served.exit_code, 0);
     const nlohmann::json dense_got = nlohmann::json::parse(dense_served.out);
     for (const char* key : {"dense", "sparse", "extreme", "cost", "distortion", "orientation_consistency"})
       EXPECT_EQ(dense_got[key], dense_want[key]) << key << ", round " << round;
   }
+}
 
+// Retrieve, list, delete, and the exit codes of a missing id, a bad k and no server.
+void retrieve_list_delete(const CliFolder& f) {
+  const std::string& addr = f.addr;
   CliRun retrieve = srd_cli("retrieve rest -k 2 --chirality any --json" + addr);
   ASSERT_EQ(retrieve.exit_code, 0);
-  j = nlohmann::json::parse(retrieve.out);
+  const nlohmann::json j = nlohmann::json::parse(retrieve.out);
   ASSERT_EQ(j["hits"].size(), 2u);
   // The two poses before the sphere.
   EXPECT_EQ((std::set<std::string>{j["hits"][0]["id"], j["hits"][1]["id"]}), (std::set<std::string>{"posed", "posed2"}));
@@ -132,6 +147,16 @@ TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
   EXPECT_EQ(srd_cli("get rest" + addr).exit_code, 3);  // NOT_FOUND: bad input
   EXPECT_EQ(srd_cli("retrieve posed -k 0" + addr).exit_code, 3);
   EXPECT_EQ(srd_cli("health --server 127.0.0.1:1 --timeout 2").exit_code, 1);  // nobody there
+}
+
+TEST(ClientCli, IngestsAFolderResumablyAndQueries) {
+  test::TempDir dir;
+  server::Server server(test::quiet_options(dir.sub("db")));
+  const CliFolder folder{dir.sub("meshes"), " --server " + server.address()};
+  ASSERT_NO_FATAL_FAILURE(ingest_folder(folder));
+  ASSERT_NO_FATAL_FAILURE(match_stored(folder));
+  ASSERT_NO_FATAL_FAILURE(dense_match_equals_offline(folder));
+  ASSERT_NO_FATAL_FAILURE(retrieve_list_delete(folder));
 }
 
 }  // namespace

@@ -155,6 +155,161 @@ class Rebalance : public testing::Test {
     delete dir_;
   }
 
+  // The state TEST_F(Rebalance, AddingAShardMovesAQuarterAndLosesNothing) carries from stage to stage.
+  struct ShardMove {
+    std::vector<std::string> queries = {"humanoid-2", "mirror-5", "sphere-3", "torus-7"};
+    std::map<std::string, std::string> got_before, exported_before;  // every shape's Get (with features), Export
+    std::map<std::string, v1::RetrieveResponse> answers_before, answers_during;
+    std::string fourth;                // the new shard's address
+    std::vector<std::string> to;       // the 4 shards
+    std::vector<std::string> moving;   // the ids whose owner under the 4 shards is the new one
+    int first_moves = 0;               // the first run's --max-moves
+    std::set<std::string> moved;       // moved by the runs so far
+    std::string doubled, unmoved;      // a move cut between its Import and its Delete; an id not moved yet
+    std::vector<std::string> during_queries;
+    v1::MatchRequest match;            // an unmoved source (on its old shard only), a moved target
+    v1::MatchResponse match_during;
+    std::string command() const { return "rebalance --from " + joined(names_) + " --to " + joined(to) + " --json"; }
+  };
+
+  // Before: every shape's Get and Export, and a few Retrieve answers.
+  static void record_before(ShardMove& m) {
+    for (const auto& s : shapes_) {
+      m.got_before[s.id] = get_bytes(router_.address, s.id);
+      v1::ExportResponse e;
+      ASSERT_TRUE(export_shape(router_.address, s.id, e).ok()) << s.id;
+      m.exported_before[s.id] = server::canonical_bytes(e);
+    }
+    for (const auto& q : m.queries) m.answers_before[q] = retrieve(router_.address, q, v1::CHIRALITY_SAME);
+  }
+
+  // The ids the 4th shard takes: rendezvous hashing moves ids to the new shard only.
+  static void plan_moves(ShardMove& m) {
+    m.to = names_;
+    m.to.push_back(m.fourth);
+    for (const auto& s : shapes_) {
+      const int owner = server::owner_of(m.to, s.id);
+      if (owner != server::owner_of(names_, s.id)) {
+        EXPECT_EQ(owner, 3) << s.id << ": rendezvous hashing moves ids to the new shard only";
+        m.moving.push_back(s.id);
+      }
+    }
+    std::printf("%zu of %d ids move to the 4th shard\n", m.moving.size(), kShapes);
+    // 10 expected (a quarter); the ports, and so the ids moving, change from run to run (8 to 15 in
+    // eight runs). The first run below moves up to 3 and leaves two (one doubled, one
+    // unmoved): 3 or more needed, fewer happens about once in a thousand runs.
+    ASSERT_GE(m.moving.size(), 3u);
+    ASSERT_LE(m.moving.size(), 25u);
+    m.first_moves = std::min<int>(3, static_cast<int>(m.moving.size()) - 2);
+  }
+
+  // First run: stopped after first_moves (a killed rebalance leaves the same state); then a move
+  // cut after its Import, before its Delete: that shape is on both shards.
+  static void first_run_and_cut(ShardMove& m) {
+    test::CliRun run = test::srd_cli(m.command() + " --max-moves " + std::to_string(m.first_moves));
+    ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
+    const nlohmann::json j = nlohmann::json::parse(run.out);
+    EXPECT_EQ(j["moved"], m.first_moves);
+    EXPECT_EQ(j["failed"], 0);
+    EXPECT_EQ(j["complete"], false);
+    for (const auto& move : j["moves"]) {
+      EXPECT_EQ(move["to"], m.fourth);
+      m.moved.insert(move["id"].get<std::string>());
+    }
+    for (const auto& id : m.moving)
+      if (!m.moved.count(id)) {
+        m.doubled = id;
+        break;
+      }
+    ASSERT_FALSE(m.doubled.empty());
+    v1::ExportResponse e;
+    ASSERT_TRUE(export_shape(names_[server::owner_of(names_, m.doubled)], m.doubled, e).ok());
+    ASSERT_TRUE(import_shape(m.fourth, e, false).ok());
+  }
+
+  // Meanwhile, through the router with --previous-shards (`during`): every Get answered and
+  // byte-equal (moved, doubled or still on its old shard), the listing has every id once, Retrieve
+  // has no hit twice and ranks as before, a Match across a moved and an unmoved id works.
+  static void check_during(ShardMove& m, const std::string& during) {
+    for (const auto& s : shapes_) EXPECT_EQ(get_bytes(during, s.id), m.got_before[s.id]) << s.id;
+    std::vector<std::string> listed = list_ids(during);
+    EXPECT_EQ(listed.size(), static_cast<size_t>(kShapes));
+    EXPECT_EQ(std::set<std::string>(listed.begin(), listed.end()).size(), static_cast<size_t>(kShapes));
+    for (const auto& id : m.moving)
+      if (!m.moved.count(id) && id != m.doubled) m.unmoved = id;
+    ASSERT_FALSE(m.unmoved.empty());
+    // (compared below with a router over the 4 shards once every shape is in place)
+    m.during_queries = {m.unmoved, m.doubled, *m.moved.begin(), m.queries[0]};
+    for (const std::string& q : m.during_queries) {
+      m.answers_during[q] = retrieve(during, q, v1::CHIRALITY_SAME);
+      std::set<std::string> ids;
+      for (const auto& h : m.answers_during[q].hits()) {
+        EXPECT_TRUE(ids.insert(h.id()).second) << q << ": " << h.id() << " answered twice";
+        EXPECT_NE(h.id(), q);
+      }
+    }
+    const std::string& q0 = m.queries[0];
+    expect_same_hits(m.answers_before[q0], m.answers_during[q0], "during the move, query " + q0);
+    m.match.mutable_source()->set_id(m.unmoved);
+    m.match.mutable_target()->set_id(*m.moved.begin());
+    const grpc::Status a = test::stub_for(during)->Match(context().get(), m.match, &m.match_during);
+    ASSERT_TRUE(a.ok()) << a.error_message();
+  }
+
+  // Second run: to the end (the doubled shape's Import is the same records again: OK); a third
+  // run finds nothing left to move.
+  static void run_to_the_end(ShardMove& m) {
+    test::CliRun run = test::srd_cli(m.command());
+    ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
+    nlohmann::json j = nlohmann::json::parse(run.out);
+    EXPECT_EQ(j["failed"], 0);
+    EXPECT_EQ(j["complete"], true);
+    EXPECT_EQ(j["moved"].get<int>() + m.first_moves, static_cast<int>(m.moving.size()));
+    // Kept: the shapes in place, the first run's moves, and the doubled shape's copy on the 4th (its
+    // copy on the old shard is the one moved: imported again as the same records, then deleted).
+    EXPECT_EQ(j["kept"].get<int>(), kShapes - j["moved"].get<int>() + 1);
+    for (const auto& move : j["moves"]) m.moved.insert(move["id"].get<std::string>());
+    EXPECT_EQ(m.moved, std::set<std::string>(m.moving.begin(), m.moving.end()));
+    std::printf("moved %zu of %d shapes (%d in the first run, %d in the second)\n", m.moved.size(), kShapes,
+                m.first_moves, j["moved"].get<int>());
+    run = test::srd_cli(m.command());
+    ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
+    j = nlohmann::json::parse(run.out);
+    EXPECT_EQ(j["moved"], 0);
+    EXPECT_EQ(j["kept"], kShapes);
+  }
+
+  // After: each shard holds exactly its ids under the 4 shards; a router over the 4 (no previous
+  // set, `after`) reads every shape byte-equal to before and retrieves as the 3-shard cluster did.
+  static void check_after(const ShardMove& m, const std::string& after) {
+    int total = 0;
+    for (int i = 0; i < 4; ++i)
+      for (const auto& id : list_ids(m.to[i])) {
+        EXPECT_EQ(server::owner_of(m.to, id), i) << id << " on shard " << i;
+        ++total;
+      }
+    EXPECT_EQ(total, kShapes);
+    for (const auto& s : shapes_) {
+      EXPECT_EQ(get_bytes(after, s.id), m.got_before.at(s.id)) << s.id;
+      v1::ExportResponse e;
+      ASSERT_TRUE(export_shape(after, s.id, e).ok()) << s.id;
+      EXPECT_EQ(server::canonical_bytes(e), m.exported_before.at(s.id)) << s.id;
+    }
+    for (const auto& q : m.queries) {
+      const v1::RetrieveResponse now = retrieve(after, q, v1::CHIRALITY_SAME);
+      expect_same_hits(m.answers_before.at(q), now, "after the move, query " + q);
+      EXPECT_EQ(now.considered(), m.answers_before.at(q).considered()) << q;
+    }
+    for (const auto& q : m.during_queries)
+      expect_same_hits(retrieve(after, q, v1::CHIRALITY_SAME), m.answers_during.at(q), "during the move, query " + q);
+    v1::MatchResponse match_after;
+    const grpc::Status b = test::stub_for(after)->Match(context().get(), m.match, &match_after);
+    ASSERT_TRUE(b.ok()) << b.error_message();
+    test::expect_same_extremes(match_after, m.match_during);
+    EXPECT_EQ(m.match_during.cost(), match_after.cost());
+    EXPECT_EQ(m.match_during.distortion(), match_after.distortion());
+  }
+
   static inline test::TempDir* dir_ = nullptr;
   static inline ServerProcess router_;
   static inline std::vector<ServerProcess> shards_;
@@ -244,168 +399,33 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
 // A 4th shard and `srd rebalance`: stopped after 3 moves, one more move cut between its Import
 // and its Delete, reads answered through --previous-shards meanwhile, then run again to the end.
 TEST_F(Rebalance, AddingAShardMovesAQuarterAndLosesNothing) {
-  // Before: every shape's Get (with features) and Export, and a few Retrieve answers.
-  std::map<std::string, std::string> got_before, exported_before;
-  for (const auto& s : shapes_) {
-    got_before[s.id] = get_bytes(router_.address, s.id);
-    v1::ExportResponse e;
-    ASSERT_TRUE(export_shape(router_.address, s.id, e).ok()) << s.id;
-    exported_before[s.id] = server::canonical_bytes(e);
-  }
-  const std::vector<std::string> queries = {"humanoid-2", "mirror-5", "sphere-3", "torus-7"};
-  std::map<std::string, v1::RetrieveResponse> answers_before;
-  for (const auto& q : queries) answers_before[q] = retrieve(router_.address, q, v1::CHIRALITY_SAME);
-
+  ShardMove m;
+  ASSERT_NO_FATAL_FAILURE(record_before(m));
   ServerProcess fourth = test::start_server(dir_->sub("shard3"), "127.0.0.1:0", {"--max-k", "256"});
   Reaper reaper{{&fourth}};
-  std::vector<std::string> to = names_;
-  to.push_back(fourth.address);
-  std::vector<std::string> moving;  // the ids whose owner under the 4 shards is the new one
-  for (const auto& s : shapes_) {
-    const int owner = server::owner_of(to, s.id);
-    if (owner != server::owner_of(names_, s.id)) {
-      EXPECT_EQ(owner, 3) << s.id << ": rendezvous hashing moves ids to the new shard only";
-      moving.push_back(s.id);
-    }
-  }
-  std::printf("%zu of %d ids move to the 4th shard\n", moving.size(), kShapes);
-  // 10 expected (a quarter); the ports, and so the ids moving, change from run to run (8 to 15 in
-  // eight runs). The first run below moves up to 3 and leaves two (one doubled, one
-  // unmoved): 3 or more needed, fewer happens about once in a thousand runs.
-  ASSERT_GE(moving.size(), 3u);
-  ASSERT_LE(moving.size(), 25u);
-  const int first_moves = std::min<int>(3, static_cast<int>(moving.size()) - 2);
-
-  ServerProcess& during = reaper.keep(start_router(to, {"--previous-shards", joined(names_)}));
-  const std::string command = "rebalance --from " + joined(names_) + " --to " + joined(to) + " --json";
-
-  // First run: stopped after 3 moves (a killed rebalance leaves the same state).
-  test::CliRun run = test::srd_cli(command + " --max-moves " + std::to_string(first_moves));
-  ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
-  nlohmann::json j = nlohmann::json::parse(run.out);
-  EXPECT_EQ(j["moved"], first_moves);
-  EXPECT_EQ(j["failed"], 0);
-  EXPECT_EQ(j["complete"], false);
-  std::set<std::string> moved;
-  for (const auto& m : j["moves"]) {
-    EXPECT_EQ(m["to"], fourth.address);
-    moved.insert(m["id"].get<std::string>());
-  }
-  // A move cut after its Import, before its Delete: the shape is on both shards.
-  std::string doubled;
-  for (const auto& id : moving)
-    if (!moved.count(id)) {
-      doubled = id;
-      break;
-    }
-  ASSERT_FALSE(doubled.empty());
-  {
-    v1::ExportResponse e;
-    ASSERT_TRUE(export_shape(names_[server::owner_of(names_, doubled)], doubled, e).ok());
-    ASSERT_TRUE(import_shape(fourth.address, e, false).ok());
-  }
-
-  // Meanwhile, through the router with --previous-shards: every Get answered and byte-equal
-  // (moved, doubled or still on its old shard), the listing has every id once, Retrieve has no
-  // hit twice and ranks as before, a Match across a moved and an unmoved id works.
-  for (const auto& s : shapes_) EXPECT_EQ(get_bytes(during.address, s.id), got_before[s.id]) << s.id;
-  std::vector<std::string> listed = list_ids(during.address);
-  EXPECT_EQ(listed.size(), static_cast<size_t>(kShapes));
-  EXPECT_EQ(std::set<std::string>(listed.begin(), listed.end()).size(), static_cast<size_t>(kShapes));
-  std::string unmoved;
-  for (const auto& id : moving)
-    if (!moved.count(id) && id != doubled) unmoved = id;
-  ASSERT_FALSE(unmoved.empty());
-  // (compared below with a router over the 4 shards once every shape is in place)
-  const std::vector<std::string> during_queries = {unmoved, doubled, *moved.begin(), queries[0]};
-  std::map<std::string, v1::RetrieveResponse> answers_during;
-  for (const std::string& q : during_queries) {
-    answers_during[q] = retrieve(during.address, q, v1::CHIRALITY_SAME);
-    std::set<std::string> ids;
-    for (const auto& h : answers_during[q].hits()) {
-      EXPECT_TRUE(ids.insert(h.id()).second) << q << ": " << h.id() << " answered twice";
-      EXPECT_NE(h.id(), q);
-    }
-  }
-  expect_same_hits(answers_before[queries[0]], answers_during[queries[0]], "during the move, query " + queries[0]);
-  v1::MatchRequest match;  // an unmoved source (on its old shard only), a moved target
-  match.mutable_source()->set_id(unmoved);
-  match.mutable_target()->set_id(*moved.begin());
-  v1::MatchResponse match_during;
-  {
-    const grpc::Status a = test::stub_for(during.address)->Match(context().get(), match, &match_during);
-    ASSERT_TRUE(a.ok()) << a.error_message();
-  }
-  // Without --previous-shards, a shape not moved yet is not found through the new placement.
-  {
-    ServerProcess& plain = reaper.keep(start_router(to));
+  m.fourth = fourth.address;
+  ASSERT_NO_FATAL_FAILURE(plan_moves(m));
+  ServerProcess& during = reaper.keep(start_router(m.to, {"--previous-shards", joined(names_)}));
+  ASSERT_NO_FATAL_FAILURE(first_run_and_cut(m));
+  ASSERT_NO_FATAL_FAILURE(check_during(m, during.address));
+  {  // Without --previous-shards, a shape not moved yet is not found through the new placement.
+    ServerProcess& plain = reaper.keep(start_router(m.to));
     v1::GetRequest get;
-    get.set_id(unmoved);
+    get.set_id(m.unmoved);
     v1::GetResponse r;
     EXPECT_EQ(test::stub_for(plain.address)->Get(context().get(), get, &r).error_code(), grpc::StatusCode::NOT_FOUND);
     test::reap(plain);
   }
-
-  // Second run: to the end (the doubled shape's Import is the same records again: OK).
-  run = test::srd_cli(command);
-  ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
-  j = nlohmann::json::parse(run.out);
-  EXPECT_EQ(j["failed"], 0);
-  EXPECT_EQ(j["complete"], true);
-  EXPECT_EQ(j["moved"].get<int>() + first_moves, static_cast<int>(moving.size()));
-  // Kept: the shapes in place, the first run's moves, and the doubled shape's copy on the 4th (its
-  // copy on the old shard is the one moved: imported again as the same records, then deleted).
-  EXPECT_EQ(j["kept"].get<int>(), kShapes - j["moved"].get<int>() + 1);
-  for (const auto& m : j["moves"]) moved.insert(m["id"].get<std::string>());
-  EXPECT_EQ(moved, std::set<std::string>(moving.begin(), moving.end()));
-  std::printf("moved %zu of %d shapes (%d in the first run, %d in the second)\n", moved.size(), kShapes,
-              first_moves, j["moved"].get<int>());
-  // Third run: nothing left to move.
-  run = test::srd_cli(command);
-  ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
-  j = nlohmann::json::parse(run.out);
-  EXPECT_EQ(j["moved"], 0);
-  EXPECT_EQ(j["kept"], kShapes);
-
-  // After: each shard holds exactly its ids under the 4 shards; a router over the 4 (no previous
-  // set) reads every shape byte-equal to before and retrieves as the 3-shard cluster did.
-  int total = 0;
-  for (int i = 0; i < 4; ++i)
-    for (const auto& id : list_ids(to[i])) {
-      EXPECT_EQ(server::owner_of(to, id), i) << id << " on shard " << i;
-      ++total;
-    }
-  EXPECT_EQ(total, kShapes);
-  ServerProcess& after = reaper.keep(start_router(to));
-  for (const auto& s : shapes_) {
-    EXPECT_EQ(get_bytes(after.address, s.id), got_before[s.id]) << s.id;
-    v1::ExportResponse e;
-    ASSERT_TRUE(export_shape(after.address, s.id, e).ok()) << s.id;
-    EXPECT_EQ(server::canonical_bytes(e), exported_before[s.id]) << s.id;
-  }
-  for (const auto& q : queries) {
-    const v1::RetrieveResponse now = retrieve(after.address, q, v1::CHIRALITY_SAME);
-    expect_same_hits(answers_before[q], now, "after the move, query " + q);
-    EXPECT_EQ(now.considered(), answers_before[q].considered()) << q;
-  }
-  for (const auto& q : during_queries)
-    expect_same_hits(retrieve(after.address, q, v1::CHIRALITY_SAME), answers_during[q], "during the move, query " + q);
-  {
-    v1::MatchResponse match_after;
-    const grpc::Status b = test::stub_for(after.address)->Match(context().get(), match, &match_after);
-    ASSERT_TRUE(b.ok()) << b.error_message();
-    test::expect_same_extremes(match_after, match_during);
-    EXPECT_EQ(match_during.cost(), match_after.cost());
-    EXPECT_EQ(match_during.distortion(), match_after.distortion());
-  }
+  ASSERT_NO_FATAL_FAILURE(run_to_the_end(m));
+  ASSERT_NO_FATAL_FAILURE(check_after(m, reaper.keep(start_router(m.to)).address));
   // And one more after the shard is removed again (--to a subset): everything back on 3 shards.
-  run = test::srd_cli("rebalance --from " + joined(to) + " --to " + joined(names_) + " --json");
+  const test::CliRun run = test::srd_cli("rebalance --from " + joined(m.to) + " --to " + joined(names_) + " --json");
   ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
-  j = nlohmann::json::parse(run.out);
-  EXPECT_EQ(j["moved"].get<int>(), static_cast<int>(moving.size()));
+  const nlohmann::json j = nlohmann::json::parse(run.out);
+  EXPECT_EQ(j["moved"].get<int>(), static_cast<int>(m.moving.size()));
   EXPECT_EQ(j["failed"], 0);
-  EXPECT_TRUE(list_ids(fourth.address).empty());
-  for (const auto& s : shapes_) EXPECT_EQ(get_bytes(router_.address, s.id), got_before[s.id]) << s.id;
+  EXPECT_TRUE(list_ids(m.fourth).empty());
+  for (const auto& s : shapes_) EXPECT_EQ(get_bytes(router_.address, s.id), m.got_before[s.id]) << s.id;
 }
 
 // Bad shard lists are refused before anything moves.

@@ -496,129 +496,146 @@ TEST(ShapeIndex, GraphCandidatesMatchTheExactScanThroughDeletesAndReplaces) {
   EXPECT_EQ(first.considered, 1800);
 }
 
-// The saved graph (ShapeIndex::load): built and saved at the first start, loaded at the next,
-// reconciled with index records changed after the save (deletes, replaces, adds: a crash that
-// lost the shutdown's save), and rebuilt when its file is damaged, missing or of other options.
-TEST(ShapeIndex, SavedGraphIsReloadedAndStaysExactThroughDeletesAndReplaces) {
+// The store, 1,500 random index records and 30 queries of SavedGraphIsReloadedAndStays... below.
+struct SavedGraph {
   using Graph = server::ShapeIndex::LoadReport::Graph;
   test::TempDir dir;
-  const FeatureParameters p = feature_parameters(FeatureOptions{});
-  server::ShapeStore store(dir.sub("db"), p);
-  server::IndexOptions options;
-  options.ann_threshold = 500;
-  std::mt19937 rng(23);
+  FeatureParameters p = feature_parameters(FeatureOptions{});
+  server::ShapeStore store{dir.sub("db"), p};
+  server::IndexOptions options = [] {
+    server::IndexOptions o;
+    o.ann_threshold = 500;
+    return o;
+  }();
+  std::mt19937 rng{23};
   std::vector<v1::IndexRecord> records;
-  for (int i = 0; i < 1500; ++i) records.push_back(random_record("s" + std::to_string(i), p, rng));
   std::vector<std::vector<float>> queries;
-  for (int i = 0; i < 30; ++i) queries.push_back(server::retrieval_vector_of(random_record("q", p, rng)));
-  auto entries_of = [&](const server::ShapeIndex& index) {
-    std::vector<server::EntryPtr> out;
-    for (const auto& r : records) out.push_back(index.make_entry(r));
-    return out;
-  };
+  SavedGraph() {
+    for (int i = 0; i < 1500; ++i) records.push_back(random_record("s" + std::to_string(i), p, rng));
+    for (int i = 0; i < 30; ++i) queries.push_back(server::retrieval_vector_of(random_record("q", p, rng)));
+  }
+  // `index` loaded from the records and the store's saved graph.
+  server::ShapeIndex::LoadReport load(server::ShapeIndex& index) {
+    std::vector<server::EntryPtr> entries;
+    for (const auto& r : records) entries.push_back(index.make_entry(r));
+    return index.load(entries, store);
+  }
   // The graph's candidates equal the exact scan's, id for id and distance for distance.
-  auto expect_exact = [&](const server::ShapeIndex& index, const char* when) {
+  void expect_exact(const server::ShapeIndex& index, const char* when) const {
     for (const auto& q : queries) {
       const auto approximate = index.prefilter(q, "", 10), exact = index.prefilter(q, "", 10, true);
       EXPECT_TRUE(approximate.approximate) << when;
       EXPECT_EQ(ids_of(approximate), ids_of(exact)) << when;
       EXPECT_EQ(approximate.considered, exact.considered) << when;
     }
-  };
+  }
+};
 
-  std::vector<std::vector<std::string>> first_answers;
-  {
-    server::ShapeIndex index(p, options);
-    const auto report = index.load(entries_of(index), store);
-    EXPECT_EQ(report.graph, Graph::kBuilt);
-    EXPECT_EQ(report.why_built, "none is saved");
-    EXPECT_FALSE(index.save_graph(store));  // saved when built: nothing changed since
-    for (const auto& q : queries) first_answers.push_back(ids_of(index.prefilter(q, "", 40)));
-  }
-  {
-    server::ShapeIndex index(p, options);
-    const auto report = index.load(entries_of(index), store);
-    ASSERT_EQ(report.graph, Graph::kLoaded) << report.why_built;
-    EXPECT_EQ(report.reconciled, 0);
-    for (size_t i = 0; i < queries.size(); ++i) EXPECT_EQ(ids_of(index.prefilter(queries[i], "", 40)), first_answers[i]);
-  }
-  // After the save: 300 deleted, 200 replaced (one onto a query), 200 added, as the index family
-  // holds them after a crash that lost the shutdown's save.
-  records.erase(records.begin(), records.begin() + 300);  // s0..s299
-  for (int i = 0; i < 200; ++i) records[static_cast<size_t>(i)] = random_record(records[static_cast<size_t>(i)].summary().id(), p, rng);
-  records[5].clear_retrieval_vector();
-  for (float x : queries[0]) records[5].add_retrieval_vector(x);
-  for (int i = 1500; i < 1700; ++i) records.push_back(random_record("s" + std::to_string(i), p, rng));
-  {
-    server::ShapeIndex index(p, options);
-    const auto report = index.load(entries_of(index), store);
-    ASSERT_EQ(report.graph, Graph::kLoaded) << report.why_built;
-    EXPECT_EQ(report.reconciled, 700);
-    EXPECT_EQ(index.size(), 1400);
-    expect_exact(index, "reloaded after deletes, replaces and adds");
-    const auto first = index.prefilter(queries[0], "", 40);
-    ASSERT_FALSE(first.candidates.empty());
-    EXPECT_EQ(first.candidates[0].first->summary.id(), records[5].summary().id());
-    EXPECT_EQ(first.candidates[0].second, 0.0);
-    for (const std::string& id : ids_of(first)) EXPECT_GE(std::stoi(id.substr(1)), 300) << id << " was deleted";
-    // Changes while serving are saved at shutdown.
-    index.erase(records[10].summary().id());
-    records.erase(records.begin() + 10);
-    EXPECT_TRUE(index.save_graph(store));
-  }
-  {
-    server::ShapeIndex index(p, options);
-    const auto report = index.load(entries_of(index), store);
-    ASSERT_EQ(report.graph, Graph::kLoaded) << report.why_built;
-    EXPECT_EQ(report.reconciled, 0);
-    expect_exact(index, "reloaded after the shutdown's save");
-  }
-  // Damaged: one byte of the file changed.
-  {
-    std::fstream f(store.ann_graph_path(), std::ios::in | std::ios::out | std::ios::binary);
+// A damaged file (SHA-256), other graph options, a truncated hnswlib file (DATA_LOSS) and a
+// missing file: each rebuilt with its reason; below the threshold no graph is read.
+void expect_damaged_graphs_rebuilt(SavedGraph& g) {
+  using Graph = SavedGraph::Graph;
+  {  // Damaged: one byte of the file changed.
+    std::fstream f(g.store.ann_graph_path(), std::ios::in | std::ios::out | std::ios::binary);
     f.seekp(1000);
     f.put('\x5a');
   }
   {
-    server::ShapeIndex index(p, options);
-    const auto report = index.load(entries_of(index), store);
+    server::ShapeIndex index(g.p, g.options);
+    const auto report = g.load(index);
     EXPECT_EQ(report.graph, Graph::kBuilt);
     EXPECT_NE(report.why_built.find("SHA-256"), std::string::npos) << report.why_built;
-    expect_exact(index, "rebuilt after damage");
+    g.expect_exact(index, "rebuilt after damage");
   }
-  // Other graph options: stale, rebuilt (and saved with them).
-  {
-    server::IndexOptions other = options;
+  {  // Other graph options: stale, rebuilt (and saved with them).
+    server::IndexOptions other = g.options;
     other.ann.m = 8;
-    server::ShapeIndex index(p, other);
-    const auto report = index.load(entries_of(index), store);
+    server::ShapeIndex index(g.p, other);
+    const auto report = g.load(index);
     EXPECT_EQ(report.graph, Graph::kBuilt);
     EXPECT_NE(report.why_built.find("graph options"), std::string::npos) << report.why_built;
   }
-  // hnswlib's file truncated: AnnIndex::load refuses it as DATA_LOSS (before any digest).
-  {
-    const std::string cut = dir.sub("cut.hnsw");
-    std::filesystem::copy_file(store.ann_graph_path(), cut);
+  {  // hnswlib's file truncated: AnnIndex::load refuses it as DATA_LOSS (before any digest).
+    const std::string cut = g.dir.sub("cut.hnsw");
+    std::filesystem::copy_file(g.store.ann_graph_path(), cut);
     std::filesystem::resize_file(cut, std::filesystem::file_size(cut) - 100);
     try {
-      server::AnnIndex::load(cut, server::prefilter_dimensions(p), server::AnnOptions{.m = 8}, 2000);
+      server::AnnIndex::load(cut, server::prefilter_dimensions(g.p), server::AnnOptions{.m = 8}, 2000);
       ADD_FAILURE() << "a truncated graph was loaded";
     } catch (const Error& e) {
       EXPECT_EQ(e.kind(), ErrorKind::kDataLoss) << e.what();
     }
   }
   // Missing: rebuilt.
-  std::filesystem::remove(store.ann_graph_path());
-  server::ShapeIndex index(p, options);
-  const auto report = index.load(entries_of(index), store);
+  std::filesystem::remove(g.store.ann_graph_path());
+  server::ShapeIndex index(g.p, g.options);
+  const auto report = g.load(index);
   EXPECT_EQ(report.graph, Graph::kBuilt);
   EXPECT_EQ(report.why_built, "its file is missing");
   // Below the threshold: no graph, none read.
-  server::IndexOptions high = options;
+  server::IndexOptions high = g.options;
   high.ann_threshold = 100000;
-  server::ShapeIndex small(p, high);
-  EXPECT_EQ(small.load(entries_of(small), store).graph, Graph::kNone);
+  server::ShapeIndex small(g.p, high);
+  EXPECT_EQ(g.load(small).graph, Graph::kNone);
   EXPECT_FALSE(small.ann_active());
+}
+
+// The saved graph (ShapeIndex::load): built and saved at the first start, loaded at the next,
+// reconciled with index records changed after the save (deletes, replaces, adds: a crash that
+// lost the shutdown's save), and rebuilt when its file is damaged, missing or of other options.
+TEST(ShapeIndex, SavedGraphIsReloadedAndStaysExactThroughDeletesAndReplaces) {
+  using Graph = SavedGraph::Graph;
+  SavedGraph g;
+
+  std::vector<std::vector<std::string>> first_answers;
+  {
+    server::ShapeIndex index(g.p, g.options);
+    const auto report = g.load(index);
+    EXPECT_EQ(report.graph, Graph::kBuilt);
+    EXPECT_EQ(report.why_built, "none is saved");
+    EXPECT_FALSE(index.save_graph(g.store));  // saved when built: nothing changed since
+    for (const auto& q : g.queries) first_answers.push_back(ids_of(index.prefilter(q, "", 40)));
+  }
+  {
+    server::ShapeIndex index(g.p, g.options);
+    const auto report = g.load(index);
+    ASSERT_EQ(report.graph, Graph::kLoaded) << report.why_built;
+    EXPECT_EQ(report.reconciled, 0);
+    for (size_t i = 0; i < g.queries.size(); ++i)
+      EXPECT_EQ(ids_of(index.prefilter(g.queries[i], "", 40)), first_answers[i]);
+  }
+  // After the save: 300 deleted, 200 replaced (one onto a query), 200 added, as the index family
+  // holds them after a crash that lost the shutdown's save.
+  g.records.erase(g.records.begin(), g.records.begin() + 300);  // s0..s299
+  for (size_t i = 0; i < 200; ++i) g.records[i] = random_record(g.records[i].summary().id(), g.p, g.rng);
+  g.records[5].clear_retrieval_vector();
+  for (float x : g.queries[0]) g.records[5].add_retrieval_vector(x);
+  for (int i = 1500; i < 1700; ++i) g.records.push_back(random_record("s" + std::to_string(i), g.p, g.rng));
+  {
+    server::ShapeIndex index(g.p, g.options);
+    const auto report = g.load(index);
+    ASSERT_EQ(report.graph, Graph::kLoaded) << report.why_built;
+    EXPECT_EQ(report.reconciled, 700);
+    EXPECT_EQ(index.size(), 1400);
+    g.expect_exact(index, "reloaded after deletes, replaces and adds");
+    const auto first = index.prefilter(g.queries[0], "", 40);
+    ASSERT_FALSE(first.candidates.empty());
+    EXPECT_EQ(first.candidates[0].first->summary.id(), g.records[5].summary().id());
+    EXPECT_EQ(first.candidates[0].second, 0.0);
+    for (const std::string& id : ids_of(first)) EXPECT_GE(std::stoi(id.substr(1)), 300) << id << " was deleted";
+    // Changes while serving are saved at shutdown.
+    index.erase(g.records[10].summary().id());
+    g.records.erase(g.records.begin() + 10);
+    EXPECT_TRUE(index.save_graph(g.store));
+  }
+  {
+    server::ShapeIndex index(g.p, g.options);
+    const auto report = g.load(index);
+    ASSERT_EQ(report.graph, Graph::kLoaded) << report.why_built;
+    EXPECT_EQ(report.reconciled, 0);
+    g.expect_exact(index, "reloaded after the shutdown's save");
+  }
+  expect_damaged_graphs_rebuilt(g);
 }
 
 TEST(ShapeStore, SecondOpenOfAHeldStoreIsFailedPrecondition) {
