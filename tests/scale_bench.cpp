@@ -325,7 +325,9 @@ std::vector<double> record_kb(server::ShapeStore& store, const std::vector<serve
       return total - static_cast<double>(g.ByteSizeLong());
     };
     kb[0] += total;
-    kb[1] += without([](v1::ShapeFeatures& g) { g.clear_sparse_distances(); });
+    kb[1] += without([](v1::ShapeFeatures& g) {  // schema 3 writes the strict upper triangle (field 25)
+      g.clear_sparse_distances(), g.clear_sparse_distances_upper();
+    });
     kb[2] += without([](v1::ShapeFeatures& g) { g.clear_embedding(); });
     kb[3] += without([](v1::ShapeFeatures& g) { g.clear_tuple_srd_histograms(); });
     kb[4] += without([](v1::ShapeFeatures& g) { g.clear_sparse_gradients(), g.clear_sparse_normals(); });
