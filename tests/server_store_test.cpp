@@ -99,29 +99,44 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   EXPECT_TRUE(store.index_ids().empty());
 }
 
+// Runs `write(db, handles)` on the store at `path` opened raw with the default family and
+// `families` (handles[1] is the first of them), then closes it: the tests' stores as older code
+// wrote them, or changed by hand. `create`: a new store (and its families).
+template <class Write>
+void write_raw_store(const std::string& path, const std::vector<std::string>& families, Write write,
+                     bool create = false) {
+  rocksdb::DBOptions options;
+  options.create_if_missing = options.create_missing_column_families = create;
+  std::vector<rocksdb::ColumnFamilyDescriptor> descriptors = {{rocksdb::kDefaultColumnFamilyName, {}}};
+  for (const std::string& f : families) descriptors.emplace_back(f, rocksdb::ColumnFamilyOptions{});
+  std::vector<rocksdb::ColumnFamilyHandle*> handles;
+  rocksdb::DB* db = nullptr;
+  ASSERT_TRUE(rocksdb::DB::Open(options, path, descriptors, &handles, &db).ok());
+  write(db, handles);
+  for (auto* h : handles) ASSERT_TRUE(db->DestroyColumnFamilyHandle(h).ok());
+  ASSERT_TRUE(db->Close().ok());
+  delete db;
+}
+const std::vector<std::string> kSchemaOneFamilies = {"metadata", "features", "meshes"};
+const std::vector<std::string> kFamilies = {"metadata", "features", "meshes", "index"};
+
 // A store as the schema-1 code wrote it: four families (no index), schema_version "1", RocksDB's
 // default options (Snappy), one ShapeRecord and DenseData per shape, plus one record that does
 // not parse.
 void write_schema1_store(const std::string& path, const FeatureParameters& parameters,
                          const std::vector<std::pair<v1::ShapeRecord, v1::DenseData>>& shapes) {
-  rocksdb::DBOptions options;
-  options.create_if_missing = true;
-  options.create_missing_column_families = true;
-  std::vector<rocksdb::ColumnFamilyDescriptor> families = {
-      {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
-  std::vector<rocksdb::ColumnFamilyHandle*> handles;
-  rocksdb::DB* db = nullptr;
-  ASSERT_TRUE(rocksdb::DB::Open(options, path, families, &handles, &db).ok());
-  ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "1").ok());
-  ASSERT_TRUE(db->Put({}, handles[1], "feature_parameters", server::to_proto(parameters).SerializeAsString()).ok());
-  for (const auto& [record, dense] : shapes) {
-    ASSERT_TRUE(db->Put({}, handles[2], record.summary().id(), record.SerializeAsString()).ok());
-    ASSERT_TRUE(db->Put({}, handles[3], record.summary().id(), dense.SerializeAsString()).ok());
-  }
-  ASSERT_TRUE(db->Put({}, handles[2], "zz-garbage", std::string("\x0a\xff\x01", 3)).ok());
-  for (auto* h : handles) ASSERT_TRUE(db->DestroyColumnFamilyHandle(h).ok());
-  ASSERT_TRUE(db->Close().ok());
-  delete db;
+  write_raw_store(
+      path, kSchemaOneFamilies,
+      [&](rocksdb::DB* db, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
+        ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "1").ok());
+        ASSERT_TRUE(db->Put({}, handles[1], "feature_parameters", server::to_proto(parameters).SerializeAsString()).ok());
+        for (const auto& [record, dense] : shapes) {
+          ASSERT_TRUE(db->Put({}, handles[2], record.summary().id(), record.SerializeAsString()).ok());
+          ASSERT_TRUE(db->Put({}, handles[3], record.summary().id(), dense.SerializeAsString()).ok());
+        }
+        ASSERT_TRUE(db->Put({}, handles[2], "zz-garbage", std::string("\x0a\xff\x01", 3)).ok());
+      },
+      /*create=*/true);
 }
 
 TEST(ShapeStore, SchemaOneStoreIsMigratedAndServesAsBefore) {
@@ -186,6 +201,44 @@ TEST(ShapeStore, SchemaOneStoreIsMigratedAndServesAsBefore) {
   EXPECT_EQ(again.index_ids().size(), 2u);
 }
 
+// The rest humanoid (subdivision 1) and its mirror as an ingest computes them: the features, the
+// record (with dense data) and the dense data, not stored.
+struct StoredShape {
+  ShapeFeatures features;
+  v1::ShapeRecord record;
+  v1::DenseData dense;
+};
+std::vector<StoredShape> humanoid_and_mirror(const FeatureOptions& options) {
+  std::vector<StoredShape> out;
+  for (const auto& [id, mesh] : std::vector<std::pair<std::string, Mesh>>{
+           {"human", humanoid({.subdivisions = 1, .pose = {}}).mesh},
+           {"mirror", mirrored(humanoid({.subdivisions = 1, .pose = {}})).mesh}}) {
+    const PreparedMesh prepared = prepare_mesh(mesh);
+    StoredShape& shape = out.emplace_back();
+    shape.features = compute_features(prepared, options);
+    shape.record.mutable_summary()->set_id(id);
+    shape.record.mutable_summary()->set_has_dense_data(true);
+    *shape.record.mutable_features() = server::to_proto(shape.features);
+    shape.dense = server::dense_to_proto(shape.features, prepared.mesh);
+  }
+  return out;
+}
+
+// The service's options without its request log, and a Match of the stored "human" against
+// "mirror" (humanoid_and_mirror), chirality any.
+server::ServerOptions quiet_service() {
+  server::ServerOptions options;
+  options.log_requests = false;
+  return options;
+}
+v1::MatchRequest human_against_mirror() {
+  v1::MatchRequest match;
+  match.mutable_source()->set_id("human");
+  match.mutable_target()->set_id("mirror");
+  match.set_chirality(v1::CHIRALITY_ANY);
+  return match;
+}
+
 // A store as today's schema-2 code wrote it (ShapeStore's families, each features record with the
 // sparse distance matrix whole in field 12, schema_version "2"): opened, each record is rewritten
 // with the upper triangle, nothing else changes, and Match and Retrieve answer as before.
@@ -198,39 +251,29 @@ TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
   std::vector<v1::ShapeRecord> written;
   {
     server::ShapeStore store(db, parameters);
-    for (const auto& [id, mesh] : std::vector<std::pair<std::string, Mesh>>{
-             {"human", humanoid({.subdivisions = 1, .pose = {}}).mesh},
-             {"mirror", mirrored(humanoid({.subdivisions = 1, .pose = {}})).mesh}}) {
-      const PreparedMesh prepared = prepare_mesh(mesh);
-      computed.push_back(compute_features(prepared, options));
-      v1::ShapeRecord record;
-      record.mutable_summary()->set_id(id);
-      *record.mutable_features() = server::to_proto(computed.back());
-      store.put(record, server::dense_to_proto(computed.back(), prepared.mesh));
+    for (const StoredShape& shape : humanoid_and_mirror(options)) {
+      computed.push_back(shape.features);
+      v1::ShapeRecord record = shape.record;
+      record.mutable_summary()->set_has_dense_data(false);  // as the schema-2 test wrote them
+      store.put(record, shape.dense);
       written.push_back(record);
     }
   }
   {  // back to schema 2's bytes: the matrix whole, the version 2
-    std::vector<rocksdb::ColumnFamilyDescriptor> families = {{rocksdb::kDefaultColumnFamilyName, {}},
-                                                             {"metadata", {}}, {"features", {}}, {"meshes", {}}, {"index", {}}};
-    std::vector<rocksdb::ColumnFamilyHandle*> handles;
-    rocksdb::DB* raw = nullptr;
-    ASSERT_TRUE(rocksdb::DB::Open({}, db, families, &handles, &raw).ok());
-    for (size_t i = 0; i < written.size(); ++i) {
-      v1::ShapeRecord old = written[i];
-      old.mutable_features()->clear_sparse_distances_upper();
-      const Eigen::MatrixXd& d = computed[i].sparse_distances;
-      for (Eigen::Index r = 0; r < d.rows(); ++r)
-        for (Eigen::Index c = 0; c < d.cols(); ++c) old.mutable_features()->add_sparse_distances(d(r, c));
-      ASSERT_TRUE(raw->Put({}, handles[2], old.summary().id(), old.SerializeAsString()).ok());
-      EXPECT_GT(old.ByteSizeLong(), written[i].ByteSizeLong());
-      std::printf("%s: features record %zu bytes at schema 2, %zu at schema 3\n", old.summary().id().c_str(),
-                  old.ByteSizeLong(), written[i].ByteSizeLong());
-    }
-    ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", "2").ok());
-    for (auto* h : handles) ASSERT_TRUE(raw->DestroyColumnFamilyHandle(h).ok());
-    ASSERT_TRUE(raw->Close().ok());
-    delete raw;
+    write_raw_store(db, kFamilies, [&](rocksdb::DB* raw, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
+      for (size_t i = 0; i < written.size(); ++i) {
+        v1::ShapeRecord old = written[i];
+        old.mutable_features()->clear_sparse_distances_upper();
+        const Eigen::MatrixXd& d = computed[i].sparse_distances;
+        for (Eigen::Index r = 0; r < d.rows(); ++r)
+          for (Eigen::Index c = 0; c < d.cols(); ++c) old.mutable_features()->add_sparse_distances(d(r, c));
+        ASSERT_TRUE(raw->Put({}, handles[2], old.summary().id(), old.SerializeAsString()).ok());
+        EXPECT_GT(old.ByteSizeLong(), written[i].ByteSizeLong());
+        std::printf("%s: features record %zu bytes at schema 2, %zu at schema 3\n", old.summary().id().c_str(),
+                    old.ByteSizeLong(), written[i].ByteSizeLong());
+      }
+      ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", "2").ok());
+    });
   }
   {
     server::ShapeStore store(db, parameters);
@@ -244,13 +287,8 @@ TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
       EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(*got, written[i]));
       EXPECT_TRUE(server::from_proto(got->features()).sparse_distances == computed[i].sparse_distances);
     }
-    server::ServerOptions service_options;
-    service_options.log_requests = false;
-    server::ShapeService service(store, service_options);
-    v1::MatchRequest match;
-    match.mutable_source()->set_id("human");
-    match.mutable_target()->set_id("mirror");
-    match.set_chirality(v1::CHIRALITY_ANY);
+    server::ShapeService service(store, quiet_service());
+    const v1::MatchRequest match = human_against_mirror();
     v1::MatchResponse matched;
     service.match(match, matched);
     const MatchResult direct = Matcher(server::match_options_from_proto(match)).match(computed[0], computed[1]);
@@ -266,15 +304,9 @@ TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
 
 // Sets a store's schema_version by hand (the families as ShapeStore opens them).
 void set_schema_version(const std::string& db, const std::string& version) {
-  std::vector<rocksdb::ColumnFamilyDescriptor> families = {{rocksdb::kDefaultColumnFamilyName, {}},
-                                                           {"metadata", {}}, {"features", {}}, {"meshes", {}}, {"index", {}}};
-  std::vector<rocksdb::ColumnFamilyHandle*> handles;
-  rocksdb::DB* raw = nullptr;
-  ASSERT_TRUE(rocksdb::DB::Open({}, db, families, &handles, &raw).ok());
-  ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", version).ok());
-  for (auto* h : handles) ASSERT_TRUE(raw->DestroyColumnFamilyHandle(h).ok());
-  ASSERT_TRUE(raw->Close().ok());
-  delete raw;
+  write_raw_store(db, kFamilies, [&](rocksdb::DB* raw, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
+    ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", version).ok());
+  });
 }
 
 // A store as the schema-3 code wrote it (each meshes record with the V × n dense distances,
@@ -291,19 +323,11 @@ TEST(ShapeStore, SchemaThreeStoreDropsTheDenseDistancesAndDenseMatchesAsBefore) 
   int64_t bytes_before = 0;
   {
     server::ShapeStore store(db, parameters);
-    for (const auto& [id, mesh] : std::vector<std::pair<std::string, Mesh>>{
-             {"human", humanoid({.subdivisions = 1, .pose = {}}).mesh},
-             {"mirror", mirrored(humanoid({.subdivisions = 1, .pose = {}})).mesh}}) {
-      const PreparedMesh prepared = prepare_mesh(mesh);
-      computed.push_back(compute_features(prepared, options));
-      v1::ShapeRecord record;
-      record.mutable_summary()->set_id(id);
-      record.mutable_summary()->set_has_dense_data(true);
-      *record.mutable_features() = server::to_proto(computed.back());
-      v1::DenseData dense = server::dense_to_proto(computed.back(), prepared.mesh);
-      server::put_dense_distances(computed.back(), dense);
-      store.put(record, dense);
-      written.push_back(dense);
+    for (StoredShape& shape : humanoid_and_mirror(options)) {
+      computed.push_back(shape.features);
+      server::put_dense_distances(shape.features, shape.dense);
+      store.put(shape.record, shape.dense);
+      written.push_back(shape.dense);
     }
     store.compact();
     bytes_before = store.family_bytes("meshes");
@@ -327,13 +351,8 @@ TEST(ShapeStore, SchemaThreeStoreDropsTheDenseDistancesAndDenseMatchesAsBefore) 
     expected.clear_vertex_sparse_distances();
     EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(*got, expected));
   }
-  server::ServerOptions service_options;
-  service_options.log_requests = false;
-  server::ShapeService service(store, service_options);
-  v1::MatchRequest match;
-  match.mutable_source()->set_id("human");
-  match.mutable_target()->set_id("mirror");
-  match.set_chirality(v1::CHIRALITY_ANY);
+  server::ShapeService service(store, quiet_service());
+  v1::MatchRequest match = human_against_mirror();
   match.set_dense(true);
   const MatchResult direct = Matcher(server::match_options_from_proto(match)).match(computed[0], computed[1]);
   const std::vector<int> direct_dense = input_vertex_dense_map(computed[0], computed[1], direct.dense);
@@ -399,16 +418,10 @@ TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
   test::TempDir dir;
   const FeatureParameters parameters = feature_parameters(FeatureOptions{});
   write_schema1_store(dir.sub("db"), parameters, {});
-  {  // made newer by hand
-    std::vector<rocksdb::ColumnFamilyDescriptor> families = {
-        {rocksdb::kDefaultColumnFamilyName, {}}, {"metadata", {}}, {"features", {}}, {"meshes", {}}};
-    std::vector<rocksdb::ColumnFamilyHandle*> handles;
-    rocksdb::DB* db = nullptr;
-    ASSERT_TRUE(rocksdb::DB::Open({}, dir.sub("db"), families, &handles, &db).ok());
-    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "5").ok());
-    for (auto* h : handles) ASSERT_TRUE(db->DestroyColumnFamilyHandle(h).ok());
-    delete db;
-  }
+  write_raw_store(dir.sub("db"), kSchemaOneFamilies,  // made newer by hand
+                  [](rocksdb::DB* db, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
+                    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "5").ok());
+                  });
   try {
     server::ShapeStore store(dir.sub("db"), parameters);
     FAIL() << "a newer schema was opened";
