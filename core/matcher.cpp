@@ -264,11 +264,12 @@ void score_candidates(const ShapeFeatures& source, const ShapeFeatures& target, 
   }
 }
 
-// `jain_zhang`: compute Jain-Zhang's criterion (MatchCandidate::embedding_cost, jain_zhang_choice);
-// the callers ask for it whenever the SRD cannot decide, where it chooses. Without it
-// jain_zhang_choice stays −1.
+// `jain_zhang_wanted`: compute Jain-Zhang's criterion (MatchCandidate::embedding_cost,
+// jain_zhang_choice) even where the SRD decides; where it cannot, the criterion chooses and is
+// always computed. Without it jain_zhang_choice stays −1.
 SignSearch sign_search(const ShapeFeatures& source, const ShapeFeatures& target, const SourceTuples& tuples, int m,
-                       bool srd_decided, const MatchOptions& options, bool jain_zhang = true) {
+                       bool srd_decided, const MatchOptions& options, bool jain_zhang_wanted) {
+  const bool jain_zhang = jain_zhang_wanted || !srd_decided;
   SignSearch out;
   std::vector<MatchCandidate>& candidates = out.candidates;
   const int nt = target.num_extreme();
@@ -644,7 +645,8 @@ struct DecidedStages {
 };
 
 DecidedStages decided_stages(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>* given,
-                             const MatchOptions& options, bool jain_zhang, Clock::time_point start, MatchResult& result) {
+                             const MatchOptions& options, bool jain_zhang_wanted, Clock::time_point start,
+                             MatchResult& result) {
   if (!(source.parameters == target.parameters))
     throw Error(ErrorKind::kFailedPrecondition, "the two shapes' features were computed with different parameters");
   if (options.dense && (!source.has_dense_data() || !target.has_dense_data()))
@@ -662,7 +664,7 @@ DecidedStages decided_stages(const ShapeFeatures& source, const ShapeFeatures& t
   // 1. Sign search.
   const SourceTuples tuples(source.tuple_srds, result.srd_decided ? m : 0, options.tuples);
   DecidedStages out;
-  out.search = sign_search(source, target, tuples, m, result.srd_decided, options, jain_zhang);
+  out.search = sign_search(source, target, tuples, m, result.srd_decided, options, jain_zhang_wanted);
   result.jain_zhang_choice = out.search.jain_zhang_choice;
   result.timings_ms["sign_search"] = ms_since(start);
 
@@ -696,9 +698,8 @@ DecidedStages decided_stages(const ShapeFeatures& source, const ShapeFeatures& t
 
 MatchDecision Matcher::decide(const ShapeFeatures& source, const ShapeFeatures& target) const {
   MatchResult result;
-  // Jain-Zhang's criterion only where it chooses: when the SRD cannot decide (a side with fewer than 4 extremes).
-  const bool jain_zhang = source.num_extreme() < 4 || target.num_extreme() < 4;
-  const DecidedStages stages = decided_stages(source, target, nullptr, options_, jain_zhang, Clock::now(), result);
+  // Jain-Zhang's criterion only where it chooses: when the SRD cannot decide (sign_search).
+  const DecidedStages stages = decided_stages(source, target, nullptr, options_, false, Clock::now(), result);
   MatchDecision out;
   out.srd_decided = result.srd_decided;
   out.extreme_assignment = std::move(result.extreme_assignment);
@@ -714,8 +715,7 @@ MatchDecision Matcher::decide(const ShapeFeatures& source, const ShapeFeatures& 
 MatchResult Matcher::run(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>* given) const {
   const auto start = Clock::now();
   MatchResult result;
-  const bool jain_zhang = options_.jain_zhang || source.num_extreme() < 4 || target.num_extreme() < 4;
-  DecidedStages stages = decided_stages(source, target, given, options_, jain_zhang, start, result);
+  DecidedStages stages = decided_stages(source, target, given, options_, options_.jain_zhang, start, result);
   SignSearch& search = stages.search;
   const AssignmentDecision& decision = stages.decision;
   const std::vector<int>& assignment = decision.assignment;
