@@ -84,7 +84,7 @@ double fused_score(double distance, const RerankScore& rerank, double rerank_wei
 
 int rerank_missing(const std::vector<bool>& mirrored, const std::vector<double>& fused, int k, Chirality chirality,
                    double next) {
-  if (mirrored.size() != fused.size()) throw invalid_argument("rerank_decided: mirrored and fused differ in size");
+  if (mirrored.size() != fused.size()) throw invalid_argument("rerank_missing: mirrored and fused differ in size");
   int below = 0;
   for (size_t i = 0; i < fused.size(); ++i) {
     const bool wanted = chirality == Chirality::kAny || mirrored[i] == (chirality == Chirality::kMirror);
