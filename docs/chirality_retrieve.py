@@ -12,7 +12,7 @@ and scores the hits' `mirrored` against the handedness `srd eval chirality` uses
 frame; read from its JSON, docs/results/chirality.json) and, pair by pair, against the eval's own
 kAny match, and the same-AUC of the `same` order: per
 query, the share of (same-handed, opposite-handed) target pairs ranked in that order, averaged over
-the queries. Columns as the eval's: in-sample (181-190 queries and targets), out-of-sample (191-200
+the queries; and the queries whose own exact mirror ranks below every same-handed hand. Columns as the eval's: in-sample (181-190 queries and targets), out-of-sample (191-200
 queries, every hand a target), all.
 
     python3 docs/chirality_retrieve.py build [docs/results/chirality.json] [SHREC07_MESHES]
@@ -100,11 +100,13 @@ def main():
                ("hands out-of-sample (191-200 queries)", lambda n: not in_sample(n), lambda n: True),
                ("hands, all", lambda n: True, lambda n: True)]
     result = {"ingest_seconds": ingest_s, "retrieve_seconds": retrieve_s, "columns": {}}
-    print("| column | pairs | accuracy of `mirrored` (any) | the same with `same` | AUC same | frame decided (any) |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| column | pairs | accuracy of `mirrored` (any) | the same with `same` | AUC same | own mirror below every "
+          "same-handed hand (`same`) | frame decided (any) |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for title, query, target in columns:
         pairs = right = right_same = frames = 0
         aucs = []
+        own_below = queries = 0
         for q in filter(query, names):
             for chirality in ("any", "same"):
                 hits = [h for h in answers[chirality, q] if target(h["id"])]
@@ -121,11 +123,15 @@ def main():
                     other = [i for i, h in enumerate(hits) if handedness[h["id"]] != handedness[q]]
                     total = len(same) * len(other)
                     aucs.append(sum(i < j for i in same for j in other) / total if total else 1.0)
+                    own = [i for i, h in enumerate(hits) if base(h["id"]) == base(q) and h["id"] != q]
+                    queries += 1
+                    own_below += bool(own) and all(own[0] > i for i in same)
         row = {"pairs": pairs, "accuracy": right / pairs, "accuracy_same": right_same / pairs,
-               "auc_same": sum(aucs) / len(aucs), "frame_decided": frames}
+               "auc_same": sum(aucs) / len(aucs), "own_mirror_below": own_below, "queries": queries,
+               "frame_decided": frames}
         result["columns"][title] = row
         print(f"| {title} | {pairs} | {row['accuracy']:.3f} | {row['accuracy_same']:.3f} | {row['auc_same']:.3f} | "
-              f"{frames} / {pairs} |")
+              f"{own_below} / {queries} | {frames} / {pairs} |")
     # Pair by pair against the eval's kAny match (`srd match --chirality any`'s decision).
     differ = sum(h["mirrored"] != matcher[q, h["id"]] for (c, q), hits in answers.items() for h in hits)
     result["pairs_differing_from_the_eval"] = differ

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
@@ -386,8 +387,8 @@ class RouterService final : public v1::Srd::Service {
   //     first R by (distance, id) are in their union.
   //  3. RERANK: the router runs one server's batched loop over that global order, asking each
   //     batch's owners to match their candidates (the scores of a pair do not depend on the
-  //     shard), and orders the reranked ones by core handedness_order (group, fused score, then
-  //     this order: distance, id).
+  //     shard), and orders the reranked ones by core handedness_order (group; fused score, or for the
+  //     rest the margin; then this order: distance, id).
   // A stored query is sent by id to its owner (which leaves it out, as one server does) and as
   // its features to the others; an inline mesh goes to every shard. A shard that does not answer
   // a phase in time is left out of the later ones and named in missing_shards: the answer is the
@@ -676,7 +677,7 @@ class RouterService final : public v1::Srd::Service {
       }
       std::vector<v1::RetrieveHit> done;
       std::vector<bool> mirrored;
-      std::vector<double> fused;
+      std::vector<double> fused, margin;
       reranked = 0;
       while (reranked < total) {
         // One server's batches (core rerank_batch), so the count reranked is one server's too.
@@ -700,6 +701,7 @@ class RouterService final : public v1::Srd::Service {
             if (h.id() == candidates[p].first->id()) {
               mirrored.push_back(h.mirrored());
               fused.push_back(h.score());
+              margin.push_back(h.has_chirality_margin() ? h.chirality_margin() : std::nan(""));
               done.push_back(std::move(h));
               break;
             }
@@ -710,7 +712,7 @@ class RouterService final : public v1::Srd::Service {
             rerank_decided(mirrored, fused, request_.k(), chirality_, candidates[reranked].first->prefilter_distance()))
           break;
       }
-      const std::vector<int> order = handedness_order(mirrored, fused, chirality_);
+      const std::vector<int> order = handedness_order(mirrored, fused, margin, chirality_);
       for (int i = 0; i < std::min<int>(request_.k(), done.size()); ++i) *response_.add_hits() = std::move(done[order[i]]);
       return Status::OK;
     }

@@ -160,7 +160,7 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
   int reranked = 0;
   std::vector<Candidate> done;
   std::vector<bool> mirrored;  // of `done`, for rerank_decided and handedness_order
-  std::vector<double> fused;
+  std::vector<double> fused, margin;
   while (reranked < limit) {
     // An explicit count: all at once; else what is still missing (rerank_batch, docs/design.md §6.8).
     const int batch = rerank_limit > 0
@@ -190,6 +190,7 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
       done.push_back(c);
       mirrored.push_back(c.rerank.mirrored);
       fused.push_back(c.fused);
+      margin.push_back(c.rerank.chirality_margin);
     }
     reranked += batch;
     if (rerank_limit > 0) continue;  // an explicit count: rerank that many
@@ -197,7 +198,7 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
   }
 
   response.set_reranked(reranked);
-  const std::vector<int> order = handedness_order(mirrored, fused, chirality);
+  const std::vector<int> order = handedness_order(mirrored, fused, margin, chirality);
   for (int i = 0; i < std::min(k, static_cast<int>(done.size())); ++i) add_hit(done[order[i]], response);  // left-out candidates have no hit
 }
 

@@ -13,9 +13,11 @@
 
 #include "core/error.hpp"
 #include "core/features.hpp"
+#include "core/handedness.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh_io.hpp"
 #include "core/protrusion_frame.hpp"
+#include "core/retrieval.hpp"
 #include "core/shapes.hpp"
 
 namespace srd {
@@ -148,6 +150,31 @@ TEST(Chirality, ShrecHandPairTheProtrusionFrameDecides) {
   EXPECT_DOUBLE_EQ(now.chirality_margin, before.chirality_margin);  // the margin stays the SRD score's
   // And 189's own mirror, which has 185's handedness, is decided same-handed.
   EXPECT_FALSE(Matcher(any()).match(a, hand(189, true)).chosen_candidate().mirrored);
+}
+
+// Retrieve with `same` (core/handedness.hpp): hand 184 has 183's handedness (junction frames
+// +0.81, +0.82, in-sample) but the rerank decides it mirrored, by a margin of 0.0009; 183's exact
+// mirror is decided mirrored by a margin of 1. Ordered by similarity, the rest put the mirror
+// (similarity 0) above 184, so 183's own mirror ranked above a same-handed hand (srd eval
+// chirality: 18 of 20 in-sample queries before, 20 of 20 since); least surely decided first, 184
+// comes before it.
+TEST(Chirality, ShrecHandsOwnMirrorRanksBelowASameHandedHandDecidedWrong) {
+  if (!std::filesystem::exists(hand_path(183))) GTEST_SKIP() << "no SHREC'07 data at " << hand_path(183);
+  const ShapeFeatures query = hand(183, false), own_mirror = hand(183, true), same_handed = hand(184, false);
+  const std::vector<RerankScore> s = rerank(query, {&own_mirror, &same_handed}, MatchOptions{}.chirality_distortion_weight);
+  std::printf("183 -> 183m: mirrored=%d margin %.4f score %.4f; 183 -> 184: mirrored=%d margin %.4f score %.4f\n",
+              s[0].mirrored, s[0].chirality_margin, s[0].score, s[1].mirrored, s[1].chirality_margin, s[1].score);
+  ASSERT_TRUE(s[0].mirrored);
+  ASSERT_TRUE(s[1].mirrored);  // the wrong decision this test is about
+  EXPECT_GT(s[0].chirality_margin, 0.99);
+  EXPECT_LT(s[1].chirality_margin, 0.01);
+  EXPECT_LT(s[0].score, s[1].score);  // the mirror is the more similar
+  const std::vector<bool> mirrored = {s[0].mirrored, s[1].mirrored};
+  const std::vector<double> score = {s[0].score, s[1].score};
+  EXPECT_EQ(handedness_order(mirrored, score, {s[0].chirality_margin, s[1].chirality_margin}, Chirality::kSame),
+            (std::vector<int>{1, 0}));
+  // The rule before (the rest by similarity, as equal margins give): the own mirror first.
+  EXPECT_EQ(handedness_order(mirrored, score, {0.5, 0.5}, Chirality::kSame), (std::vector<int>{0, 1}));
 }
 
 // The frame of a shape against its exact mirror reverses every turn (ρ = −1) and against itself

@@ -218,9 +218,10 @@ ChiralitySummary summarise(const ChiralityRun& run, const std::function<bool(con
     const auto& others = by_query[q];
     if (others.empty()) continue;
     std::vector<bool> mirrored;
-    std::vector<double> score;
-    for (const ChiralityPair* p : others) mirrored.push_back(p->mirrored), score.push_back(p->similarity);
-    const std::vector<int> order = handedness_order(mirrored, score, Chirality::kSame);
+    std::vector<double> score, margin;
+    for (const ChiralityPair* p : others)
+      mirrored.push_back(p->mirrored), score.push_back(p->similarity), margin.push_back(p->margin);
+    const std::vector<int> order = handedness_order(mirrored, score, margin, Chirality::kSame);
     std::vector<int> position(order.size());
     for (size_t i = 0; i < order.size(); ++i) position[order[i]] = static_cast<int>(i);
     long ordered = 0, total = 0;
