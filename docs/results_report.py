@@ -319,7 +319,9 @@ mirrors; `--chirality any`'s decision against the true handedness relation. In-s
 181-190 among themselves and the humanoids (every new choice was made there); out-of-sample:
 queries 191-200 against all 39 others. Below an SRD margin of 0.2 the protrusion frame decides
 (docs/design.md §4.4). *Tips*: the SRD of the five labelled tips alone (the permutation test's
-upper bound); *palm*: the source's palm frame carried through the sparse map.
+upper bound); *palm*: the source's palm frame carried through the sparse map. AUC same and own
+mirror: the `same` order of Retrieve (decided same-handed by similarity, then the rest by
+ascending margin).
 
 {chirality}
 
