@@ -188,7 +188,8 @@ void PrintTo(const Row& row, std::ostream* os) { *os << row.name; }
 
 const char* kTriangle = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n";
 
-std::vector<Row> rows() {
+// The meshes of Ingest, as file bytes or arrays.
+std::vector<Row> mesh_rows() {
   using C = grpc::StatusCode;
   return {
       // Meshes (Ingest of file bytes or arrays).
@@ -259,6 +260,13 @@ std::vector<Row> rows() {
        [] {
          return ingest_triangles({0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 1, 2});
        }},
+  };
+}
+
+// Sizes, then ids.
+std::vector<Row> size_and_id_rows() {
+  using C = grpc::StatusCode;
+  return {
       // Sizes.
       {"TooManyVertices", "sizes", "6000 vertices, the server's --max-vertices 5000", C::RESOURCE_EXHAUSTED,
        "bad: 6000 vertices, the server's limit is 5000",
@@ -274,7 +282,7 @@ std::vector<Row> rows() {
        "at most 64 consensus_ids, got 65",
        [] {
          return match([](v1::MatchRequest& m) {
-           for (int i = 0; i < 65; ++i) m.add_consensus_ids("c" + std::to_string(i));
+           for (int i = 0; i < 65; ++i) m.add_consensus_ids(std::string("c").append(std::to_string(i)));  // not "c" + …: GCC 12 -Wrestrict false positive
          });
        }},
       // Ids.
@@ -306,6 +314,13 @@ std::vector<Row> rows() {
       {"ConsensusNamesSource", "ids", "Match consensus_ids naming the source", C::INVALID_ARGUMENT,
        "consensus_ids must not name the source or the target ('stored')",
        [] { return match([](v1::MatchRequest& m) { m.add_consensus_ids("stored"); }); }},
+  };
+}
+
+// RPC fields, then deadlines.
+std::vector<Row> rpc_field_and_deadline_rows() {
+  using C = grpc::StatusCode;
+  return {
       // RPC fields.
       {"IngestWithoutMesh", "RPC fields", "Ingest without a mesh", C::INVALID_ARGUMENT, "bad: no mesh given",
        [] { return ingest(v1::Mesh{}); }},
@@ -348,6 +363,13 @@ std::vector<Row> rows() {
          v1::MatchResponse response;
          return world().stub()->Match(ctx.get(), m, &response);
        }},
+  };
+}
+
+// Tokens and certificates (TLS servers).
+std::vector<Row> credential_rows() {
+  using C = grpc::StatusCode;
+  return {
       // Tokens (a TLS server with --auth-token-file).
       {"TokenMissing", "tokens", "List without an authorization header", C::UNAUTHENTICATED,
        "no token: this server needs 'authorization: Bearer TOKEN' (srd --token-file FILE or SRD_TOKEN)",
@@ -434,6 +456,13 @@ std::vector<Row> rows() {
          return list_on(*World::tls_stub(*world().mtls, world().certs.server_cert, world().certs.other_cert,
                                          world().certs.other_key));
        }},
+  };
+}
+
+// Listen addresses.
+std::vector<Row> listen_rows() {
+  using C = grpc::StatusCode;
+  return {
       // Listen addresses.
       {"PlaintextWildcardListen", "listen", "plaintext listen on 0.0.0.0 without --insecure", C::FAILED_PRECONDITION,
        "refusing to listen on 0.0.0.0:0 without TLS: give --tls-cert and --tls-key, or --insecure to serve plaintext "
@@ -452,6 +481,14 @@ std::vector<Row> rows() {
          return start(o);
        }},
   };
+}
+
+// Every row, in the order above.
+std::vector<Row> rows() {
+  std::vector<Row> all;
+  for (auto part : {mesh_rows, size_and_id_rows, rpc_field_and_deadline_rows, credential_rows, listen_rows})
+    for (Row& row : part()) all.push_back(std::move(row));
+  return all;
 }
 
 const char* code_name(grpc::StatusCode code) {

@@ -290,7 +290,9 @@ TEST_F(ShapeServiceTest, RouterStagesRecomposeTheWholeRetrieve) {
         EXPECT_NE(h.id(), id);
         EXPECT_EQ(h.retrieval_vector_size(), retrieval_vector_size(feature_parameters(options_->features)));
         EXPECT_EQ(h.prefilter_distance(), h.retrieval_distance());
-        if (m > 0) EXPECT_LE(neighbours.hits(m - 1).retrieval_distance(), h.retrieval_distance()) << what;
+        if (m > 0) {
+          EXPECT_LE(neighbours.hits(m - 1).retrieval_distance(), h.retrieval_distance()) << what;
+        }
         v1::RetrievalVector* v = staged.add_expansion_vectors();
         v->mutable_values()->CopyFrom(h.retrieval_vector());
       }
@@ -360,16 +362,27 @@ TEST_F(ShapeServiceTest, StatsCountTheStoredShapes) {
 }
 
 // Every check of request_validation.hpp, alone: the kind and the field named.
-TEST(RequestValidation, RefusesBadRequestsNamingTheField) {
+// Each validate_* refuses a bad request with kInvalidArgument and a message naming the field.
+template <typename Call>
+std::string refused(Call&& call) {
+  std::string message;
+  EXPECT_EQ(kind_thrown(call, &message), ErrorKind::kInvalidArgument);
+  return message;
+}
+
+// A Retrieve request every check below starts from: valid at the default limits.
+v1::RetrieveRequest valid_retrieve() {
+  v1::RetrieveRequest retrieve;
+  retrieve.mutable_query()->set_id("a");
+  retrieve.set_k(3);
+  return retrieve;
+}
+
+TEST(RequestValidation, IdsIngestAndListNameTheField) {
   const server::ServiceLimits limits;  // ServerOptions' defaults
   EXPECT_EQ(limits.max_k, server::ServerOptions{}.max_k);
   EXPECT_EQ(limits.max_vertices, server::ServerOptions{}.max_vertices);
   EXPECT_EQ(limits.max_consensus_ids, server::ServerOptions{}.max_consensus_ids);
-  auto refused = [](auto call) {
-    std::string message;
-    EXPECT_EQ(kind_thrown(call, &message), ErrorKind::kInvalidArgument);
-    return message;
-  };
   server::validate_id(std::string(200, 'a'));
   EXPECT_NE(refused([] { server::validate_id(""); }).find("1 to 200 bytes"), std::string::npos);
   EXPECT_NE(refused([] { server::validate_id(std::string(201, 'a')); }).find("1 to 200 bytes"), std::string::npos);
@@ -380,7 +393,13 @@ TEST(RequestValidation, RefusesBadRequestsNamingTheField) {
   EXPECT_NE(refused([&] { server::validate_ingest(ingest); }).find("no mesh given"), std::string::npos);
   *ingest.mutable_mesh() = test::mesh_message(icosphere(1));
   server::validate_ingest(ingest);
+  v1::ListRequest list;
+  list.set_page_size(-1);
+  EXPECT_NE(refused([&] { server::validate_list(list); }).find("page_size"), std::string::npos);
+}
 
+TEST(RequestValidation, MatchNamesTheField) {
+  const server::ServiceLimits limits;
   v1::MatchRequest match;
   match.mutable_source()->set_id("a");
   EXPECT_NE(refused([&] { server::validate_match(match, limits); }).find("no target given"), std::string::npos);
@@ -399,7 +418,10 @@ TEST(RequestValidation, RefusesBadRequestsNamingTheField) {
   server::ServiceLimits one = limits;
   one.max_consensus_ids = 1;
   EXPECT_NE(refused([&] { server::validate_match(match, one); }).find("at most 1 consensus_ids"), std::string::npos);
+}
 
+TEST(RequestValidation, RetrieveNamesTheField) {
+  const server::ServiceLimits limits;
   v1::RetrieveRequest retrieve;
   retrieve.mutable_query()->set_id("a");
   retrieve.set_k(limits.max_k);
@@ -421,8 +443,12 @@ TEST(RequestValidation, RefusesBadRequestsNamingTheField) {
   retrieve.set_chirality(static_cast<v1::Chirality>(9));
   EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("chirality"), std::string::npos);
   retrieve.set_chirality(v1::CHIRALITY_SAME);
+}
 
-  // srd-router's stages (docs/design.md §6.2): the stage, k per stage, expansion_vectors, rerank_ids.
+// srd-router's stages (docs/design.md §6.2): the stage, k per stage, expansion_vectors, rerank_ids.
+TEST(RequestValidation, RetrieveStagesNameTheField) {
+  const server::ServiceLimits limits;
+  v1::RetrieveRequest retrieve = valid_retrieve();
   EXPECT_EQ(limits.max_rerank, server::ServerOptions{}.max_rerank);
   EXPECT_EQ(limits.retrieval_vector_size, retrieval_vector_size(feature_parameters(server::ServerOptions{}.features)));
   retrieve.set_stage(static_cast<v1::RetrieveStage>(7));
@@ -475,9 +501,11 @@ TEST(RequestValidation, RefusesBadRequestsNamingTheField) {
             std::string::npos);
   for (int i = 0; i <= limits.max_rerank; ++i) retrieve.add_rerank_ids("s" + std::to_string(i));
   EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("got 257"), std::string::npos);
-  retrieve.Clear();
-  retrieve.mutable_query()->set_id("a");
-  retrieve.set_k(3);
+}
+
+TEST(RequestValidation, RetrieveExcludeIdAndQueryNameTheField) {
+  const server::ServiceLimits limits;
+  v1::RetrieveRequest retrieve = valid_retrieve();
   // exclude_id: only beside a query given as features, and a valid id.
   retrieve.set_exclude_id("a");
   EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("exclude_id is read only with a query given as features"),
@@ -489,10 +517,6 @@ TEST(RequestValidation, RefusesBadRequestsNamingTheField) {
   retrieve.clear_exclude_id();
   retrieve.clear_query();
   EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("no query given"), std::string::npos);
-
-  v1::ListRequest list;
-  list.set_page_size(-1);
-  EXPECT_NE(refused([&] { server::validate_list(list); }).find("page_size"), std::string::npos);
 }
 
 // Shapes stored with other feature parameters are kFailedPrecondition, FAILED_PRECONDITION
