@@ -39,6 +39,7 @@ struct ChiralityArgs {
   double hks_weight = MatchOptions{}.chirality_hks_weight;
   double frame_margin = MatchOptions{}.chirality_frame_margin;
   double frame_base = MatchOptions{}.chirality_frame_base;
+  std::string frame_assignment = MatchOptions{}.chirality_frame_cyclic ? "cyclic" : "match";
 };
 
 // --features-cache: a shape's features (DIR/NAME.pb) and dense data (DIR/NAME.dense.pb), reused when
@@ -131,6 +132,7 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
   options.match.chirality_hks_weight = args.hks_weight;
   options.match.chirality_frame_margin = args.frame_margin;
   options.match.chirality_frame_base = args.frame_base;
+  options.match.chirality_frame_cyclic = args.frame_assignment == "cyclic";
   options.hands = args.hands;
   options.humanoid_poses = args.poses;
   options.tip_radius = args.tip_radius;
@@ -141,7 +143,8 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
   json out = {{"data", args.data}, {"method", args.method}, {"tuples", args.tuples},
               {"tip_radius", args.tip_radius}, {"chirality_distortion_weight", args.distortion_weight},
               {"chirality_hks_weight", args.hks_weight},
-              {"chirality_frame_margin", args.frame_margin}, {"chirality_frame_base", args.frame_base}, {"last_in_sample_hand", options.last_in_sample_hand},
+              {"chirality_frame_margin", args.frame_margin}, {"chirality_frame_base", args.frame_base},
+              {"chirality_frame_assignment", args.frame_assignment}, {"last_in_sample_hand", options.last_in_sample_hand},
               {"feature_seconds", run.feature_seconds}, {"match_seconds", run.match_seconds}};
   std::string table =
       "| column | pairs | queries | accuracy | AUC same | own mirror below | tips accuracy | palm accuracy |\n"
@@ -181,7 +184,8 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
                      {"similarity", p.similarity}, {"tips_mirrored", p.tips_mirrored}, {"tips_margin", p.tips_margin},
                      {"palm_mirrored", p.palm_mirrored}, {"assignment", p.assignment},
                      {"same_assignment", p.same_assignment}, {"mirror_assignment", p.mirror_assignment},
-                     {"frame", std::isnan(p.frame) ? json() : json(p.frame)}, {"rerank_mirrored", p.rerank_mirrored}, {"match_ms", p.match_ms}});
+                     {"frame", std::isnan(p.frame) ? json() : json(p.frame)}, {"frame_assignment", p.frame_assignment},
+                     {"rerank_mirrored", p.rerank_mirrored}, {"match_ms", p.match_ms}});
   }
   for (size_t i = 0; i < run.shapes.size(); ++i) {
     const ChiralityShape& s = run.shapes[i];
@@ -196,6 +200,7 @@ EvalOutput run_chirality_eval(const ChiralityArgs& args) {
       js["tips_found"] = s.tips_found;
       js["tip_distance"] = s.tip_distance;
       js["extreme_tip"] = s.extreme_tip;
+      js["cycle"] = s.cycle;
     }
     shapes.push_back(js);
     std::snprintf(line, sizeof line, "| %s | %s | %+d | %+.3f | %+.3f | %d | %d | %d | %.3f | %.4f | %.4f |\n",
@@ -237,6 +242,10 @@ void add_eval_chirality_command(CLI::App* eval) {
       ->capture_default_str();
   cmd->add_option("--chirality-frame-base", args->frame_base, "MatchOptions::chirality_frame_base")
       ->capture_default_str();
+  cmd->add_option("--chirality-frame-assignment", args->frame_assignment,
+                  "the assignment the frame is read on: the best cyclic-order one, or the match's own "
+                  "(MatchOptions::chirality_frame_cyclic, docs/design.md §4.6)")
+      ->check(CLI::IsMember({"cyclic", "match"}))->capture_default_str();
 }
 
 }  // namespace srd::cli

@@ -562,15 +562,45 @@ void require(bool ok, const std::string& message) {
   if (!ok) throw invalid_argument("match option " + message);
 }
 
+// The assignment the protrusion frame is read on (MatchOptions::chirality_frame_cyclic,
+// docs/design.md §4.6): among the cyclic-order assignments, the lowest
+// min(same, mirror) / tuples + chirality_distortion_weight · distortion + chirality_hks_weight · HKS
+// difference over every tuple (TupleSet::kAll) of the assigned extremes, ties to the first; the
+// match's own assignment without them (no sparse positions, no SRDs of every extreme tuple, too
+// many to enumerate) or with the option off.
+std::vector<int> frame_assignment(const ShapeFeatures& source, const ShapeFeatures& target,
+                                  const std::vector<int>& assignment, const MatchOptions& options) {
+  if (!options.chirality_frame_cyclic || source.tuple_srds.num_points() != source.num_extreme() ||
+      target.tuple_srds.num_points() != target.num_extreme())
+    return assignment;
+  const std::vector<CyclicAssignment> cyclic = cyclic_order_assignments(source, target, options.chirality_frame_base);
+  if (cyclic.empty()) return assignment;
+  const SourceTuples all(source.tuple_srds, source.num_extreme(), TupleSet::kAll);
+  std::vector<double> score(cyclic.size());
+  tbb::parallel_for(0, static_cast<int>(cyclic.size()), [&](int i) {
+    const std::vector<int>& a = cyclic[i].assignment;
+    int counted = 0;
+    const ChiralCosts both = chiral_tuple_costs(all, target.tuple_srds, a, options.metric, &counted);
+    score[i] = std::min(both.same, both.mirror) / std::max(counted, 1) +
+               options.chirality_distortion_weight * extreme_distortion(source, target, a) +
+               options.chirality_hks_weight * hks_difference(source, target, a);
+  });
+  return cyclic[std::min_element(score.begin(), score.end()) - score.begin()].assignment;
+}
+
 // Chirality kAny: below MatchOptions::chirality_frame_margin the SRD cannot tell, and the protrusion
-// frame of the chosen assignment decides (docs/design.md §4.4): its agreement ρ, mirrored when
+// frame decides (docs/design.md §4.4, §4.6): its agreement ρ on frame_assignment, mirrored when
 // ρ < 0; NaN where it does not decide (a larger margin, no sparse positions, ρ undefined or 0).
+// `used` gets the assignment it was read on where it decides.
 double frame_decision(const ShapeFeatures& source, const ShapeFeatures& target, const MatchResult& result,
-                      const MatchOptions& options) {
+                      const MatchOptions& options, std::vector<int>& used) {
   constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
   if (!(result.chirality_margin < options.chirality_frame_margin)) return kNaN;
-  const double rho = protrusion_frame_agreement(source, target, result.extreme_assignment, options.chirality_frame_base);
-  return std::isfinite(rho) && rho != 0 ? rho : kNaN;
+  std::vector<int> assignment = frame_assignment(source, target, result.extreme_assignment, options);
+  const double rho = protrusion_frame_agreement(source, target, assignment, options.chirality_frame_base);
+  if (!std::isfinite(rho) || rho == 0) return kNaN;
+  used = std::move(assignment);
+  return rho;
 }
 
 }  // namespace
@@ -688,7 +718,7 @@ DecidedStages decided_stages(const ShapeFeatures& source, const ShapeFeatures& t
   if (options.chirality == Chirality::kAny && result.srd_decided) {
     out.mirrored = out.decision.mirrored;
     result.chirality_margin = chirality_margin(out.decision.best_same, out.decision.best_mirror);
-    result.chirality_frame = frame_decision(source, target, result, options);
+    result.chirality_frame = frame_decision(source, target, result, options, result.chirality_frame_assignment);
     if (!std::isnan(result.chirality_frame)) out.mirrored = result.chirality_frame < 0;
   }
   return out;

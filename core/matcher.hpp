@@ -98,6 +98,14 @@ struct MatchOptions {
   // humanoids (docs/chirality.md); chirality_frame_margin 0: the SRD score alone.
   double chirality_frame_margin = 0.2;
   double chirality_frame_base = 0.375;
+  // Which assignment the frame is read on (docs/design.md §4.6): true, the best of the assignments
+  // that keep or reverse the extremes' cyclic order around the palm (cyclic_order_assignments,
+  // core/protrusion_frame.hpp), scored like a kAny candidate but over every tuple
+  // (min(same, mirror) / tuples + the two weights above); false, the match's own extreme assignment
+  // (§4.4 alone). Only the handedness (mirrored, chirality_frame) depends on it: the match's
+  // assignment, correspondences and chirality_margin do not. Chosen on the in-sample hands
+  // 181-190 and the humanoids (docs/chirality.md).
+  bool chirality_frame_cyclic = true;
   // Jain-Zhang's criterion (MatchCandidate::embedding_cost, MatchResult::jain_zhang_choice) for
   // every candidate also when the SRD decides, where it chooses nothing and is only reported
   // (`srd match`'s jain_zhang_choice_agrees). It is most of the sign search's time; false (the
@@ -160,6 +168,10 @@ struct MatchResult {
   // decided `mirrored` (ρ < 0); NaN when it did not decide (a larger margin, features without
   // sparse positions, fewer than 3 assigned extremes).
   double chirality_frame = std::numeric_limits<double>::quiet_NaN();
+  // Where the frame decided: the extreme assignment it was read on (the cyclic-order one with
+  // MatchOptions::chirality_frame_cyclic, else extreme_assignment); empty otherwise. Not a
+  // correspondence: the maps follow extreme_assignment.
+  std::vector<int> chirality_frame_assignment;
   // The flip detector on the final map (core/orientation_consistency.hpp): in [0, 1], 1 when the
   // map keeps every signed angle of the assignment's tuples, 0 when it reverses them (a
   // left-right flip); NaN when not measured (no sparse gradients, fewer than 4 assigned extremes).

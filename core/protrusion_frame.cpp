@@ -3,15 +3,21 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 
 #include <Eigen/Eigenvalues>
 
 namespace srd {
 namespace {
 
-// The turns s_ij of one shape's frame over its listed extremes (positions into `extreme`), i < j
-// in list order.
-std::vector<double> frame_turns(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction) {
+// One shape's frame over its listed extremes (positions into `extreme`): the centre c, the roots
+// b_e − c in list order and the up direction u (protrusion_frame.hpp).
+struct ShapeFrame {
+  Eigen::Vector3d up;
+  std::vector<Eigen::Vector3d> roots;
+};
+
+ShapeFrame shape_frame(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction) {
   const Eigen::MatrixXd& d = f.sparse_distances;
   const auto n = static_cast<Eigen::Index>(f.sparse.size());
   Eigen::Index centre = 0;
@@ -23,7 +29,7 @@ std::vector<double> frame_turns(const ShapeFeatures& f, const std::vector<int>& 
   }
   auto position = [&](Eigen::Index x) -> Eigen::Vector3d { return f.sparse_positions.row(x).transpose(); };
   const Eigen::Vector3d c = position(centre);
-  std::vector<Eigen::Vector3d> roots;  // b_e − c
+  ShapeFrame out;
   Eigen::Vector3d mean = c;
   for (int e : listed) {
     const Eigen::Index tip = f.extreme[e];
@@ -34,31 +40,93 @@ std::vector<double> frame_turns(const ShapeFeatures& f, const std::vector<int>& 
       const double off = std::abs(d(x, centre) - base_fraction * length) + d(x, centre) + d(x, tip) - length;
       if (off < best) best = off, base = x;
     }
-    roots.push_back(position(base) - c);
+    out.roots.push_back(position(base) - c);
     mean += position(base);
   }
-  mean /= static_cast<double>(roots.size() + 1);
+  mean /= static_cast<double>(out.roots.size() + 1);
   Eigen::Matrix3d scatter = (c - mean) * (c - mean).transpose();
-  for (const Eigen::Vector3d& r : roots) scatter += (r + c - mean) * (r + c - mean).transpose();
-  Eigen::Vector3d up = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvectors().col(0);
+  for (const Eigen::Vector3d& r : out.roots) scatter += (r + c - mean) * (r + c - mean).transpose();
+  out.up = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvectors().col(0);
   double side = 0;
-  for (int e : listed) side += (position(f.extreme[e]) - c).dot(up);
-  if (side < 0) up = -up;
+  for (int e : listed) side += (position(f.extreme[e]) - c).dot(out.up);
+  if (side < 0) out.up = -out.up;
+  return out;
+}
+
+// The turns s_ij of one shape's frame over its listed extremes, i < j in list order.
+std::vector<double> frame_turns(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction) {
+  const ShapeFrame frame = shape_frame(f, listed, base_fraction);
   std::vector<double> turns;
-  for (size_t i = 0; i < roots.size(); ++i)
-    for (size_t j = i + 1; j < roots.size(); ++j) turns.push_back(roots[i].cross(roots[j]).dot(up));
+  for (size_t i = 0; i < frame.roots.size(); ++i)
+    for (size_t j = i + 1; j < frame.roots.size(); ++j)
+      turns.push_back(frame.roots[i].cross(frame.roots[j]).dot(frame.up));
   return turns;
+}
+
+bool has_positions(const ShapeFeatures& f) {
+  return !f.sparse.empty() && f.sparse_positions.rows() == static_cast<Eigen::Index>(f.sparse.size());
+}
+
+// The k-subsets of `cycle` that keep its order (k ≤ cycle.size()), in lexicographic order of the
+// dropped positions.
+std::vector<std::vector<int>> ordered_subsets(const std::vector<int>& cycle, int k) {
+  const int n = static_cast<int>(cycle.size());
+  std::vector<char> dropped(n, 0);
+  std::fill(dropped.begin() + k, dropped.end(), 1);  // the first permutation keeps the first k
+  std::vector<std::vector<int>> out;
+  do {
+    std::vector<int> kept;
+    for (int i = 0; i < n; ++i)
+      if (!dropped[i]) kept.push_back(cycle[i]);
+    out.push_back(std::move(kept));
+  } while (std::next_permutation(dropped.begin(), dropped.end()));
+  return out;
+}
+
+double binomial(int n, int k) {
+  double out = 1;
+  for (int i = 1; i <= k; ++i) out = out * (n - k + i) / i;
+  return out;
 }
 
 }  // namespace
 
+std::vector<int> protrusion_cycle(const ShapeFeatures& features, double base_fraction) {
+  if (!has_positions(features) || features.num_extreme() < 3) return {};
+  std::vector<int> all(features.num_extreme());
+  std::iota(all.begin(), all.end(), 0);
+  const ShapeFrame frame = shape_frame(features, all, base_fraction);
+  const Eigen::Vector3d e1 = frame.up.unitOrthogonal(), e2 = frame.up.cross(e1);
+  std::vector<double> angle;
+  for (const Eigen::Vector3d& r : frame.roots) angle.push_back(std::atan2(r.dot(e2), r.dot(e1)));
+  std::stable_sort(all.begin(), all.end(), [&](int a, int b) { return angle[a] < angle[b]; });
+  return all;
+}
+
+std::vector<CyclicAssignment> cyclic_order_assignments(const ShapeFeatures& source, const ShapeFeatures& target,
+                                                       double base_fraction) {
+  const std::vector<int> cs = protrusion_cycle(source, base_fraction), ct = protrusion_cycle(target, base_fraction);
+  if (cs.empty() || ct.empty()) return {};
+  const int m = static_cast<int>(std::min(cs.size(), ct.size()));
+  const double count = binomial(static_cast<int>(std::max(cs.size(), ct.size())), m) * 2 * m;
+  if (count > kMaxCyclicAssignments) return {};
+  const std::vector<std::vector<int>> ss = ordered_subsets(cs, m), ts = ordered_subsets(ct, m);
+  std::vector<CyclicAssignment> out;
+  for (const std::vector<int>& s : ss)
+    for (const std::vector<int>& t : ts)
+      for (int reverses = 0; reverses < 2; ++reverses)
+        for (int shift = 0; shift < m; ++shift) {
+          CyclicAssignment a{std::vector<int>(source.num_extreme(), -1), reverses == 1};
+          for (int i = 0; i < m; ++i) a.assignment[s[i]] = t[((reverses ? shift - i : shift + i) % m + m) % m];
+          out.push_back(std::move(a));
+        }
+  return out;
+}
+
 double protrusion_frame_agreement(const ShapeFeatures& source, const ShapeFeatures& target,
                                   const std::vector<int>& assignment, double base_fraction) {
   constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-  if (source.sparse_positions.rows() != static_cast<Eigen::Index>(source.sparse.size()) ||
-      target.sparse_positions.rows() != static_cast<Eigen::Index>(target.sparse.size()) || source.sparse.empty() ||
-      target.sparse.empty())
-    return kNaN;
+  if (!has_positions(source) || !has_positions(target)) return kNaN;
   std::vector<int> from, to;
   for (size_t i = 0; i < assignment.size(); ++i)
     if (assignment[i] >= 0) from.push_back(static_cast<int>(i)), to.push_back(assignment[i]);

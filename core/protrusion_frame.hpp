@@ -24,12 +24,43 @@
 // them have none and the test is not made. It is not bending invariant: a shape whose extremes do
 // not lie to one side of the plane through their roots (a standing body, a flat hand) has no
 // curl side, and its ρ is noise — the matcher uses it only where the SRD's margin is small.
+//
+// The cyclic order (docs/design.md §4.6). Seen from u, the roots of all of a shape's extremes lie
+// in an angular order around c: on a hand thumb, fore, middle, ring, little finger, wrist, and a
+// mirror image reverses it. An assignment that carries one shape's order onto the other's keeps
+// it (a rotation of the cycle: same handedness) or reverses it (a reflection: mirror images); ρ
+// of such an assignment is ±1 up to roots more than half a turn apart. An assignment that is one
+// transposition off the truth (two crossed fingers, a folded thumb the sign search put beside the
+// wrong neighbour) makes ρ a mix of both signs; the cyclic-order assignments nearest it keep the
+// sign. The matcher decides by the frame of the best-scoring cyclic-order assignment.
 
 #include <vector>
 
 #include "core/features.hpp"
 
 namespace srd {
+
+// More cyclic-order assignments than this (a large extreme-count gap: C(n_large, m) · 2m) are not
+// enumerated: cyclic_order_assignments returns none, and the matcher uses its own assignment.
+constexpr double kMaxCyclicAssignments = 4096;
+
+// The shape's extremes (positions into ShapeFeatures::extreme) in their angular order around the
+// up direction of the frame over all of them (counter-clockwise seen from u, starting anywhere);
+// empty without sparse positions or with fewer than 3 extremes.
+std::vector<int> protrusion_cycle(const ShapeFeatures& features, double base_fraction);
+
+// Every assignment of m = min(n_s, n_t) extremes that carries the source's protrusion_cycle onto
+// the target's, keeping the order (`reverses` false: the m rotations) or reversing it (true: the m
+// reflections), for every order-keeping m-subset of the longer cycle: C(n_large, m) · 2m of them,
+// the source's subset outermost, then the target's, then keep/reverse, then the shift. Per source
+// extreme its target extreme or −1, as assignments are everywhere. Empty without sparse positions,
+// with fewer than 3 extremes a side, or past kMaxCyclicAssignments.
+struct CyclicAssignment {
+  std::vector<int> assignment;
+  bool reverses = false;
+};
+std::vector<CyclicAssignment> cyclic_order_assignments(const ShapeFeatures& source, const ShapeFeatures& target,
+                                                       double base_fraction);
 
 // ρ of the frames of the assigned extremes (per source extreme its target extreme or −1; at least
 // 3 assigned); NaN when either shape has no sparse positions or fewer than 3 are assigned.

@@ -12,6 +12,7 @@
 
 #include "core/handedness.hpp"
 #include "core/mesh_io.hpp"
+#include "core/protrusion_frame.hpp"
 #include "core/retrieval.hpp"
 #include "core/shapes.hpp"
 #include "core/stopwatch.hpp"
@@ -61,6 +62,8 @@ void prepare_hand(const ShrecData& data, int mesh_id, bool mirror, const Chirali
       s.tip_distance[t] = std::min(s.tip_distance[t], d);
       if (d <= options.tip_radius && d < extreme_best[e]) extreme_best[e] = d, s.extreme_tip[e] = static_cast<int>(t);
     }
+  for (int e : protrusion_cycle(f, options.match.chirality_frame_base))
+    s.cycle += s.extreme_tip[e] < 0 ? 'w' : "TFMRL"[s.extreme_tip[e]];
   s.tips_found = static_cast<int>(std::count_if(s.tip_distance.begin(), s.tip_distance.end(),
                                                 [&](double d) { return d <= options.tip_radius; }));
   s.mesh = prepared.mesh;
@@ -173,6 +176,7 @@ ChiralityRun run_chirality(const ShrecData& data, const ChiralityOptions& option
       pair.assignment = tip_assignment(A, B, r.extreme_assignment);
       pair.same_assignment = best_candidate_assignment(A, B, r, &MatchCandidate::same_score);
       pair.mirror_assignment = best_candidate_assignment(A, B, r, &MatchCandidate::mirror_score);
+      if (!r.chirality_frame_assignment.empty()) pair.frame_assignment = tip_assignment(A, B, r.chirality_frame_assignment);
     }
     const int k = options.features.srd.bins;
     const std::vector<int> identity = {0, 1, 2, 3, 4};

@@ -71,6 +71,9 @@ struct ChiralityShape {
   std::vector<double> tip_distance;    // per tip, the geodesic distance to the nearest extreme point
   std::vector<int> extreme_tip;        // per extreme point, the nearest tip (0-4) within tip_radius, else −1
   int tips_found = 0;
+  // The extremes' protrusion_cycle (core/protrusion_frame.hpp) as letters: T F M R L for the tip an
+  // extreme is on (extreme_tip), w for none ("wTFMRL": the wrist, then the tips in order).
+  std::string cycle;
   PointSetData tip_srds;               // the SRDs of the five tips, label order
 };
 
@@ -91,6 +94,9 @@ struct ChiralityPair {
   std::string assignment, same_assignment, mirror_assignment;
   // MatchResult::chirality_frame: the protrusion frame's agreement where it decided, else NaN.
   double frame = std::numeric_limits<double>::quiet_NaN();
+  // Hands, where the frame decided: how its assignment (MatchResult::chirality_frame_assignment)
+  // carries the tips, as `assignment`; "" otherwise.
+  std::string frame_assignment;
   bool rerank_mirrored = false;  // Retrieve's rerank decision (core/retrieval.hpp rerank, the server's match options)
   double match_ms = 0;
 };
