@@ -563,29 +563,33 @@ void require(bool ok, const std::string& message) {
 }
 
 // The assignment the protrusion frame is read on (MatchOptions::chirality_frame_cyclic,
-// docs/design.md §4.6): among the cyclic-order assignments, the lowest
+// docs/design.md §4.6): among the cyclic-order assignments of the extremes the match's assignment
+// pairs, the lowest
 // min(same, mirror) / tuples + chirality_distortion_weight · distortion + chirality_hks_weight · HKS
 // difference over every tuple (TupleSet::kAll) of the assigned extremes, ties to the first; the
-// match's own assignment without them (no sparse positions, no SRDs of every extreme tuple, too
-// many to enumerate) or with the option off.
+// match's own assignment without them (no sparse positions, no SRDs of every extreme tuple) or with
+// the option off.
 std::vector<int> frame_assignment(const ShapeFeatures& source, const ShapeFeatures& target,
                                   const std::vector<int>& assignment, const MatchOptions& options) {
   if (!options.chirality_frame_cyclic || source.tuple_srds.num_points() != source.num_extreme() ||
       target.tuple_srds.num_points() != target.num_extreme())
     return assignment;
-  const std::vector<CyclicAssignment> cyclic = cyclic_order_assignments(source, target, options.chirality_frame_base);
+  const std::vector<CyclicAssignment> cyclic =
+      cyclic_order_assignments(source, target, assignment, options.chirality_frame_base);
   if (cyclic.empty()) return assignment;
   const SourceTuples all(source.tuple_srds, source.num_extreme(), TupleSet::kAll);
-  std::vector<double> score(cyclic.size());
-  tbb::parallel_for(0, static_cast<int>(cyclic.size()), [&](int i) {
+  int best = 0;
+  double lowest = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < static_cast<int>(cyclic.size()); ++i) {  // 2m of them: no parallel loop
     const std::vector<int>& a = cyclic[i].assignment;
     int counted = 0;
     const ChiralCosts both = chiral_tuple_costs(all, target.tuple_srds, a, options.metric, &counted);
-    score[i] = std::min(both.same, both.mirror) / std::max(counted, 1) +
-               options.chirality_distortion_weight * extreme_distortion(source, target, a) +
-               options.chirality_hks_weight * hks_difference(source, target, a);
-  });
-  return cyclic[std::min_element(score.begin(), score.end()) - score.begin()].assignment;
+    const double score = std::min(both.same, both.mirror) / std::max(counted, 1) +
+                         options.chirality_distortion_weight * extreme_distortion(source, target, a) +
+                         options.chirality_hks_weight * hks_difference(source, target, a);
+    if (score < lowest) lowest = score, best = i;
+  }
+  return cyclic[best].assignment;
 }
 
 // Chirality kAny: below MatchOptions::chirality_frame_margin the SRD cannot tell, and the protrusion

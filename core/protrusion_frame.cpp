@@ -67,28 +67,6 @@ bool has_positions(const ShapeFeatures& f) {
   return !f.sparse.empty() && f.sparse_positions.rows() == static_cast<Eigen::Index>(f.sparse.size());
 }
 
-// The k-subsets of `cycle` that keep its order (k ≤ cycle.size()), in lexicographic order of the
-// dropped positions.
-std::vector<std::vector<int>> ordered_subsets(const std::vector<int>& cycle, int k) {
-  const int n = static_cast<int>(cycle.size());
-  std::vector<char> dropped(n, 0);
-  std::fill(dropped.begin() + k, dropped.end(), 1);  // the first permutation keeps the first k
-  std::vector<std::vector<int>> out;
-  do {
-    std::vector<int> kept;
-    for (int i = 0; i < n; ++i)
-      if (!dropped[i]) kept.push_back(cycle[i]);
-    out.push_back(std::move(kept));
-  } while (std::next_permutation(dropped.begin(), dropped.end()));
-  return out;
-}
-
-double binomial(int n, int k) {
-  double out = 1;
-  for (int i = 1; i <= k; ++i) out = out * (n - k + i) / i;
-  return out;
-}
-
 }  // namespace
 
 std::vector<int> protrusion_cycle(const ShapeFeatures& features, double base_fraction) {
@@ -104,22 +82,23 @@ std::vector<int> protrusion_cycle(const ShapeFeatures& features, double base_fra
 }
 
 std::vector<CyclicAssignment> cyclic_order_assignments(const ShapeFeatures& source, const ShapeFeatures& target,
-                                                       double base_fraction) {
-  const std::vector<int> cs = protrusion_cycle(source, base_fraction), ct = protrusion_cycle(target, base_fraction);
+                                                       const std::vector<int>& assignment, double base_fraction) {
+  std::vector<int> cs = protrusion_cycle(source, base_fraction), ct = protrusion_cycle(target, base_fraction);
   if (cs.empty() || ct.empty()) return {};
-  const int m = static_cast<int>(std::min(cs.size(), ct.size()));
-  const double count = binomial(static_cast<int>(std::max(cs.size(), ct.size())), m) * 2 * m;
-  if (count > kMaxCyclicAssignments) return {};
-  const std::vector<std::vector<int>> ss = ordered_subsets(cs, m), ts = ordered_subsets(ct, m);
+  std::vector<char> hit(target.num_extreme(), 0);
+  for (int t : assignment)
+    if (t >= 0 && t < target.num_extreme()) hit[t] = 1;
+  std::erase_if(cs, [&](int e) { return e >= static_cast<int>(assignment.size()) || assignment[e] < 0; });
+  std::erase_if(ct, [&](int e) { return !hit[e]; });
+  const int m = static_cast<int>(cs.size());
+  if (m < 3 || cs.size() != ct.size()) return {};
   std::vector<CyclicAssignment> out;
-  for (const std::vector<int>& s : ss)
-    for (const std::vector<int>& t : ts)
-      for (int reverses = 0; reverses < 2; ++reverses)
-        for (int shift = 0; shift < m; ++shift) {
-          CyclicAssignment a{std::vector<int>(source.num_extreme(), -1), reverses == 1};
-          for (int i = 0; i < m; ++i) a.assignment[s[i]] = t[((reverses ? shift - i : shift + i) % m + m) % m];
-          out.push_back(std::move(a));
-        }
+  for (int reverses = 0; reverses < 2; ++reverses)
+    for (int shift = 0; shift < m; ++shift) {
+      CyclicAssignment a{std::vector<int>(source.num_extreme(), -1), reverses == 1};
+      for (int i = 0; i < m; ++i) a.assignment[cs[i]] = ct[((reverses ? shift - i : shift + i) % m + m) % m];
+      out.push_back(std::move(a));
+    }
   return out;
 }
 

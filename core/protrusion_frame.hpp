@@ -40,27 +40,24 @@
 
 namespace srd {
 
-// More cyclic-order assignments than this (a large extreme-count gap: C(n_large, m) · 2m) are not
-// enumerated: cyclic_order_assignments returns none, and the matcher uses its own assignment.
-constexpr double kMaxCyclicAssignments = 4096;
-
 // The shape's extremes (positions into ShapeFeatures::extreme) in their angular order around the
 // up direction of the frame over all of them (counter-clockwise seen from u, starting anywhere);
 // empty without sparse positions or with fewer than 3 extremes.
 std::vector<int> protrusion_cycle(const ShapeFeatures& features, double base_fraction);
 
-// Every assignment of m = min(n_s, n_t) extremes that carries the source's protrusion_cycle onto
-// the target's, keeping the order (`reverses` false: the m rotations) or reversing it (true: the m
-// reflections), for every order-keeping m-subset of the longer cycle: C(n_large, m) · 2m of them,
-// the source's subset outermost, then the target's, then keep/reverse, then the shift. Per source
-// extreme its target extreme or −1, as assignments are everywhere. Empty without sparse positions,
-// with fewer than 3 extremes a side, or past kMaxCyclicAssignments.
+// Every assignment of the extremes `assignment` pairs (per source extreme its target extreme or −1:
+// the match's) that carries the source's protrusion_cycle, restricted to them, onto the target's:
+// keeping the order (`reverses` false: the m rotations) or reversing it (true: the m reflections),
+// 2m of them, rotations first, each by its shift. Empty without sparse positions or with fewer
+// than 3 paired extremes. Which extremes take part is the match's choice (when the counts differ,
+// the sign search leaves out the lowest-HKS source extremes, the partial search its own); trying
+// every subset of the longer cycle instead costs C(n_large, m) times as much (docs/chirality.md).
 struct CyclicAssignment {
   std::vector<int> assignment;
   bool reverses = false;
 };
 std::vector<CyclicAssignment> cyclic_order_assignments(const ShapeFeatures& source, const ShapeFeatures& target,
-                                                       double base_fraction);
+                                                       const std::vector<int>& assignment, double base_fraction);
 
 // ρ of the frames of the assigned extremes (per source extreme its target extreme or −1; at least
 // 3 assigned); NaN when either shape has no sparse positions or fewer than 3 are assigned.

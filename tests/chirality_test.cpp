@@ -2,6 +2,8 @@
 // chirality_margin; docs/design.md §4.1, docs/chirality.md): exact mirrors, the generated chiral
 // humanoid in poses and mirrors, and SHREC'07 hands (skipped without the data).
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -152,22 +154,65 @@ TEST(Chirality, ShrecHandPairTheProtrusionFrameDecides) {
   EXPECT_FALSE(Matcher(any()).match(a, hand(189, true)).chosen_candidate().mirrored);
 }
 
-// Retrieve with `same` (core/handedness.hpp): hand 184 has 183's handedness (junction frames
-// +0.81, +0.82, in-sample) but the rerank decides it mirrored, by a margin of 0.0009; 183's exact
-// mirror is decided mirrored by a margin of 1. Ordered by similarity, the rest put the mirror
-// (similarity 0) above 184, so 183's own mirror ranked above a same-handed hand (srd eval
-// chirality: 18 of 20 in-sample queries before, 20 of 20 since); least surely decided first, 184
-// comes before it.
-TEST(Chirality, ShrecHandsOwnMirrorRanksBelowASameHandedHandDecidedWrong) {
+// Hands 183 and 184 have the same handedness (junction frames +0.82 and +0.81, in-sample). 183 has
+// a seventh extreme (a second wrist point). The SRD score's margin is 0.001, so the protrusion
+// frame decides; on the match's own assignment, which puts two of the tips on the wrong fingers,
+// ρ = −0.97 (mirrored: wrong). Read on the best assignment that keeps or reverses the extremes'
+// cyclic order around the palm (docs/design.md §4.6) ρ = +0.99: same-handed, right. The match's
+// assignment, margin and maps do not change; only the decision does.
+TEST(Chirality, ShrecHandPairTheCyclicOrderDecides) {
   if (!std::filesystem::exists(hand_path(183))) GTEST_SKIP() << "no SHREC'07 data at " << hand_path(183);
-  const ShapeFeatures query = hand(183, false), own_mirror = hand(183, true), same_handed = hand(184, false);
+  const ShapeFeatures a = hand(183, false), b = hand(184, false), b_mirror = hand(184, true);
+  ASSERT_EQ(a.num_extreme(), 7);
+  ASSERT_EQ(b.num_extreme(), 6);
+  MatchOptions own = any();
+  own.chirality_frame_cyclic = false;
+  const MatchResult before = Matcher(own).match(a, b);
+  const MatchResult now = Matcher(any()).match(a, b);
+  std::printf("183 -> 184: frame on the match's assignment %.3f (mirrored=%d), on the cyclic-order one %.3f "
+              "(mirrored=%d), margin %.4f\n",
+              before.chirality_frame, before.chosen_candidate().mirrored, now.chirality_frame,
+              now.chosen_candidate().mirrored, now.chirality_margin);
+  EXPECT_LT(now.chirality_margin, MatchOptions{}.chirality_frame_margin);
+  EXPECT_TRUE(before.chosen_candidate().mirrored);
+  EXPECT_LT(before.chirality_frame, -0.5);
+  EXPECT_FALSE(now.chosen_candidate().mirrored);
+  EXPECT_GT(now.chirality_frame, 0.5);
+  EXPECT_EQ(before.chirality_frame_assignment, before.extreme_assignment);
+  EXPECT_NE(now.chirality_frame_assignment, now.extreme_assignment);
+  // Everything but the decision is the match's: bit for bit.
+  EXPECT_EQ(now.extreme_assignment, before.extreme_assignment);
+  EXPECT_EQ(now.sparse, before.sparse);
+  EXPECT_EQ(now.cost, before.cost);
+  EXPECT_EQ(now.chirality_margin, before.chirality_margin);
+  EXPECT_EQ(now.chosen, before.chosen);
+  // 184's mirror has the other handedness: decided mirrored, by the same frame reversed.
+  const MatchResult mirror = Matcher(any()).match(a, b_mirror);
+  EXPECT_TRUE(mirror.chosen_candidate().mirrored);
+  EXPECT_LT(mirror.chirality_frame, -0.5);
+  // Matcher::decide, what Retrieve runs, decides the same.
+  const MatchDecision d = Matcher(any()).decide(a, b);
+  EXPECT_EQ(d.mirrored, now.chosen_candidate().mirrored);
+  EXPECT_EQ(d.chirality_frame, now.chirality_frame);
+}
+
+// Retrieve with `same` (core/handedness.hpp): hand 186m has 188's handedness (junction frames
+// −0.86 and −0.90, both in-sample; 186m is 186's exact mirror) but the rerank decides it mirrored,
+// by a margin of 0.026 (one of the two in-sample pairs still wrong, docs/chirality.md); 188's exact
+// mirror is decided mirrored by a margin of 1. Ordered by similarity, the rest would put the
+// mirror (similarity 0) above 186m, so 188's own mirror would rank above a same-handed hand; least
+// surely decided first, 186m comes before it. (Until the cyclic-order frame, docs/design.md §4.6,
+// this test used 183 and 184, which are now decided right.)
+TEST(Chirality, ShrecHandsOwnMirrorRanksBelowASameHandedHandDecidedWrong) {
+  if (!std::filesystem::exists(hand_path(188))) GTEST_SKIP() << "no SHREC'07 data at " << hand_path(188);
+  const ShapeFeatures query = hand(188, false), own_mirror = hand(188, true), same_handed = hand(186, true);
   const std::vector<RerankScore> s = rerank(query, {&own_mirror, &same_handed}, MatchOptions{}.chirality_distortion_weight);
-  std::printf("183 -> 183m: mirrored=%d margin %.4f score %.4f; 183 -> 184: mirrored=%d margin %.4f score %.4f\n",
+  std::printf("188 -> 188m: mirrored=%d margin %.4f score %.4f; 188 -> 186m: mirrored=%d margin %.4f score %.4f\n",
               s[0].mirrored, s[0].chirality_margin, s[0].score, s[1].mirrored, s[1].chirality_margin, s[1].score);
   ASSERT_TRUE(s[0].mirrored);
   ASSERT_TRUE(s[1].mirrored);  // the wrong decision this test is about
   EXPECT_GT(s[0].chirality_margin, 0.99);
-  EXPECT_LT(s[1].chirality_margin, 0.01);
+  EXPECT_LT(s[1].chirality_margin, 0.05);
   EXPECT_LT(s[0].score, s[1].score);  // the mirror is the more similar
   const std::vector<bool> mirrored = {s[0].mirrored, s[1].mirrored};
   const std::vector<double> score = {s[0].score, s[1].score};
@@ -175,6 +220,47 @@ TEST(Chirality, ShrecHandsOwnMirrorRanksBelowASameHandedHandDecidedWrong) {
             (std::vector<int>{1, 0}));
   // The rule before (the rest by similarity, as equal margins give): the own mirror first.
   EXPECT_EQ(handedness_order(mirrored, score, {0.5, 0.5}, Chirality::kSame), (std::vector<int>{0, 1}));
+}
+
+// The cyclic order of a shape's extremes around its frame: an exact mirror reverses it. Matched
+// with itself, the identity is one of the m rotations (keeps the order); with its exact mirror,
+// one of the m reflections. Without sparse positions there is no order.
+TEST(Chirality, CyclicOrderOfAnExactMirrorIsReversed) {
+  for (int n : {0, 3}) {
+    const ShapeFeatures a = chiral_humanoid(n, false), b = chiral_humanoid(n, true);
+    const int m = a.num_extreme();
+    ASSERT_EQ(b.num_extreme(), m);
+    std::vector<int> cycle = protrusion_cycle(a, 0.375);
+    ASSERT_EQ(static_cast<int>(cycle.size()), m);
+    std::vector<int> sorted = cycle;
+    std::sort(sorted.begin(), sorted.end());
+    for (int i = 0; i < m; ++i) EXPECT_EQ(sorted[i], i);  // every extreme once
+    std::vector<int> identity(m);
+    for (int i = 0; i < m; ++i) identity[i] = i;
+    for (const auto& [target, reverses] : {std::pair{&a, false}, std::pair{&b, true}}) {
+      const std::vector<CyclicAssignment> all = cyclic_order_assignments(a, *target, identity, 0.375);
+      ASSERT_EQ(static_cast<int>(all.size()), 2 * m);
+      int found = 0;
+      for (const CyclicAssignment& c : all) {
+        if (c.assignment != identity) continue;
+        ++found;
+        EXPECT_EQ(c.reverses, reverses) << n;
+        // The frame on it says the same: ρ < 0 against the mirror, > 0 against itself.
+        EXPECT_EQ(protrusion_frame_agreement(a, *target, c.assignment, 0.375) < 0, reverses) << n;
+      }
+      EXPECT_EQ(found, 1) << n;
+    }
+    ShapeFeatures old = b;
+    old.sparse_positions.resize(0, 3);
+    EXPECT_TRUE(protrusion_cycle(old, 0.375).empty());
+    EXPECT_TRUE(cyclic_order_assignments(a, old, identity, 0.375).empty());
+    std::vector<int> two(m, -1);
+    two[0] = 0, two[1] = 1;
+    EXPECT_TRUE(cyclic_order_assignments(a, b, two, 0.375).empty());  // 2 paired: no order
+    std::vector<int> four = identity;
+    four[0] = -1;  // the pairs of the others only: 2 (m − 1)
+    EXPECT_EQ(static_cast<int>(cyclic_order_assignments(a, b, four, 0.375).size()), 2 * (m - 1));
+  }
 }
 
 // The frame of a shape against its exact mirror reverses every turn (ρ = −1) and against itself
@@ -246,11 +332,36 @@ TEST(Chirality, PrintsTheLatencyOfAnAnyMatchBesideASameMatch) {
     for (int i = 0; i < 40; ++i) total += m.match(h, g).timings_ms.at("total");
     return total / 40;
   };
-  MatchOptions frame_off = any();
+  MatchOptions frame_off = any(), frame_own = any();
   frame_off.chirality_frame_margin = 0;
-  const double off = hand_ms(frame_off), on = hand_ms(any()), off_again = hand_ms(frame_off);
-  std::printf("mean match ms (hands 185 -> 189): any without the frame %.3f, with it %.3f, without again %.3f\n", off,
-              on, off_again);
+  frame_own.chirality_frame_cyclic = false;
+  const double off = hand_ms(frame_off), own = hand_ms(frame_own), on = hand_ms(any()), off_again = hand_ms(frame_off);
+  std::printf("mean match ms (hands 185 -> 189): any without the frame %.3f, the frame on the match's assignment %.3f, "
+              "on the cyclic-order one (now) %.3f, without again %.3f\n",
+              off, own, on, off_again);
+  // 183 (7 extremes) -> 184 (6): 84 cyclic-order assignments to score.
+  const ShapeFeatures h7 = hand(183, false), h6 = hand(184, false);
+  auto pair_ms = [&](const MatchOptions& o) {
+    const Matcher m(o);
+    double total = 0;
+    for (int i = 0; i < 40; ++i) total += m.match(h7, h6).timings_ms.at("total");
+    return total / 40;
+  };
+  const double own7 = pair_ms(frame_own), on7 = pair_ms(any()), own7_again = pair_ms(frame_own);
+  std::printf("mean match ms (hands 183 -> 184): the frame on the match's assignment %.3f, on the cyclic-order one "
+              "(now) %.3f, on the match's again %.3f\n",
+              own7, on7, own7_again);
+  // Matcher::decide, what Retrieve's rerank runs per candidate: the same stages up to the decision.
+  auto decide_ms = [&](const MatchOptions& o, const ShapeFeatures& s, const ShapeFeatures& t) {
+    const Matcher m(o);
+    const auto start = std::chrono::steady_clock::now();
+    for (int i = 0; i < 40; ++i) m.decide(s, t);
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count() / 40;
+  };
+  std::printf("mean decide ms: 185 -> 189 on the match's assignment %.3f, cyclic %.3f, match's again %.3f; "
+              "183 -> 184 %.3f, %.3f, %.3f\n",
+              decide_ms(frame_own, h, g), decide_ms(any(), h, g), decide_ms(frame_own, h, g),
+              decide_ms(frame_own, h7, h6), decide_ms(any(), h7, h6), decide_ms(frame_own, h7, h6));
 }
 }  // namespace
 }  // namespace srd
