@@ -317,8 +317,9 @@ def further_evaluations():
 The 20 SHREC'07 hands and their exact mirrors, and the chiral humanoid in 10 poses and their
 mirrors; `--chirality any`'s decision against the true handedness relation. In-sample: hands
 181-190 among themselves and the humanoids (every new choice was made there); out-of-sample:
-queries 191-200 against all 39 others. Below an SRD margin of 0.2 the protrusion frame decides
-(docs/design.md §4.4). *Tips*: the SRD of the five labelled tips alone (the permutation test's
+queries 191-200 against all 39 others. Below an SRD margin of 0.2 the protrusion frame decides,
+read on the best assignment that keeps or reverses the extremes' cyclic order around the palm
+(docs/design.md §4.4, §4.6). *Tips*: the SRD of the five labelled tips alone (the permutation test's
 upper bound); *palm*: the source's palm frame carried through the sparse map.
 
 {chirality}
