@@ -31,7 +31,7 @@ struct Shapes {
   ShapeFeatures rest, posed, mirror, sphere, torus;
 };
 const Shapes& shapes() {
-  static const Shapes s{features_of(humanoid({.subdivisions = 2}).mesh),
+  static const Shapes s{features_of(humanoid({.subdivisions = 2, .pose = {}}).mesh),
                         features_of(humanoid({.subdivisions = 2, .pose = testing::bent_pose()}).mesh),
                         features_of(mirrored(humanoid({.subdivisions = 2, .pose = testing::bent_pose()})).mesh),
                         features_of(icosphere(3)), features_of(torus(48, 16, 1.0, 0.35))};
@@ -156,11 +156,17 @@ TEST(Rerank, IsOneKAnyMatchOfTheMatcher) {
     const int tuples = std::min(s.posed.num_extreme(), candidates[i]->num_extreme());
     EXPECT_EQ(r[i].mirrored, m.chosen_candidate().mirrored) << i;
     EXPECT_EQ(std::isnan(r[i].chirality_margin), std::isnan(m.chirality_margin)) << i;
-    if (!std::isnan(m.chirality_margin)) EXPECT_EQ(r[i].chirality_margin, m.chirality_margin) << i;
+    if (!std::isnan(m.chirality_margin)) {
+      EXPECT_EQ(r[i].chirality_margin, m.chirality_margin) << i;
+    }
     EXPECT_EQ(std::isnan(r[i].chirality_frame), std::isnan(m.chirality_frame)) << i;
-    if (!std::isnan(m.chirality_frame)) EXPECT_EQ(r[i].chirality_frame, m.chirality_frame) << i;
+    if (!std::isnan(m.chirality_frame)) {
+      EXPECT_EQ(r[i].chirality_frame, m.chirality_frame) << i;
+    }
     EXPECT_EQ(r[i].distortion, m.distortion) << i;
-    if (m.srd_decided) EXPECT_EQ(r[i].srd_cost, m.cost / tuples) << i;
+    if (m.srd_decided) {
+      EXPECT_EQ(r[i].srd_cost, m.cost / tuples) << i;
+    }
     else EXPECT_TRUE(std::isinf(r[i].srd_cost)) << i;
   }
   EXPECT_EQ(rerank_match_options().chirality, Chirality::kAny);

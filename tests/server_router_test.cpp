@@ -719,7 +719,9 @@ class RouterTls : public testing::Test {
   }
   void TearDown() override {
     for (ServerProcess* p : {&router_, &shard_}) {
-      if (p->pid > 0) EXPECT_EQ(stop(*p), 0);
+      if (p->pid > 0) {
+        EXPECT_EQ(stop(*p), 0);
+      }
     }
   }
 
