@@ -19,6 +19,7 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 #include <tbb/parallel_for.h>
 
@@ -44,6 +45,7 @@ using json = nlohmann::ordered_json;
 struct RetrievalArgs {
   std::string data = std::string(SRD_DATA_DIR) + "/shrec07";
   std::string out, table, cache;
+  std::string grid;  // a file for the in-sample grid of the collection-aware re-rankings
   std::vector<std::string> classes;  // empty: all 11
   FeatureOptions features;
 };
@@ -138,6 +140,36 @@ std::vector<std::vector<int>> rankings(const Matrix& distance) {
   return out;
 }
 
+// Every query's collection-aware distances (core collection_reranked_distances: its pool of
+// options.pool nearest by `vector`, ties by position, the pool's distances from the vectors, as
+// a server computes them) as a distance row per query.
+Matrix collection_distances(const Matrix& vector, const std::vector<std::vector<float>>& vectors,
+                            const CollectionRerankOptions& options) {
+  const int n = static_cast<int>(vector.size());
+  Matrix out(n, std::vector<double>(n, 0.0));
+  tbb::parallel_for(0, n, [&](int q) {
+    std::vector<int> others;
+    std::vector<double> raw;
+    std::vector<const std::vector<float>*> v;
+    for (int j = 0; j < n; ++j)
+      if (j != q) others.push_back(j), raw.push_back(vector[q][j]), v.push_back(&vectors[j]);
+    const std::vector<double> d = collection_reranked_distances(raw, v, options);
+    for (size_t i = 0; i < others.size(); ++i) out[q][others[i]] = d[i];
+  });
+  return out;
+}
+
+// The collection-aware re-rankings compared (docs/retrieval.md, "Collection-aware re-ranking"):
+// each method's parameters as chosen by the in-sample grid (--grid): by NN + FT + ST + DCG on the
+// collection of meshes 1-10 of each class ("_1_10"), and by that sum on 1-10 plus on 1-5.
+std::vector<std::pair<std::string, CollectionRerankOptions>> collection_variants() {
+  using enum CollectionRerank;
+  return {{"k_reciprocal_1_10", {.method = kKReciprocal, .pool = 64, .k = 8, .k2 = 2, .lambda = 0}},
+          {"k_reciprocal", {.method = kKReciprocal, .pool = 96, .k = 6, .k2 = 3, .lambda = 0}},
+          {"diffusion", {.method = kDiffusion, .pool = 96, .k = 3, .alpha = 0.9}},
+          {"contextual", {.method = kContextual, .pool = 96, .k = 10}}};
+}
+
 // The methods, each a distance from every query to every mesh (the query's own entry unused).
 std::vector<std::pair<std::string, Matrix>> method_distances(const std::vector<MeshEntry>& meshes,
                                                              const std::vector<std::vector<RerankScore>>& matches,
@@ -182,7 +214,7 @@ std::vector<std::pair<std::string, Matrix>> method_distances(const std::vector<M
   const Matrix previous_prefilter =
       matrix([&](int i, int j) { return prefilter_distance(previous[i], previous[j], Chirality::kAny); });
   const Matrix previous_score = matrix([&](int i, int j) { return score[i][j] + 1e-9 * previous_prefilter[i][j] / (1 + previous_prefilter[i][j]); });
-  return {
+  std::vector<std::pair<std::string, Matrix>> out{
       {"shapedna_log", matrix([&](int i, int j) { return shape_dna_distance(meshes[i].features, meshes[j].features, ShapeDna::kLog); })},
       {"shapedna_over_index", matrix([&](int i, int j) { return shape_dna_distance(meshes[i].features, meshes[j].features, ShapeDna::kOverIndex); })},
       {"previous", previous_score},
@@ -192,8 +224,111 @@ std::vector<std::pair<std::string, Matrix>> method_distances(const std::vector<M
       {"vector_expanded", expanded_vector},
       {"fused_w0.5", fused(0.5)},
       {"fused_w1", fused(1.0)},
-      {"srd_retrieve", fused(options.rerank_weight)},
   };
+  for (const auto& [name, o] : collection_variants()) out.emplace_back(name, collection_distances(vector, vectors, o));
+  out.emplace_back("srd_retrieve", fused(options.rerank_weight));
+  return out;
+}
+
+// The in-sample grid of the collection-aware re-rankings (docs/retrieval.md): the 110 meshes 1-10
+// of each class alone, each querying the other 109, as the grid that chose the vector's weights;
+// every configuration's NN / FT / ST / DCG, beside the vector alone, the vector with today's query
+// expansion and ShapeDNA, written as a table sorted by NN + FT + ST + DCG within each method.
+struct GridRow {
+  std::string method, parameters;
+  eval::RetrievalSummary s;
+  double sum() const { return s.nn + s.first_tier + s.second_tier + s.dcg; }
+};
+
+// The grid over the collection of meshes 1 … per_class of each class, each querying the others.
+std::vector<GridRow> grid_rows(const std::vector<MeshEntry>& all, const RetrievalOptions& options, int per_class) {
+  std::vector<const MeshEntry*> meshes;
+  for (const MeshEntry& m : all)
+    if ((m.mesh - 1) % 20 < per_class) meshes.push_back(&m);
+  const int n = static_cast<int>(meshes.size());
+  std::vector<int> cls(n);
+  std::vector<std::vector<float>> vectors(n);
+  for (int i = 0; i < n; ++i) cls[i] = meshes[i]->cls, vectors[i] = retrieval_vector(meshes[i]->features, options.weights);
+  Matrix vector(n, std::vector<double>(n, 0.0)), dna = vector;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j)
+      if (i != j) {
+        vector[i][j] = retrieval_distance(vectors[i], vectors[j]);
+        dna[i][j] = shape_dna_distance(meshes[i]->features, meshes[j]->features, ShapeDna::kLog);
+      }
+  Matrix expanded(n);
+  for (int q = 0; q < n; ++q) {
+    std::vector<int> order;
+    for (int j = 0; j < n; ++j)
+      if (j != q) order.push_back(j);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return vector[q][a] < vector[q][b]; });
+    std::vector<std::vector<double>> rows;
+    for (int r = 0; r < options.query_expansion; ++r) rows.push_back(vector[order[r]]);
+    expanded[q] = expanded_distances(vector[q], rows);
+  }
+  using Row = GridRow;
+  auto score = [&](const Matrix& distance) {
+    const std::vector<std::vector<int>> ranked = rankings(distance);
+    std::vector<eval::RetrievalScores> each(n);
+    for (int q = 0; q < n; ++q) each[q] = eval::retrieval_scores(ranked[q], cls, q);
+    return eval::summarise(each);
+  };
+  std::vector<Row> rows{{"shapedna_log", "", score(dna)},
+                        {"vector_only", "", score(vector)},
+                        {"vector_expanded", "expansion " + std::to_string(options.query_expansion), score(expanded)}};
+  char text[256];
+  for (int pool : {32, 64, 96})
+    for (int k : {3, 4, 5, 6, 8, 10, 12})
+      for (int k2 : {1, 2, 3, 4})
+        for (double lambda : {0.0, 0.1, 0.2, 0.3, 0.5, 0.7}) {
+          const CollectionRerankOptions o{.method = CollectionRerank::kKReciprocal, .pool = pool, .k = k, .k2 = k2, .lambda = lambda};
+          std::snprintf(text, sizeof text, "pool %d, k1 %d, k2 %d, lambda %.1f", pool, k, k2, lambda);
+          rows.push_back({"k_reciprocal", text, score(collection_distances(vector, vectors, o))});
+        }
+  for (int pool : {32, 64, 96})
+    for (int k : {2, 3, 4, 5, 6, 8, 10, 15})
+      for (double alpha : {0.5, 0.7, 0.8, 0.9, 0.95, 0.99}) {
+        const CollectionRerankOptions o{.method = CollectionRerank::kDiffusion, .pool = pool, .k = k, .alpha = alpha};
+        std::snprintf(text, sizeof text, "pool %d, k %d, alpha %.2f", pool, k, alpha);
+        rows.push_back({"diffusion", text, score(collection_distances(vector, vectors, o))});
+      }
+  for (int pool : {32, 64, 96})
+    for (int k : {1, 2, 3, 4, 5, 6, 8, 10, 15}) {
+      const CollectionRerankOptions o{.method = CollectionRerank::kContextual, .pool = pool, .k = k};
+      std::snprintf(text, sizeof text, "pool %d, k %d", pool, k);
+      rows.push_back({"contextual", text, score(collection_distances(vector, vectors, o))});
+    }
+  return rows;
+}
+
+// The in-sample grid (docs/retrieval.md): every configuration on the collection of meshes 1-10
+// of each class (the choice), and beside it on meshes 1-5 of each class (a collection half as
+// large, classes of 5: whether the choice holds when the classes' size changes), sorted by
+// NN + FT + ST + DCG on 1-10 within each method.
+void run_grid(const std::vector<MeshEntry>& all, const RetrievalOptions& options, const std::string& path) {
+  std::vector<GridRow> rows = grid_rows(all, options, 10);
+  const std::vector<GridRow> half = grid_rows(all, options, 5);
+  std::vector<double> half_sum(rows.size());
+  for (size_t i = 0; i < rows.size(); ++i) half_sum[i] = half[i].sum();
+  std::vector<size_t> order(rows.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin() + 3, order.end(), [&](size_t a, size_t b) {
+    return rows[a].method != rows[b].method ? rows[a].method < rows[b].method : rows[a].sum() > rows[b].sum();
+  });
+  std::string table =
+      "| method | parameters | NN | FT | ST | E | DCG | NN+FT+ST+DCG | the sum on meshes 1-5 |\n"
+      "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  char text[256];
+  for (size_t i : order) {
+    const GridRow& r = rows[i];
+    std::snprintf(text, sizeof text, "| %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n", r.method.c_str(),
+                  r.parameters.c_str(), r.s.nn, r.s.first_tier, r.s.second_tier, r.s.e_measure, r.s.dcg, r.sum(),
+                  half_sum[i]);
+    table += text;
+  }
+  std::ofstream(path) << "In-sample grid: SHREC'07 meshes 1-10 of each class (" << rows[0].s.queries
+                      << "), each querying the others; the last column on meshes 1-5 of each class ("
+                      << half[0].s.queries << ").\n\n" << table;
 }
 
 json summary_json(const eval::RetrievalSummary& s) {
@@ -209,6 +344,7 @@ EvalOutput run_retrieval(const RetrievalArgs& args) {
   for (const auto& name : args.classes) classes.push_back(eval::shrec_class(name));
   const std::vector<MeshEntry> meshes = load_meshes(args, data, classes);
   const int n = static_cast<int>(meshes.size());
+  if (!args.grid.empty()) run_grid(meshes, RetrievalOptions{}, args.grid);
   const auto t_match = Clock::now();
   const std::vector<std::vector<RerankScore>> matches = all_matches(meshes, args);
   const double match_seconds = seconds_since(t_match);
@@ -306,6 +442,8 @@ void add_eval_retrieval_command(CLI::App* eval) {
   for (const auto& c : eval::shrec_classes()) names.push_back(c.name);
   cmd->add_option("--classes", args->classes, "SHREC'07 classes (default: all 11)")->delimiter(',')->check(CLI::IsMember(names));
   cmd->add_option("--cache", args->cache, "a folder for the meshes' features (the store's proto encoding), kept between runs");
+  cmd->add_option("--grid", args->grid,
+                  "write the in-sample grid of the collection-aware re-rankings (meshes 1-10 of each class) to this file");
   add_feature_options(cmd, args->features);
 }
 

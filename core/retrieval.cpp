@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
+#include <string>
 
+#include <Eigen/LU>
 #include <tbb/parallel_for.h>
 
 #include "core/error.hpp"
@@ -64,6 +67,175 @@ std::vector<double> expanded_distances(const std::vector<double>& query_distance
     for (size_t x = 0; x < out.size(); ++x) out[x] += n[x];
   }
   for (double& x : out) x /= static_cast<double>(neighbour_distances.size() + 1);
+  return out;
+}
+
+namespace {
+
+// Each member's other members by ascending distance, ties by index (the member itself left out).
+std::vector<std::vector<int>> pool_order(const Eigen::MatrixXd& d) {
+  const int m = static_cast<int>(d.rows());
+  std::vector<std::vector<int>> order(m);
+  for (int i = 0; i < m; ++i) {
+    for (int j = 0; j < m; ++j)
+      if (j != i) order[i].push_back(j);
+    std::stable_sort(order[i].begin(), order[i].end(), [&](int a, int b) { return d(i, a) < d(i, b); });
+  }
+  return order;
+}
+
+// N(i, k) of Zhong et al.: i itself and its k nearest.
+std::vector<int> nearest_with_self(const std::vector<std::vector<int>>& order, int i, int k) {
+  std::vector<int> n{i};
+  n.insert(n.end(), order[i].begin(), order[i].begin() + std::min<size_t>(k, order[i].size()));
+  return n;
+}
+
+// R(i, k): the members j of N(i, k) with i in N(j, k).
+std::vector<int> reciprocal(const std::vector<std::vector<int>>& order, int i, int k) {
+  std::vector<int> out;
+  for (int j : nearest_with_self(order, i, k)) {
+    const std::vector<int> back = nearest_with_self(order, j, k);
+    if (std::find(back.begin(), back.end(), i) != back.end()) out.push_back(j);
+  }
+  return out;
+}
+
+std::vector<double> k_reciprocal(const Eigen::MatrixXd& d, const std::vector<std::vector<int>>& order,
+                                 const CollectionRerankOptions& o) {
+  const int m = static_cast<int>(d.rows());
+  Eigen::MatrixXd scaled = d;  // each row by its largest distance, as Zhong et al.'s code
+  for (int i = 0; i < m; ++i) {
+    const double top = d.row(i).maxCoeff();
+    if (top > 0) scaled.row(i) /= top;
+  }
+  Eigen::MatrixXd v = Eigen::MatrixXd::Zero(m, m);
+  const int half = static_cast<int>(std::lround(o.k / 2.0));
+  for (int i = 0; i < m; ++i) {
+    const std::vector<int> r = reciprocal(order, i, o.k);
+    std::vector<char> in(m, 0);
+    for (int j : r) in[j] = 1;
+    std::vector<char> expanded = in;
+    for (int j : r) {
+      const std::vector<int> rj = reciprocal(order, j, half);
+      const long shared = std::count_if(rj.begin(), rj.end(), [&](int x) { return in[x] != 0; });
+      if (3 * shared > 2 * static_cast<long>(rj.size()))
+        for (int x : rj) expanded[x] = 1;
+    }
+    double sum = 0;
+    for (int j = 0; j < m; ++j)
+      if (expanded[j]) sum += v(i, j) = std::exp(-scaled(i, j));
+    v.row(i) /= sum;  // sum ≥ exp(0): i is in its own set
+  }
+  if (o.k2 > 1) {  // local query expansion over the k2 nearest, the member itself first
+    Eigen::MatrixXd w(m, m);
+    for (int i = 0; i < m; ++i) {
+      const std::vector<int> n = nearest_with_self(order, i, o.k2 - 1);
+      w.row(i).setZero();
+      for (int j : n) w.row(i) += v.row(j);
+      w.row(i) /= static_cast<double>(n.size());
+    }
+    v = w;
+  }
+  std::vector<double> out(m - 1);
+  for (int x = 1; x < m; ++x) {
+    const double shared = v.row(0).cwiseMin(v.row(x)).sum();
+    const double jaccard = 1 - shared / (2 - shared);  // both rows sum to 1: Σ max = 2 − Σ min
+    out[x - 1] = (1 - o.lambda) * jaccard + o.lambda * scaled(0, x);
+  }
+  return out;
+}
+
+std::vector<double> diffusion(const Eigen::MatrixXd& d, const std::vector<std::vector<int>>& order,
+                              const CollectionRerankOptions& o) {
+  const int m = static_cast<int>(d.rows());
+  const int k = std::min(o.k, m - 1);
+  std::vector<double> sigma(m);
+  for (int i = 0; i < m; ++i) sigma[i] = d(i, order[i][k - 1]);
+  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(m, m);
+  for (int i = 0; i < m; ++i)
+    for (int r = 0; r < k; ++r) {
+      const int j = order[i][r];
+      const double s = sigma[i] * sigma[j];
+      w(i, j) = w(j, i) = s > 0 ? std::exp(-d(i, j) * d(i, j) / s) : (d(i, j) == 0 ? 1.0 : 0.0);
+    }
+  const Eigen::VectorXd degree = w.rowwise().sum();
+  Eigen::VectorXd inv_sqrt(m);
+  for (int i = 0; i < m; ++i) inv_sqrt[i] = degree[i] > 0 ? 1 / std::sqrt(degree[i]) : 0.0;
+  const Eigen::MatrixXd s = inv_sqrt.asDiagonal() * w * inv_sqrt.asDiagonal();
+  const Eigen::MatrixXd a = Eigen::MatrixXd::Identity(m, m) - o.alpha * s;
+  const Eigen::VectorXd f = a.partialPivLu().solve(Eigen::VectorXd::Unit(m, 0));
+  const double top = f.tail(m - 1).maxCoeff();
+  std::vector<double> out(m - 1);
+  for (int x = 1; x < m; ++x) out[x - 1] = top > 0 ? 1 - f[x] / top : 1.0;
+  return out;
+}
+
+std::vector<double> contextual(const Eigen::MatrixXd& d, const std::vector<std::vector<int>>& order,
+                               const CollectionRerankOptions& o) {
+  const int m = static_cast<int>(d.rows());
+  const int k = std::min(o.k, m - 1);
+  std::vector<double> r(m, 0.0);
+  for (int i = 0; i < m; ++i) {
+    for (int j = 0; j < k; ++j) r[i] += d(i, order[i][j]) / k;
+    r[i] = std::max(r[i], 1e-12);
+  }
+  std::vector<double> out(m - 1);
+  for (int x = 1; x < m; ++x) out[x - 1] = d(0, x) / std::sqrt(r[0] * r[x]);
+  return out;
+}
+
+}  // namespace
+
+std::vector<double> collection_rerank(const Eigen::MatrixXd& d, const CollectionRerankOptions& o) {
+  if (d.rows() != d.cols() || d.rows() < 2)
+    throw invalid_argument("collection_rerank: the pool's distances must be a square matrix of the query and at "
+                           "least one candidate, got " + std::to_string(d.rows()) + " x " + std::to_string(d.cols()));
+  if (o.k < 1 || o.k2 < 1 || !(o.lambda >= 0 && o.lambda <= 1) || !(o.alpha >= 0 && o.alpha < 1))
+    throw invalid_argument("collection_rerank: k and k2 must be at least 1, lambda in [0, 1] and alpha in [0, 1)");
+  const std::vector<std::vector<int>> order = pool_order(d);
+  switch (o.method) {
+    case CollectionRerank::kKReciprocal: return k_reciprocal(d, order, o);
+    case CollectionRerank::kDiffusion: return diffusion(d, order, o);
+    case CollectionRerank::kContextual: return contextual(d, order, o);
+    case CollectionRerank::kNone: break;
+  }
+  std::vector<double> out(d.rows() - 1);
+  for (int x = 1; x < d.rows(); ++x) out[x - 1] = d(0, x);
+  return out;
+}
+
+std::vector<double> collection_reranked_distances(const std::vector<double>& raw,
+                                                  const std::vector<const std::vector<float>*>& vectors,
+                                                  const CollectionRerankOptions& options) {
+  if (raw.size() != vectors.size())
+    throw invalid_argument("collection_reranked_distances: " + std::to_string(raw.size()) + " distances but " +
+                           std::to_string(vectors.size()) + " vectors");
+  if (options.method == CollectionRerank::kNone || raw.empty()) return raw;
+  if (options.pool < 1) throw invalid_argument("collection_reranked_distances: the pool must hold at least 1 candidate");
+  std::vector<int> order(raw.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return raw[a] < raw[b]; });
+  const int r = std::min<int>(options.pool, static_cast<int>(raw.size()));
+  Eigen::MatrixXd d = Eigen::MatrixXd::Zero(r + 1, r + 1);
+  for (int a = 0; a < r; ++a) {
+    d(0, a + 1) = d(a + 1, 0) = raw[order[a]];
+    for (int b = a + 1; b < r; ++b)
+      d(a + 1, b + 1) = d(b + 1, a + 1) = retrieval_distance(*vectors[order[a]], *vectors[order[b]]);
+  }
+  std::vector<double> pool = collection_rerank(d, options);
+  // Ties (a Jaccard distance of 1 is common) are parted by one ulp each in the pool's order, so
+  // any sort by the distance alone keeps the raw order among them.
+  std::vector<int> by_value(r);
+  std::iota(by_value.begin(), by_value.end(), 0);
+  std::stable_sort(by_value.begin(), by_value.end(), [&](int a, int b) { return pool[a] < pool[b]; });
+  for (int i = 1; i < r; ++i)
+    if (pool[by_value[i]] <= pool[by_value[i - 1]])
+      pool[by_value[i]] = std::nextafter(pool[by_value[i - 1]], std::numeric_limits<double>::infinity());
+  const double top = *std::max_element(pool.begin(), pool.end());
+  std::vector<double> out(raw.size());
+  for (int a = 0; a < r; ++a) out[order[a]] = pool[a];
+  for (size_t a = r; a < order.size(); ++a) out[order[a]] = top + 1 + raw[order[a]];
   return out;
 }
 

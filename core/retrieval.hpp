@@ -42,6 +42,50 @@ double retrieval_distance(const std::vector<float>& a, const std::vector<float>&
 std::vector<double> expanded_distances(const std::vector<double>& query_distances,
                                        const std::vector<std::vector<double>>& neighbour_distances);
 
+// ---- Collection-aware re-ranking (docs/design.md §6.10; docs/retrieval.md) ----
+//
+// A query's nearest candidates re-ranked by the neighbour structure of the collection around
+// them. The input is the pool's distance matrix: row and column 0 the query, 1 … R its R nearest
+// candidates by retrieval_distance (in that order), symmetric with a zero diagonal; every
+// neighbour list is taken within the pool, so the eval (which has every distance) and a server
+// (which computes the R × R distances of its candidates' vectors) compute the same numbers.
+// Returns the R candidates' re-ranked distances (ascending is better; candidates beyond the pool
+// rank after all of them, in their order):
+//   kKReciprocal — Zhong et al. 2017: each member's k1-reciprocal set (i ∈ N(j, k1) and j ∈
+//     N(i, k1), N including the member itself), expanded by the reciprocal sets of half the size
+//     of its members that share more than 2/3 of theirs with it, weighted by exp(−d / d_max of
+//     the row), averaged over the k2 nearest (local query expansion); the distance
+//     (1 − λ) · Jaccard(query, x) + λ · d(query, x) / d_max(query).
+//   kDiffusion — Zhou et al. 2004 manifold ranking on the pool's symmetric kNN graph: W_ij =
+//     exp(−d_ij² / (σ_i σ_j)), σ_i the distance to i's k-th nearest (local scaling), kept where
+//     j is among i's k nearest or i among j's; S = D^-½ W D^-½; f = (I − αS)⁻¹ e_query solved
+//     by Eigen's LU; the distance 1 − f_x / max f over the candidates.
+//   kContextual — Jégou et al. 2007's contextual dissimilarity, one step: d(q, x) / √(r_q r_x),
+//     r_i the mean distance from i to its k nearest in the pool.
+// kInvalidArgument for a matrix that is not square, has fewer than 2 rows, or parameters out of
+// range (k ≥ 1, k2 ≥ 1, λ in [0, 1], α in [0, 1)).
+enum class CollectionRerank { kNone, kKReciprocal, kDiffusion, kContextual };
+struct CollectionRerankOptions {
+  CollectionRerank method = CollectionRerank::kNone;
+  int pool = 64;        // R: how many of the query's nearest are re-ranked
+  int k = 6;            // k1 (k-reciprocal), the graph's k (diffusion), the context's k
+  int k2 = 1;           // k-reciprocal's local query expansion (1: none)
+  double lambda = 0.3;  // k-reciprocal: the original distance's share
+  double alpha = 0.9;   // diffusion
+};
+std::vector<double> collection_rerank(const Eigen::MatrixXd& pool_distances, const CollectionRerankOptions& options);
+
+// Every candidate's collection-aware distance to a query: `raw[x]` the query's retrieval
+// distance to candidate x, `vectors[x]` x's retrieval vector. The pool is the first
+// options.pool candidates by (raw, position), its distances those raw ones and the vectors'
+// retrieval_distance; a pool member's distance is its collection_rerank value (equal values
+// parted by one ulp each in pool order), any other candidate's the pool's largest + 1 + raw:
+// after every pool member, in raw order. kNone, or an
+// empty collection: `raw` unchanged. kInvalidArgument for unequal sizes (and collection_rerank's).
+std::vector<double> collection_reranked_distances(const std::vector<double>& raw,
+                                                  const std::vector<const std::vector<float>*>& vectors,
+                                                  const CollectionRerankOptions& options);
+
 // ShapeDNA, the baselines: L2 of log λᵢ, or of λᵢ / i, i = 1 … (the area-1 spectrum's pairs).
 enum class ShapeDna { kLog, kOverIndex };
 double shape_dna_distance(const ShapeFeatures& a, const ShapeFeatures& b, ShapeDna variant);

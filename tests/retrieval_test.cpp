@@ -167,5 +167,106 @@ TEST(Rerank, IsOneKAnyMatchOfTheMatcher) {
   EXPECT_FALSE(rerank_match_options().dense);
 }
 
+// ---- Collection-aware re-ranking on hand-made distance matrices ----
+
+// The distance matrix of points on a line (row and column 0 the query).
+Eigen::MatrixXd line_distances(const std::vector<double>& x) {
+  const int n = static_cast<int>(x.size());
+  Eigen::MatrixXd d(n, n);
+  for (int a = 0; a < n; ++a)
+    for (int b = 0; b < n; ++b) d(a, b) = std::abs(x[a] - x[b]);
+  return d;
+}
+
+TEST(CollectionRerank, KReciprocalPullsInAReciprocalNeighbourAndPushesOutANonReciprocalOne) {
+  // The query at 0; A at 1.15 (its own 3 nearest hold the query); B at -1.0, nearer the query
+  // than A, but its 3 nearest are its tight cluster C1-C3, so the query is not among them.
+  //                     query   A     B     C1    C2    C3
+  const Eigen::MatrixXd d = line_distances({0.0, 1.15, -1.0, -1.1, -1.2, -1.3});
+  CollectionRerankOptions o{.method = CollectionRerank::kKReciprocal, .k = 3, .k2 = 1, .lambda = 0};
+  const std::vector<double> r = collection_rerank(d, o);
+  ASSERT_EQ(r.size(), 5u);
+  // R(q) = {q, A} and R(A) = {A, q}, weighted exp(−d / the row's largest d) and normalised:
+  // V_q = (1, e^{−1.15/1.3}) / Σ, V_A = (e^{−1.15/2.45}, 1) / Σ over (q, A); the Jaccard distance
+  // 1 − Σmin / (2 − Σmin). R(B) = {B, C1, C2, C3} shares nothing with R(q): distance 1.
+  const double wq = std::exp(-1.15 / 1.3), wa = std::exp(-1.15 / 2.45);
+  const double shared = std::min(1 / (1 + wq), wa / (1 + wa)) + std::min(wq / (1 + wq), 1 / (1 + wa));
+  EXPECT_NEAR(r[0], 1 - shared / (2 - shared), 1e-12);
+  EXPECT_NEAR(r[0], 0.4883, 1e-4);
+  EXPECT_DOUBLE_EQ(r[1], 1.0);
+  for (int c = 2; c < 5; ++c) EXPECT_DOUBLE_EQ(r[c], 1.0);
+  // λ blends the row-scaled original distance back: λ = 1 is the raw order (B before A).
+  o.lambda = 1;
+  const std::vector<double> raw = collection_rerank(d, o);
+  EXPECT_DOUBLE_EQ(raw[1], 1.0 / 1.3);
+  EXPECT_DOUBLE_EQ(raw[0], 1.15 / 1.3);
+  EXPECT_LT(raw[1], raw[0]);
+}
+
+TEST(CollectionRerank, DiffusionOnAPathIsTheClosedForm) {
+  // query — x — y on a line at unit steps, k = 1: edges q-x and x-y of equal weight e^-1, so
+  // S = [[0, a, 0], [a, 0, a], [0, a, 0]], a = 1/√2, and (I − αS) f = e_q gives
+  // f_x = b / (1 − 2b²), f_y = b² / (1 − 2b²), b = αa: the distances 0 and 1 − b.
+  const CollectionRerankOptions o{.method = CollectionRerank::kDiffusion, .k = 1, .alpha = 0.5};
+  const std::vector<double> r = collection_rerank(line_distances({0, 1, 2}), o);
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_NEAR(r[0], 0.0, 1e-12);
+  EXPECT_NEAR(r[1], 1 - 0.5 / std::sqrt(2.0), 1e-12);
+}
+
+TEST(CollectionRerank, DiffusionRanksAlongTheManifoldBeforeANearerDisconnectedPair) {
+  // A chain from the query (1, 2, 3) and a pair at -2.5, -2.6 nearer the query than the chain's
+  // end: with k = 1 the pair is its own component, the chain's end is reached.
+  const CollectionRerankOptions o{.method = CollectionRerank::kDiffusion, .k = 1, .alpha = 0.9};
+  const std::vector<double> r = collection_rerank(line_distances({0, 1, 2, 3, -2.5, -2.6}), o);
+  EXPECT_LT(r[0], r[1]);
+  EXPECT_LT(r[1], r[2]);
+  EXPECT_LT(r[2], 1.0);
+  EXPECT_DOUBLE_EQ(r[3], 1.0);  // f = 0: nothing flows to the pair
+  EXPECT_DOUBLE_EQ(r[4], 1.0);
+}
+
+TEST(CollectionRerank, ContextualDividesByTheNeighbourhoodsScale) {
+  // r_i: the mean distance to i's k = 1 nearest. Query 0 (r 1), x at 1 (r 1), y at 3 in a
+  // tight pair with z at 3.1 (r 0.1): y's distance 3 / √0.1 is far above x's 1.
+  const CollectionRerankOptions o{.method = CollectionRerank::kContextual, .k = 1};
+  const std::vector<double> r = collection_rerank(line_distances({0, 1, 3, 3.1}), o);
+  EXPECT_DOUBLE_EQ(r[0], 1.0);
+  EXPECT_NEAR(r[1], 3 / std::sqrt(0.1), 1e-12);
+  EXPECT_NEAR(r[2], 3.1 / std::sqrt(0.1), 1e-12);
+}
+
+TEST(CollectionRerank, NoneIsTheQueryRowAndBadInputIsRefused) {
+  const Eigen::MatrixXd d = line_distances({0, 2, 1});
+  EXPECT_EQ(collection_rerank(d, {}), (std::vector<double>{2, 1}));
+  EXPECT_THROW(collection_rerank(Eigen::MatrixXd::Zero(1, 1), {}), Error);
+  EXPECT_THROW(collection_rerank(Eigen::MatrixXd::Zero(3, 2), {}), Error);
+  EXPECT_THROW(collection_rerank(d, {.method = CollectionRerank::kDiffusion, .alpha = 1}), Error);
+  EXPECT_THROW(collection_rerank(d, {.method = CollectionRerank::kKReciprocal, .k = 0}), Error);
+  EXPECT_THROW(collection_rerank(d, {.method = CollectionRerank::kKReciprocal, .lambda = 1.5}), Error);
+}
+
+TEST(CollectionRerankedDistances, ReranksThePoolAndKeepsTheRestAfterItInRawOrder) {
+  // Candidates as 1-D vectors; the query at 0. Raw order: B (1.0), C1, C2, A (1.15) ... with a
+  // pool of 6 the k-reciprocal rerank puts A first; E (5) and F (6) are beyond the pool.
+  const std::vector<std::vector<float>> v{{1.15f}, {-1.0f}, {-1.1f}, {-1.2f}, {-1.3f}, {6.0f}, {5.0f}};
+  std::vector<double> raw;
+  std::vector<const std::vector<float>*> p;
+  for (const auto& x : v) raw.push_back(std::abs(x[0])), p.push_back(&x);
+  const CollectionRerankOptions o{.method = CollectionRerank::kKReciprocal, .pool = 5, .k = 3, .k2 = 1, .lambda = 0};
+  const std::vector<double> d = collection_reranked_distances(raw, p, o);
+  ASSERT_EQ(d.size(), 7u);
+  std::vector<int> order(7);
+  for (int i = 0; i < 7; ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return d[a] < d[b]; });
+  // A first; the tied Jaccard distances of 1 keep the raw order (one ulp apart); 5 before 6.
+  EXPECT_EQ(order, (std::vector<int>{0, 1, 2, 3, 4, 6, 5}));
+  EXPECT_LT(d[1], d[2]);
+  EXPECT_DOUBLE_EQ(d[6], d[4] + 1 + 5.0);
+  // kNone: the raw distances; sizes that differ: refused.
+  EXPECT_EQ(collection_reranked_distances(raw, p, {}), raw);
+  EXPECT_THROW(collection_reranked_distances({1.0}, p, o), Error);
+}
+
 }  // namespace
 }  // namespace srd
