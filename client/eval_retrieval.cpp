@@ -165,7 +165,7 @@ Matrix collection_distances(const Matrix& vector, const std::vector<std::vector<
 std::vector<std::pair<std::string, CollectionRerankOptions>> collection_variants() {
   using enum CollectionRerank;
   return {{"k_reciprocal_1_10", {.method = kKReciprocal, .pool = 64, .k = 8, .k2 = 2, .lambda = 0}},
-          {"k_reciprocal", {.method = kKReciprocal, .pool = 96, .k = 6, .k2 = 3, .lambda = 0}},
+          {"k_reciprocal", kChosenCollectionRerank},
           {"diffusion", {.method = kDiffusion, .pool = 96, .k = 3, .alpha = 0.9}},
           {"contextual", {.method = kContextual, .pool = 96, .k = 10}}};
 }
@@ -383,7 +383,7 @@ EvalOutput run_retrieval(const RetrievalArgs& args) {
     for (int c = 0; c < static_cast<int>(classes.size()); ++c) {
       const eval::RetrievalSummary s = subset([&](int q) { return cls[q] == c; });
       by_class[classes[c].name] = summary_json(s);
-      if (name == "srd_retrieve" || name == "shapedna_log") {
+      if (name == "srd_retrieve" || name == "shapedna_log" || name == "k_reciprocal") {
         std::snprintf(line, sizeof line, "| %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f |\n", classes[c].name.c_str(),
                       name.c_str(), s.nn, s.first_tier, s.second_tier, s.e_measure, s.dcg);
         per_class += line;
@@ -403,8 +403,8 @@ EvalOutput run_retrieval(const RetrievalArgs& args) {
       conf[classes[c].name] = row;
     }
     m["first_tier_confusion"] = conf;
-    if (name == "srd_retrieve") {
-      confusion = "\nFirst-tier confusion of srd_retrieve (row: the query's class; column: the answers' class; % of the "
+    if (name == "srd_retrieve" || name == "k_reciprocal") {
+      confusion += "\nFirst-tier confusion of " + name + " (row: the query's class; column: the answers' class; % of the "
                   "first tier):\n\n| class |";
       for (const auto& c : classes) confusion += " " + c.name.substr(0, 5) + " |";
       confusion += "\n| --- |";
@@ -425,7 +425,8 @@ EvalOutput run_retrieval(const RetrievalArgs& args) {
               {"meshes", n},
               {"options", {{"weights", {{"shape_dna", options.weights.shape_dna}, {"hks", options.weights.hks},
                                         {"geodesic_histogram", options.weights.geodesic_histogram}}},
-                           {"query_expansion", options.query_expansion}, {"rerank_weight", options.rerank_weight}}},
+                           {"query_expansion", options.query_expansion}, {"rerank_weight", options.rerank_weight},
+                           {"collection_rerank", static_cast<int>(options.collection.method)}}},
               {"match_seconds", match_seconds},
               {"methods", methods}};
   out["seconds"] = seconds_since(start);

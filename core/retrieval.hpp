@@ -74,6 +74,11 @@ struct CollectionRerankOptions {
   double alpha = 0.9;   // diffusion
 };
 std::vector<double> collection_rerank(const Eigen::MatrixXd& pool_distances, const CollectionRerankOptions& options);
+// The k-reciprocal re-ranking chosen on SHREC'07 meshes 1-10 and 1-5 of each class (the sum of
+// NN + FT + ST + DCG on both collections; docs/retrieval.md): `srd eval retrieval`'s
+// k_reciprocal, srd-server's --retrieval-collection-rerank k-reciprocal.
+inline constexpr CollectionRerankOptions kChosenCollectionRerank{
+    .method = CollectionRerank::kKReciprocal, .pool = 96, .k = 6, .k2 = 3, .lambda = 0};
 
 // Every candidate's collection-aware distance to a query: `raw[x]` the query's retrieval
 // distance to candidate x, `vectors[x]` x's retrieval vector. The pool is the first
@@ -160,6 +165,15 @@ struct RetrievalOptions {
   // grid on meshes 1-10 put 0, 0.5 and 1 within 0.005 of NN + FT + ST + DCG, 0 first), and
   // Retrieve matches only until k hits of the wanted handedness are known.
   double rerank_weight = 0;
+  // The collection-aware re-ranking (collection_reranked_distances over the raw retrieval
+  // distances; docs/design.md §6.10). With a method it replaces the query expansion, which is
+  // then not applied. kNone by default: kChosenCollectionRerank won on meshes 1-10 and 1-5, but
+  // the consensus auto figures (docs/results/klf11_auto.md) were not rerun with it.
+  CollectionRerankOptions collection;
+  // The query expansion actually applied: 0 with a collection re-rank.
+  int effective_query_expansion() const {
+    return collection.method == CollectionRerank::kNone ? query_expansion : 0;
+  }
 };
 
 // The matcher's options of the rerank: MatchOptions' defaults with chirality kAny — those of

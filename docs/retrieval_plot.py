@@ -12,6 +12,7 @@ out = sys.argv[2]
 # thickest; the ShapeDNA baselines black and blue, dashed, as in every retrieval plot.
 STYLE = {  # method -> (style, label)
     "srd_retrieve": ("lc rgb '#d62728' lw 3 dt 1", "srd Retrieve (new)"),
+    "k_reciprocal": ("lc rgb '#17becf' lw 3 dt 1", "k-reciprocal re-rank (--retrieval-collection-rerank)"),
     "vector_only": ("lc rgb '#ff7f0e' lw 2 dt 4", "retrieval vector alone"),
     "fused_w1": ("lc rgb '#9467bd' lw 2 dt 5", "expanded vector + match (w = 1)"),
     "previous": ("lc rgb '#7f7f7f' lw 2 dt 1", "previous Retrieve"),
@@ -22,6 +23,8 @@ STYLE = {  # method -> (style, label)
 tmp = tempfile.mkdtemp()
 series = []
 for method, (style, label) in STYLE.items():
+    if method not in data["methods"]:  # a run before the collection re-rank
+        continue
     s = data["methods"][method]["overall"]
     dat = os.path.join(tmp, method + ".dat")
     with open(dat, "w") as f:

@@ -38,6 +38,17 @@ int main(int argc, char** argv) {
   app.add_option("--retrieval-query-expansion", options.retrieval.query_expansion,
                  "Retrieve: the query's nearest stored shapes that vote on every distance (0: none)")
       ->check(CLI::Range(0, 64))->capture_default_str();
+  std::string collection_rerank = "none";
+  int collection_pool = srd::kChosenCollectionRerank.pool;
+  app.add_option("--retrieval-collection-rerank", collection_rerank,
+                 "Retrieve: re-rank the nearest by their k-reciprocal neighbours among them (docs/design.md §6.10; "
+                 "replaces the query expansion), or none")
+      ->check(CLI::IsMember({"none", "k-reciprocal"}))
+      ->capture_default_str();
+  app.add_option("--retrieval-collection-pool", collection_pool,
+                 "Retrieve: how many of the nearest by retrieval distance the collection re-rank re-ranks")
+      ->check(CLI::Range(2, 4096))
+      ->capture_default_str();
   app.add_option("--retrieval-rerank-weight", options.retrieval.rerank_weight,
                  "Retrieve: the weight of the match's rerank score beside the retrieval distance (0: no matches)")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
@@ -71,6 +82,10 @@ int main(int argc, char** argv) {
   if (const std::optional<int> exit_code = srd::server::parse_flags(app, argc, argv, quiet)) return *exit_code;
   options.log_requests = !quiet;
   options.store.block_cache_bytes = block_cache_mb << 20;
+  if (collection_rerank == "k-reciprocal") {
+    options.retrieval.collection = srd::kChosenCollectionRerank;
+    options.retrieval.collection.pool = collection_pool;
+  }
 
   return srd::server::serve_until_signal("srd-server",
                                          [&] { return std::make_unique<srd::server::Server>(options); });

@@ -80,6 +80,14 @@ void validate_retrieve(const v1::RetrieveRequest& request, const ServiceLimits& 
   }
   if (stage != v1::RETRIEVE_STAGE_RERANK && request.rerank_ids_size() > 0)
     throw invalid_argument("rerank_ids are read only with RETRIEVE_STAGE_RERANK, not " + stage_name);
+  if (stage != v1::RETRIEVE_STAGE_RERANK && request.rerank_distances_size() > 0)
+    throw invalid_argument("rerank_distances are read only with RETRIEVE_STAGE_RERANK, not " + stage_name);
+  if (request.rerank_distances_size() > 0 && request.rerank_distances_size() != request.rerank_ids_size())
+    throw invalid_argument("rerank_distances must give one distance per rerank_ids, got " +
+                           std::to_string(request.rerank_distances_size()) + " for " +
+                           std::to_string(request.rerank_ids_size()));
+  for (double d : request.rerank_distances())
+    if (!std::isfinite(d)) throw invalid_argument("rerank_distances has a value that is not finite");
   if (stage == v1::RETRIEVE_STAGE_RERANK) {
     if (request.rerank_ids_size() < 1 || request.rerank_ids_size() > limits.max_rerank)
       throw invalid_argument("RETRIEVE_STAGE_RERANK needs 1 to " + std::to_string(limits.max_rerank) +

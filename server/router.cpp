@@ -514,7 +514,14 @@ class RouterService final : public v1::Srd::Service {
                                   considered_incompatible(first).first});
       Replies second;
       std::vector<Candidate> candidates;
-      if (Status s = candidates_by_expanded_distance(nearest, limit, second, candidates); !s.ok()) return s;
+      if (collection_.method != CollectionRerank::kNone) {
+        // The collection re-rank (docs/design.md §6.10): `nearest` is the collection's pool, which
+        // the router re-ranks as one server; the rest of the candidates come by raw distance.
+        if (Status s = candidates_by_expanded_distance({}, limit, second, candidates); !s.ok()) return s;
+        rerank_by_collection(nearest, candidates, limit);
+      } else if (Status s = candidates_by_expanded_distance(nearest, limit, second, candidates); !s.ok()) {
+        return s;
+      }
       const auto [considered, incompatible] = considered_incompatible(limit > 0 ? second : first);
       int reranked = 0;
       if (Status s = rerank(candidates, std::min<int>(limit, candidates.size()), reranked); !s.ok()) return s;
@@ -527,7 +534,11 @@ class RouterService final : public v1::Srd::Service {
 
    private:
     using Replies = std::vector<Reply<v1::RetrieveResponse>>;
-    using Candidate = std::pair<const v1::RetrieveHit*, int>;  // the hit and its shard
+    struct Candidate {
+      const v1::RetrieveHit* hit;
+      int shard;
+      double distance;  // one server's: the (expanded or collection re-ranked) prefilter distance
+    };
 
     int size() const { return router_.size(); }
 
@@ -616,14 +627,23 @@ class RouterService final : public v1::Srd::Service {
 
     // The collection's E nearest by (raw distance, id) from the shards' NEIGHBOURS, and the
     // shards' common max_rerank (shards that differ in it or in E: FAILED_PRECONDITION).
-    Status collection_nearest(const Replies& first, std::vector<const v1::RetrieveHit*>& nearest, int& max_rerank) const {
+    Status collection_nearest(const Replies& first, std::vector<const v1::RetrieveHit*>& nearest, int& max_rerank) {
       int expansion = -1;
       max_rerank = -1;
       std::set<std::string> seen;  // (rebalance) a shape on two shards while it moves counts once
+      const v1::CollectionRerank* collection = nullptr;
+      auto same_collection = [](const v1::CollectionRerank& a, const v1::CollectionRerank& b) {
+        return a.method() == b.method() && a.pool() == b.pool() && a.k() == b.k() && a.k2() == b.k2() &&
+               a.lambda() == b.lambda() && a.alpha() == b.alpha();
+      };
       for (int i = 0; i < size(); ++i) {
         if (!live_[i]) continue;
         const v1::RetrieveResponse& r = first[i].response;
-        if (expansion < 0) expansion = r.query_expansion(), max_rerank = r.max_rerank();
+        if (expansion < 0) expansion = r.query_expansion(), max_rerank = r.max_rerank(), collection = &r.collection_rerank();
+        if (!same_collection(r.collection_rerank(), *collection))
+          return Status(StatusCode::FAILED_PRECONDITION, "the shards differ in their collection re-rank (shard " +
+                                                             router_.shards_[i]->name +
+                                                             "): one server's answer is not defined");
         if (r.query_expansion() != expansion || r.max_rerank() != max_rerank)
           return Status(StatusCode::FAILED_PRECONDITION,
                         "the shards differ in query expansion or max_rerank (shard " + router_.shards_[i]->name + ": " +
@@ -631,7 +651,22 @@ class RouterService final : public v1::Srd::Service {
                             std::to_string(expansion) + ", " + std::to_string(max_rerank) +
                             "): one server's answer is not defined");
         for (const v1::RetrieveHit& h : r.hits())
-          if (h.id() != query_id_ && seen.insert(h.id()).second) nearest.push_back(&h);  // (rebalance) dedupe
+          if (h.id() != query_id_ && seen.insert(h.id()).second) {  // (rebalance) dedupe
+            nearest.push_back(&h);
+            nearest_shard_[&h] = i;
+          }
+      }
+      if (collection && (collection->method() < 0 || collection->method() > 3))
+        return Status(StatusCode::FAILED_PRECONDITION,
+                      "a shard names an unknown collection re-rank " + std::to_string(collection->method()));
+      if (collection) {
+        collection_.method = static_cast<CollectionRerank>(collection->method());
+        collection_.pool = collection->pool();
+        collection_.k = collection->k();
+        collection_.k2 = collection->k2();
+        collection_.lambda = collection->lambda();
+        collection_.alpha = collection->alpha();
+        if (collection_.method != CollectionRerank::kNone) expansion = collection_.pool;  // the pool, not E
       }
       std::sort(nearest.begin(), nearest.end(), [](const v1::RetrieveHit* a, const v1::RetrieveHit* b) {
         return a->retrieval_distance() != b->retrieval_distance() ? a->retrieval_distance() < b->retrieval_distance()
@@ -659,13 +694,41 @@ class RouterService final : public v1::Srd::Service {
       for (int i = 0; i < size(); ++i)
         if (live_[i])
           for (const v1::RetrieveHit& h : second[i].response.hits())
-            if (h.id() != query_id_ && seen.insert(h.id()).second) candidates.emplace_back(&h, i);  // (rebalance) dedupe
-      std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
-        return a.first->prefilter_distance() != b.first->prefilter_distance()
-                   ? a.first->prefilter_distance() < b.first->prefilter_distance()
-                   : a.first->id() < b.first->id();
-      });
+            if (h.id() != query_id_ && seen.insert(h.id()).second)  // (rebalance) dedupe
+              candidates.push_back({&h, i, h.prefilter_distance()});
+      sort_candidates(candidates);
       return Status::OK;
+    }
+
+    static void sort_candidates(std::vector<Candidate>& candidates) {
+      std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
+        return a.distance != b.distance ? a.distance < b.distance : a.hit->id() < b.hit->id();
+      });
+    }
+
+    // The collection re-rank of one server over the collection's pool `nearest` (NEIGHBOURS:
+    // the first pool by raw distance, then id, with their vectors): core
+    // collection_reranked_distances on the same distances; every other candidate (CANDIDATES,
+    // by raw distance) after the pool, as one server places it. The pool joins the candidates.
+    void rerank_by_collection(const std::vector<const v1::RetrieveHit*>& nearest, std::vector<Candidate>& candidates,
+                              int limit) {
+      std::vector<double> raw;
+      std::vector<std::vector<float>> vectors;
+      for (const v1::RetrieveHit* h : nearest)
+        raw.push_back(h->retrieval_distance()), vectors.emplace_back(h->retrieval_vector().begin(), h->retrieval_vector().end());
+      std::vector<const std::vector<float>*> pointers;
+      for (const std::vector<float>& v : vectors) pointers.push_back(&v);
+      const std::vector<double> pool = collection_reranked_distances(raw, pointers, collection_);
+      const double top = pool.empty() ? 0.0 : *std::max_element(pool.begin(), pool.end());
+      std::map<std::string, double> in_pool;
+      for (size_t i = 0; i < nearest.size(); ++i) in_pool[nearest[i]->id()] = pool[i];
+      std::vector<Candidate> out;
+      for (size_t i = 0; i < nearest.size(); ++i) out.push_back({nearest[i], nearest_shard_.at(nearest[i]), pool[i]});
+      for (const Candidate& c : candidates)
+        if (!in_pool.count(c.hit->id())) out.push_back({c.hit, c.shard, top + 1 + c.hit->retrieval_distance()});
+      sort_candidates(out);
+      if (static_cast<int>(out.size()) > limit) out.resize(limit);
+      candidates = std::move(out);
     }
 
     // 3. One server's rerank loop over the first `total` candidates, each batch matched by its
@@ -683,22 +746,23 @@ class RouterService final : public v1::Srd::Service {
         // One server's batches (core rerank_batch), so the count reranked is one server's too.
         const int batch = request_.rerank() > 0 ? total - reranked
                                                 : rerank_batch(mirrored, fused, request_.k(), chirality_,
-                                                               candidates[reranked].first->prefilter_distance(), total - reranked);
+                                                               candidates[reranked].distance, total - reranked);
         std::vector<bool> asked(size(), false);
-        for (int i = 0; i < size(); ++i) requests_[i].clear_rerank_ids();
+        for (int i = 0; i < size(); ++i) requests_[i].clear_rerank_ids(), requests_[i].clear_rerank_distances();
         for (int p = reranked; p < reranked + batch; ++p) {
-          const int shard = candidates[p].second;
+          const int shard = candidates[p].shard;
           if (!live_[shard]) continue;
           asked[shard] = true;
-          requests_[shard].add_rerank_ids(candidates[p].first->id());
+          requests_[shard].add_rerank_ids(candidates[p].hit->id());
+          if (collection_.method != CollectionRerank::kNone) requests_[shard].add_rerank_distances(candidates[p].distance);
         }
         Replies replies;
         if (Status s = phase([](int, v1::RetrieveRequest&) {}, asked, replies); !s.ok()) return s;
         for (int p = reranked; p < reranked + batch; ++p) {  // in rerank order; a left-out one has no hit
-          const int shard = candidates[p].second;
+          const int shard = candidates[p].shard;
           if (!live_[shard]) continue;
           for (v1::RetrieveHit& h : *replies[shard].response.mutable_hits())
-            if (h.id() == candidates[p].first->id()) {
+            if (h.id() == candidates[p].hit->id()) {
               mirrored.push_back(h.mirrored());
               fused.push_back(h.score());
               margin.push_back(h.has_chirality_margin() ? h.chirality_margin() : std::nan(""));
@@ -709,7 +773,7 @@ class RouterService final : public v1::Srd::Service {
         reranked += batch;
         if (request_.rerank() > 0) continue;  // an explicit count: rerank that many
         if (reranked >= total ||
-            rerank_decided(mirrored, fused, request_.k(), chirality_, candidates[reranked].first->prefilter_distance()))
+            rerank_decided(mirrored, fused, request_.k(), chirality_, candidates[reranked].distance))
           break;
       }
       const std::vector<int> order = handedness_order(mirrored, fused, margin, chirality_);
@@ -725,6 +789,8 @@ class RouterService final : public v1::Srd::Service {
     std::vector<v1::RetrieveRequest> requests_;  // shard i's, changed by each phase
     std::vector<bool> live_;                     // shards that have answered every phase so far
     std::string query_id_;                       // the stored query, left out of every answer
+    CollectionRerankOptions collection_;         // the shards' (NEIGHBOURS), the same on each
+    std::map<const v1::RetrieveHit*, int> nearest_shard_;  // NEIGHBOURS hits: their shard
   };
 
   static std::string ref_name(const v1::ShapeRef& ref) { return ref.has_id() ? ref.id() : "<mesh>"; }

@@ -7,6 +7,10 @@
 // handedness first, each group by fused score. The scores are
 // core/retrieval.hpp's; this file picks the candidates and encodes the answer.
 //
+// With a collection re-rank (ServerOptions::retrieval.collection, docs/design.md §6.10) the
+// expansion is replaced: the first candidates by raw distance are re-ranked by their own
+// neighbours among them (core collection_reranked_distances), the rest follow in raw order.
+//
 // srd-router's stages (RetrieveRequest.stage, docs/design.md §6.2) are the same steps cut apart:
 // NEIGHBOURS finds the query's nearest (the expansion's neighbours), CANDIDATES ranks by the
 // distance expanded with the collection's neighbours (expansion_vectors) without rerank, RERANK
@@ -54,6 +58,17 @@ void expand(std::vector<Candidate>& candidates, const std::vector<const std::vec
     for (int x = 0; x < n; ++x) rows[m][x] = retrieval_distance(*neighbours[m], candidates[x].entry->descriptor);
   const std::vector<double> expanded = expanded_distances(base, rows);
   for (int x = 0; x < n; ++x) candidates[x].distance = expanded[x];
+}
+
+// Every candidate's distance re-ranked by the collection (core collection_reranked_distances,
+// docs/design.md §6.10): the pool is the first of (raw distance, id).
+void collection_rerank(std::vector<Candidate>& candidates, const CollectionRerankOptions& options) {
+  std::sort(candidates.begin(), candidates.end(), by_raw);
+  std::vector<double> raw;
+  std::vector<const std::vector<float>*> vectors;
+  for (const Candidate& c : candidates) raw.push_back(c.raw), vectors.push_back(&c.entry->descriptor);
+  const std::vector<double> d = collection_reranked_distances(raw, vectors, options);
+  for (size_t x = 0; x < candidates.size(); ++x) candidates[x].distance = d[x];
 }
 
 void add_hit(const Candidate& c, v1::RetrieveResponse& response) {
@@ -113,7 +128,11 @@ static std::vector<Candidate> prefiltered(const ShapeIndex& index, const ServerO
 void ShapeService::nearest_neighbours(const ShapeFeatures& query, const std::string& query_id,
                                       v1::RetrieveResponse& response) const {
   std::vector<Candidate> candidates = prefiltered(index_, options_, query, query_id, response);
-  const int e = std::min(options_.retrieval.query_expansion, static_cast<int>(candidates.size()));
+  const RetrievalOptions& ro = options_.retrieval;
+  // With a collection re-rank, its pool (srd-router re-ranks it as one server would), else the
+  // query expansion's neighbours.
+  const int wanted = ro.collection.method != CollectionRerank::kNone ? ro.collection.pool : ro.query_expansion;
+  const int e = std::min(wanted, static_cast<int>(candidates.size()));
   std::partial_sort(candidates.begin(), candidates.begin() + e, candidates.end(), by_raw);
   for (int m = 0; m < e; ++m) {
     add_hit(candidates[m], response);
@@ -123,8 +142,17 @@ void ShapeService::nearest_neighbours(const ShapeFeatures& query, const std::str
     const std::vector<float>& v = candidates[m].entry->descriptor;
     hit.mutable_retrieval_vector()->Assign(v.begin(), v.end());
   }
-  response.set_query_expansion(options_.retrieval.query_expansion);
+  response.set_query_expansion(ro.effective_query_expansion());
   response.set_max_rerank(options_.max_rerank);
+  v1::CollectionRerank& c = *response.mutable_collection_rerank();
+  c.set_method(static_cast<int>(ro.collection.method));
+  if (ro.collection.method != CollectionRerank::kNone) {
+    c.set_pool(ro.collection.pool);
+    c.set_k(ro.collection.k);
+    c.set_k2(ro.collection.k2);
+    c.set_lambda(ro.collection.lambda);
+    c.set_alpha(ro.collection.alpha);
+  }
 }
 
 void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,
@@ -139,11 +167,17 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
   if (given) {
     for (const std::vector<float>& v : *given) neighbours.push_back(&v);
   } else {
-    const int e = std::min(ro.query_expansion, n);
+    const int e = std::min(ro.effective_query_expansion(), n);
     std::partial_sort(candidates.begin(), candidates.begin() + e, candidates.end(), by_raw);
     for (int m = 0; m < e; ++m) neighbours.push_back(&candidates[m].entry->descriptor);
   }
-  if (!neighbours.empty()) expand(candidates, neighbours);
+  if (!neighbours.empty()) {
+    expand(candidates, neighbours);
+  } else if (!given && ro.collection.method != CollectionRerank::kNone) {
+    // The whole Retrieve of one server: the collection re-rank. (srd-router's CANDIDATES stage
+    // asks for the raw order: the router re-ranks the collection's pool itself.)
+    collection_rerank(candidates, ro.collection);
+  }
   std::sort(candidates.begin(), candidates.end(), by_distance);
   if (candidates_only) {
     for (int i = 0; i < std::min(k, n); ++i) {
@@ -228,9 +262,14 @@ void ShapeService::rerank_ids(const ShapeFeatures& query, const v1::RetrieveRequ
       kept.push_back(candidates[i]);
       features.push_back(loaded[i].get());
     }
-  std::vector<const std::vector<float>*> neighbours;
-  for (const std::vector<float>& v : expansion) neighbours.push_back(&v);
-  expand(kept, neighbours);
+  if (request.rerank_distances_size() > 0) {  // srd-router's collection re-rank: one server's distances
+    for (int i = 0, kept_i = 0; i < asked; ++i)
+      if (loaded[i]) kept[kept_i++].distance = request.rerank_distances(i);
+  } else {
+    std::vector<const std::vector<float>*> neighbours;
+    for (const std::vector<float>& v : expansion) neighbours.push_back(&v);
+    expand(kept, neighbours);
+  }
   const std::vector<RerankScore> scores = rerank(query, features, distortion_weight);
   for (size_t i = 0; i < kept.size(); ++i) {
     kept[i].rerank = scores[i];

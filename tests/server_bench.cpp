@@ -147,8 +147,15 @@ void BM_IngestStream(benchmark::State& state) {
 BENCHMARK(BM_IngestStream)->Arg(1)->Arg(2)->ArgName("workers")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
 // A server with `n` stored shapes: the 12 generated ones, then level-1 humanoids in varied poses.
+// `collection`: srd-server --retrieval-collection-rerank k-reciprocal (docs/design.md §6.10).
+server::ServerOptions stored_options(const std::string& db, bool collection) {
+  server::ServerOptions o = bench_options(db, 2);
+  if (collection) o.retrieval.collection = kChosenCollectionRerank;
+  return o;
+}
+
 struct StoredServer {
-  explicit StoredServer(int n) : server(bench_options(dir.sub("db"), 2)) {
+  explicit StoredServer(int n, bool collection = false) : server(stored_options(dir.sub("db"), collection)) {
     channel = grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials());
     stub = v1::Srd::NewStub(channel);
     auto ctx = test::context(3600);
@@ -181,10 +188,10 @@ struct StoredServer {
 };
 
 // Servers by stored count, built on first use and shut down in main before static destruction.
-std::map<int, std::unique_ptr<StoredServer>> g_servers;
-StoredServer& stored_server(int n) {
-  auto& s = g_servers[n];
-  if (!s) s = std::make_unique<StoredServer>(n);
+std::map<std::pair<int, bool>, std::unique_ptr<StoredServer>> g_servers;
+StoredServer& stored_server(int n, bool collection = false) {
+  auto& s = g_servers[{n, collection}];
+  if (!s) s = std::make_unique<StoredServer>(n, collection);
   return *s;
 }
 
@@ -210,8 +217,9 @@ void BM_MatchRpc(benchmark::State& state) {
 }
 BENCHMARK(BM_MatchRpc)->Unit(benchmark::kMicrosecond)->UseRealTime()->Iterations(1000);
 
+// collection:1 — the same with the collection re-rank (kChosenCollectionRerank, a pool of 96).
 void BM_RetrieveRpc(benchmark::State& state) {
-  StoredServer& s = stored_server(static_cast<int>(state.range(0)));
+  StoredServer& s = stored_server(static_cast<int>(state.range(0)), state.range(1) != 0);
   const v1::RetrieveRequest request = retrieve_request();
   time_calls(state, [&] {
     grpc::ClientContext ctx;
@@ -220,7 +228,12 @@ void BM_RetrieveRpc(benchmark::State& state) {
   });
   state.counters["stored"] = s.stored;
 }
-BENCHMARK(BM_RetrieveRpc)->Arg(12)->Arg(220)->Arg(1000)->ArgName("stored")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(100);
+BENCHMARK(BM_RetrieveRpc)
+    ->ArgsProduct({{12, 220, 1000}, {0, 1}})
+    ->ArgNames({"stored", "collection"})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(100);
 
 // A dense Match of two stored SHREC'07 humans, models 1 and 8 (11,015 vertices), through the
 // RPC, beside its floors measured in the same run (docs/scale.md, "Dense maps"). The three

@@ -271,6 +271,107 @@ TEST_F(RouterCluster, EveryRetrieveEqualsOneServersAnswer) {
   EXPECT_GT(cut, 0);
 }
 
+// The collection re-rank (docs/design.md §6.10) on one server and on three shards behind the
+// router, all started with --retrieval-collection-rerank k-reciprocal and a pool of 8 (smaller
+// than the 15 others of each query, so candidates beyond the pool are ranked too): one server
+// ranks exactly as core collection_reranked_distances over the stored retrieval vectors, and the
+// router's answer is one server's, bit for bit, for every chirality, k and an explicit rerank.
+class RouterCollectionCluster : public testing::Test {
+ protected:
+  static constexpr int kCollectionShapes = 16, kPool = 8;
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir;
+    const std::vector<std::string> flags = {"--retrieval-collection-rerank", "k-reciprocal", "--retrieval-collection-pool",
+                                            std::to_string(kPool)};
+    single_ = test::start_server(dir_->sub("single"), "127.0.0.1:0", flags);
+    for (int i = 0; i < kShards; ++i) {
+      shards_.push_back(test::start_server(dir_->sub("shard" + std::to_string(i)), "127.0.0.1:0", flags));
+      names_.push_back(shards_.back().address);
+    }
+    router_ = start_router(names_, {"--shard-deadline-ms", std::to_string(shard_deadline_ms())});
+    shapes_ = test::mixed_set(kCollectionShapes);
+    std::thread single([&] { ingest_all(single_.address, shapes_); });
+    ingest_all(router_.address, shapes_);
+    single.join();
+  }
+  static void TearDownTestSuite() {
+    test::reap(router_);
+    for (auto& s : shards_) test::reap(s);
+    test::reap(single_);
+    shards_.clear();
+    names_.clear();
+    delete dir_;
+  }
+  static inline test::TempDir* dir_ = nullptr;
+  static inline ServerProcess single_, router_;
+  static inline std::vector<ServerProcess> shards_;
+  static inline std::vector<std::string> names_;
+  static inline std::vector<test::NamedMesh> shapes_;
+};
+
+TEST_F(RouterCollectionCluster, OneServerRanksByTheCoreCollectionRerank) {
+  auto stub = test::stub_for(single_.address);
+  std::map<std::string, std::vector<float>> vectors;  // by id: the server's tie order
+  for (const auto& s : shapes_) {
+    v1::GetRequest get;
+    get.set_id(s.id);
+    get.set_include_features(true);
+    v1::GetResponse got;
+    ASSERT_TRUE(stub->Get(context().get(), get, &got).ok()) << s.id;
+    vectors[s.id] = retrieval_vector(server::from_proto(got.record().features()));
+  }
+  CollectionRerankOptions options = kChosenCollectionRerank;
+  options.pool = kPool;
+  int reordered = 0;
+  for (const auto& [query, q] : vectors) {
+    std::vector<std::string> ids;
+    std::vector<double> raw;
+    std::vector<const std::vector<float>*> others;
+    for (const auto& [id, v] : vectors)
+      if (id != query) ids.push_back(id), raw.push_back(retrieval_distance(q, v)), others.push_back(&v);
+    const std::vector<double> d = collection_reranked_distances(raw, others, options);
+    std::vector<int> order(ids.size()), plain(ids.size());
+    for (size_t i = 0; i < ids.size(); ++i) order[i] = plain[i] = static_cast<int>(i);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return d[a] < d[b]; });
+    std::stable_sort(plain.begin(), plain.end(), [&](int a, int b) { return raw[a] < raw[b]; });
+    reordered += order != plain;
+    v1::RetrieveRequest request;
+    request.mutable_query()->set_id(query);
+    request.set_k(static_cast<int>(ids.size()));
+    request.set_chirality(v1::CHIRALITY_ANY);
+    const v1::RetrieveResponse r = retrieve(single_.address, request);
+    ASSERT_EQ(r.hits_size(), static_cast<int>(ids.size())) << query;
+    for (int i = 0; i < r.hits_size(); ++i) {
+      EXPECT_EQ(r.hits(i).id(), ids[order[i]]) << query << " rank " << i;
+      EXPECT_EQ(r.hits(i).prefilter_distance(), d[order[i]]) << query << " rank " << i;
+      EXPECT_EQ(r.hits(i).retrieval_distance(), raw[order[i]]) << query << " rank " << i;
+    }
+  }
+  std::printf("the collection re-rank changes the raw order of %d of %d queries\n", reordered, kCollectionShapes);
+  EXPECT_GT(reordered, 0);  // so the comparison would see the raw order
+}
+
+TEST_F(RouterCollectionCluster, EveryRetrieveEqualsOneServersAnswer) {
+  int compared = 0;
+  for (const auto& s : shapes_)
+    for (const v1::Chirality chirality : {v1::CHIRALITY_SAME, v1::CHIRALITY_MIRROR, v1::CHIRALITY_ANY})
+      for (const auto& [k, rerank] : std::vector<std::pair<int, int>>{{1, 0}, {5, 0}, {12, 0}, {3, 6}}) {
+        v1::RetrieveRequest request;
+        request.mutable_query()->set_id(s.id);
+        request.set_k(k);
+        request.set_rerank(rerank);
+        request.set_chirality(chirality);
+        const std::string what = s.id + " k=" + std::to_string(k) + " rerank=" + std::to_string(rerank) +
+                                 " chirality=" + v1::Chirality_Name(chirality);
+        const v1::RetrieveResponse one = retrieve(single_.address, request);
+        const v1::RetrieveResponse routed = retrieve(router_.address, request);
+        ASSERT_EQ(one.hits_size(), k) << what;
+        expect_same_answer(one, routed, what);
+        ++compared;
+      }
+  EXPECT_EQ(compared, kCollectionShapes * 3 * 4);
+}
+
 // The shards' stages are for the router to ask: a client's is refused, naming the fields.
 TEST_F(RouterCluster, RefusesShardStagesFromClients) {
   v1::RetrieveRequest request;
