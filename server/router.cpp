@@ -400,9 +400,9 @@ class RouterService final : public v1::Srd::Service {
                                                         std::to_string(request->k()));
       if (request->rerank() < 0) return Status(StatusCode::INVALID_ARGUMENT, "rerank must not be negative");
       if (request->stage() != v1::RETRIEVE_STAGE_FULL || request->expansion_vectors_size() > 0 ||
-          request->rerank_ids_size() > 0)
-        return Status(StatusCode::INVALID_ARGUMENT,
-                      "srd-router answers whole Retrieves: stage, expansion_vectors and rerank_ids are for its shards");
+          request->rerank_ids_size() > 0 || request->rerank_distances_size() > 0)
+        return Status(StatusCode::INVALID_ARGUMENT, "srd-router answers whole Retrieves: stage, expansion_vectors, "
+                                                    "rerank_ids and rerank_distances are for its shards");
       Chirality chirality;
       switch (request->chirality()) {
         case v1::CHIRALITY_SAME: chirality = Chirality::kSame; break;

@@ -381,13 +381,18 @@ TEST_F(RouterCluster, RefusesShardStagesFromClients) {
   grpc::Status status;
   retrieve(router_.address, request, &status);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_NE(status.error_message().find("stage, expansion_vectors and rerank_ids are for its shards"), std::string::npos)
+  EXPECT_NE(status.error_message().find("stage, expansion_vectors, rerank_ids and rerank_distances are for its shards"),
+            std::string::npos)
       << status.error_message();
   request.set_stage(v1::RETRIEVE_STAGE_FULL);
   request.add_rerank_ids("humanoid-1");
   retrieve(router_.address, request, &status);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   request.clear_rerank_ids();
+  request.add_rerank_distances(0.5);
+  retrieve(router_.address, request, &status);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  request.clear_rerank_distances();
   request.set_chirality(static_cast<v1::Chirality>(5));
   retrieve(router_.address, request, &status);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);

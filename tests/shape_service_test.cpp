@@ -466,6 +466,28 @@ TEST(RequestValidation, RefusesBadRequestsNamingTheField) {
   retrieve.set_stage(v1::RETRIEVE_STAGE_RERANK);
   retrieve.set_k(0);  // k not read
   server::validate_retrieve(retrieve, limits);
+  // rerank_distances (srd-router's collection re-rank, docs/design.md §6.10): one finite
+  // distance per rerank_ids, with RERANK only.
+  retrieve.add_rerank_distances(0.25);
+  server::validate_retrieve(retrieve, limits);
+  retrieve.add_rerank_distances(0.5);
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("one distance per rerank_ids, got 2 for 1"),
+            std::string::npos);
+  retrieve.mutable_rerank_distances()->RemoveLast();
+  retrieve.set_rerank_distances(0, std::numeric_limits<double>::infinity());
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("rerank_distances has a value that is not finite"),
+            std::string::npos);
+  retrieve.set_rerank_distances(0, 0.25);
+  retrieve.set_stage(v1::RETRIEVE_STAGE_FULL);
+  retrieve.set_k(3);
+  retrieve.clear_rerank_ids();
+  EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); })
+                .find("rerank_distances are read only with RETRIEVE_STAGE_RERANK, not RETRIEVE_STAGE_FULL"),
+            std::string::npos);
+  retrieve.clear_rerank_distances();
+  retrieve.add_rerank_ids("b");
+  retrieve.set_stage(v1::RETRIEVE_STAGE_RERANK);
+  retrieve.set_k(0);
   retrieve.add_rerank_ids("b");
   EXPECT_NE(refused([&] { server::validate_retrieve(retrieve, limits); }).find("rerank_ids names 'b' twice"), std::string::npos);
   retrieve.set_rerank_ids(1, "");
