@@ -187,7 +187,9 @@ TEST_F(ViewerApi, MatchIsTheMatchRpcsAnswer) {
       EXPECT_EQ(body["decision"], "undecided");
     }
     EXPECT_EQ(body["chirality_frame"].is_null(), !rpc.has_chirality_frame());
-    if (rpc.has_chirality_frame()) EXPECT_DOUBLE_EQ(body["chirality_frame"].get<double>(), rpc.chirality_frame());
+    if (rpc.has_chirality_frame()) {
+      EXPECT_DOUBLE_EQ(body["chirality_frame"].get<double>(), rpc.chirality_frame());
+    }
   }
   const auto [status, sparse_only] = get_json("/api/match?source=humanoid-0&target=mirror-0&dense=0");
   ASSERT_EQ(status, 200);
