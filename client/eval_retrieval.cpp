@@ -124,6 +124,23 @@ std::vector<std::vector<RerankScore>> all_matches(const std::vector<MeshEntry>& 
 
 using Matrix = std::vector<std::vector<double>>;
 
+// Query expansion exactly as ShapeService::ranked_hits: each row q the mean of its distances and
+// those of its m nearest others by `vector` (ties by position).
+Matrix query_expanded(const Matrix& vector, int m) {
+  const int n = static_cast<int>(vector.size());
+  Matrix e(n);
+  for (int q = 0; q < n; ++q) {
+    std::vector<int> order;
+    for (int j = 0; j < n; ++j)
+      if (j != q) order.push_back(j);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return vector[q][a] < vector[q][b]; });
+    std::vector<std::vector<double>> rows;
+    for (int r = 0; r < std::min(m, n - 1); ++r) rows.push_back(vector[order[r]]);
+    e[q] = expanded_distances(vector[q], rows);
+  }
+  return e;
+}
+
 // Each query's ranking of the other meshes by ascending `distance`, ties by position.
 std::vector<std::vector<int>> rankings(const Matrix& distance) {
   const int n = static_cast<int>(distance.size());
@@ -190,21 +207,7 @@ std::vector<std::pair<std::string, Matrix>> method_distances(const std::vector<M
     previous[i] = global_descriptor(meshes[i].features, meshes[i].features.parameters);
   }
   const Matrix vector = matrix([&](int i, int j) { return retrieval_distance(vectors[i], vectors[j]); });
-  // Query expansion exactly as ShapeService::ranked_hits: the query's nearest by vector distance.
-  auto expanded = [&](int m) {
-    Matrix e(n);
-    for (int q = 0; q < n; ++q) {
-      std::vector<int> order;
-      for (int j = 0; j < n; ++j)
-        if (j != q) order.push_back(j);
-      std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return vector[q][a] < vector[q][b]; });
-      std::vector<std::vector<double>> rows;
-      for (int r = 0; r < std::min(m, n - 1); ++r) rows.push_back(vector[order[r]]);
-      e[q] = expanded_distances(vector[q], rows);
-    }
-    return e;
-  };
-  const Matrix expanded_vector = expanded(options.query_expansion);
+  const Matrix expanded_vector = query_expanded(vector, options.query_expansion);
   const Matrix score = matrix([&](int i, int j) { return matches[i][j].score; });
   auto fused = [&](double w) {
     return matrix([&, w](int i, int j) { return fused_score(expanded_vector[i][j], matches[i][j], w); });
@@ -256,16 +259,7 @@ std::vector<GridRow> grid_rows(const std::vector<MeshEntry>& all, const Retrieva
         vector[i][j] = retrieval_distance(vectors[i], vectors[j]);
         dna[i][j] = shape_dna_distance(meshes[i]->features, meshes[j]->features, ShapeDna::kLog);
       }
-  Matrix expanded(n);
-  for (int q = 0; q < n; ++q) {
-    std::vector<int> order;
-    for (int j = 0; j < n; ++j)
-      if (j != q) order.push_back(j);
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return vector[q][a] < vector[q][b]; });
-    std::vector<std::vector<double>> rows;
-    for (int r = 0; r < options.query_expansion; ++r) rows.push_back(vector[order[r]]);
-    expanded[q] = expanded_distances(vector[q], rows);
-  }
+  const Matrix expanded = query_expanded(vector, options.query_expansion);
   using Row = GridRow;
   auto score = [&](const Matrix& distance) {
     const std::vector<std::vector<int>> ranked = rankings(distance);
