@@ -111,13 +111,16 @@ std::vector<double> k_reciprocal(const Eigen::MatrixXd& d, const std::vector<std
   }
   Eigen::MatrixXd v = Eigen::MatrixXd::Zero(m, m);
   const int half = static_cast<int>(std::lround(o.k / 2.0));
+  // Every member's R(·, k) and R(·, k/2), once: each i reads the half-size sets of its members.
+  std::vector<std::vector<int>> r_k(m), r_half(m);
+  for (int i = 0; i < m; ++i) r_k[i] = reciprocal(order, i, o.k), r_half[i] = reciprocal(order, i, half);
   for (int i = 0; i < m; ++i) {
-    const std::vector<int> r = reciprocal(order, i, o.k);
+    const std::vector<int>& r = r_k[i];
     std::vector<char> in(m, 0);
     for (int j : r) in[j] = 1;
     std::vector<char> expanded = in;
     for (int j : r) {
-      const std::vector<int> rj = reciprocal(order, j, half);
+      const std::vector<int>& rj = r_half[j];
       const long shared = std::count_if(rj.begin(), rj.end(), [&](int x) { return in[x] != 0; });
       if (3 * shared > 2 * static_cast<long>(rj.size()))
         for (int x : rj) expanded[x] = 1;
