@@ -371,6 +371,33 @@ MeshFormat from_proto(v1::MeshFormat format, const std::string& name) {
 
 v1::MeshFormat to_proto(MeshFormat format) { return proto_value(kMeshFormatProto, format); }
 
+v1::CollectionRerank to_proto(const CollectionRerankOptions& options) {
+  v1::CollectionRerank out;
+  out.set_method(static_cast<int>(options.method));
+  if (options.method != CollectionRerank::kNone) {
+    out.set_pool(options.pool);
+    out.set_k(options.k);
+    out.set_k2(options.k2);
+    out.set_lambda(options.lambda);
+    out.set_alpha(options.alpha);
+  }
+  return out;
+}
+
+CollectionRerankOptions from_proto(const v1::CollectionRerank& collection) {
+  if (collection.method() < static_cast<int>(CollectionRerank::kNone) ||
+      collection.method() > static_cast<int>(CollectionRerank::kContextual))
+    throw invalid_argument("unknown collection re-rank " + std::to_string(collection.method()));
+  CollectionRerankOptions out;
+  out.method = static_cast<CollectionRerank>(collection.method());
+  out.pool = collection.pool();
+  out.k = collection.k();
+  out.k2 = collection.k2();
+  out.lambda = collection.lambda();
+  out.alpha = collection.alpha();
+  return out;
+}
+
 MatchOptions match_options_from_proto(const v1::MatchRequest& request) {
   MatchOptions options;
   if (request.method() != v1::MATCH_METHOD_DEFAULT) {

@@ -55,6 +55,12 @@ v1::Chirality to_proto(Chirality chirality);
 MeshFormat from_proto(v1::MeshFormat format, const std::string& name);  // name: for the error message
 v1::MeshFormat to_proto(MeshFormat format);
 
+// A server's collection re-rank (docs/design.md §6.10) as its NEIGHBOURS reply states it to
+// srd-router: kNone leaves the other fields unset. from_proto: kInvalidArgument for an unknown
+// method.
+v1::CollectionRerank to_proto(const CollectionRerankOptions& options);
+CollectionRerankOptions from_proto(const v1::CollectionRerank& collection);
+
 // The matcher options a MatchRequest carries; fields left unset keep MatchOptions' defaults.
 // kInvalidArgument for an unknown enum value. set_match_options writes every field it maps (the
 // method, chirality, metric, sparse rule, dense flag and the three refinements), so that

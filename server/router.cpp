@@ -24,6 +24,7 @@
 #include "core/stopwatch.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/auth.hpp"
+#include "server/convert.hpp"
 #include "server/server.hpp"
 #include "server/tsan_annotations.hpp"
 #include "srd/v1/srd.grpc.pb.h"
@@ -632,15 +633,11 @@ class RouterService final : public v1::Srd::Service {
       max_rerank = -1;
       std::set<std::string> seen;  // (rebalance) a shape on two shards while it moves counts once
       const v1::CollectionRerank* collection = nullptr;
-      auto same_collection = [](const v1::CollectionRerank& a, const v1::CollectionRerank& b) {
-        return a.method() == b.method() && a.pool() == b.pool() && a.k() == b.k() && a.k2() == b.k2() &&
-               a.lambda() == b.lambda() && a.alpha() == b.alpha();
-      };
       for (int i = 0; i < size(); ++i) {
         if (!live_[i]) continue;
         const v1::RetrieveResponse& r = first[i].response;
         if (expansion < 0) expansion = r.query_expansion(), max_rerank = r.max_rerank(), collection = &r.collection_rerank();
-        if (!same_collection(r.collection_rerank(), *collection))
+        if (canonical_bytes(r.collection_rerank()) != canonical_bytes(*collection))
           return Status(StatusCode::FAILED_PRECONDITION, "the shards differ in their collection re-rank (shard " +
                                                              router_.shards_[i]->name +
                                                              "): one server's answer is not defined");
@@ -660,12 +657,7 @@ class RouterService final : public v1::Srd::Service {
         return Status(StatusCode::FAILED_PRECONDITION,
                       "a shard names an unknown collection re-rank " + std::to_string(collection->method()));
       if (collection) {
-        collection_.method = static_cast<CollectionRerank>(collection->method());
-        collection_.pool = collection->pool();
-        collection_.k = collection->k();
-        collection_.k2 = collection->k2();
-        collection_.lambda = collection->lambda();
-        collection_.alpha = collection->alpha();
+        collection_ = from_proto(*collection);
         if (collection_.method != CollectionRerank::kNone) expansion = collection_.pool;  // the pool, not E
       }
       std::sort(nearest.begin(), nearest.end(), [](const v1::RetrieveHit* a, const v1::RetrieveHit* b) {

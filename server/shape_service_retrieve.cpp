@@ -144,15 +144,7 @@ void ShapeService::nearest_neighbours(const ShapeFeatures& query, const std::str
   }
   response.set_query_expansion(ro.effective_query_expansion());
   response.set_max_rerank(options_.max_rerank);
-  v1::CollectionRerank& c = *response.mutable_collection_rerank();
-  c.set_method(static_cast<int>(ro.collection.method));
-  if (ro.collection.method != CollectionRerank::kNone) {
-    c.set_pool(ro.collection.pool);
-    c.set_k(ro.collection.k);
-    c.set_k2(ro.collection.k2);
-    c.set_lambda(ro.collection.lambda);
-    c.set_alpha(ro.collection.alpha);
-  }
+  *response.mutable_collection_rerank() = to_proto(ro.collection);
 }
 
 void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,

@@ -127,5 +127,29 @@ TEST(ConvertFeatures, InconsistentRecordsAreRefusedByName) {
   expect_refused(r, "negative vertex or face count");
 }
 
+// The collection re-rank a NEIGHBOURS reply states (docs/design.md §6.10): the chosen options
+// come back as they were; kNone carries the method alone; an unknown method is refused.
+TEST(ConvertCollectionRerank, RoundTripsAndRefusesAnUnknownMethod) {
+  const CollectionRerankOptions back = server::from_proto(server::to_proto(kChosenCollectionRerank));
+  EXPECT_EQ(back.method, kChosenCollectionRerank.method);
+  EXPECT_EQ(back.pool, kChosenCollectionRerank.pool);
+  EXPECT_EQ(back.k, kChosenCollectionRerank.k);
+  EXPECT_EQ(back.k2, kChosenCollectionRerank.k2);
+  EXPECT_EQ(back.lambda, kChosenCollectionRerank.lambda);
+  EXPECT_EQ(back.alpha, kChosenCollectionRerank.alpha);
+  const v1::CollectionRerank none = server::to_proto(CollectionRerankOptions{});
+  EXPECT_EQ(none.method(), 0);
+  EXPECT_EQ(none.pool(), 0);
+  v1::CollectionRerank unknown;
+  unknown.set_method(4);
+  try {
+    server::from_proto(unknown);
+    ADD_FAILURE() << "an unknown method was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kInvalidArgument);
+    EXPECT_NE(std::string(e.what()).find("unknown collection re-rank 4"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace srd
