@@ -115,26 +115,24 @@ std::vector<std::string> list_ids(const std::string& address, int page_size, int
   return ids;
 }
 
-// Three shards and a router beside one server holding every shape (the reference), all with
-// srd-server's default flags (the router's stages need no larger --max-k); the 40 shapes
-// ingested into both.
-class RouterCluster : public testing::Test {
+// kShards shards and a router beside one server holding every shape (the reference), the
+// servers all started with `flags`; `count` shapes of test::mixed_set ingested into the one
+// server and through the router. Tag: the fixture, so that each keeps its own processes.
+template <typename Tag>
+class ClusterBesideOneServer : public testing::Test {
  protected:
-  static void SetUpTestSuite() {
+  static void start(int count, const std::vector<std::string>& flags) {
     dir_ = new test::TempDir;
-    single_ = test::start_server(dir_->sub("single"), "127.0.0.1:0");
+    single_ = test::start_server(dir_->sub("single"), "127.0.0.1:0", flags);
     for (int i = 0; i < kShards; ++i) {
-      shards_.push_back(test::start_server(dir_->sub("shard" + std::to_string(i)), "127.0.0.1:0"));
+      shards_.push_back(test::start_server(dir_->sub("shard" + std::to_string(i)), "127.0.0.1:0", flags));
       names_.push_back(shards_.back().address);
     }
     router_ = start_router(names_, {"--shard-deadline-ms", std::to_string(shard_deadline_ms())});
-    shapes_ = test::mixed_set(kShapes);
-    const auto start = std::chrono::steady_clock::now();
+    shapes_ = test::mixed_set(count);
     std::thread single([&] { ingest_all(single_.address, shapes_); });
     ingest_all(router_.address, shapes_);
     single.join();
-    std::printf("ingested %d shapes into one server and through the router in %.1f s\n", kShapes,
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   }
   static void TearDownTestSuite() {
     test::reap(router_);
@@ -145,18 +143,30 @@ class RouterCluster : public testing::Test {
     delete dir_;
   }
 
+  static inline test::TempDir* dir_ = nullptr;
+  static inline ServerProcess single_, router_;
+  static inline std::vector<ServerProcess> shards_;
+  static inline std::vector<std::string> names_;
+  static inline std::vector<test::NamedMesh> shapes_;
+};
+
+// srd-server's default flags (the router's stages need no larger --max-k), the 40 shapes.
+class RouterCluster : public ClusterBesideOneServer<RouterCluster> {
+ protected:
+  static void SetUpTestSuite() {
+    const auto begin = std::chrono::steady_clock::now();
+    start(kShapes, {});
+    std::printf("started the cluster and ingested %d shapes into one server and through the router in %.1f s\n",
+                kShapes,
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count());
+  }
+
   static int owner(const std::string& id) { return server::owner_of(names_, id); }
 
   // ZStoppedShardGivesFlaggedPartialAnswers's expectations (defined beside it).
   using Ranking = std::vector<std::pair<double, std::string>>;  // (expanded distance, id), nearest first
   static void expected_partial_answer(const std::string& query, int down, Ranking* expected);
   static void check_partial(const v1::RetrieveResponse& r, const char* how, int down, const Ranking& expected);
-
-  static inline test::TempDir* dir_ = nullptr;
-  static inline ServerProcess single_, router_;
-  static inline std::vector<ServerProcess> shards_;
-  static inline std::vector<std::string> names_;
-  static inline std::vector<test::NamedMesh> shapes_;
 };
 
 // Every shape is on its owner and only there; rendezvous hashing spreads 40 ids over 3 shards.
@@ -276,37 +286,13 @@ TEST_F(RouterCluster, EveryRetrieveEqualsOneServersAnswer) {
 // than the 15 others of each query, so candidates beyond the pool are ranked too): one server
 // ranks exactly as core collection_reranked_distances over the stored retrieval vectors, and the
 // router's answer is one server's, bit for bit, for every chirality, k and an explicit rerank.
-class RouterCollectionCluster : public testing::Test {
+class RouterCollectionCluster : public ClusterBesideOneServer<RouterCollectionCluster> {
  protected:
   static constexpr int kCollectionShapes = 16, kPool = 8;
   static void SetUpTestSuite() {
-    dir_ = new test::TempDir;
-    const std::vector<std::string> flags = {"--retrieval-collection-rerank", "k-reciprocal", "--retrieval-collection-pool",
-                                            std::to_string(kPool)};
-    single_ = test::start_server(dir_->sub("single"), "127.0.0.1:0", flags);
-    for (int i = 0; i < kShards; ++i) {
-      shards_.push_back(test::start_server(dir_->sub("shard" + std::to_string(i)), "127.0.0.1:0", flags));
-      names_.push_back(shards_.back().address);
-    }
-    router_ = start_router(names_, {"--shard-deadline-ms", std::to_string(shard_deadline_ms())});
-    shapes_ = test::mixed_set(kCollectionShapes);
-    std::thread single([&] { ingest_all(single_.address, shapes_); });
-    ingest_all(router_.address, shapes_);
-    single.join();
+    start(kCollectionShapes, {"--retrieval-collection-rerank", "k-reciprocal", "--retrieval-collection-pool",
+                              std::to_string(kPool)});
   }
-  static void TearDownTestSuite() {
-    test::reap(router_);
-    for (auto& s : shards_) test::reap(s);
-    test::reap(single_);
-    shards_.clear();
-    names_.clear();
-    delete dir_;
-  }
-  static inline test::TempDir* dir_ = nullptr;
-  static inline ServerProcess single_, router_;
-  static inline std::vector<ServerProcess> shards_;
-  static inline std::vector<std::string> names_;
-  static inline std::vector<test::NamedMesh> shapes_;
 };
 
 TEST_F(RouterCollectionCluster, OneServerRanksByTheCoreCollectionRerank) {
