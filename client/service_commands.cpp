@@ -335,7 +335,8 @@ void run_get(const IdArgs& args) {
                 {"ingested_unix_ms", s.ingested_unix_ms()}, {"features_ms", s.features_ms()}};
       if (args.features) {
         std::vector<int> extreme;
-        for (int e : f.extreme()) extreme.push_back(f.input_vertex(f.sparse(e)));
+        const std::vector<int> input_vertex = server::input_vertices(f);
+        for (int e : f.extreme()) extreme.push_back(input_vertex.at(static_cast<size_t>(f.sparse(e))));
         j["extreme_input_vertices"] = extreme;
         j["eigenvalues"] = std::vector<double>(f.eigenvalues().begin(), f.eigenvalues().end());
         j["warnings"] = std::vector<std::string>(f.warnings().begin(), f.warnings().end());

@@ -173,6 +173,7 @@ ShapeFeatures compute_features(const PreparedMesh& prepared, const FeatureOption
   const SpectralEmbedding embedding = jain_zhang_embedding(out.sparse_distances, options.embedding);
   out.embedding = embedding.coordinates;
   out.embedding_eigenvalues = embedding.eigenvalues;
+  out.sparse_distances = at_float_precision(out.sparse_distances);  // what the store holds exactly
   timer.stage("embedding");
 
   if (out.num_extreme() >= 4) {

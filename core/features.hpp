@@ -72,6 +72,10 @@ struct FeatureParameters {
 };
 FeatureParameters feature_parameters(const FeatureOptions& options);
 
+// `m` rounded to the nearest float, value by value, kept in double: the precision at which
+// ShapeFeatures::sparse_distances are held (and stored: server/convert).
+inline Eigen::MatrixXd at_float_precision(const Eigen::MatrixXd& m) { return m.cast<float>().cast<double>(); }
+
 struct ShapeFeatures {
   FeatureParameters parameters;
   // The prepared mesh and how it relates to the input file (docs/design.md §1).
@@ -86,7 +90,10 @@ struct ShapeFeatures {
   double hks_time = 0;
 
   // Sparse points: prepared vertex ids in descending HKS order, their HKS, their pairwise
-  // geodesic distances (area-1 units) and the covering radius used.
+  // geodesic distances (area-1 units) and the covering radius used. The distances are computed
+  // in double and rounded to float precision once the embedding has used them
+  // (at_float_precision; docs/design.md §6.11): every later use — the assignment's distortion, the
+  // protrusion frame, the retrieval vector — reads what the store's 4-byte values hold exactly.
   std::vector<int> sparse;
   Eigen::VectorXd sparse_hks;
   Eigen::MatrixXd sparse_distances;

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 #include <optional>
 
 #include "core/enum_names.hpp"
@@ -10,6 +11,7 @@
 #include "core/mesh_io.hpp"
 
 #include <google/protobuf/io/coded_stream.h>
+#include <google/protobuf/util/message_differencer.h>
 #include <google/protobuf/io/zero_copy_stream_impl_lite.h>
 
 namespace srd::server {
@@ -75,8 +77,9 @@ void check_structure(const v1::ShapeFeatures& p) {
     inconsistent("sparse gradients without tuple SRDs");
 }
 
-// The sparse distance matrix: its strict upper triangle when the matrix is exactly symmetric with
-// a zero diagonal (every matrix the pipeline makes), else whole (field 12). Lossless either way.
+// The sparse distance matrix: its strict upper triangle in floats when the matrix is exactly
+// symmetric with a zero diagonal (every matrix the pipeline makes), else whole (field 12).
+// Lossless at the float precision core holds the distances at.
 void put_sparse_distances(const Eigen::MatrixXd& d, v1::ShapeFeatures& out) {
   const Eigen::Index n = d.rows();
   bool symmetric = d.cols() == n;
@@ -88,24 +91,35 @@ void put_sparse_distances(const Eigen::MatrixXd& d, v1::ShapeFeatures& out) {
     put_row_major(d, out.mutable_sparse_distances());
     return;
   }
-  auto* upper = out.mutable_sparse_distances_upper();
+  auto* upper = out.mutable_sparse_distances_upper_float();
   upper->Reserve(static_cast<int>(n * (n - 1) / 2));
   for (Eigen::Index i = 0; i < n; ++i)
-    for (Eigen::Index j = i + 1; j < n; ++j) upper->AddAlreadyReserved(d(i, j));
+    for (Eigen::Index j = i + 1; j < n; ++j) upper->AddAlreadyReserved(static_cast<float>(d(i, j)));
 }
 
-Eigen::MatrixXd get_sparse_distances(const v1::ShapeFeatures& p, Eigen::Index n) {
-  if (p.sparse_distances_upper_size() == 0 && (p.sparse_distances_size() > 0 || n == 0))
-    return get_row_major<Eigen::MatrixXd>(p.sparse_distances(), n, n, "sparse_distances");
-  if (p.sparse_distances_size() > 0) inconsistent("both sparse_distances and sparse_distances_upper");
-  if (p.sparse_distances_upper_size() != n * (n - 1) / 2)
-    inconsistent("sparse_distances_upper of " + std::to_string(p.sparse_distances_upper_size()) + " values for " +
-                 std::to_string(n) + " sparse points");
+// The symmetric matrix of a strict upper triangle (field 25's doubles or 27's floats).
+template <class Values>
+Eigen::MatrixXd from_upper(const Values& upper, Eigen::Index n, const char* field) {
+  if (upper.size() != n * (n - 1) / 2)
+    inconsistent(std::string(field) + " of " + std::to_string(upper.size()) + " values for " + std::to_string(n) +
+                 " sparse points");
   Eigen::MatrixXd d = Eigen::MatrixXd::Zero(n, n);
   int k = 0;
   for (Eigen::Index i = 0; i < n; ++i)
-    for (Eigen::Index j = i + 1; j < n; ++j) d(i, j) = d(j, i) = p.sparse_distances_upper(k++);
+    for (Eigen::Index j = i + 1; j < n; ++j) d(i, j) = d(j, i) = static_cast<double>(upper[k++]);
   return d;
+}
+
+Eigen::MatrixXd get_sparse_distances(const v1::ShapeFeatures& p, Eigen::Index n) {
+  const int fields = (p.sparse_distances_size() > 0) + (p.sparse_distances_upper_size() > 0) +
+                     (p.sparse_distances_upper_float_size() > 0);
+  if (fields > 1) inconsistent("more than one of sparse_distances, sparse_distances_upper, sparse_distances_upper_float");
+  if (p.sparse_distances_upper_float_size() > 0)
+    return from_upper(p.sparse_distances_upper_float(), n, "sparse_distances_upper_float");
+  if (p.sparse_distances_upper_size() > 0)  // schema 3 and 4: doubles, read at float precision
+    return at_float_precision(from_upper(p.sparse_distances_upper(), n, "sparse_distances_upper"));
+  if (p.sparse_distances_size() == 0) return from_upper(p.sparse_distances_upper_float(), n, "sparse_distances_upper_float");
+  return at_float_precision(get_row_major<Eigen::MatrixXd>(p.sparse_distances(), n, n, "sparse_distances"));
 }
 
 void check_ids(const std::vector<int>& ids, int bound, const char* what) {
@@ -216,7 +230,10 @@ v1::ShapeFeatures to_proto(const ShapeFeatures& f) {
   out.set_num_faces(f.num_faces);
   for (int i = 0; i < 3; ++i) out.add_centroid(f.centroid[i]);
   out.set_scale(f.scale);
-  out.mutable_input_vertex()->Add(f.input_vertex.begin(), f.input_vertex.end());
+  auto* delta = out.mutable_input_vertex_delta();
+  delta->Reserve(static_cast<int>(f.input_vertex.size()));
+  for (size_t i = 0; i < f.input_vertex.size(); ++i)
+    delta->AddAlreadyReserved(i == 0 ? f.input_vertex[0] : f.input_vertex[i] - f.input_vertex[i - 1]);
   out.mutable_eigenvalues()->Add(f.eigenvalues.data(), f.eigenvalues.data() + f.eigenvalues.size());
   out.set_hks_time(f.hks_time);
   out.mutable_sparse()->Add(f.sparse.begin(), f.sparse.end());
@@ -250,7 +267,7 @@ ShapeFeatures from_proto(const v1::ShapeFeatures& p) {
   if (p.centroid_size() != 3) throw Error(ErrorKind::kInternal, "stored features: centroid needs 3 values");
   f.centroid = Eigen::Vector3d(p.centroid(0), p.centroid(1), p.centroid(2));
   f.scale = p.scale();
-  f.input_vertex.assign(p.input_vertex().begin(), p.input_vertex().end());
+  f.input_vertex = input_vertices(p);
   if (static_cast<int>(f.input_vertex.size()) != f.num_vertices)
     throw Error(ErrorKind::kInternal, "stored features: input_vertex size differs from num_vertices");
   check_ids(f.input_vertex, f.num_input_vertices, "input vertex");
@@ -285,15 +302,30 @@ ShapeFeatures from_proto(const v1::ShapeFeatures& p) {
   return f;
 }
 
-bool upper_sparse_distances(v1::ShapeFeatures& p) {
-  const auto n = static_cast<Eigen::Index>(p.sparse_size());
-  if (p.sparse_distances_size() != n * n || n == 0) return false;
-  const Eigen::MatrixXd d = get_row_major<Eigen::MatrixXd>(p.sparse_distances(), n, n, "sparse_distances");
-  v1::ShapeFeatures encoded;
-  put_sparse_distances(d, encoded);
-  if (encoded.sparse_distances_size() > 0) return false;  // not exactly symmetric: kept whole
-  p.clear_sparse_distances();
-  *p.mutable_sparse_distances_upper() = std::move(*encoded.mutable_sparse_distances_upper());
+std::vector<int> input_vertices(const v1::ShapeFeatures& p) {
+  if (p.input_vertex_delta_size() == 0) return {p.input_vertex().begin(), p.input_vertex().end()};
+  if (p.input_vertex_size() > 0)
+    throw Error(ErrorKind::kInternal, "stored features: both input_vertex and input_vertex_delta");
+  std::vector<int> ids(static_cast<size_t>(p.input_vertex_delta_size()));
+  int64_t id = 0;
+  for (int i = 0; i < p.input_vertex_delta_size(); ++i) {
+    id += p.input_vertex_delta(i);
+    if (id < 0 || id > std::numeric_limits<int>::max())
+      throw Error(ErrorKind::kInternal, "stored features: input_vertex_delta leaves the ids' range");
+    ids[static_cast<size_t>(i)] = static_cast<int>(id);
+  }
+  return ids;
+}
+
+bool recode_features(v1::ShapeFeatures& p) {
+  v1::ShapeFeatures recoded;
+  try {
+    recoded = to_proto(from_proto(p));
+  } catch (const Error&) {
+    return false;
+  }
+  if (google::protobuf::util::MessageDifferencer::Equals(recoded, p)) return false;
+  p = std::move(recoded);
   return true;
 }
 

@@ -20,15 +20,20 @@ namespace srd::server {
 v1::FeatureParameters to_proto(const FeatureParameters& parameters);
 FeatureParameters from_proto(const v1::FeatureParameters& parameters);
 
-// Everything but the dense data (vertex_sparse_distances), which goes to DenseData. The sparse
-// distances go as their strict upper triangle (sparse_distances_upper) when the matrix is exactly
-// symmetric with a zero diagonal, else whole; from_proto reads either, to the same matrix.
+// Everything but the dense data (vertex_sparse_distances), which goes to DenseData, in store
+// schema 5's encodings (docs/design.md §6.11): the sparse distances as their strict upper triangle
+// in floats (sparse_distances_upper_float) when the matrix is exactly symmetric with a zero
+// diagonal, else whole (field 12); the input vertex ids delta-coded (input_vertex_delta).
+// from_proto reads these and every older encoding (fields 7, 12, 25), the distances always at float
+// precision (core at_float_precision), so that a record of any schema reads as today's features.
 v1::ShapeFeatures to_proto(const ShapeFeatures& features);
 ShapeFeatures from_proto(const v1::ShapeFeatures& features);
-// A record written whole (before store schema 3) rewritten to the upper triangle, in place,
-// nothing else touched; false when it has nothing to rewrite (already upper, or not exactly
-// symmetric). The store's schema-2 migration.
-bool upper_sparse_distances(v1::ShapeFeatures& features);
+// A record's prepared → input vertex ids, from whichever field holds them (kInternal when both do).
+std::vector<int> input_vertices(const v1::ShapeFeatures& features);
+// A record of an older schema re-encoded in place as to_proto(from_proto(record)) writes it (what
+// it reads as does not change); false when it already is, or does not decode (it is left as it
+// is, and reads as the error it is). The store's migration to schema 5.
+bool recode_features(v1::ShapeFeatures& features);
 
 // A stored shape's index record: its summary, its features' parameters and their retrieval
 // vector (core/retrieval.hpp). retrieval_vector_of reads the vector back (kInternal when its size

@@ -283,13 +283,14 @@ struct HttpApi::Impl {
     check_params(req, {});
     const v1::ShapeRecord r = record(req.matches[1]);
     const v1::ShapeFeatures& f = r.features();
+    const std::vector<int> input_vertex = input_vertices(f);
     json extreme = json::array();
     for (int i = 0; i < f.extreme_size(); ++i) {
       const int sparse = f.extreme(i);
       const int prepared = f.sparse(sparse);
       extreme.push_back({{"index", i},
                          {"prepared_vertex", prepared},
-                         {"input_vertex", f.input_vertex(prepared)},
+                         {"input_vertex", input_vertex.at(static_cast<size_t>(prepared))},
                          {"hks", f.sparse_hks(sparse)}});
     }
     send_json(res, {{"summary", summary_json(r.summary())},
@@ -332,7 +333,8 @@ struct HttpApi::Impl {
       rows.push_back(row);
     }
     json vertices = json::array();
-    for (int p : tuple) vertices.push_back(f.input_vertex(f.sparse(f.extreme(p))));
+    const std::vector<int> input_vertex = input_vertices(f);
+    for (int p : tuple) vertices.push_back(input_vertex.at(static_cast<size_t>(f.sparse(f.extreme(p)))));
     send_json(res, {{"id", r.summary().id()},
                     {"tuple", tuple},
                     {"input_vertices", vertices},
@@ -422,16 +424,17 @@ struct HttpApi::Impl {
     const bool doubles = mesh.vertices_size() > 0;
     const int nv = (doubles ? mesh.vertices_size() : mesh.vertices_float_size()) / 3;
     const int nf = mesh.faces_size() / 3;
-    if (nv != f.input_vertex_size())
+    const std::vector<int> input_vertex = input_vertices(f);
+    if (nv != static_cast<int>(input_vertex.size()))
       throw Error(ErrorKind::kInternal, "the stored mesh has " + std::to_string(nv) + " vertices, its features " +
-                                            std::to_string(f.input_vertex_size()));
+                                            std::to_string(input_vertex.size()));
     auto coordinate = [&](int i) { return doubles ? static_cast<float>(mesh.vertices(i)) : mesh.vertices_float(i); };
     if (as_json) {
       std::vector<float> positions(3 * nv);
       for (int i = 0; i < 3 * nv; ++i) positions[i] = coordinate(i);
       send_json(res, {{"num_vertices", nv}, {"num_faces", nf}, {"positions", positions},
                       {"faces", std::vector<int>(mesh.faces().begin(), mesh.faces().end())},
-                      {"input_vertex", std::vector<int>(f.input_vertex().begin(), f.input_vertex().end())}});
+                      {"input_vertex", input_vertex}});
       return;
     }
     static_assert(std::numeric_limits<float>::is_iec559);
@@ -448,7 +451,7 @@ struct HttpApi::Impl {
       put(&x, 4);
     }
     put(mesh.faces().data(), 12 * static_cast<std::size_t>(nf));
-    put(f.input_vertex().data(), 4 * static_cast<std::size_t>(nv));
+    put(input_vertex.data(), 4 * static_cast<std::size_t>(nv));
     res.set_header("Cache-Control", "no-store");
     res.set_content(std::move(body), "application/octet-stream");
   }

@@ -145,7 +145,7 @@ ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& paramet
     bool rebuild_index = false;
     if (!schema.IsNotFound()) {
       check(schema, "read schema version");
-      if (value != "1" && value != "2" && value != "3" && value != std::to_string(kSchemaVersion)) {
+      if (value != "1" && value != "2" && value != "3" && value != "4" && value != std::to_string(kSchemaVersion)) {
         const std::string found = value;
         throw Error(ErrorKind::kFailedPrecondition, "store " + path + " has schema version " + found +
                                                         ", this server writes " + std::to_string(kSchemaVersion));
@@ -158,8 +158,8 @@ ShapeStore::ShapeStore(const std::string& path, const FeatureParameters& paramet
       if (!f.IsNotFound()) check(f, "read index format");
       rebuild_index = f.IsNotFound() || value != kIndexFormat;
     }
-    if (rebuild_index) migrate(path);
-    if (opened_schema_version_ < 3) rewrite_sparse_distances(path);
+    if (opened_schema_version_ < 5) recode_features_records(path);
+    if (rebuild_index || opened_schema_version_ < 5) migrate(path);  // after the recode: from what it reads as
     if (opened_schema_version_ < 4) drop_dense_distances(path);
     rocksdb::WriteBatch batch;
     check(batch.Put(metadata_, kSchemaKey, std::to_string(kSchemaVersion)), "batch schema version");
@@ -214,20 +214,21 @@ void ShapeStore::migrate(const std::string& path) {
   flush(true);
 }
 
-// Schema 2 → 3: every features record whose sparse distances are stored whole rewritten with
-// their upper triangle (convert.hpp upper_sparse_distances: nothing else in the record changes,
-// and it decodes to the same matrix), in unsynced batches; the caller writes the version after,
-// synced. A crash before it leaves version 2 and the next open goes on (the records rewritten
-// already have nothing to rewrite).
-void ShapeStore::rewrite_sparse_distances(const std::string& path) {
-  std::fprintf(stderr, "srd store: %s: rewriting the sparse distances as their upper triangle (schema version %d -> %d)\n",
-               path.c_str(), opened_schema_version_, kSchemaVersion);
+// Schema 2-4 → 5 (docs/design.md §6.11): every features record in an older encoding (the sparse
+// distances whole or as doubles, the input vertex ids plain) rewritten as today's code writes it
+// (convert.hpp recode_features: what it reads as does not change), in unsynced batches, then the
+// family compacted so that the disk is given back now. The caller rebuilds the index records from
+// the rewritten features and writes the version after, synced: a crash before it leaves the old
+// version, and the next open goes on (the records rewritten already have nothing to rewrite).
+void ShapeStore::recode_features_records(const std::string& path) {
+  std::fprintf(stderr, "srd store: %s: rewriting the features records in schema %d's encoding (schema version %d -> %d)\n",
+               path.c_str(), kSchemaVersion, opened_schema_version_, kSchemaVersion);
   rocksdb::WriteBatch batch;
   std::unique_ptr<rocksdb::Iterator> it(db_->NewIterator(verified(), features_));
   for (it->SeekToFirst(); it->Valid(); it->Next()) {
     v1::ShapeRecord record;
     if (!record.ParseFromArray(it->value().data(), static_cast<int>(it->value().size()))) continue;  // DATA_LOSS when read
-    if (!upper_sparse_distances(*record.mutable_features())) continue;
+    if (!recode_features(*record.mutable_features())) continue;
     check(batch.Put(features_, it->key(), record.SerializeAsString()), "batch rewritten features");
     ++rewritten_records_;
     if (batch.Count() >= kMigrationBatch) {
@@ -237,6 +238,9 @@ void ShapeStore::rewrite_sparse_distances(const std::string& path) {
   }
   check(it->status(), "iterate features");
   check(db_->Write(synced(), &batch), "write rewritten features");
+  if (rewritten_records_ == 0) return;
+  check(db_->Flush({}, features_), "flush features");
+  check(db_->CompactRange({}, features_, nullptr, nullptr), "compact features");
 }
 
 // Schema 3 → 4 (docs/design.md §6.7): every meshes record that holds the dense distances

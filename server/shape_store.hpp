@@ -64,7 +64,7 @@ struct StoreOptions {
 
 class ShapeStore {
  public:
-  static constexpr int kSchemaVersion = 4;
+  static constexpr int kSchemaVersion = 5;
   // The index records' vector (core retrieval_vector); a store whose
   // index was written with another has it rebuilt from the features at open.
   static constexpr const char* kIndexFormat = "retrieval_vector/shape_dna+hks+geodesic_histogram/1";
@@ -84,7 +84,7 @@ class ShapeStore {
   // index records the open wrote when it migrated or rebuilt the index (0 otherwise).
   int opened_schema_version() const { return opened_schema_version_; }
   int64_t migrated_records() const { return migrated_records_; }
-  // The features records the open rewrote to schema 3's sparse distances (0 otherwise).
+  // The features records the open rewrote in schema 5's encoding (0 otherwise).
   int64_t rewritten_records() const { return rewritten_records_; }
   // The meshes records whose dense distances the open dropped (schema 4; 0 otherwise).
   int64_t dropped_dense_records() const { return dropped_dense_records_; }
@@ -135,7 +135,7 @@ class ShapeStore {
  private:
   std::vector<std::string> keys(rocksdb::ColumnFamilyHandle* family) const;
   void migrate(const std::string& path);
-  void rewrite_sparse_distances(const std::string& path);
+  void recode_features_records(const std::string& path);
   void drop_dense_distances(const std::string& path);
   void close() noexcept;
   std::shared_ptr<rocksdb::Cache> block_cache_;

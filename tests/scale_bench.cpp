@@ -325,17 +325,17 @@ std::vector<double> record_kb(server::ShapeStore& store, const std::vector<serve
       return total - static_cast<double>(g.ByteSizeLong());
     };
     kb[0] += total;
-    kb[1] += without([](v1::ShapeFeatures& g) {  // schema 3 writes the strict upper triangle (field 25)
-      g.clear_sparse_distances(), g.clear_sparse_distances_upper();
+    kb[1] += without([](v1::ShapeFeatures& g) {  // schema 5 writes the strict upper triangle in floats (field 27)
+      g.clear_sparse_distances(), g.clear_sparse_distances_upper(), g.clear_sparse_distances_upper_float();
     });
     kb[2] += without([](v1::ShapeFeatures& g) { g.clear_embedding(); });
     kb[3] += without([](v1::ShapeFeatures& g) { g.clear_tuple_srd_histograms(); });
     kb[4] += without([](v1::ShapeFeatures& g) { g.clear_sparse_gradients(), g.clear_sparse_normals(); });
-    kb[5] += without([](v1::ShapeFeatures& g) { g.clear_input_vertex(); });
+    kb[5] += without([](v1::ShapeFeatures& g) { g.clear_input_vertex(), g.clear_input_vertex_delta(); });
     ++measured;
   }
   for (double& b : kb) b /= std::max(measured, 1) * 1024.0;
-  std::fprintf(stderr, "a features record, KB before compression: %.1f; sparse distances (doubles) %.1f, embedding "
+  std::fprintf(stderr, "a features record, KB before compression: %.1f; sparse distances %.1f, embedding "
                        "(doubles) %.1f, tuple SRDs %.1f, point gradients %.1f, input vertex ids %.1f\n",
                kb[0], kb[1], kb[2], kb[3], kb[4], kb[5]);
   return kb;

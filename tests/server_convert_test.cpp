@@ -80,6 +80,45 @@ TEST(ConvertFeatures, SparsePositionsRoundTripOrAreRefused) {
   expect_refused(p, "sparse_positions has 14 values, expected 5 x 3");
 }
 
+// Store schema 5's encodings (docs/design.md §6.11): a record in the older ones (input ids plain,
+// distances whole in double) re-encoded as floats and deltas reads as the same features; the
+// distances of any encoding at float precision; inconsistent encodings refused by name.
+TEST(ConvertFeatures, CompactEncodingsReadAsTheOlderOnes) {
+  v1::ShapeFeatures old = small_record();
+  old.set_num_input_vertices(9);
+  for (int i = 0; i < 5; ++i) old.set_input_vertex(i, 8 - 2 * i);  // 8 6 4 2 0: negative deltas
+  old.set_sparse_distances(1, 1.0 + 1e-12);  // d(0, 1) and d(1, 0) off the float grid, as an older
+  old.set_sparse_distances(5, 1.0 + 1e-12);  // store's double geodesics were
+  const ShapeFeatures f = server::from_proto(old);
+  EXPECT_EQ(f.input_vertex, (std::vector<int>{8, 6, 4, 2, 0}));
+  EXPECT_EQ(f.sparse_distances(0, 1), 1.0);  // read at float precision
+  const v1::ShapeFeatures recoded = server::to_proto(f);
+  EXPECT_EQ(recoded.input_vertex_size(), 0);
+  EXPECT_EQ(std::vector<int>(recoded.input_vertex_delta().begin(), recoded.input_vertex_delta().end()),
+            (std::vector<int>{8, -2, -2, -2, -2}));
+  EXPECT_EQ(recoded.sparse_distances_size(), 0);
+  EXPECT_EQ(recoded.sparse_distances_upper_float_size(), 10);
+  const ShapeFeatures back = server::from_proto(recoded);
+  EXPECT_EQ(back.input_vertex, f.input_vertex);
+  EXPECT_TRUE(back.sparse_distances == f.sparse_distances);
+  v1::ShapeFeatures again = old;
+  EXPECT_TRUE(server::recode_features(again));
+  EXPECT_FALSE(server::recode_features(again));  // already schema 5's
+
+  v1::ShapeFeatures r = recoded;
+  r.add_input_vertex(0);
+  expect_refused(r, "both input_vertex and input_vertex_delta");
+  r = recoded;
+  r.set_input_vertex_delta(1, -9);  // 8 - 9 < 0
+  expect_refused(r, "input_vertex_delta leaves the ids' range");
+  r = recoded;
+  r.add_sparse_distances_upper(1.0);
+  expect_refused(r, "more than one of sparse_distances, sparse_distances_upper, sparse_distances_upper_float");
+  r = recoded;
+  r.mutable_sparse_distances_upper_float()->RemoveLast();
+  expect_refused(r, "sparse_distances_upper_float of 9 values for 5 sparse points");
+}
+
 TEST(ConvertFeatures, InconsistentRecordsAreRefusedByName) {
   v1::ShapeFeatures r = small_record();
   r.set_tuple_srd_points(5);  // more tuple points than extreme points

@@ -367,12 +367,11 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
   EXPECT_NE(s.error_message().find("summary does not describe"), std::string::npos) << s.error_message();
   bad = shape;  // features whose sizes disagree
   bad.mutable_record()->mutable_summary()->set_id("bad-2");
-  // The distances are stored whole or, from store schema 3 on, as their strict upper triangle
-  // (docs/design.md §6.1): shorten whichever field holds them.
+  // The distances are stored as their strict upper triangle in floats (store schema 5,
+  // docs/design.md §6.11): one value short.
   v1::ShapeFeatures* bad_features = bad.mutable_record()->mutable_features();
-  ASSERT_GT(bad_features->sparse_distances_size() + bad_features->sparse_distances_upper_size(), 0);
-  if (bad_features->sparse_distances_size() > 0) bad_features->mutable_sparse_distances()->RemoveLast();
-  else bad_features->mutable_sparse_distances_upper()->RemoveLast();
+  ASSERT_GT(bad_features->sparse_distances_upper_float_size(), 0);
+  bad_features->mutable_sparse_distances_upper_float()->RemoveLast();
   s = import_shape(spare.address, bad, false);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
   bad = shape;  // dense data of another size

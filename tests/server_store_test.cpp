@@ -63,11 +63,15 @@ TEST(ShapeStore, PutGetRemoveAcrossBothFamiliesAndReopen) {
   EXPECT_EQ((back.embedding - features.embedding).cwiseAbs().maxCoeff(), 0.0);
   ASSERT_EQ(features.sparse_positions.rows(), static_cast<Eigen::Index>(features.sparse.size()));
   EXPECT_TRUE(back.sparse_positions == features.sparse_positions);
-  // Schema 3: the sparse distances as their upper triangle, decoded to the same matrix bit for bit.
+  // Schema 5: the sparse distances as their upper triangle in floats, the input ids delta-coded,
+  // each decoded to the computed values bit for bit.
   const auto n = static_cast<int>(features.sparse.size());
-  EXPECT_EQ(got->features().sparse_distances_size(), 0);
-  EXPECT_EQ(got->features().sparse_distances_upper_size(), n * (n - 1) / 2);
+  EXPECT_EQ(got->features().sparse_distances_size() + got->features().sparse_distances_upper_size(), 0);
+  EXPECT_EQ(got->features().sparse_distances_upper_float_size(), n * (n - 1) / 2);
   EXPECT_TRUE(back.sparse_distances == features.sparse_distances);
+  EXPECT_EQ(got->features().input_vertex_size(), 0);
+  EXPECT_EQ(got->features().input_vertex_delta_size(), features.num_vertices);
+  EXPECT_EQ(back.input_vertex, features.input_vertex);
   // Schema 4: the mesh and the sizes, not the dense distances; recomputed from the mesh, they are
   // the computed ones bit for bit.
   EXPECT_EQ(dense->vertex_sparse_distances_size(), 0);
@@ -239,6 +243,23 @@ v1::MatchRequest human_against_mirror() {
   return match;
 }
 
+// A features record of today's code in the encoding of an older schema: the input vertex ids plain
+// (field 7), the sparse distances in double, whole (field 12) before schema 3, else their upper
+// triangle (field 25), each nudged off the float grid by 2^-35 of itself, as the double geodesics
+// the older code stored were; read at float precision, they are today's values again.
+v1::ShapeFeatures older_encoding(const v1::ShapeFeatures& today, const ShapeFeatures& f, int schema) {
+  v1::ShapeFeatures old = today;
+  old.clear_input_vertex_delta();
+  old.mutable_input_vertex()->Add(f.input_vertex.begin(), f.input_vertex.end());
+  old.clear_sparse_distances_upper_float();
+  const Eigen::MatrixXd& d = f.sparse_distances;
+  auto nudged = [](double x) { return x + std::ldexp(x, -35); };
+  for (Eigen::Index r = 0; r < d.rows(); ++r)
+    for (Eigen::Index c = schema < 3 ? 0 : r + 1; c < d.cols(); ++c)
+      schema < 3 ? old.add_sparse_distances(nudged(d(r, c))) : old.add_sparse_distances_upper(nudged(d(r, c)));
+  return old;
+}
+
 // A store as today's schema-2 code wrote it (ShapeStore's families, each features record with the
 // sparse distance matrix whole in field 12, schema_version "2"): opened, each record is rewritten
 // with the upper triangle, nothing else changes, and Match and Retrieve answer as before.
@@ -263,13 +284,10 @@ TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
     write_raw_store(db, kFamilies, [&](rocksdb::DB* raw, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
       for (size_t i = 0; i < written.size(); ++i) {
         v1::ShapeRecord old = written[i];
-        old.mutable_features()->clear_sparse_distances_upper();
-        const Eigen::MatrixXd& d = computed[i].sparse_distances;
-        for (Eigen::Index r = 0; r < d.rows(); ++r)
-          for (Eigen::Index c = 0; c < d.cols(); ++c) old.mutable_features()->add_sparse_distances(d(r, c));
+        *old.mutable_features() = older_encoding(written[i].features(), computed[i], 2);
         ASSERT_TRUE(raw->Put({}, handles[2], old.summary().id(), old.SerializeAsString()).ok());
         EXPECT_GT(old.ByteSizeLong(), written[i].ByteSizeLong());
-        std::printf("%s: features record %zu bytes at schema 2, %zu at schema 3\n", old.summary().id().c_str(),
+        std::printf("%s: features record %zu bytes at schema 2, %zu at schema 5\n", old.summary().id().c_str(),
                     old.ByteSizeLong(), written[i].ByteSizeLong());
       }
       ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", "2").ok());
@@ -279,7 +297,7 @@ TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
     server::ShapeStore store(db, parameters);
     EXPECT_EQ(store.opened_schema_version(), 2);
     EXPECT_EQ(store.rewritten_records(), 2);
-    EXPECT_EQ(store.migrated_records(), 0);  // the index records stay
+    EXPECT_EQ(store.migrated_records(), 2);  // the index records rebuilt from the rewritten features
     for (size_t i = 0; i < written.size(); ++i) {
       const auto got = store.get(written[i].summary().id());
       ASSERT_TRUE(got);
@@ -300,6 +318,78 @@ TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
   server::ShapeStore again(db, parameters);  // rewritten once
   EXPECT_EQ(again.opened_schema_version(), server::ShapeStore::kSchemaVersion);
   EXPECT_EQ(again.rewritten_records(), 0);
+}
+
+// A store as the schema-4 code wrote it (the sparse distances' upper triangle in double, the input
+// vertex ids plain, version 4): opened, every features record is rewritten in schema 5's
+// encoding, the index rebuilt from what they read as, the family shrinks, and the records read as
+// today's features: Get field for field, Match as the direct match.
+TEST(ShapeStore, SchemaFourStoreIsRewrittenInFloatsAndReadsAsTodaysFeatures) {
+  test::TempDir dir;
+  const FeatureOptions options;
+  const FeatureParameters parameters = feature_parameters(options);
+  const std::string db = dir.sub("db");
+  std::vector<ShapeFeatures> computed;
+  std::vector<v1::ShapeRecord> written;
+  {
+    server::ShapeStore store(db, parameters);
+    for (const StoredShape& shape : humanoid_and_mirror(options)) {
+      computed.push_back(shape.features);
+      store.put(shape.record, shape.dense);
+      written.push_back(shape.record);
+    }
+  }
+  int64_t bytes_before = 0;
+  write_raw_store(db, kFamilies, [&](rocksdb::DB* raw, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
+    for (size_t i = 0; i < written.size(); ++i) {
+      v1::ShapeRecord old = written[i];
+      *old.mutable_features() = older_encoding(written[i].features(), computed[i], 4);
+      ASSERT_TRUE(raw->Put({}, handles[2], old.summary().id(), old.SerializeAsString()).ok());
+      std::printf("%s: features record %zu bytes at schema 4, %zu at schema 5\n", old.summary().id().c_str(),
+                  old.ByteSizeLong(), written[i].ByteSizeLong());
+      EXPECT_GT(old.ByteSizeLong(), written[i].ByteSizeLong() * 13 / 10);  // measured 1.46×
+    }
+    ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", "4").ok());
+    ASSERT_TRUE(raw->Flush({}, handles[2]).ok());
+    ASSERT_TRUE(raw->CompactRange({}, handles[2], nullptr, nullptr).ok());
+    uint64_t sst = 0;
+    ASSERT_TRUE(raw->GetIntProperty(handles[2], "rocksdb.total-sst-files-size", &sst));
+    bytes_before = static_cast<int64_t>(sst);
+  });
+  {
+    server::ShapeStore store(db, parameters);
+    EXPECT_EQ(store.opened_schema_version(), 4);
+    EXPECT_EQ(store.rewritten_records(), 2);
+    EXPECT_EQ(store.migrated_records(), 2);
+    const int64_t bytes_after = store.family_bytes("features");
+    std::printf("features family: %lld bytes at schema 4, %lld after the rewrite\n",
+                static_cast<long long>(bytes_before), static_cast<long long>(bytes_after));
+    EXPECT_LT(bytes_after, bytes_before);
+    for (size_t i = 0; i < written.size(); ++i) {
+      const auto got = store.get(written[i].summary().id());
+      ASSERT_TRUE(got);
+      EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(*got, written[i]));
+      const ShapeFeatures back = server::from_proto(got->features());
+      EXPECT_TRUE(back.sparse_distances == computed[i].sparse_distances);
+      EXPECT_EQ(back.input_vertex, computed[i].input_vertex);
+    }
+    store.for_each_index([&](const v1::IndexRecord& index) {
+      const int i = index.summary().id() == "human" ? 0 : 1;
+      EXPECT_EQ(server::retrieval_vector_of(index), retrieval_vector(computed[i]));
+    });
+    server::ShapeService service(store, quiet_service());
+    const v1::MatchRequest match = human_against_mirror();
+    v1::MatchResponse matched;
+    service.match(match, matched);
+    const MatchResult direct = Matcher(server::match_options_from_proto(match)).match(computed[0], computed[1]);
+    EXPECT_EQ(matched.cost(), direct.cost);
+    EXPECT_EQ(matched.distortion(), direct.distortion);
+    EXPECT_EQ(matched.mirrored(), direct.chosen_candidate().mirrored);
+  }
+  server::ShapeStore again(db, parameters);  // rewritten once
+  EXPECT_EQ(again.opened_schema_version(), server::ShapeStore::kSchemaVersion);
+  EXPECT_EQ(again.rewritten_records(), 0);
+  EXPECT_EQ(again.migrated_records(), 0);
 }
 
 // Sets a store's schema_version by hand (the families as ShapeStore opens them).
@@ -336,8 +426,8 @@ TEST(ShapeStore, SchemaThreeStoreDropsTheDenseDistancesAndDenseMatchesAsBefore) 
   server::ShapeStore store(db, parameters);
   EXPECT_EQ(store.opened_schema_version(), 3);
   EXPECT_EQ(store.dropped_dense_records(), 2);
-  EXPECT_EQ(store.rewritten_records(), 0);
-  EXPECT_EQ(store.migrated_records(), 0);
+  EXPECT_EQ(store.rewritten_records(), 0);  // written by today's code: already schema 5's encoding
+  EXPECT_EQ(store.migrated_records(), 2);   // the index records rebuilt (every migration to 5 does)
   const int64_t bytes_after = store.family_bytes("meshes");
   std::printf("meshes family: %lld bytes at schema 3, %lld after the drop\n", static_cast<long long>(bytes_before),
               static_cast<long long>(bytes_after));
@@ -420,14 +510,14 @@ TEST(ShapeStore, NewerSchemaVersionIsFailedPrecondition) {
   write_schema1_store(dir.sub("db"), parameters, {});
   write_raw_store(dir.sub("db"), kSchemaOneFamilies,  // made newer by hand
                   [](rocksdb::DB* db, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
-                    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "5").ok());
+                    ASSERT_TRUE(db->Put({}, handles[1], "schema_version", "6").ok());
                   });
   try {
     server::ShapeStore store(dir.sub("db"), parameters);
     FAIL() << "a newer schema was opened";
   } catch (const Error& e) {
     EXPECT_EQ(e.kind(), ErrorKind::kFailedPrecondition);
-    EXPECT_NE(std::string(e.what()).find("schema version 5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("schema version 6"), std::string::npos) << e.what();
   }
 }
 

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "server/convert.hpp"
 #include "tests/test_certificates.hpp"
 #include "tests/viewer_fixture.hpp"
 
@@ -104,10 +105,11 @@ TEST_F(ViewerApi, ShapeHasItsSummaryAndExtremePoints) {
   const v1::ShapeFeatures& f = rpc.record().features();
   ASSERT_EQ(body["extreme"].size(), static_cast<std::size_t>(f.extreme_size()));
   ASSERT_GE(f.extreme_size(), 4);
+  const std::vector<int> input_vertex = server::input_vertices(f);
   for (int i = 0; i < f.extreme_size(); ++i) {
     const int prepared = f.sparse(f.extreme(i));
     EXPECT_EQ(body["extreme"][i]["prepared_vertex"], prepared);
-    EXPECT_EQ(body["extreme"][i]["input_vertex"], f.input_vertex(prepared));
+    EXPECT_EQ(body["extreme"][i]["input_vertex"], input_vertex.at(static_cast<size_t>(prepared)));
   }
   EXPECT_EQ(body["tuple_srd_bins"], f.tuple_srd_bins());
 }
