@@ -92,7 +92,7 @@ struct ShapeFeatures {
   // Sparse points: prepared vertex ids in descending HKS order, their HKS, their pairwise
   // geodesic distances (area-1 units) and the covering radius used. The distances are computed
   // in double and rounded to float precision once the embedding has used them
-  // (at_float_precision; docs/design.md §6.11): every later use — the assignment's distortion, the
+  // (at_float_precision; docs/design.md §6.12): every later use — the assignment's distortion, the
   // protrusion frame, the retrieval vector — reads what the store's 4-byte values hold exactly.
   std::vector<int> sparse;
   Eigen::VectorXd sparse_hks;

@@ -21,7 +21,7 @@ v1::FeatureParameters to_proto(const FeatureParameters& parameters);
 FeatureParameters from_proto(const v1::FeatureParameters& parameters);
 
 // Everything but the dense data (vertex_sparse_distances), which goes to DenseData, in store
-// schema 5's encodings (docs/design.md §6.11): the sparse distances as their strict upper triangle
+// schema 5's encodings (docs/design.md §6.12): the sparse distances as their strict upper triangle
 // in floats (sparse_distances_upper_float) when the matrix is exactly symmetric with a zero
 // diagonal, else whole (field 12); the input vertex ids delta-coded (input_vertex_delta).
 // from_proto reads these and every older encoding (fields 7, 12, 25), the distances always at float

@@ -214,7 +214,7 @@ void ShapeStore::migrate(const std::string& path) {
   flush(true);
 }
 
-// Schema 2-4 → 5 (docs/design.md §6.11): every features record in an older encoding (the sparse
+// Schema 2-4 → 5 (docs/design.md §6.12): every features record in an older encoding (the sparse
 // distances whole or as doubles, the input vertex ids plain) rewritten as today's code writes it
 // (convert.hpp recode_features: what it reads as does not change), in unsynced batches, then the
 // family compacted so that the disk is given back now. The caller rebuilds the index records from

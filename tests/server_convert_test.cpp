@@ -80,7 +80,7 @@ TEST(ConvertFeatures, SparsePositionsRoundTripOrAreRefused) {
   expect_refused(p, "sparse_positions has 14 values, expected 5 x 3");
 }
 
-// Store schema 5's encodings (docs/design.md §6.11): a record in the older ones (input ids plain,
+// Store schema 5's encodings (docs/design.md §6.12): a record in the older ones (input ids plain,
 // distances whole in double) re-encoded as floats and deltas reads as the same features; the
 // distances of any encoding at float precision; inconsistent encodings refused by name.
 TEST(ConvertFeatures, CompactEncodingsReadAsTheOlderOnes) {

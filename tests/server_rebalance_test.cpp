@@ -368,7 +368,7 @@ TEST(RebalanceRecords, ExportAndImportCheckWhatTheyStore) {
   bad = shape;  // features whose sizes disagree
   bad.mutable_record()->mutable_summary()->set_id("bad-2");
   // The distances are stored as their strict upper triangle in floats (store schema 5,
-  // docs/design.md §6.11): one value short.
+  // docs/design.md §6.12): one value short.
   v1::ShapeFeatures* bad_features = bad.mutable_record()->mutable_features();
   ASSERT_GT(bad_features->sparse_distances_upper_float_size(), 0);
   bad_features->mutable_sparse_distances_upper_float()->RemoveLast();
