@@ -5,6 +5,7 @@
 #include <numeric>
 #include <string>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <tbb/parallel_for.h>
 
@@ -16,12 +17,53 @@ namespace {
 // The median distance of each signature between two of the 110 SHREC'07 meshes 1-10 of each class
 // (docs/retrieval.md): the scales that make the weights comparable.
 constexpr double kShapeDnaScale = 5.987, kHksScale = 23.59, kGeodesicHistogramScale = 0.1608;
+constexpr double kKernelSpectrumScale = 2.523, kHksQuantileScale = 3.557;
 constexpr double kGeodesicHistogramRange = 3.0;  // d / mean d
+constexpr double kKernelSpectrumFloor = 1e-9;    // of μ / n, before the log (and the padding)
+
+// The largest kKernelSpectrumSize eigenvalues μ of the Gaussian affinity exp(−(d / median d)²)
+// of the sparse points' geodesics, as log(μ / n), descending; log(floor) past n. All floor when
+// the distances are degenerate (fewer than 2 points, or a median of 0).
+std::vector<double> kernel_spectrum(const Eigen::MatrixXd& d) {
+  std::vector<double> out(kKernelSpectrumSize, std::log(kKernelSpectrumFloor));
+  const int n = static_cast<int>(d.rows());
+  std::vector<double> upper;
+  for (int a = 0; a < n; ++a)
+    for (int b = a + 1; b < n; ++b) upper.push_back(d(a, b));
+  if (upper.empty()) return out;
+  std::sort(upper.begin(), upper.end());
+  const size_t m = upper.size();
+  const double median = m % 2 ? upper[m / 2] : (upper[m / 2 - 1] + upper[m / 2]) / 2;
+  if (!(median > 0)) return out;
+  const Eigen::MatrixXd affinity = (-(d / median).array().square()).exp().matrix();
+  const Eigen::VectorXd mu =
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(affinity, Eigen::EigenvaluesOnly).eigenvalues();  // ascending
+  for (int i = 0; i < std::min(n, kKernelSpectrumSize); ++i)
+    out[i] = std::log(std::max(mu[n - 1 - i] / n, kKernelSpectrumFloor));
+  return out;
+}
+
+// log HKS of every sparse point at the levels (j + ½) / kHksQuantiles, linear between the sorted
+// values (the position q · (n − 1)); zeros without sparse points.
+std::vector<double> hks_quantiles(const Eigen::VectorXd& hks) {
+  std::vector<double> x(hks.size()), out(kHksQuantiles, 0.0);
+  for (int i = 0; i < hks.size(); ++i) x[i] = std::log(std::max(hks[i], 1e-12));
+  if (x.empty()) return out;
+  std::sort(x.begin(), x.end());
+  for (int j = 0; j < kHksQuantiles; ++j) {
+    const double at = (j + 0.5) / kHksQuantiles * static_cast<double>(x.size() - 1);
+    const size_t lo = static_cast<size_t>(at);
+    const size_t hi = std::min(lo + 1, x.size() - 1);
+    out[j] = x[lo] + (at - static_cast<double>(lo)) * (x[hi] - x[lo]);
+  }
+  return out;
+}
 
 }  // namespace
 
 int retrieval_vector_size(const FeatureParameters& parameters) {
-  return (parameters.num_eigenpairs - 1) + parameters.max_extreme_points + kGeodesicHistogramBins;
+  return (parameters.num_eigenpairs - 1) + parameters.max_extreme_points + kGeodesicHistogramBins +
+         kKernelSpectrumSize + kHksQuantiles;
 }
 
 std::vector<float> retrieval_vector(const ShapeFeatures& f, const RetrievalVectorWeights& weights) {
@@ -49,6 +91,9 @@ std::vector<float> retrieval_vector(const ShapeFeatures& f, const RetrievalVecto
       }
   }
   for (double x : h) v.push_back(static_cast<float>(weights.geodesic_histogram / kGeodesicHistogramScale * x));
+  for (double x : kernel_spectrum(d)) v.push_back(static_cast<float>(weights.kernel_spectrum / kKernelSpectrumScale * x));
+  for (double x : hks_quantiles(f.sparse_hks))
+    v.push_back(static_cast<float>(weights.hks_quantiles / kHksQuantileScale * x));
   return v;
 }
 

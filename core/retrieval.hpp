@@ -18,16 +18,26 @@ namespace srd {
 // ---- The retrieval vector (docs/design.md §3 retrieval; docs/retrieval.md) ----
 //
 // One fixed-size float vector per shape, from its stored features alone, compared by L1 distance:
-// three spectral and geodesic signatures, each scaled so that its typical distance between two
+// five spectral and geodesic signatures, each scaled so that its typical distance between two
 // SHREC'07 shapes (the median over meshes 1-10 of each class) is 1, times its weight —
 //   ShapeDNA: log λ₁ … log λ₁₉ of the area-1 spectrum (Reuter et al. 2006);
 //   the extreme points' HKS, descending, zero-padded to max_extreme_points;
-//   the sparse points' geodesic distance distribution: 16 bins over [0, 3) of d / mean d.
-// All three are isometry invariant and blind to a reflection: chirality is the rerank's (below).
+//   the sparse points' geodesic distance distribution: 16 bins over [0, 3) of d / mean d;
+//   the kernel spectrum: log(μᵢ / n), i = 1 … 10, the largest eigenvalues of the sparse points'
+//     n × n Gaussian affinity exp(−(d / median d)²) of their geodesics (the spectrum of the
+//     Jain-Zhang embedding's kernel, Jain & Zhang 2007, at a fixed width): how the sparse points
+//     cluster into parts, whatever their order;
+//   the HKS quantiles: log HKS of all sparse points at the 16 levels (j + ½) / 16, linearly
+//     interpolated between the sorted values (not only the extremes').
+// All five are isometry invariant and blind to a reflection: chirality is the rerank's (below).
+// The weights and the two new parts' parameters were chosen on SHREC'07 meshes 1-10 of each class
+// (docs/retrieval.md, "The skeleton and kernel signatures"; docs/design.md §6.11).
 struct RetrievalVectorWeights {
-  double shape_dna = 2, hks = 1, geodesic_histogram = 1;
+  double shape_dna = 2, hks = 1, geodesic_histogram = 1, kernel_spectrum = 3, hks_quantiles = 1;
 };
 inline constexpr int kGeodesicHistogramBins = 16;
+inline constexpr int kKernelSpectrumSize = 10;
+inline constexpr int kHksQuantiles = 16;
 // The vector's size for shapes computed with `parameters` (the same for every stored shape).
 int retrieval_vector_size(const FeatureParameters& parameters);
 // Throws kInvalidArgument when `features` were computed with other parameters' sizes.
@@ -75,10 +85,12 @@ struct CollectionRerankOptions {
 };
 std::vector<double> collection_rerank(const Eigen::MatrixXd& pool_distances, const CollectionRerankOptions& options);
 // The k-reciprocal re-ranking chosen on SHREC'07 meshes 1-10 and 1-5 of each class (the sum of
-// NN + FT + ST + DCG on both collections; docs/retrieval.md): `srd eval retrieval`'s
-// k_reciprocal, srd-server's --retrieval-collection-rerank k-reciprocal.
+// NN + FT + ST + DCG on both collections; docs/retrieval.md), over today's retrieval vector (the
+// largest sum on meshes 1-10 alone too): `srd eval retrieval`'s k_reciprocal, srd-server's
+// --retrieval-collection-rerank k-reciprocal. (Over the previous 47-float vector the same rule
+// chose k2 = 3, λ = 0.)
 inline constexpr CollectionRerankOptions kChosenCollectionRerank{
-    .method = CollectionRerank::kKReciprocal, .pool = 96, .k = 6, .k2 = 3, .lambda = 0};
+    .method = CollectionRerank::kKReciprocal, .pool = 96, .k = 6, .k2 = 4, .lambda = 0.1};
 
 // Every candidate's collection-aware distance to a query: `raw[x]` the query's retrieval
 // distance to candidate x, `vectors[x]` x's retrieval vector. The pool is the first

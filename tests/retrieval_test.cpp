@@ -41,7 +41,7 @@ const Shapes& shapes() {
 TEST(RetrievalVector, HasItsParametersSize) {
   const ShapeFeatures& f = shapes().rest;
   EXPECT_EQ(static_cast<int>(retrieval_vector(f).size()), retrieval_vector_size(f.parameters));
-  EXPECT_EQ(retrieval_vector_size(f.parameters), 19 + 12 + kGeodesicHistogramBins);  // the defaults
+  EXPECT_EQ(retrieval_vector_size(f.parameters), 19 + 12 + kGeodesicHistogramBins + kKernelSpectrumSize + kHksQuantiles);  // the defaults
   EXPECT_EQ(retrieval_vector(shapes().sphere).size(), retrieval_vector(f).size());    // fewer extremes: padded
 }
 
@@ -58,6 +58,35 @@ TEST(RetrievalVector, PoseNearerThanOtherShapesAndBlindToReflection) {
   // A reflection changes neither the spectrum, nor the HKS, nor the geodesics: chirality is the
   // rerank's.
   EXPECT_LT(retrieval_distance(posed, mirror), 1e-3 * pose);
+}
+
+// The two parts after the geodesic histogram, on features small enough to compute by hand: three
+// sparse points at geodesic distances 1, 1, 2 (median 1), HKS 1, e, e².
+TEST(RetrievalVector, KernelSpectrumAndHksQuantilesOfAKnownSet) {
+  ShapeFeatures f;
+  f.parameters = feature_parameters(FeatureOptions{});  // 20 eigenpairs, 12 extreme points
+  f.eigenvalues = Eigen::VectorXd::LinSpaced(f.parameters.num_eigenpairs, 0, 19);
+  f.sparse_hks = Eigen::Vector3d(1, std::exp(1.0), std::exp(2.0));
+  f.sparse_distances.resize(3, 3);
+  f.sparse_distances << 0, 1, 2, 1, 0, 1, 2, 1, 0;
+  RetrievalVectorWeights only;  // the two parts at weight 1, the others 0
+  only.shape_dna = only.hks = only.geodesic_histogram = 0;
+  only.kernel_spectrum = only.hks_quantiles = 1;
+  const std::vector<float> v = retrieval_vector(f, only);
+  ASSERT_EQ(static_cast<int>(v.size()), retrieval_vector_size(f.parameters));
+  const int spectrum = 19 + f.parameters.max_extreme_points + kGeodesicHistogramBins;
+  // The affinity [[1, a, b], [a, 1, a], [b, a, 1]], a = e⁻¹, b = e⁻⁴: eigenvalues 1 − b and
+  // (2 + b ± √(b² + 8a²)) / 2 (the symmetric and antisymmetric vectors), over n = 3, as logs,
+  // descending, then the floor 1e-9; scaled by the median distance of SHREC'07 meshes 1-10 (2.523).
+  const double a = std::exp(-1.0), b = std::exp(-4.0), root = std::sqrt(b * b + 8 * a * a);
+  const double mu[3] = {(2 + b + root) / 2, 1 - b, (2 + b - root) / 2};
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(v[spectrum + i], std::log(mu[i] / 3) / 2.523, 1e-6) << i;
+  for (int i = 3; i < kKernelSpectrumSize; ++i) EXPECT_NEAR(v[spectrum + i], std::log(1e-9) / 2.523, 1e-5) << i;
+  // log HKS 0, 1, 2 at the levels (j + ½) / 16: 2 (j + ½) / 16 by linear interpolation, scaled by 3.557.
+  for (int j = 0; j < kHksQuantiles; ++j)
+    EXPECT_NEAR(v[spectrum + kKernelSpectrumSize + j], 2 * (j + 0.5) / 16 / 3.557, 1e-6) << j;
+  // The parts left out are zero, whatever the features.
+  for (int i = 0; i < spectrum; ++i) EXPECT_EQ(v[i], 0.f) << i;
 }
 
 TEST(RetrievalVector, RefusesFeaturesOfOtherSizes) {
