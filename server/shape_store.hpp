@@ -67,7 +67,7 @@ class ShapeStore {
   static constexpr int kSchemaVersion = 4;
   // The index records' vector (core retrieval_vector); a store whose
   // index was written with another has it rebuilt from the features at open.
-  static constexpr const char* kIndexFormat = "retrieval_vector/shape_dna+hks+geodesic_histogram/1";
+  static constexpr const char* kIndexFormat = "retrieval_vector/shape_dna+hks+geodesic_histogram+kernel_spectrum+hks_quantiles/2";
 
   // Opens (creating when missing) the database in `path`, migrating an older schema.
   // kFailedPrecondition for a newer schema version or a database held by another process.

@@ -302,6 +302,53 @@ TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
   EXPECT_EQ(again.rewritten_records(), 0);
 }
 
+// A store whose index records hold an older retrieval vector (the 47 floats of index format
+// ".../shape_dna+hks+geodesic_histogram/1", before the kernel spectrum and the HKS quantiles):
+// opened, every index record is rebuilt from the features with today's retrieval_vector, once.
+TEST(ShapeStore, OlderIndexFormatIsRebuiltAtOpen) {
+  test::TempDir dir;
+  const FeatureOptions options;
+  const FeatureParameters parameters = feature_parameters(options);
+  const std::string db = dir.sub("db");
+  std::vector<ShapeFeatures> computed;
+  std::vector<std::string> ids;
+  {
+    server::ShapeStore store(db, parameters);
+    for (const StoredShape& shape : humanoid_and_mirror(options)) {
+      computed.push_back(shape.features);
+      ids.push_back(shape.record.summary().id());
+      store.put(shape.record, shape.dense);
+    }
+  }
+  write_raw_store(db, kFamilies, [&](rocksdb::DB* raw, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
+    for (const std::string& id : ids) {
+      std::string value;
+      ASSERT_TRUE(raw->Get({}, handles[4], id, &value).ok());
+      v1::IndexRecord index;
+      ASSERT_TRUE(index.ParseFromString(value));
+      ASSERT_EQ(index.retrieval_vector_size(), retrieval_vector_size(parameters));
+      index.mutable_retrieval_vector()->Truncate(19 + 12 + kGeodesicHistogramBins);  // the old size
+      ASSERT_TRUE(raw->Put({}, handles[4], id, index.SerializeAsString()).ok());
+    }
+    ASSERT_TRUE(raw->Put({}, handles[1], "index_format", "retrieval_vector/shape_dna+hks+geodesic_histogram/1").ok());
+  });
+  {
+    server::ShapeStore store(db, parameters);
+    EXPECT_EQ(store.opened_schema_version(), server::ShapeStore::kSchemaVersion);
+    EXPECT_EQ(store.migrated_records(), 2);
+    int seen = 0;
+    store.for_each_index([&](const v1::IndexRecord& index) {
+      const size_t i = std::find(ids.begin(), ids.end(), index.summary().id()) - ids.begin();
+      ASSERT_LT(i, ids.size());
+      EXPECT_EQ(server::retrieval_vector_of(index), retrieval_vector(computed[i]));
+      ++seen;
+    });
+    EXPECT_EQ(seen, 2);
+  }
+  server::ShapeStore again(db, parameters);  // rebuilt once
+  EXPECT_EQ(again.migrated_records(), 0);
+}
+
 // Sets a store's schema_version by hand (the families as ShapeStore opens them).
 void set_schema_version(const std::string& db, const std::string& version) {
   write_raw_store(db, kFamilies, [&](rocksdb::DB* raw, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
