@@ -177,14 +177,18 @@ Matrix collection_distances(const Matrix& vector, const std::vector<std::vector<
 }
 
 // The collection-aware re-rankings compared (docs/retrieval.md, "Collection-aware re-ranking"):
-// each method's parameters as chosen by the in-sample grid (--grid): by NN + FT + ST + DCG on the
-// collection of meshes 1-10 of each class ("_1_10"), and by that sum on 1-10 plus on 1-5.
+// each method's parameters as chosen by the in-sample grid (--grid) over today's vector: by
+// NN + FT + ST + DCG on the collection of meshes 1-10 of each class, and by that sum on 1-10 plus
+// on 1-5 (the k-reciprocal's and the contextual's picks are the same by both rules; the
+// diffusion's is the first rule's). Beside them, the k-reciprocal picks of the grid over the
+// previous 47-float vector: "_1_10" by the first rule, "_k2_3" by the second.
 std::vector<std::pair<std::string, CollectionRerankOptions>> collection_variants() {
   using enum CollectionRerank;
-  return {{"k_reciprocal_1_10", {.method = kKReciprocal, .pool = 64, .k = 8, .k2 = 2, .lambda = 0}},
-          {"k_reciprocal", kChosenCollectionRerank},
-          {"diffusion", {.method = kDiffusion, .pool = 96, .k = 3, .alpha = 0.9}},
-          {"contextual", {.method = kContextual, .pool = 96, .k = 10}}};
+  return {{"k_reciprocal", kChosenCollectionRerank},
+          {"k_reciprocal_1_10", {.method = kKReciprocal, .pool = 64, .k = 8, .k2 = 2, .lambda = 0}},
+          {"k_reciprocal_k2_3", {.method = kKReciprocal, .pool = 96, .k = 6, .k2 = 3, .lambda = 0}},
+          {"diffusion", {.method = kDiffusion, .pool = 96, .k = 3, .alpha = 0.95}},
+          {"contextual", {.method = kContextual, .pool = 64, .k = 15}}};
 }
 
 // The methods, each a distance from every query to every mesh (the query's own entry unused).
@@ -229,6 +233,21 @@ std::vector<std::pair<std::string, Matrix>> method_distances(const std::vector<M
       {"fused_w1", fused(1.0)},
   };
   for (const auto& [name, o] : collection_variants()) out.emplace_back(name, collection_distances(vector, vectors, o));
+  // The previous default vector (47 floats: ShapeDNA ×2, the extremes' HKS ×1, the geodesic
+  // histogram ×1; no kernel spectrum, no HKS quantiles), with its query expansion and with the
+  // k-reciprocal re-rank, beside the new one in the same run (docs/retrieval.md).
+  {
+    RetrievalVectorWeights w47 = options.weights;
+    w47.kernel_spectrum = 0, w47.hks_quantiles = 0;
+    std::vector<std::vector<float>> v47(n);
+    for (int i = 0; i < n; ++i) v47[i] = retrieval_vector(meshes[i].features, w47);
+    const Matrix d47 = matrix([&](int i, int j) { return retrieval_distance(v47[i], v47[j]); });
+    out.emplace_back("vector47_expanded", query_expanded(d47, options.query_expansion));
+    // With the k-reciprocal re-rank chosen over it (pool 96, k1 6, k2 3, λ 0).
+    out.emplace_back("k_reciprocal_vector47",
+                     collection_distances(d47, v47, {.method = CollectionRerank::kKReciprocal, .pool = 96, .k = 6,
+                                                     .k2 = 3, .lambda = 0}));
+  }
   out.emplace_back("srd_retrieve", fused(options.rerank_weight));
   return out;
 }
@@ -418,7 +437,9 @@ EvalOutput run_retrieval(const RetrievalArgs& args) {
   json out = {{"data", args.data},
               {"meshes", n},
               {"options", {{"weights", {{"shape_dna", options.weights.shape_dna}, {"hks", options.weights.hks},
-                                        {"geodesic_histogram", options.weights.geodesic_histogram}}},
+                                        {"geodesic_histogram", options.weights.geodesic_histogram},
+                                        {"kernel_spectrum", options.weights.kernel_spectrum},
+                                        {"hks_quantiles", options.weights.hks_quantiles}}},
                            {"query_expansion", options.query_expansion}, {"rerank_weight", options.rerank_weight},
                            {"collection_rerank", static_cast<int>(options.collection.method)}}},
               {"match_seconds", match_seconds},
