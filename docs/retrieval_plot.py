@@ -11,8 +11,9 @@ out = sys.argv[2]
 # alone is the previous Retrieve at k = 219: dotted over its solid grey); the new Retrieve red and
 # thickest; the ShapeDNA baselines black and blue, dashed, as in every retrieval plot.
 STYLE = {  # method -> (style, label)
-    "srd_retrieve": ("lc rgb '#d62728' lw 3 dt 1", "srd Retrieve (new)"),
+    "srd_retrieve": ("lc rgb '#d62728' lw 3 dt 1", "srd Retrieve (73-float vector)"),
     "k_reciprocal": ("lc rgb '#17becf' lw 3 dt 1", "k-reciprocal re-rank (--retrieval-collection-rerank)"),
+    "vector47_expanded": ("lc rgb '#8c564b' lw 2 dt 1", "previous 47-float vector, expansion 3"),
     "vector_only": ("lc rgb '#ff7f0e' lw 2 dt 4", "retrieval vector alone"),
     "fused_w1": ("lc rgb '#9467bd' lw 2 dt 5", "expanded vector + match (w = 1)"),
     "previous": ("lc rgb '#7f7f7f' lw 2 dt 1", "previous Retrieve"),
