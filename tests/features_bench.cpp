@@ -30,6 +30,7 @@
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
 #include "core/mesh_io.hpp"
+#include "core/retrieval.hpp"
 #include "core/shapes.hpp"
 #include "core/spectrum.hpp"
 
@@ -210,6 +211,21 @@ void BM_DecideAny(benchmark::State& state, const BenchShape* a, const BenchShape
   state.counters["p99_ms"] = times[std::min(times.size() - 1, times.size() * 99 / 100)];
 }
 
+// core retrieval_vector of one shape's features: what Retrieve computes for its query and the
+// store for each shape it indexes; since docs/design.md §6.11 it holds the kernel spectrum's
+// eigensolve of the n × n sparse affinity (counter `sparse`: n).
+void BM_RetrievalVector(benchmark::State& state, const BenchShape* s) {
+  std::vector<double> times;
+  for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(retrieval_vector(s->features));
+    times.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+  }
+  std::sort(times.begin(), times.end());
+  state.counters["p50_ms"] = times[times.size() / 2];
+  state.counters["sparse"] = static_cast<double>(s->features.sparse.size());
+}
+
 void register_all() {
   for (const auto& owned : shapes()) {
     const BenchShape* s = owned.get();
@@ -233,6 +249,10 @@ void register_all() {
     benchmark::RegisterBenchmark(("Match_paper_dense/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, true, true)
         ->Unit(benchmark::kMillisecond)->Iterations(5);
   }
+  for (const char* name : {"shrec_1", "humanoid_L3"})
+    if (const BenchShape* s = find(name))
+      benchmark::RegisterBenchmark(("RetrievalVector/" + std::string(name)).c_str(), BM_RetrievalVector, s)
+          ->Unit(benchmark::kMicrosecond)->Iterations(500);
   std::pair<const char*, const char*> any_pairs[] = {
       {"shrec_8", "shrec_15"}, {"shrec_181", "shrec_185"}, {"shrec_1", "shrec_2"}, {"humanoid_L3", "humanoid_L3_posed"}};
   for (const auto& [x, y] : any_pairs) {
