@@ -3,6 +3,7 @@
 // port is readable, so tests listen on 127.0.0.1:0); destroy it and it shuts down gracefully —
 // no new calls, running ones get `shutdown_grace` to finish, queued feature computations drain.
 
+#include <algorithm>
 #include <chrono>
 #include <memory>
 #include <string>
@@ -57,6 +58,10 @@ struct ServerOptions {
   bool log_requests = true;              // one line per request on stderr
   std::chrono::milliseconds shutdown_grace{5000};
 };
+
+// The pool Retrieve asks the HNSW graph for (its query expansion and candidates come from it):
+// max(4 · max_rerank, 1024) nearest.
+inline int retrieve_graph_pool(const ServerOptions& options) { return std::max(4 * options.max_rerank, 1024); }
 
 class Server {
  public:

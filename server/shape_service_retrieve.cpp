@@ -116,7 +116,7 @@ void ShapeService::retrieve(const v1::RetrieveRequest& request, v1::RetrieveResp
 static std::vector<Candidate> prefiltered(const ShapeIndex& index, const ServerOptions& options, const ShapeFeatures& query,
                                           const std::string& query_id, v1::RetrieveResponse& response) {
   const std::vector<float> q = retrieval_vector(query, options.retrieval.weights);
-  const int pool = index.ann_active() ? std::max(4 * options.max_rerank, 1024) : 0;
+  const int pool = index.ann_active() ? retrieve_graph_pool(options) : 0;
   ShapeIndex::Prefiltered found = index.prefilter(q, query_id, pool);
   std::vector<Candidate> candidates;
   for (auto& [entry, d] : found.candidates) candidates.push_back({std::move(entry), d, d, {}, 0});

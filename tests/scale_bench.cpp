@@ -222,7 +222,7 @@ struct InProcess {
   int64_t shapes = 0;  // the index records read from the store
   double records_read_s = 0, index_load_s = 0;
   double graph_build_s = -1, graph_save_s = -1, graph_load_s = -1;  // -1: not built / not loaded
-  double recall = -1;                                               // -1: no graph
+  Recall recall;
   std::vector<double> stage_ms = std::vector<double>(4, 0.0);  // CPU medians: prefilter, read, decode, rerank
   std::vector<double> record_kb = std::vector<double>(6, 0.0);  // total, sparse distances, embedding, tuple SRDs,
                                                                 // gradients, input ids
@@ -255,23 +255,37 @@ void load_index(server::ShapeStore& store, const FeatureParameters& parameters,
                static_cast<long long>(loaded.reconciled));
 }
 
-// The prefilter's recall: for `queries` stored shapes (seed 7), the graph's 40 candidates (Retrieve
-// k = 10's count) against the exact scan's.
-double prefilter_recall(const server::ShapeIndex& index, const std::vector<server::EntryPtr>& entries, int queries) {
+// The prefilter's recall: for `queries` stored shapes (seed 7), against the exact scan's 40 nearest
+// (Retrieve k = 10's count), the graph's 40 when asked for 40 (hnswlib's ef_search 256: the
+// strictest reading), and the first 40 of the pool srd-server's Retrieve asks it for
+// (server::retrieve_graph_pool, 1024: the candidate list Retrieve serves from).
+struct Recall {
+  double asked_40 = -1, served = -1;  // -1: no graph
+};
+Recall prefilter_recall(const server::ShapeIndex& index, const std::vector<server::EntryPtr>& entries, int queries) {
   std::mt19937 rng(7);
-  int found = 0, wanted = 0;
+  const int pool = server::retrieve_graph_pool(server::ServerOptions{});
+  int found_40 = 0, found_served = 0, wanted = 0;
+  auto ids = [](const server::ShapeIndex::Prefiltered& p, size_t n) {
+    std::set<std::string> out;
+    for (size_t i = 0; i < std::min(n, p.candidates.size()); ++i) out.insert(p.candidates[i].first->summary.id());
+    return out;
+  };
   for (int q = 0; q < queries; ++q) {
     const server::EntryPtr& e = entries[rng() % entries.size()];
     const auto exact = index.prefilter(e->descriptor, e->summary.id(), 40, true);
-    const auto approx = index.prefilter(e->descriptor, e->summary.id(), 40);
-    std::set<std::string> got;
-    for (const auto& [entry, d] : approx.candidates) got.insert(entry->summary.id());
-    for (const auto& [entry, d] : exact.candidates) found += static_cast<int>(got.count(entry->summary.id()));
+    const std::set<std::string> got_40 = ids(index.prefilter(e->descriptor, e->summary.id(), 40), 40);
+    const std::set<std::string> got_served = ids(index.prefilter(e->descriptor, e->summary.id(), pool), 40);
+    for (const auto& [entry, d] : exact.candidates) {
+      found_40 += static_cast<int>(got_40.count(entry->summary.id()));
+      found_served += static_cast<int>(got_served.count(entry->summary.id()));
+    }
     wanted += static_cast<int>(exact.candidates.size());
   }
-  const double recall = static_cast<double>(found) / wanted;
-  std::fprintf(stderr, "recall of the graph's 40 candidates against the exact scan: %.4f\n", recall);
-  return recall;
+  const Recall r{static_cast<double>(found_40) / wanted, static_cast<double>(found_served) / wanted};
+  std::fprintf(stderr, "recall against the exact scan's 40: the graph asked for 40 %.4f, the first 40 of Retrieve's "
+                       "pool of %d %.4f\n", r.asked_40, pool, r.served);
+  return r;
 }
 
 // Where one Retrieve's time goes, in process, single-threaded, in CPU time, over 20 stored shapes
@@ -456,14 +470,14 @@ void print_result(const Options& o, const Ingest& ingest, const InProcess& in, i
   }
   std::printf(
       "{\"shapes\": %lld, \"startup_s\": %.3f, \"rss_mb\": %.1f, \"retrieve_p50_ms\": %.3f, \"retrieve_p99_ms\": %.3f, "
-      "\"qps_8_clients\": %.2f, \"clients\": %d, \"rss_after_queries_mb\": %.1f, \"recall_40\": %.4f, "
+      "\"qps_8_clients\": %.2f, \"clients\": %d, \"rss_after_queries_mb\": %.1f, \"recall_40\": %.4f, \"recall_40_served\": %.4f, "
       "\"index_load_s\": %.3f, \"disk_mb\": %.1f, \"disk_kb_per_shape\": %.1f, \"write_s\": %.1f, \"bases\": %d, "
       "\"prefilter_ms\": %.3f, \"read_ms\": %.2f, \"decode_ms\": %.2f, \"rerank_ms\": %.2f, \"load_average\": %.2f, \"server_cpu_ms_per_retrieve\": %.2f, "
       "\"records_read_s\": %.3f, \"graph_build_s\": %.3f, \"graph_save_s\": %.3f, \"graph_load_s\": %.3f, "
       "\"reranked_mean\": %.1f, \"reranked_p99\": %.0f, \"record_kb\": %.1f, \"record_kb_sparse_distances\": %.1f, "
       "\"record_kb_embedding\": %.1f}\n",
       static_cast<long long>(in.shapes), s.startup_s, s.rss_start_mb, q.p50_ms, q.p99_ms, s.qps, o.clients, s.rss_end_mb,
-      in.recall, in.index_load_s, disk / 1048576.0, disk / 1024.0 / static_cast<double>(in.shapes), ingest.write_s,
+      in.recall.asked_40, in.recall.served, in.index_load_s, disk / 1048576.0, disk / 1024.0 / static_cast<double>(in.shapes), ingest.write_s,
       ingest.bases, in.stage_ms[0], in.stage_ms[1], in.stage_ms[2], in.stage_ms[3], load, q.server_cpu_ms,
       in.records_read_s, in.graph_build_s, in.graph_save_s, in.graph_load_s, q.reranked_mean, q.reranked_p99,
       in.record_kb[0], in.record_kb[1], in.record_kb[2]);
