@@ -17,7 +17,22 @@ struct ShapeFrame {
   std::vector<Eigen::Vector3d> roots;
 };
 
-ShapeFrame shape_frame(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction) {
+// The sparse point nearest the geodesic from sparse point `from` to sparse point `to` at `fraction`
+// of its length (fraction 0: `from` itself).
+Eigen::Index point_along(const ShapeFeatures& f, Eigen::Index from, Eigen::Index to, double fraction) {
+  const Eigen::MatrixXd& d = f.sparse_distances;
+  const double length = d(from, to);
+  Eigen::Index at = to;
+  double best = std::numeric_limits<double>::infinity();
+  for (Eigen::Index x = 0; x < d.rows(); ++x) {
+    const double off = std::abs(d(x, from) - fraction * length) + d(x, from) + d(x, to) - length;
+    if (off < best) best = off, at = x;
+  }
+  return at;
+}
+
+ShapeFrame shape_frame(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction,
+                       double side_fraction) {
   const Eigen::MatrixXd& d = f.sparse_distances;
   const auto n = static_cast<Eigen::Index>(f.sparse.size());
   Eigen::Index centre = 0;
@@ -32,14 +47,7 @@ ShapeFrame shape_frame(const ShapeFeatures& f, const std::vector<int>& listed, d
   ShapeFrame out;
   Eigen::Vector3d mean = c;
   for (int e : listed) {
-    const Eigen::Index tip = f.extreme[e];
-    const double length = d(centre, tip);
-    Eigen::Index base = tip;
-    double best = std::numeric_limits<double>::infinity();
-    for (Eigen::Index x = 0; x < n; ++x) {
-      const double off = std::abs(d(x, centre) - base_fraction * length) + d(x, centre) + d(x, tip) - length;
-      if (off < best) best = off, base = x;
-    }
+    const Eigen::Index base = point_along(f, centre, f.extreme[e], base_fraction);
     out.roots.push_back(position(base) - c);
     mean += position(base);
   }
@@ -48,14 +56,19 @@ ShapeFrame shape_frame(const ShapeFeatures& f, const std::vector<int>& listed, d
   for (const Eigen::Vector3d& r : out.roots) scatter += (r + c - mean) * (r + c - mean).transpose();
   out.up = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvectors().col(0);
   double side = 0;
-  for (int e : listed) side += (position(f.extreme[e]) - c).dot(out.up);
+  for (int e : listed) {
+    const Eigen::Index tip = f.extreme[e];
+    const Eigen::Index from = side_fraction > 0 ? point_along(f, centre, tip, side_fraction) : centre;
+    side += (position(tip) - position(from)).dot(out.up);
+  }
   if (side < 0) out.up = -out.up;
   return out;
 }
 
 // The turns s_ij of one shape's frame over its listed extremes, i < j in list order.
-std::vector<double> frame_turns(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction) {
-  const ShapeFrame frame = shape_frame(f, listed, base_fraction);
+std::vector<double> frame_turns(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction,
+                                double side_fraction) {
+  const ShapeFrame frame = shape_frame(f, listed, base_fraction, side_fraction);
   std::vector<double> turns;
   for (size_t i = 0; i < frame.roots.size(); ++i)
     for (size_t j = i + 1; j < frame.roots.size(); ++j)
@@ -73,7 +86,7 @@ std::vector<int> protrusion_cycle(const ShapeFeatures& features, double base_fra
   if (!has_positions(features) || features.num_extreme() < 3) return {};
   std::vector<int> all(features.num_extreme());
   std::iota(all.begin(), all.end(), 0);
-  const ShapeFrame frame = shape_frame(features, all, base_fraction);
+  const ShapeFrame frame = shape_frame(features, all, base_fraction, 0.0);
   const Eigen::Vector3d e1 = frame.up.unitOrthogonal(), e2 = frame.up.cross(e1);
   std::vector<double> angle;
   for (const Eigen::Vector3d& r : frame.roots) angle.push_back(std::atan2(r.dot(e2), r.dot(e1)));
@@ -103,14 +116,15 @@ std::vector<CyclicAssignment> cyclic_order_assignments(const ShapeFeatures& sour
 }
 
 double protrusion_frame_agreement(const ShapeFeatures& source, const ShapeFeatures& target,
-                                  const std::vector<int>& assignment, double base_fraction) {
+                                  const std::vector<int>& assignment, double base_fraction, double side_fraction) {
   constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
   if (!has_positions(source) || !has_positions(target)) return kNaN;
   std::vector<int> from, to;
   for (size_t i = 0; i < assignment.size(); ++i)
     if (assignment[i] >= 0) from.push_back(static_cast<int>(i)), to.push_back(assignment[i]);
   if (from.size() < 3) return kNaN;
-  const std::vector<double> s = frame_turns(source, from, base_fraction), t = frame_turns(target, to, base_fraction);
+  const std::vector<double> s = frame_turns(source, from, base_fraction, side_fraction),
+                            t = frame_turns(target, to, base_fraction, side_fraction);
   double agree = 0, total = 0;
   for (size_t k = 0; k < s.size(); ++k) agree += s[k] * t[k], total += std::abs(s[k] * t[k]);
   return total > 0 ? agree / total : 0.0;

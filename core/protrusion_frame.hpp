@@ -61,7 +61,12 @@ std::vector<CyclicAssignment> cyclic_order_assignments(const ShapeFeatures& sour
 
 // ρ of the frames of the assigned extremes (per source extreme its target extreme or −1; at least
 // 3 assigned); NaN when either shape has no sparse positions or fewer than 3 are assigned.
+// `side_fraction` chooses which side u is turned to: 0, the side the extremes lie on
+// (Σ_e (p_e − p_c) · u > 0, the curl side of a hand); f in (0, 1), the side the protrusions' last
+// segments point to (Σ_e (p_e − p_q) · u > 0, q the sparse point nearest the geodesic c → e at f
+// of its length): on a body, the toes' side — its front (docs/design.md §4.7).
 double protrusion_frame_agreement(const ShapeFeatures& source, const ShapeFeatures& target,
-                                  const std::vector<int>& assignment, double base_fraction);
+                                  const std::vector<int>& assignment, double base_fraction,
+                                  double side_fraction = 0.0);
 
 }  // namespace srd
