@@ -56,6 +56,7 @@ struct CorrespondenceArgs {
   std::string metric = srd_metric_name(MatchOptions{}.metric);
   bool orient_embedding = MatchOptions{}.orient_embedding;
   bool orient_zoomout = MatchOptions{}.orient_zoomout;
+  double limb_frame_side = MatchOptions{}.limb_frame_side;
   int zoomout = 40;  // ZoomOut's last basis size for the methods with "+zoomout"
   int auto_k = kConsensusAutoK;  // +auto: the consensus collection's size
   std::string cache;             // +auto: the features cache of every mesh (srd eval retrieval --cache)
@@ -109,6 +110,7 @@ MatchOptions match_options(const MethodSpec& spec, const CorrespondenceArgs& arg
   options.metric = parse_srd_metric(args.metric);
   options.orient_embedding = args.orient_embedding;
   options.orient_zoomout = args.orient_zoomout;
+  options.limb_frame_side = args.limb_frame_side;
   return options;
 }
 
@@ -555,13 +557,15 @@ std::string validation_table(const json& validation, int steiner_points) {
 
 json matcher_json(const CorrespondenceArgs& args) {
   const SrdOptions& srd = args.features.srd;
-  return {{"metric", args.metric},
+  json out = {{"metric", args.metric},
           {"tuples", args.tuples},
           {"orient_embedding", args.orient_embedding},
           {"orient_zoomout", args.orient_zoomout},
           {"bins", srd.bins},
           {"binning", srd.soft_bins ? "soft" : "hard"},
           {"gradient_weight", srd.gradient_weight}};
+  if (args.limb_frame_side > 0) out["limb_frame_side"] = args.limb_frame_side;  // absent when off, as before it existed
+  return out;
 }
 
 // The BIM pairs (bim/Corr_SHREC.query) whose source is of one of the classes.
@@ -654,6 +658,9 @@ void add_eval_correspondence_command(CLI::App* eval) {
   corr->add_flag("--orient-embedding,!--no-orient-embedding", args->orient_embedding, kOrientEmbeddingHelp)
       ->capture_default_str();
   corr->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
+  corr->add_option("--limb-frame-side", args->limb_frame_side,
+                   "the matcher's limbs' frame (MatchOptions::limb_frame_side; 0 off)")
+      ->capture_default_str();
   corr->add_option("--auto-k", args->auto_k, "+auto: the consensus collection's size (srd-server's consensus_auto default)")
       ->check(CLI::Range(1, 219))->capture_default_str();
   corr->add_option("--cache", args->cache,

@@ -123,6 +123,7 @@ struct MatchArgs {
   std::string chirality = chirality_name(MatchOptions{}.chirality);
   bool dense = MatchOptions{}.dense, one_to_one = MatchOptions{}.one_to_one_sparse, zoomout = MatchOptions{}.zoomout,
        orient_embedding = MatchOptions{}.orient_embedding, orient_zoomout = MatchOptions{}.orient_zoomout;
+  double limb_frame_side = MatchOptions{}.limb_frame_side;
   ChannelOptions security;           // with --server: TLS and token
   std::vector<std::string> through;  // consensus shapes: mesh files, or with --server stored ids
   FeatureOptions features;
@@ -196,6 +197,7 @@ void run_match(const MatchArgs& args) {
   options.orient_embedding = args.orient_embedding;
   options.zoomout = args.zoomout;
   options.orient_zoomout = args.orient_zoomout;
+  options.limb_frame_side = args.limb_frame_side;
   MatchReport report;
   if (!args.server.empty()) {  // SOURCE and TARGET are stored ids (or files sent inline)
     // The server computes features with its own parameters and has no mesh to colour.
@@ -321,6 +323,11 @@ void add_match_commands(CLI::App& app) {
   match->add_flag("!--no-zoomout", args->zoomout,
                   "do not refine the dense map by ZoomOut (it is refined when both features carry --dense-basis)");
   match->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
+  args->local_only.push_back(
+      match->add_option("--limb-frame-side", args->limb_frame_side,
+                        "the limbs' frame for chirality same/mirror (docs/design.md §4.7): 0 off, " +
+                            std::to_string(kLimbFrameSide).substr(0, 3) + " the in-sample choice")
+          ->capture_default_str());
   match->add_option("--through", args->through,
                     "collection consensus: check the extreme assignment against its compositions through these "
                     "shapes (mesh files; with --server stored ids), core/consensus.hpp; with --server, auto[:K] "

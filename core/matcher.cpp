@@ -607,6 +607,43 @@ double frame_decision(const ShapeFeatures& source, const ShapeFeatures& target, 
   return rho;
 }
 
+// The limbs' frame (MatchOptions::limb_frame_side, docs/design.md §4.7): for a kSame / kMirror sign
+// search, when the chosen assignment's frame ρ has the sign opposite to the one the chirality asks
+// for, the candidate giving the lowest-C(π) assignment whose ρ has that sign, if its C(π) is within
+// chirality_frame_margin of the chosen one's; else the chosen candidate. `rho` gets ρ of the
+// returned candidate's assignment (NaN: not measurable, no sparse positions).
+int limb_frame_choice(const ShapeFeatures& source, const ShapeFeatures& target, const SignSearch& search,
+                      const MatchOptions& options, double& rho) {
+  const int ns = source.num_extreme();
+  const double wanted = options.chirality == Chirality::kMirror ? -1.0 : 1.0;
+  auto frame = [&](const std::vector<int>& first_m) {
+    std::vector<int> a = first_m;
+    a.resize(ns, -1);
+    return protrusion_frame_agreement(source, target, a, options.chirality_frame_base, options.limb_frame_side);
+  };
+  const MatchCandidate& chosen = search.candidates[search.chosen];
+  rho = frame(chosen.extreme_target);
+  if (!(rho * wanted < 0)) return search.chosen;  // the wanted sign, 0 or NaN: kept
+  // The distinct assignments by ascending C(π), ties to the first candidate giving them.
+  std::map<std::vector<int>, int> first;
+  for (int i = 0; i < static_cast<int>(search.candidates.size()); ++i)
+    first.emplace(search.candidates[i].extreme_target, i);
+  std::vector<std::pair<double, int>> order;
+  for (const auto& [assignment, i] : first)
+    if (i != search.chosen && assignment != chosen.extreme_target) order.emplace_back(search.candidates[i].srd_cost, i);
+  std::sort(order.begin(), order.end());
+  for (const auto& [cost, i] : order) {
+    const double sum = cost + chosen.srd_cost;
+    if (!(sum > 0) || (cost - chosen.srd_cost) / sum >= options.chirality_frame_margin) break;
+    const double r = frame(search.candidates[i].extreme_target);
+    if (r * wanted > 0) {
+      rho = r;
+      return i;
+    }
+  }
+  return search.chosen;
+}
+
 }  // namespace
 
 void MatchOptions::validate() const {
@@ -628,6 +665,8 @@ void MatchOptions::validate() const {
           "chirality_frame_margin is " + std::to_string(chirality_frame_margin) + "; it must be in [0, 1]");
   require(std::isfinite(chirality_frame_base) && chirality_frame_base > 0 && chirality_frame_base < 1,
           "chirality_frame_base is " + std::to_string(chirality_frame_base) + "; it must be in (0, 1)");
+  require(std::isfinite(limb_frame_side) && limb_frame_side >= 0 && limb_frame_side < 1,
+          "limb_frame_side is " + std::to_string(limb_frame_side) + "; it must be in [0, 1) (0: off)");
   require(dense_landmarks >= 1, "dense_landmarks is " + std::to_string(dense_landmarks) + "; it must be ≥ 1");
   require(max_exhaustive_points >= 4 && max_exhaustive_points <= kMaxExhaustivePoints,
           "max_exhaustive_points is " + std::to_string(max_exhaustive_points) + "; it must be 4 to " +
@@ -701,6 +740,19 @@ DecidedStages decided_stages(const ShapeFeatures& source, const ShapeFeatures& t
   out.search = sign_search(source, target, tuples, m, result.srd_decided, options, jain_zhang_wanted);
   result.jain_zhang_choice = out.search.jain_zhang_choice;
   result.timings_ms["sign_search"] = ms_since(start);
+
+  // The limbs' frame (kSame / kMirror, the sign search's own assignment): may replace a half turn.
+  if (result.srd_decided && given == nullptr && options.method == MatchMethod::kPaper &&
+      options.chirality != Chirality::kAny && options.limb_frame_side > 0) {
+    const int lowest = out.search.chosen;
+    out.search.chosen = limb_frame_choice(source, target, out.search, options, result.limb_frame);
+    result.limb_frame_replaced = out.search.chosen != lowest;
+    if (result.limb_frame_replaced)
+      result.warnings.push_back("the limbs' frame reversed the lowest-cost extreme assignment (cost " +
+                                std::to_string(out.search.candidates[lowest].srd_cost) +
+                                "): the lowest-cost one that keeps it is used (cost " +
+                                std::to_string(out.search.candidates[out.search.chosen].srd_cost) + ")");
+  }
 
   // 2. The extreme assignment.
   const auto t0 = Clock::now();

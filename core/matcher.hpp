@@ -46,6 +46,10 @@ const char* match_method_name(MatchMethod method);
 // exhaustive search visits up to n! complete assignments (3.6 M at n = 10).
 constexpr int kMaxExhaustivePoints = 10;
 
+// MatchOptions::limb_frame_side where it is on: chosen on SHREC'07 humans 1-10, the middle of the
+// fractions 0.6-0.8 that turn the frame's u to every one's front (docs/flips.md "The limbs' frame").
+constexpr double kLimbFrameSide = 0.7;
+
 struct MatchOptions {
   MatchMethod method = MatchMethod::kPaper;
   SrdMetric metric = SrdMetric::kChiSquared;
@@ -106,6 +110,21 @@ struct MatchOptions {
   // assignment, correspondences and chirality_margin do not. Chosen on the in-sample hands
   // 181-190 and the humanoids (docs/chirality.md).
   bool chirality_frame_cyclic = true;
+  // Chirality kSame or kMirror with the sign search (MatchMethod::kPaper), the limbs' frame
+  // (docs/design.md §4.7): a near-symmetric body's left-right swap composed with its front-back
+  // near symmetry is a half turn, orientation-preserving and near-isometric, and its C(π) can be
+  // the lowest (SHREC'07's sitting human 15). The protrusion frame with u turned to the side the
+  // protrusions' last segments point to (protrusion_frame_agreement's side_fraction = this; on a
+  // body the toes' side, its front) tells the swap from the truth: its ρ keeps the sign the
+  // handedness asks for (+ same, − mirror) on the true assignment and reverses it on the swap.
+  // When the lowest-C(π) assignment's ρ has the wrong sign, the lowest-C(π) assignment of the
+  // sign search whose ρ has the wanted sign replaces it, if within chirality_frame_margin of it
+  // ((C′ − C)/(C′ + C) below it; no new margin). 0 (the default): off, the SRD alone.
+  // kLimbFrameSide is the value chosen for it. Off by default because it trades KLF11 between
+  // classes: it fixes every flip of the BIM humans (2 → 0; remeshed 6 → 0) and gains on the ants,
+  // airplanes and teddies, but loses on the hands, armadillos, pliers and fish, whose extremities
+  // have no front the toes would show (docs/flips.md "The limbs' frame").
+  double limb_frame_side = 0.0;
   // Jain-Zhang's criterion (MatchCandidate::embedding_cost, MatchResult::jain_zhang_choice) for
   // every candidate also when the SRD decides, where it chooses nothing and is only reported
   // (`srd match`'s jain_zhang_choice_agrees). It is most of the sign search's time; false (the
@@ -172,6 +191,11 @@ struct MatchResult {
   // MatchOptions::chirality_frame_cyclic, else extreme_assignment); empty otherwise. Not a
   // correspondence: the maps follow extreme_assignment.
   std::vector<int> chirality_frame_assignment;
+  // The limbs' frame (MatchOptions::limb_frame_side, chirality kSame / kMirror with the sign
+  // search): ρ of the final extreme assignment's frame, and whether the rule replaced the
+  // lowest-C(π) assignment (a warning then says so); NaN / false where it was not read.
+  double limb_frame = std::numeric_limits<double>::quiet_NaN();
+  bool limb_frame_replaced = false;
   // The flip detector on the final map (core/orientation_consistency.hpp): in [0, 1], 1 when the
   // map keeps every signed angle of the assignment's tuples, 0 when it reverses them (a
   // left-right flip); NaN when not measured (no sparse gradients, fewer than 4 assigned extremes).
