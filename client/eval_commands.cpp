@@ -32,6 +32,7 @@ void add_eval_commands(CLI::App& app) {
   add_eval_chirality_command(eval);
   add_eval_retrieval_command(eval);
   add_eval_loco_command(eval);
+  add_eval_frames_command(eval);
 }
 
 }  // namespace srd::cli

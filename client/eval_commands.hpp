@@ -21,6 +21,7 @@ void add_eval_flips_command(CLI::App* eval);           // srd eval flips (eval_f
 void add_eval_chirality_command(CLI::App* eval);       // srd eval chirality (eval_chirality.cpp)
 void add_eval_retrieval_command(CLI::App* eval);       // srd eval retrieval
 void add_eval_loco_command(CLI::App* eval);            // srd eval loco (eval_loco.cpp)
+void add_eval_frames_command(CLI::App* eval);          // srd eval frames (eval_frames.cpp)
 
 // What an evaluation returns: its JSON (with the total "seconds") and its markdown tables.
 struct EvalOutput {
