@@ -99,7 +99,7 @@ std::vector<std::unique_ptr<BenchShape>>& shapes() {
       posed.pose.left_shoulder = 0.6, posed.pose.right_knee = 0.5, posed.left_arm_scale = 1.3;
       add("humanoid_L3_posed", humanoid(posed).mesh);
     }
-    for (int id : {8, 292, 1, 2, 15, 181, 185}) {
+    for (int id : {8, 292, 1, 2, 13, 15, 181, 185}) {
       const std::string path = std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(id) + ".off";
       if (std::filesystem::exists(path)) add("shrec_" + std::to_string(id), read_mesh(path));
     }
@@ -149,11 +149,12 @@ void BM_FeaturesWithoutDenseData(benchmark::State& state, const BenchShape* s) {
 // A match of two precomputed ShapeFeatures: wall-clock p50/p99 over the iterations. Its target
 // is absolute (≤ 1 ms median); the per-shape floor does not apply to it.
 void BM_Match(benchmark::State& state, const BenchShape* a, const BenchShape* b, MatchMethod method, bool dense,
-              bool orient_embedding) {
+              bool orient_embedding, double limb_frame_side) {
   MatchOptions options;
   options.method = method;
   options.dense = dense;
   options.orient_embedding = orient_embedding;
+  options.limb_frame_side = limb_frame_side;
   const Matcher matcher(options);
   std::vector<double> times;
   for (auto _ : state) {
@@ -166,6 +167,7 @@ void BM_Match(benchmark::State& state, const BenchShape* a, const BenchShape* b,
   state.counters["p99_ms"] = times[std::min(times.size() - 1, times.size() * 99 / 100)];
   state.counters["source_extreme"] = a->features.num_extreme();
   state.counters["target_extreme"] = b->features.num_extreme();
+  state.counters["limb_frame_replaced"] = matcher.match(a->features, b->features).limb_frame_replaced;
 }
 
 // The rerank's match (core/retrieval.hpp rerank_match_options(): chirality kAny, no dense map), with
@@ -223,15 +225,27 @@ void register_all() {
     const BenchShape *a = find(x), *b = find(y);
     if (a == nullptr || b == nullptr) continue;
     const std::string label = std::string(x) + "_" + y;
-    benchmark::RegisterBenchmark(("Match_paper/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, true)
+    benchmark::RegisterBenchmark(("Match_paper/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, true, 0.0)
         ->Unit(benchmark::kMicrosecond)->Iterations(200);
     // MatchOptions::orient_embedding's cost: the same match keeping the lowest candidate index.
-    benchmark::RegisterBenchmark(("Match_paper_unoriented/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, false)
+    benchmark::RegisterBenchmark(("Match_paper_unoriented/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, false, 0.0)
         ->Unit(benchmark::kMicrosecond)->Iterations(200);
-    benchmark::RegisterBenchmark(("Match_exhaustive/" + label).c_str(), BM_Match, a, b, MatchMethod::kExhaustive, false, true)
+    benchmark::RegisterBenchmark(("Match_exhaustive/" + label).c_str(), BM_Match, a, b, MatchMethod::kExhaustive, false, true, 0.0)
         ->Unit(benchmark::kMicrosecond)->Iterations(50);
-    benchmark::RegisterBenchmark(("Match_paper_dense/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, true, true)
+    benchmark::RegisterBenchmark(("Match_paper_dense/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, true, true, 0.0)
         ->Unit(benchmark::kMillisecond)->Iterations(5);
+  }
+  // MatchOptions::limb_frame_side's cost (docs/design.md §4.7), beside Match_paper in the same run;
+  // shrec_13 → shrec_15 is a pair where it replaces the assignment.
+  std::pair<const char*, const char*> limb_pairs[] = {{"shrec_1", "shrec_2"}, {"shrec_13", "shrec_15"}};
+  for (const auto& [x, y] : limb_pairs) {
+    const BenchShape *a = find(x), *b = find(y);
+    if (a == nullptr || b == nullptr) continue;
+    const std::string label = std::string(x) + "_" + y;
+    for (double side : {0.0, kLimbFrameSide})
+      benchmark::RegisterBenchmark(((side > 0 ? "Match_paper_limbs/" : "Match_paper_srd/") + label).c_str(), BM_Match, a,
+                                   b, MatchMethod::kPaper, false, true, side)
+          ->Unit(benchmark::kMicrosecond)->Iterations(300);
   }
   std::pair<const char*, const char*> any_pairs[] = {
       {"shrec_8", "shrec_15"}, {"shrec_181", "shrec_185"}, {"shrec_1", "shrec_2"}, {"humanoid_L3", "humanoid_L3_posed"}};
