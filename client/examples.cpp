@@ -39,6 +39,7 @@ const std::map<std::string, std::string>& examples() {
       {"eval chirality", "  srd eval chirality --hands 181,182,191,192 --out chirality.json --table chirality.md"},
       {"eval retrieval", "  srd eval retrieval --classes human,hand,ant --cache /tmp/srd-features --table retrieval.md"},
       {"eval loco", "  srd eval loco --classes plier,glasses --distortion-weights 0.4 --out loco.json"},
+      {"eval frames", "  srd eval frames --remeshed /tmp/srd-remesh --classes human,teddy --table frames.md"},
   };
   return table;
 }
