@@ -1,15 +1,18 @@
 """docs/scale_plot.py: the cost of one srd-server node against its size (docs/scale.md).
 
-Reads docs/scale/scale_*.json (the last line of each `scale_bench --shapes N --json` run) and writes
+Reads docs/scale/schema5_N.json (the last line of each: the quiet `scale_bench --shapes N --json` runs
+of store schema 5, docs/scale.md) and writes
 docs/images/scale_cost.svg and .png (gnuplot, librsvg2-bin), styled like docs/results_report.py."""
 import glob
 import json
 import os
+import re
 import subprocess
 
 here = os.path.dirname(os.path.abspath(__file__))
-runs = sorted((json.loads(open(f).read().strip().splitlines()[-1]) for f in glob.glob(os.path.join(here, "scale", "scale_*.json"))),
-              key=lambda r: r["shapes"])
+files = [f for f in glob.glob(os.path.join(here, "scale", "schema5_*.json"))
+         if re.fullmatch(r"schema5_\d+\.json", os.path.basename(f))]
+runs = sorted((json.loads(open(f).read().strip().splitlines()[-1]) for f in files), key=lambda r: r["shapes"])
 dat = os.path.join(here, "scale", "scale_cost.dat")
 with open(dat, "w") as f:
     f.write("# shapes rss_mb startup_s p50_ms p99_ms qps disk_kb_per_shape\n")

@@ -53,6 +53,7 @@
 #include "core/shapes.hpp"
 #include "server/convert.hpp"
 #include "server/shape_index.hpp"
+#include "server/server.hpp"
 #include "server/shape_store.hpp"
 #include "srd/v1/srd.grpc.pb.h"
 #include "tests/server_processes.hpp"
@@ -218,6 +219,9 @@ Ingest write_store(const std::string& db, const FeatureParameters& parameters, i
 }
 
 // Stage 3, in process: everything measured on the store without srd-server.
+struct Recall {  // prefilter_recall's
+  double asked_40 = -1, served = -1;  // -1: no graph
+};
 struct InProcess {
   int64_t shapes = 0;  // the index records read from the store
   double records_read_s = 0, index_load_s = 0;
@@ -259,9 +263,6 @@ void load_index(server::ShapeStore& store, const FeatureParameters& parameters,
 // (Retrieve k = 10's count), the graph's 40 when asked for 40 (hnswlib's ef_search 256: the
 // strictest reading), and the first 40 of the pool srd-server's Retrieve asks it for
 // (server::retrieve_graph_pool, 1024: the candidate list Retrieve serves from).
-struct Recall {
-  double asked_40 = -1, served = -1;  // -1: no graph
-};
 Recall prefilter_recall(const server::ShapeIndex& index, const std::vector<server::EntryPtr>& entries, int queries) {
   std::mt19937 rng(7);
   const int pool = server::retrieve_graph_pool(server::ServerOptions{});
