@@ -260,71 +260,15 @@ v1::ShapeFeatures older_encoding(const v1::ShapeFeatures& today, const ShapeFeat
   return old;
 }
 
-// A store as today's schema-2 code wrote it (ShapeStore's families, each features record with the
-// sparse distance matrix whole in field 12, schema_version "2"): opened, each record is rewritten
-// with the upper triangle, nothing else changes, and Match and Retrieve answer as before.
-TEST(ShapeStore, SchemaTwoStoreIsRewrittenLosslessly) {
-  test::TempDir dir;
-  const FeatureOptions options;
-  const FeatureParameters parameters = feature_parameters(options);
-  const std::string db = dir.sub("db");
-  std::vector<ShapeFeatures> computed;
-  std::vector<v1::ShapeRecord> written;
-  {
-    server::ShapeStore store(db, parameters);
-    for (const StoredShape& shape : humanoid_and_mirror(options)) {
-      computed.push_back(shape.features);
-      v1::ShapeRecord record = shape.record;
-      record.mutable_summary()->set_has_dense_data(false);  // as the schema-2 test wrote them
-      store.put(record, shape.dense);
-      written.push_back(record);
-    }
-  }
-  {  // back to schema 2's bytes: the matrix whole, the version 2
-    write_raw_store(db, kFamilies, [&](rocksdb::DB* raw, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
-      for (size_t i = 0; i < written.size(); ++i) {
-        v1::ShapeRecord old = written[i];
-        *old.mutable_features() = older_encoding(written[i].features(), computed[i], 2);
-        ASSERT_TRUE(raw->Put({}, handles[2], old.summary().id(), old.SerializeAsString()).ok());
-        EXPECT_GT(old.ByteSizeLong(), written[i].ByteSizeLong());
-        std::printf("%s: features record %zu bytes at schema 2, %zu at schema 5\n", old.summary().id().c_str(),
-                    old.ByteSizeLong(), written[i].ByteSizeLong());
-      }
-      ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", "2").ok());
-    });
-  }
-  {
-    server::ShapeStore store(db, parameters);
-    EXPECT_EQ(store.opened_schema_version(), 2);
-    EXPECT_EQ(store.rewritten_records(), 2);
-    EXPECT_EQ(store.migrated_records(), 2);  // the index records rebuilt from the rewritten features
-    for (size_t i = 0; i < written.size(); ++i) {
-      const auto got = store.get(written[i].summary().id());
-      ASSERT_TRUE(got);
-      // What schema 3 writes, field for field (the timings map serializes in no fixed order).
-      EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(*got, written[i]));
-      EXPECT_TRUE(server::from_proto(got->features()).sparse_distances == computed[i].sparse_distances);
-    }
-    server::ShapeService service(store, quiet_service());
-    const v1::MatchRequest match = human_against_mirror();
-    v1::MatchResponse matched;
-    service.match(match, matched);
-    const MatchResult direct = Matcher(server::match_options_from_proto(match)).match(computed[0], computed[1]);
-    EXPECT_EQ(matched.cost(), direct.cost);
-    EXPECT_EQ(matched.distortion(), direct.distortion);
-    EXPECT_EQ(matched.mirrored(), direct.chosen_candidate().mirrored);
-    EXPECT_EQ(matched.sparse_size(), static_cast<int>(direct.sparse.size()));
-  }
-  server::ShapeStore again(db, parameters);  // rewritten once
-  EXPECT_EQ(again.opened_schema_version(), server::ShapeStore::kSchemaVersion);
-  EXPECT_EQ(again.rewritten_records(), 0);
-}
+// A store as the schema-2 or schema-4 code wrote it (older_encoding: the sparse distances in double,
+// whole at 2, their upper triangle at 4; the input vertex ids plain): opened, every features record
+// is rewritten in schema 5's encoding and nothing else in it changes, the index is rebuilt from
+// what they read as, the family shrinks, and the records read as today's features: Get field for
+// field, the retrieval vectors, Match as the direct match. Reopened, nothing is rewritten again.
+class OlderSchemaStore : public testing::TestWithParam<int> {};
 
-// A store as the schema-4 code wrote it (the sparse distances' upper triangle in double, the input
-// vertex ids plain, version 4): opened, every features record is rewritten in schema 5's
-// encoding, the index rebuilt from what they read as, the family shrinks, and the records read as
-// today's features: Get field for field, Match as the direct match.
-TEST(ShapeStore, SchemaFourStoreIsRewrittenInFloatsAndReadsAsTodaysFeatures) {
+TEST_P(OlderSchemaStore, IsRewrittenInFloatsAndReadsAsTodaysFeatures) {
+  const int schema = GetParam();
   test::TempDir dir;
   const FeatureOptions options;
   const FeatureParameters parameters = feature_parameters(options);
@@ -343,13 +287,13 @@ TEST(ShapeStore, SchemaFourStoreIsRewrittenInFloatsAndReadsAsTodaysFeatures) {
   write_raw_store(db, kFamilies, [&](rocksdb::DB* raw, const std::vector<rocksdb::ColumnFamilyHandle*>& handles) {
     for (size_t i = 0; i < written.size(); ++i) {
       v1::ShapeRecord old = written[i];
-      *old.mutable_features() = older_encoding(written[i].features(), computed[i], 4);
+      *old.mutable_features() = older_encoding(written[i].features(), computed[i], schema);
       ASSERT_TRUE(raw->Put({}, handles[2], old.summary().id(), old.SerializeAsString()).ok());
-      std::printf("%s: features record %zu bytes at schema 4, %zu at schema 5\n", old.summary().id().c_str(),
-                  old.ByteSizeLong(), written[i].ByteSizeLong());
-      EXPECT_GT(old.ByteSizeLong(), written[i].ByteSizeLong() * 13 / 10);  // measured 1.46×
+      std::printf("%s: features record %zu bytes at schema %d, %zu at schema 5\n", old.summary().id().c_str(),
+                  old.ByteSizeLong(), schema, written[i].ByteSizeLong());
+      EXPECT_GT(old.ByteSizeLong(), written[i].ByteSizeLong() * 13 / 10);  // measured 1.46× at 4, 2.35× at 2
     }
-    ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", "4").ok());
+    ASSERT_TRUE(raw->Put({}, handles[1], "schema_version", std::to_string(schema)).ok());
     ASSERT_TRUE(raw->Flush({}, handles[2]).ok());
     ASSERT_TRUE(raw->CompactRange({}, handles[2], nullptr, nullptr).ok());
     uint64_t sst = 0;
@@ -358,16 +302,17 @@ TEST(ShapeStore, SchemaFourStoreIsRewrittenInFloatsAndReadsAsTodaysFeatures) {
   });
   {
     server::ShapeStore store(db, parameters);
-    EXPECT_EQ(store.opened_schema_version(), 4);
+    EXPECT_EQ(store.opened_schema_version(), schema);
     EXPECT_EQ(store.rewritten_records(), 2);
     EXPECT_EQ(store.migrated_records(), 2);
     const int64_t bytes_after = store.family_bytes("features");
-    std::printf("features family: %lld bytes at schema 4, %lld after the rewrite\n",
-                static_cast<long long>(bytes_before), static_cast<long long>(bytes_after));
+    std::printf("features family: %lld bytes at schema %d, %lld after the rewrite\n",
+                static_cast<long long>(bytes_before), schema, static_cast<long long>(bytes_after));
     EXPECT_LT(bytes_after, bytes_before);
     for (size_t i = 0; i < written.size(); ++i) {
       const auto got = store.get(written[i].summary().id());
       ASSERT_TRUE(got);
+      // What schema 5 writes, field for field (the timings map serializes in no fixed order).
       EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(*got, written[i]));
       const ShapeFeatures back = server::from_proto(got->features());
       EXPECT_TRUE(back.sparse_distances == computed[i].sparse_distances);
@@ -385,12 +330,16 @@ TEST(ShapeStore, SchemaFourStoreIsRewrittenInFloatsAndReadsAsTodaysFeatures) {
     EXPECT_EQ(matched.cost(), direct.cost);
     EXPECT_EQ(matched.distortion(), direct.distortion);
     EXPECT_EQ(matched.mirrored(), direct.chosen_candidate().mirrored);
+    EXPECT_EQ(matched.sparse_size(), static_cast<int>(direct.sparse.size()));
   }
   server::ShapeStore again(db, parameters);  // rewritten once
   EXPECT_EQ(again.opened_schema_version(), server::ShapeStore::kSchemaVersion);
   EXPECT_EQ(again.rewritten_records(), 0);
   EXPECT_EQ(again.migrated_records(), 0);
 }
+
+INSTANTIATE_TEST_SUITE_P(ShapeStore, OlderSchemaStore, testing::Values(2, 4),
+                         [](const testing::TestParamInfo<int>& info) { return "Schema" + std::to_string(info.param); });
 
 // A store whose index records hold an older retrieval vector (the 47 floats of index format
 // ".../shape_dna+hks+geodesic_histogram/1", before the kernel spectrum and the HKS quantiles):
