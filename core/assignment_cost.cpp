@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "core/error.hpp"
 
@@ -40,11 +41,16 @@ SourceTuples::SourceTuples(const TupleDescriptors& source, int m, TupleSet set) 
 namespace {
 
 ChiralCosts costs(const SourceTuples& source, const TupleDescriptors& target, const std::vector<int>& assignment,
-                  SrdMetric metric, Chirality chirality, int* counted) {
+                  SrdMetric metric, Chirality chirality, int* counted,
+                  const std::function<bool(const ChiralCosts&)>* stop = nullptr) {
   double same = 0, mirror = 0;
   int n = 0;
   Eigen::MatrixXd h;
   for (size_t i = 0; i < source.tuples.size(); ++i) {
+    if (stop != nullptr && (*stop)({same, mirror})) {
+      if (counted != nullptr) *counted = -1;
+      return {same, mirror};
+    }
     const auto& t = source.tuples[i];
     const std::array<int, 4> image = {assignment[t[0]], assignment[t[1]], assignment[t[2]], assignment[t[3]]};
     if (std::min({image[0], image[1], image[2], image[3]}) < 0) continue;
@@ -64,6 +70,12 @@ ChiralCosts costs(const SourceTuples& source, const TupleDescriptors& target, co
 ChiralCosts chiral_tuple_costs(const SourceTuples& source, const TupleDescriptors& target,
                                const std::vector<int>& assignment, SrdMetric metric, int* counted) {
   return costs(source, target, assignment, metric, Chirality::kAny, counted);
+}
+
+ChiralCosts chiral_tuple_costs_until(const SourceTuples& source, const TupleDescriptors& target,
+                                     const std::vector<int>& assignment, SrdMetric metric,
+                                     const std::function<bool(const ChiralCosts&)>& stop, int* counted) {
+  return costs(source, target, assignment, metric, Chirality::kAny, counted, &stop);
 }
 
 double tuple_cost(const SourceTuples& source, const TupleDescriptors& target, const std::vector<int>& assignment,

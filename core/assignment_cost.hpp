@@ -8,6 +8,7 @@
 // ShapeFeatures::extreme), its target extreme point (by position) or −1 for unassigned.
 
 #include <array>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -62,6 +63,12 @@ struct ChiralCosts {
 };
 ChiralCosts chiral_tuple_costs(const SourceTuples& source, const TupleDescriptors& target,
                                const std::vector<int>& assignment, SrdMetric metric, int* counted = nullptr);
+// The same sums, given up as soon as `stop` says yes to the partial sums, before each tuple: then
+// `counted` is −1 and the sums are partial. Every distance is ≥ 0, so the partial sums never exceed
+// the whole ones (a bound that only grows: what frame_assignment prunes by, with results equal).
+ChiralCosts chiral_tuple_costs_until(const SourceTuples& source, const TupleDescriptors& target,
+                                     const std::vector<int>& assignment, SrdMetric metric,
+                                     const std::function<bool(const ChiralCosts&)>& stop, int* counted = nullptr);
 
 // C(π) = Σ_i d(SRD_source(T_i), SRD_target(π(T_i))) over the tuples (cyclic by default) of the
 // first `assignment.size()` source extremes; `assignment[i]` is the target extreme of source extreme i.

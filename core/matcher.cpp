@@ -580,14 +580,24 @@ std::vector<int> frame_assignment(const ShapeFeatures& source, const ShapeFeatur
   const SourceTuples all(source.tuple_srds, source.num_extreme(), TupleSet::kAll);
   int best = 0;
   double lowest = std::numeric_limits<double>::infinity();
+  // Every cyclic-order assignment assigns the same extremes, so the same tuples count for each:
+  // the first's count. A later one is given up once its partial score (the same expression over
+  // the partial sums, never above its whole score) reaches the lowest: it could not be below it.
+  int tuples = 0;
   for (int i = 0; i < static_cast<int>(cyclic.size()); ++i) {  // 2m of them: no parallel loop
     const std::vector<int>& a = cyclic[i].assignment;
+    const double distortion = options.chirality_distortion_weight * extreme_distortion(source, target, a),
+                 hks = options.chirality_hks_weight * hks_difference(source, target, a);
+    auto score = [&](const ChiralCosts& c, int counted) {
+      return std::min(c.same, c.mirror) / std::max(counted, 1) + distortion + hks;
+    };
     int counted = 0;
-    const ChiralCosts both = chiral_tuple_costs(all, target.tuple_srds, a, options.metric, &counted);
-    const double score = std::min(both.same, both.mirror) / std::max(counted, 1) +
-                         options.chirality_distortion_weight * extreme_distortion(source, target, a) +
-                         options.chirality_hks_weight * hks_difference(source, target, a);
-    if (score < lowest) lowest = score, best = i;
+    const ChiralCosts both = chiral_tuple_costs_until(
+        all, target.tuple_srds, a, options.metric,
+        [&](const ChiralCosts& partial) { return i > 0 && score(partial, tuples) >= lowest; }, &counted);
+    if (counted < 0) continue;  // given up: not below the lowest
+    if (i == 0) tuples = counted;
+    if (score(both, counted) < lowest) lowest = score(both, counted), best = i;
   }
   return cyclic[best].assignment;
 }
