@@ -84,32 +84,13 @@ Shape load_shape(const std::string& name, const Mesh& mesh, const std::vector<in
   return s;
 }
 
-// The root b_e of each listed extreme and the centre c (protrusion_frame.cpp's construction).
+// The root b_e − c of each listed extreme (core protrusion_frame's), or with `tips` the tip p_e − c.
 std::vector<Eigen::Vector3d> roots(const ShapeFeatures& f, const std::vector<int>& listed, double alpha, bool tips) {
-  const Eigen::MatrixXd& d = f.sparse_distances;
-  const auto n = static_cast<Eigen::Index>(f.sparse.size());
-  Eigen::Index centre = 0;
-  double smallest = 1e300;
-  for (Eigen::Index x = 0; x < n; ++x) {
-    double largest = 0;
-    for (int e : listed) largest = std::max(largest, d(x, f.extreme[e]));
-    if (largest < smallest) smallest = largest, centre = x;
-  }
-  const Eigen::Vector3d c = f.sparse_positions.row(centre).transpose();
+  const ProtrusionFrame frame = protrusion_frame(f, listed, alpha, 0.0);
+  if (!tips) return frame.roots;
+  const Eigen::Vector3d c = f.sparse_positions.row(frame.centre).transpose();
   std::vector<Eigen::Vector3d> out;
-  for (int e : listed) {
-    const Eigen::Index tip = f.extreme[e];
-    Eigen::Index base = tip;
-    if (!tips) {
-      const double length = d(centre, tip);
-      double best = 1e300;
-      for (Eigen::Index x = 0; x < n; ++x) {
-        const double off = std::abs(d(x, centre) - alpha * length) + d(x, centre) + d(x, tip) - length;
-        if (off < best) best = off, base = x;
-      }
-    }
-    out.push_back(f.sparse_positions.row(base).transpose() - c);
-  }
+  for (int e : listed) out.push_back(f.sparse_positions.row(f.extreme[e]).transpose() - c);
   return out;
 }
 
@@ -132,42 +113,9 @@ double volume_agreement(const ShapeFeatures& s, const ShapeFeatures& t, const st
 // (Σ (p_e − c)·u > 0, protrusion_frame.cpp); beta > 0, the protrusions' last segments'
 // (Σ (p_e − q_e)·u > 0, q_e the sparse point nearest the geodesic c → e at beta of its length).
 double up_front(const Shape& s, double beta) {
-  const ShapeFeatures& f = s.features;
-  const Eigen::MatrixXd& d = f.sparse_distances;
-  const auto n = static_cast<Eigen::Index>(f.sparse.size());
-  std::vector<int> all(f.num_extreme());
-  for (int e = 0; e < f.num_extreme(); ++e) all[e] = e;
-  const std::vector<Eigen::Vector3d> r = roots(f, all, 0.375, false);
-  Eigen::Index centre = 0;
-  double smallest = 1e300;
-  for (Eigen::Index x = 0; x < n; ++x) {
-    double largest = 0;
-    for (int e : all) largest = std::max(largest, d(x, f.extreme[e]));
-    if (largest < smallest) smallest = largest, centre = x;
-  }
-  const Eigen::Vector3d c = f.sparse_positions.row(centre).transpose();
-  Eigen::Vector3d mean = c;
-  for (const auto& v : r) mean += v + c;
-  mean /= static_cast<double>(r.size() + 1);
-  Eigen::Matrix3d scatter = (c - mean) * (c - mean).transpose();
-  for (const auto& v : r) scatter += (v + c - mean) * (v + c - mean).transpose();
-  Eigen::Vector3d up = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvectors().col(0);
-  double side = 0;
-  for (int e : all) {
-    const Eigen::Index tip = f.extreme[e];
-    Eigen::Index q = centre;
-    if (beta > 0) {
-      const double length = d(centre, tip);
-      double best = 1e300;
-      for (Eigen::Index x = 0; x < n; ++x) {
-        const double off = std::abs(d(x, centre) - beta * length) + d(x, centre) + d(x, tip) - length;
-        if (off < best) best = off, q = x;
-      }
-    }
-    side += (f.sparse_positions.row(tip) - f.sparse_positions.row(q)).dot(up);
-  }
-  if (side < 0) up = -up;
-  return up.dot(s.front.normalized());
+  std::vector<int> all(s.features.num_extreme());
+  for (int e = 0; e < s.features.num_extreme(); ++e) all[e] = e;
+  return protrusion_frame(s.features, all, 0.375, beta).up.dot(s.front.normalized());
 }
 
 std::string kind_of(const Shape& s, const Shape& t, const std::vector<int>& a) {

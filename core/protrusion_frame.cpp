@@ -10,13 +10,6 @@
 namespace srd {
 namespace {
 
-// One shape's frame over its listed extremes (positions into `extreme`): the centre c, the roots
-// b_e − c in list order and the up direction u (protrusion_frame.hpp).
-struct ShapeFrame {
-  Eigen::Vector3d up;
-  std::vector<Eigen::Vector3d> roots;
-};
-
 // The sparse point nearest the geodesic from sparse point `from` to sparse point `to` at `fraction`
 // of its length (fraction 0: `from` itself).
 Eigen::Index point_along(const ShapeFeatures& f, Eigen::Index from, Eigen::Index to, double fraction) {
@@ -31,8 +24,25 @@ Eigen::Index point_along(const ShapeFeatures& f, Eigen::Index from, Eigen::Index
   return at;
 }
 
-ShapeFrame shape_frame(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction,
-                       double side_fraction) {
+// The turns s_ij of one shape's frame over its listed extremes, i < j in list order.
+std::vector<double> frame_turns(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction,
+                                double side_fraction) {
+  const ProtrusionFrame frame = protrusion_frame(f, listed, base_fraction, side_fraction);
+  std::vector<double> turns;
+  for (size_t i = 0; i < frame.roots.size(); ++i)
+    for (size_t j = i + 1; j < frame.roots.size(); ++j)
+      turns.push_back(frame.roots[i].cross(frame.roots[j]).dot(frame.up));
+  return turns;
+}
+
+bool has_positions(const ShapeFeatures& f) {
+  return !f.sparse.empty() && f.sparse_positions.rows() == static_cast<Eigen::Index>(f.sparse.size());
+}
+
+}  // namespace
+
+ProtrusionFrame protrusion_frame(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction,
+                                 double side_fraction) {
   const Eigen::MatrixXd& d = f.sparse_distances;
   const auto n = static_cast<Eigen::Index>(f.sparse.size());
   Eigen::Index centre = 0;
@@ -44,7 +54,8 @@ ShapeFrame shape_frame(const ShapeFeatures& f, const std::vector<int>& listed, d
   }
   auto position = [&](Eigen::Index x) -> Eigen::Vector3d { return f.sparse_positions.row(x).transpose(); };
   const Eigen::Vector3d c = position(centre);
-  ShapeFrame out;
+  ProtrusionFrame out;
+  out.centre = centre;
   Eigen::Vector3d mean = c;
   for (int e : listed) {
     const Eigen::Index base = point_along(f, centre, f.extreme[e], base_fraction);
@@ -65,28 +76,11 @@ ShapeFrame shape_frame(const ShapeFeatures& f, const std::vector<int>& listed, d
   return out;
 }
 
-// The turns s_ij of one shape's frame over its listed extremes, i < j in list order.
-std::vector<double> frame_turns(const ShapeFeatures& f, const std::vector<int>& listed, double base_fraction,
-                                double side_fraction) {
-  const ShapeFrame frame = shape_frame(f, listed, base_fraction, side_fraction);
-  std::vector<double> turns;
-  for (size_t i = 0; i < frame.roots.size(); ++i)
-    for (size_t j = i + 1; j < frame.roots.size(); ++j)
-      turns.push_back(frame.roots[i].cross(frame.roots[j]).dot(frame.up));
-  return turns;
-}
-
-bool has_positions(const ShapeFeatures& f) {
-  return !f.sparse.empty() && f.sparse_positions.rows() == static_cast<Eigen::Index>(f.sparse.size());
-}
-
-}  // namespace
-
 std::vector<int> protrusion_cycle(const ShapeFeatures& features, double base_fraction) {
   if (!has_positions(features) || features.num_extreme() < 3) return {};
   std::vector<int> all(features.num_extreme());
   std::iota(all.begin(), all.end(), 0);
-  const ShapeFrame frame = shape_frame(features, all, base_fraction, 0.0);
+  const ProtrusionFrame frame = protrusion_frame(features, all, base_fraction, 0.0);
   const Eigen::Vector3d e1 = frame.up.unitOrthogonal(), e2 = frame.up.cross(e1);
   std::vector<double> angle;
   for (const Eigen::Vector3d& r : frame.roots) angle.push_back(std::atan2(r.dot(e2), r.dot(e1)));

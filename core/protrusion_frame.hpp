@@ -40,6 +40,19 @@
 
 namespace srd {
 
+// One shape's frame over its listed extremes (positions into ShapeFeatures::extreme; docs/design.md
+// §4.4, §4.7): the centre c (the sparse point whose farthest listed extreme is nearest), each
+// extreme's root b_e − c in list order (b_e the sparse point nearest the geodesic c → e at
+// `base_fraction` of its length) and the up direction u (the scatter's least axis), turned by
+// `side_fraction` as protrusion_frame_agreement says. Needs sparse positions.
+struct ProtrusionFrame {
+  Eigen::Index centre = 0;
+  Eigen::Vector3d up = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> roots;
+};
+ProtrusionFrame protrusion_frame(const ShapeFeatures& features, const std::vector<int>& listed, double base_fraction,
+                                 double side_fraction);
+
 // The shape's extremes (positions into ShapeFeatures::extreme) in their angular order around the
 // up direction of the frame over all of them (counter-clockwise seen from u, starting anywhere);
 // empty without sparse positions or with fewer than 3 extremes.
