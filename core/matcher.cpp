@@ -50,7 +50,15 @@ std::vector<std::vector<int>> candidate_orders(const Eigen::VectorXd& ls, const 
 }
 
 double row_distance(const Eigen::MatrixXd& a, Eigen::Index i, const Eigen::MatrixXd& b, Eigen::Index j) {
-  return (a.row(i) - b.row(j)).norm();
+  // (a.row(i) − b.row(j)).norm() as Eigen sums a row of a column-major matrix, dimension by
+  // dimension in order: the same doubles, without the expression's overhead (the sign search
+  // calls it m · n_t times per candidate).
+  double sum = 0;
+  for (Eigen::Index k = 0; k < a.cols(); ++k) {
+    const double d = a(i, k) - b(j, k);
+    sum += d * d;  // 0 + d₀² is d₀²: Eigen's sum starts from its first term
+  }
+  return std::sqrt(sum);
 }
 
 // Nearest target row for each source row. The rows are read as contiguous columns of the
@@ -284,12 +292,17 @@ SignSearch sign_search(const ShapeFeatures& source, const ShapeFeatures& target,
     }
 
   const Eigen::MatrixXd& xs = source.embedding;
+  // Only the extremes' rows enter the assignment: copied once, each candidate transforms those
+  // (the same doubles, so the same costs as transforming the whole embedding).
+  Eigen::MatrixXd source_extremes(m, xs.cols()), target_extremes(nt, target.embedding.cols());
+  for (int i = 0; i < m; ++i) source_extremes.row(i) = xs.row(source.extreme[i]);
+  for (int j = 0; j < nt; ++j) target_extremes.row(j) = target.embedding.row(target.extreme[j]);
   tbb::parallel_for(0, static_cast<int>(candidates.size()), [&](int index) {
     MatchCandidate& c = candidates[index];
-    const Eigen::MatrixXd yt = transformed(target.embedding, c);
+    const Eigen::MatrixXd yt = transformed(target_extremes, c);
     Eigen::MatrixXd cost(m, nt);
     for (int i = 0; i < m; ++i)
-      for (int j = 0; j < nt; ++j) cost(i, j) = row_distance(xs, source.extreme[i], yt, target.extreme[j]);
+      for (int j = 0; j < nt; ++j) cost(i, j) = row_distance(source_extremes, i, yt, j);
     c.extreme_target = m > 0 ? min_cost_assignment(cost) : std::vector<int>{};
   });
   if (srd_decided) score_candidates(source, target, tuples, options, candidates);

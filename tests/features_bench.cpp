@@ -100,6 +100,10 @@ std::vector<std::unique_ptr<BenchShape>>& shapes() {
       posed.pose.left_shoulder = 0.6, posed.pose.right_knee = 0.5, posed.left_arm_scale = 1.3;
       add("humanoid_L3_posed", humanoid(posed).mesh);
     }
+    // scale_bench's degenerate bases: their spectra's multiple eigenvalues multiply the sign
+    // search's candidates (320 and 192 against 64 on the bodies), the tail of its Retrieve.
+    if (wanted("sphere_L3")) add("sphere_L3", icosphere(3));
+    if (wanted("torus_40_14")) add("torus_40_14", torus(40, 14, 1.0, 0.3));
     for (int id : {8, 292, 1, 2, 13, 15, 181, 185}) {
       const std::string path = std::string(SRD_DATA_DIR) + "/shrec07/meshes/" + std::to_string(id) + ".off";
       if (std::filesystem::exists(path)) add("shrec_" + std::to_string(id), read_mesh(path));
@@ -268,7 +272,8 @@ void register_all() {
           ->Unit(benchmark::kMicrosecond)->Iterations(300);
   }
   std::pair<const char*, const char*> any_pairs[] = {
-      {"shrec_8", "shrec_15"}, {"shrec_181", "shrec_185"}, {"shrec_1", "shrec_2"}, {"humanoid_L3", "humanoid_L3_posed"}};
+      {"shrec_8", "shrec_15"}, {"shrec_181", "shrec_185"}, {"shrec_1", "shrec_2"}, {"humanoid_L3", "humanoid_L3_posed"},
+      {"sphere_L3", "sphere_L3"}, {"torus_40_14", "torus_40_14"}};
   for (const auto& [x, y] : any_pairs) {
     const BenchShape *a = find(x), *b = find(y);
     if (a == nullptr || b == nullptr) continue;
