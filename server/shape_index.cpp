@@ -16,15 +16,25 @@ namespace {
 
 using Candidate = std::pair<EntryPtr, double>;
 
-bool nearer(const Candidate& a, const Candidate& b) {
-  return a.second != b.second ? a.second < b.second : a.first->summary.id() < b.first->summary.id();
+// A candidate while the prefilter scans: its entry by address, so that only the kept ones copy
+// (and count) their shared pointer.
+struct Scanned {
+  double distance;
+  const EntryPtr* entry;
+};
+
+bool nearer(const Scanned& a, const Scanned& b) {
+  return a.distance != b.distance ? a.distance < b.distance : (*a.entry)->summary.id() < (*b.entry)->summary.id();
 }
 
 // The first `count` of `all` in (distance, id) order, sorted.
-void keep_nearest(std::vector<Candidate>& all, int count) {
+std::vector<Candidate> keep_nearest(std::vector<Scanned>& all, int count) {
   const auto n = std::min<size_t>(all.size(), static_cast<size_t>(std::max(count, 0)));
   std::partial_sort(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(n), all.end(), nearer);
-  all.resize(n);
+  std::vector<Candidate> out;
+  out.reserve(n);
+  for (size_t i = 0; i < n; ++i) out.emplace_back(*all[i].entry, all[i].distance);
+  return out;
 }
 
 }  // namespace
@@ -292,29 +302,30 @@ ShapeIndex::Prefiltered ShapeIndex::prefilter(const std::vector<float>& query, c
   Prefiltered out;
   out.considered = static_cast<int>(compatible_);
   out.incompatible = static_cast<int>(static_cast<int64_t>(entries_.size()) - compatible_);
-  if (auto self = entries_.find(exclude_id); !exclude_id.empty() && self != entries_.end())
-    --(self->second.entry->compatible ? out.considered : out.incompatible);
+  const auto self = exclude_id.empty() ? entries_.end() : entries_.find(exclude_id);
+  if (self != entries_.end()) --(self->second.entry->compatible ? out.considered : out.incompatible);
 
-  std::vector<Candidate>& c = out.candidates;
+  std::vector<Scanned> scanned;
   if (exact || !ann_ || compatible_ < options_.ann_threshold) {
-    c.reserve(static_cast<size_t>(out.considered));
+    scanned.reserve(static_cast<size_t>(out.considered));
     for (const auto& [id, stored] : entries_)
       if (stored.entry->compatible && id != exclude_id)
-        c.emplace_back(stored.entry, retrieval_distance(query, stored.entry->descriptor));
-    keep_nearest(c, count > 0 ? count : out.considered);
+        scanned.push_back({retrieval_distance(query, stored.entry->descriptor), &stored.entry});
+    out.candidates = keep_nearest(scanned, count > 0 ? count : out.considered);
     return out;
   }
-  // The graph's candidates, then their exact distances.
+  // The graph's candidates, then their exact distances; the query's own left out by its label.
   out.approximate = true;
   const int ask = std::max(options_.ann_oversample * count, count + 64) + 1;  // + 1: the query itself
-  std::vector<uint32_t> labels;
-  for (const auto& [distance, label] : ann_->search(query.data(), ask)) labels.push_back(label);
-  for (uint32_t label : labels) {
+  const uint32_t self_label = self == entries_.end() ? UINT32_MAX : self->second.slot;
+  const std::vector<std::pair<float, uint32_t>> found = ann_->search(query.data(), ask);
+  scanned.reserve(found.size());
+  for (const auto& found_one : found) {
+    const uint32_t label = found_one.second;
     const EntryPtr& e = slots_[label];
-    if (e && e->compatible && e->summary.id() != exclude_id)
-      c.emplace_back(e, retrieval_distance(query, e->descriptor));
+    if (label != self_label && e && e->compatible) scanned.push_back({retrieval_distance(query, e->descriptor), &e});
   }
-  keep_nearest(c, count);
+  out.candidates = keep_nearest(scanned, count);
   return out;
 }
 

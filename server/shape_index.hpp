@@ -49,7 +49,7 @@ struct IndexOptions {
   // 20,000: an exact scan of them takes about as long as one rerank match (docs/scale.md).
   int64_t ann_threshold = 20000;
   // The graph proposes max(ann_oversample · count, count + 64) candidates per search.
-  int ann_oversample = 2;
+  int ann_oversample = 1;
   AnnOptions ann;
 };
 
