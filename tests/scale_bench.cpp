@@ -16,7 +16,9 @@
 //    for --recall-queries stored shapes the HNSW graph's 40 candidates (Retrieve k = 10's count)
 //    against the exact scan's.
 // 4. srd-server started on the store: start-up time (spawn to "listening"), RSS; Retrieve k = 10
-//    of --queries stored ids from one client (p50, p99); then 8 clients for --seconds (qps).
+//    of --queries stored ids from one client (p50, p99) right after the start (first_*), then
+//    again after --warmup more calls (retrieve_*: a node in service); then 8 clients for
+//    --seconds (qps).
 // The last line with --json: one object with shapes, startup_s, rss_mb, retrieve_p50_ms,
 // retrieve_p99_ms, qps_8_clients (and the other figures measured).
 //
@@ -186,6 +188,8 @@ struct Options {
   std::string db;
   int shrec = 40, queries = 300, recall_queries = 200, seconds = 10, clients = 8;
   std::vector<std::string> server_flags;
+  std::string trace;  // one line a sequential Retrieve: first/warm, id, ms, reranked
+  int warmup = 1000;  // calls between the first and the warm measured ones
   int64_t ann_threshold = server::IndexOptions{}.ann_threshold;
 };
 
@@ -377,9 +381,16 @@ struct Sequential {  // Retrieve k = 10 from one client
   double reranked_mean = 0, reranked_p99 = 0;
 };
 
+// The headline is `warm`, a node in service: a new srd-server's calls are slower while its heap
+// and block cache grow to their working size (docs/scale.md: about 500 calls, each new page a
+// fault). `first` are the calls right after the start.
+struct SequentialRuns {
+  Sequential first, warm;
+};
+
 struct Served {
   double startup_s = 0, rss_start_mb = 0, rss_end_mb = 0;
-  Sequential sequential;
+  SequentialRuns sequential;
   double qps = 0;  // concurrent clients
 };
 
@@ -398,27 +409,45 @@ int retrieve(v1::Srd::Stub& stub, int64_t i) {
   return response.reranked();
 }
 
-// From one client, after 5 warm-up calls: `queries` Retrieve calls of random stored ids (seed 11),
-// their latency and the server's CPU time a call.
-Sequential sequential_retrieves(const test::ServerProcess& server, int64_t shapes, int queries) {
+// From one client: `queries` Retrieve calls of random stored ids (seed 11, after 5 unmeasured
+// ones), their latency and the server's CPU time a call; the trace gets a line a call (`label`,
+// stored id, ms, reranked).
+Sequential measured_retrieves(v1::Srd::Stub& stub, const test::ServerProcess& server, std::mt19937_64& rng,
+                              int64_t shapes, int queries, const char* label, std::ofstream* trace) {
   Sequential out;
-  auto stub = v1::Srd::NewStub(grpc::CreateChannel(server.address, grpc::InsecureChannelCredentials()));
-  std::mt19937_64 rng(11);
-  for (int i = 0; i < 5; ++i) retrieve(*stub, static_cast<int64_t>(rng() % shapes));  // warm-up
   std::vector<double> ms, reranked;
   const double cpu0 = process_cpu_s(server.pid);
   for (int q = 0; q < queries; ++q) {
+    const int64_t id = static_cast<int64_t>(rng() % shapes);
     const auto s = Clock::now();
-    reranked.push_back(retrieve(*stub, static_cast<int64_t>(rng() % shapes)));
+    reranked.push_back(retrieve(stub, id));
     ms.push_back(seconds_since(s) * 1000);
+    if (trace != nullptr) *trace << label << ' ' << id << ' ' << ms.back() << ' ' << reranked.back() << '\n';
   }
   out.server_cpu_ms = (process_cpu_s(server.pid) - cpu0) * 1000 / std::max(queries, 1);
   out.p50_ms = percentile(ms, 0.5), out.p99_ms = percentile(ms, 0.99);
   for (double x : reranked) out.reranked_mean += x / std::max<size_t>(reranked.size(), 1);
   out.reranked_p99 = percentile(reranked, 0.99);
-  std::fprintf(stderr, "Retrieve k=10, one client: p50 %.2f ms, p99 %.2f ms; server CPU %.1f ms a call; %.1f reranked a call "
-               "(median %.0f, p99 %.0f)\n", out.p50_ms, out.p99_ms, out.server_cpu_ms, out.reranked_mean,
+  std::fprintf(stderr, "Retrieve k=10, one client, %s: p50 %.2f ms, p99 %.2f ms; server CPU %.1f ms a call; %.1f reranked a "
+               "call (median %.0f, p99 %.0f)\n", label, out.p50_ms, out.p99_ms, out.server_cpu_ms, out.reranked_mean,
                percentile(reranked, 0.5), out.reranked_p99);
+  return out;
+}
+
+// The sequential calls twice, from one client: right after the start (`first`), then after
+// `warmup` more calls (`warm`).
+SequentialRuns sequential_retrieves(const test::ServerProcess& server, int64_t shapes, int queries, int warmup,
+                                    const std::string& trace) {
+  auto stub = v1::Srd::NewStub(grpc::CreateChannel(server.address, grpc::InsecureChannelCredentials()));
+  std::mt19937_64 rng(11);
+  for (int i = 0; i < 5; ++i) retrieve(*stub, static_cast<int64_t>(rng() % shapes));
+  std::ofstream trace_file;
+  if (!trace.empty()) trace_file.open(trace);
+  std::ofstream* t = trace.empty() ? nullptr : &trace_file;
+  SequentialRuns out;
+  out.first = measured_retrieves(*stub, server, rng, shapes, queries, "first", t);
+  for (int i = 0; i < warmup; ++i) retrieve(*stub, static_cast<int64_t>(rng() % shapes));
+  out.warm = measured_retrieves(*stub, server, rng, shapes, queries, "warm", t);
   return out;
 }
 
@@ -450,7 +479,7 @@ Served measure_server(const Options& o, int64_t shapes) {
   out.startup_s = seconds_since(t);
   out.rss_start_mb = rss_mb(server.pid);
   std::fprintf(stderr, "srd-server up in %.2f s, RSS %.0f MB\n", out.startup_s, out.rss_start_mb);
-  out.sequential = sequential_retrieves(server, shapes, o.queries);
+  out.sequential = sequential_retrieves(server, shapes, o.queries, o.warmup, o.trace);
   out.qps = concurrent_qps(server.address, shapes, o.clients, o.seconds);
   out.rss_end_mb = rss_mb(server.pid);
   std::fprintf(stderr, "%d clients: %.1f Retrieve/s; RSS after %.0f MB\n", o.clients, out.qps, out.rss_end_mb);
@@ -463,22 +492,26 @@ Served measure_server(const Options& o, int64_t shapes) {
 void print_result(const Options& o, const Ingest& ingest, const InProcess& in, int64_t disk, const Served& s) {
   double load = 0;
   if (std::ifstream l("/proc/loadavg"); l) l >> load;
-  const Sequential& q = s.sequential;
+  const Sequential& q = s.sequential.warm;
+  const Sequential& first = s.sequential.first;
   if (!o.json) {
-    std::printf("%lld shapes: start-up %.2f s, RSS %.0f MB, Retrieve k=10 p50 %.2f ms p99 %.2f ms, %.1f qps with %d clients\n",
-                static_cast<long long>(in.shapes), s.startup_s, s.rss_start_mb, q.p50_ms, q.p99_ms, s.qps, o.clients);
+    std::printf("%lld shapes: start-up %.2f s, RSS %.0f MB, Retrieve k=10 p50 %.2f ms p99 %.2f ms (right after the start "
+                "%.2f / %.2f ms), %.1f qps with %d clients\n",
+                static_cast<long long>(in.shapes), s.startup_s, s.rss_start_mb, q.p50_ms, q.p99_ms, first.p50_ms, first.p99_ms,
+                s.qps, o.clients);
     return;
   }
   std::printf(
       "{\"shapes\": %lld, \"startup_s\": %.3f, \"rss_mb\": %.1f, \"retrieve_p50_ms\": %.3f, \"retrieve_p99_ms\": %.3f, "
+      "\"first_p50_ms\": %.3f, \"first_p99_ms\": %.3f, \"warmup_calls\": %d, "
       "\"qps_8_clients\": %.2f, \"clients\": %d, \"rss_after_queries_mb\": %.1f, \"recall_40\": %.4f, \"recall_40_served\": %.4f, "
       "\"index_load_s\": %.3f, \"disk_mb\": %.1f, \"disk_kb_per_shape\": %.1f, \"write_s\": %.1f, \"bases\": %d, "
       "\"prefilter_ms\": %.3f, \"read_ms\": %.2f, \"decode_ms\": %.2f, \"rerank_ms\": %.2f, \"load_average\": %.2f, \"server_cpu_ms_per_retrieve\": %.2f, "
       "\"records_read_s\": %.3f, \"graph_build_s\": %.3f, \"graph_save_s\": %.3f, \"graph_load_s\": %.3f, "
       "\"reranked_mean\": %.1f, \"reranked_p99\": %.0f, \"record_kb\": %.1f, \"record_kb_sparse_distances\": %.1f, "
       "\"record_kb_embedding\": %.1f}\n",
-      static_cast<long long>(in.shapes), s.startup_s, s.rss_start_mb, q.p50_ms, q.p99_ms, s.qps, o.clients, s.rss_end_mb,
-      in.recall.asked_40, in.recall.served, in.index_load_s, disk / 1048576.0, disk / 1024.0 / static_cast<double>(in.shapes), ingest.write_s,
+      static_cast<long long>(in.shapes), s.startup_s, s.rss_start_mb, q.p50_ms, q.p99_ms, first.p50_ms, first.p99_ms, o.warmup,
+      s.qps, o.clients, s.rss_end_mb, in.recall.asked_40, in.recall.served, in.index_load_s, disk / 1048576.0, disk / 1024.0 / static_cast<double>(in.shapes), ingest.write_s,
       ingest.bases, in.stage_ms[0], in.stage_ms[1], in.stage_ms[2], in.stage_ms[3], load, q.server_cpu_ms,
       in.records_read_s, in.graph_build_s, in.graph_save_s, in.graph_load_s, q.reranked_mean, q.reranked_p99,
       in.record_kb[0], in.record_kb[1], in.record_kb[2]);
@@ -499,6 +532,8 @@ int main(int argc, char** argv) {
   app.add_option("--recall-queries", o.recall_queries, "stored shapes whose candidates are checked");
   app.add_option("--seconds", o.seconds, "duration of the concurrent run");
   app.add_option("--clients", o.clients, "concurrent clients");
+  app.add_option("--trace", o.trace, "write each measured Retrieve's run (first/warm), stored id, latency (ms) and reranked count");
+  app.add_option("--warmup", o.warmup, "Retrieve calls between the first --queries and the warm ones (the headline p50/p99)");
   app.add_option("--server-flag", o.server_flags, "extra srd-server flag (repeatable)");
   app.add_option("--ann-threshold", o.ann_threshold,
                  "compatible shapes from which the graph serves, in process and in srd-server (its --ann-threshold)");
