@@ -31,9 +31,11 @@ std::vector<double> kernel_spectrum(const Eigen::MatrixXd& d) {
   for (int a = 0; a < n; ++a)
     for (int b = a + 1; b < n; ++b) upper.push_back(d(a, b));
   if (upper.empty()) return out;
-  std::sort(upper.begin(), upper.end());
+  // The median: the middle element (and for an even count the largest below it), without sorting.
   const size_t m = upper.size();
-  const double median = m % 2 ? upper[m / 2] : (upper[m / 2 - 1] + upper[m / 2]) / 2;
+  const auto middle = upper.begin() + static_cast<std::ptrdiff_t>(m / 2);
+  std::nth_element(upper.begin(), middle, upper.end());
+  const double median = m % 2 ? *middle : (*std::max_element(upper.begin(), middle) + *middle) / 2;
   if (!(median > 0)) return out;
   const Eigen::MatrixXd affinity = (-(d / median).array().square()).exp().matrix();
   const Eigen::VectorXd mu =

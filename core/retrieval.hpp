@@ -34,6 +34,7 @@ namespace srd {
 // (docs/retrieval.md, "The skeleton and kernel signatures"; docs/design.md §6.11).
 struct RetrievalVectorWeights {
   double shape_dna = 2, hks = 1, geodesic_histogram = 1, kernel_spectrum = 3, hks_quantiles = 1;
+  bool operator==(const RetrievalVectorWeights&) const = default;
 };
 inline constexpr int kGeodesicHistogramBins = 16;
 inline constexpr int kKernelSpectrumSize = 10;

@@ -11,6 +11,7 @@
 #include "core/error.hpp"
 #include "core/matcher.hpp"
 #include "core/mesh_check.hpp"
+#include "core/retrieval.hpp"
 #include "core/stopwatch.hpp"
 #include "server/convert.hpp"
 
@@ -184,7 +185,10 @@ ShapeService::ConsensusShapes ShapeService::consensus_shapes(const v1::MatchRequ
     const std::string source_id = request.source().has_id() ? request.source().id() : std::string();
     const std::string target_id = request.target().has_id() ? request.target().id() : std::string();
     v1::RetrieveResponse hits;
-    ranked_hits(source, source_id, k + 1, Chirality::kAny, options_.rerank_distortion_weight, 0, hits);
+    // The source is the caller's: held here without ownership.
+    const RetrieveQuery query{std::shared_ptr<const ShapeFeatures>(std::shared_ptr<void>(), &source), source_id,
+                              retrieval_vector(source, options_.retrieval.weights)};
+    ranked_hits(query, k + 1, Chirality::kAny, options_.rerank_distortion_weight, 0, hits);
     std::vector<std::string> ranked;
     for (const v1::RetrieveHit& hit : hits.hits()) ranked.push_back(hit.id());
     out.ids = consensus_auto_collection(ranked, target_id, k);
@@ -240,7 +244,8 @@ std::shared_ptr<const ShapeFeatures> ShapeService::inline_features(const v1::Sha
   return features;
 }
 
-std::shared_ptr<const ShapeFeatures> ShapeService::resolve(const v1::ShapeRef& ref, const char* role, bool dense) const {
+std::shared_ptr<const ShapeFeatures> ShapeService::resolve(const v1::ShapeRef& ref, const char* role, bool dense,
+                                                          std::vector<float>* stored_vector) const {
   if (ref.has_mesh()) {
     const PreparedMesh prepared = prepare_mesh(decode_mesh(ref.mesh(), limits_.max_vertices, role));
     FeatureOptions options = options_.features;
@@ -254,7 +259,7 @@ std::shared_ptr<const ShapeFeatures> ShapeService::resolve(const v1::ShapeRef& r
   if (!entry->compatible)
     throw Error(ErrorKind::kFailedPrecondition,
                 std::string(role) + " '" + ref.id() + "' was computed with other feature parameters");
-  std::shared_ptr<ShapeFeatures> features = stored_features(ref.id(), role);
+  std::shared_ptr<ShapeFeatures> features = stored_features(ref.id(), role, stored_vector);
   if (!dense) return features;
   std::optional<v1::DenseData> data = store_.get_dense(ref.id());
   if (!data) throw Error(ErrorKind::kNotFound, std::string(role) + ": no dense data for '" + ref.id() + "'");
@@ -262,11 +267,21 @@ std::shared_ptr<const ShapeFeatures> ShapeService::resolve(const v1::ShapeRef& r
   return features;
 }
 
-std::shared_ptr<ShapeFeatures> ShapeService::stored_features(const std::string& id, const char* role) const {
-  std::optional<v1::ShapeRecord> record = store_.get(id);
+std::shared_ptr<ShapeFeatures> ShapeService::stored_features(const std::string& id, const char* role,
+                                                            std::vector<float>* stored_vector) const {
   // Deleted since the index answered: as if the index had not had it.
-  if (!record) throw Error(ErrorKind::kNotFound, std::string(role) + ": no shape '" + id + "'");
-  return std::make_shared<ShapeFeatures>(from_proto(record->features()));
+  auto absent = [&] { return Error(ErrorKind::kNotFound, std::string(role) + ": no shape '" + id + "'"); };
+  if (stored_vector == nullptr) {
+    std::optional<v1::ShapeRecord> record = store_.get(id);
+    if (!record) throw absent();
+    return std::make_shared<ShapeFeatures>(from_proto(record->features()));
+  }
+  std::optional<ShapeStore::Stored> stored = store_.get_with_index(id);
+  if (!stored) throw absent();
+  auto features = std::make_shared<ShapeFeatures>(from_proto(stored->record.features()));
+  const auto& v = stored->index.retrieval_vector();
+  if (v.size() == retrieval_vector_size(features->parameters)) stored_vector->assign(v.begin(), v.end());
+  return features;
 }
 
 void release_free_memory() {

@@ -96,9 +96,14 @@ class ShapeService {
   // A stored shape's features (kNotFound when absent, kFailedPrecondition for other parameters),
   // with its dense data when asked; or an inline mesh's, computed for this request.
   std::shared_ptr<const ShapeFeatures> inline_features(const v1::ShapeFeatures& proto, const char* role, bool dense) const;
-  std::shared_ptr<const ShapeFeatures> resolve(const v1::ShapeRef& ref, const char* role, bool dense) const;
+  // `stored_vector`, when given, gets a stored shape's retrieval vector as its index record holds
+  // it, read with the features from one snapshot (left empty for an inline shape, or when the
+  // index record has none of the features' size).
+  std::shared_ptr<const ShapeFeatures> resolve(const v1::ShapeRef& ref, const char* role, bool dense,
+                                               std::vector<float>* stored_vector = nullptr) const;
   // A stored shape's features read from the store (kNotFound when absent, kDataLoss when damaged).
-  std::shared_ptr<ShapeFeatures> stored_features(const std::string& id, const char* role) const;
+  std::shared_ptr<ShapeFeatures> stored_features(const std::string& id, const char* role,
+                                                 std::vector<float>* stored_vector = nullptr) const;
   // A Match's consensus collection, ids and features (without dense data): its consensus_ids, or
   // with consensus_auto the source's own top consensus_auto_k Retrieve hits (chirality ANY), the
   // target left out.
@@ -107,17 +112,25 @@ class ShapeService {
     std::vector<std::shared_ptr<const ShapeFeatures>> features;
   };
   ConsensusShapes consensus_shapes(const v1::MatchRequest& request, const ShapeFeatures& source) const;
-  // Retrieve's ranking for resolved query features (`query_id` left out; empty for an inline
-  // query): the first k hits (chirality as Retrieve defines it), and what it considered.
-  // `expansion`, when given, are the query expansion's neighbour vectors instead of the query's
-  // own nearest stored shapes; `candidates_only`: the first k by expanded distance, not reranked
-  // (RETRIEVE_STAGE_CANDIDATES). shape_service_retrieve.cpp, docs/design.md §6.2.
-  void ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,
-                   double distortion_weight, int rerank, v1::RetrieveResponse& response,
-                   const std::vector<std::vector<float>>* expansion = nullptr, bool candidates_only = false) const;
+  // A Retrieve's query: its features, the id left out of its answer (empty for an inline query)
+  // and its retrieval vector — for a stored id the one its index record holds (resolve's
+  // stored_vector; the server's vector weights are the index's), else computed.
+  struct RetrieveQuery {
+    std::shared_ptr<const ShapeFeatures> features;
+    std::string id;
+    std::vector<float> vector;
+  };
+  RetrieveQuery retrieve_query(const v1::ShapeRef& ref, std::string id) const;
+  // Retrieve's ranking for a query: the first k hits (chirality as Retrieve defines it), and what
+  // it considered. `expansion`, when given, are the query expansion's neighbour vectors instead of
+  // the query's own nearest stored shapes; `candidates_only`: the first k by expanded distance,
+  // not reranked (RETRIEVE_STAGE_CANDIDATES). shape_service_retrieve.cpp, docs/design.md §6.2.
+  void ranked_hits(const RetrieveQuery& query, int k, Chirality chirality, double distortion_weight, int rerank,
+                   v1::RetrieveResponse& response, const std::vector<std::vector<float>>* expansion = nullptr,
+                   bool candidates_only = false) const;
   // RETRIEVE_STAGE_NEIGHBOURS and RETRIEVE_STAGE_RERANK (srd-router's stages, docs/design.md §6.2).
-  void nearest_neighbours(const ShapeFeatures& query, const std::string& query_id, v1::RetrieveResponse& response) const;
-  void rerank_ids(const ShapeFeatures& query, const v1::RetrieveRequest& request,
+  void nearest_neighbours(const RetrieveQuery& query, v1::RetrieveResponse& response) const;
+  void rerank_ids(const RetrieveQuery& query, const v1::RetrieveRequest& request,
                   const std::vector<std::vector<float>>& expansion, double distortion_weight,
                   v1::RetrieveResponse& response) const;
 

@@ -90,34 +90,44 @@ void ShapeService::retrieve(const v1::RetrieveRequest& request, v1::RetrieveResp
   validate_retrieve(request, limits_);
   const double weight =
       request.has_rerank_distortion_weight() ? request.rerank_distortion_weight() : options_.rerank_distortion_weight;
-  std::shared_ptr<const ShapeFeatures> query = resolve(request.query(), "query", false);
-  const std::string query_id = request.query().has_mesh()       ? std::string()
-                               : request.query().has_features() ? request.exclude_id()
-                                                                : request.query().id();
+  const RetrieveQuery query = retrieve_query(request.query(), request.query().has_mesh()       ? std::string()
+                                                             : request.query().has_features() ? request.exclude_id()
+                                                                                              : request.query().id());
   std::vector<std::vector<float>> expansion;
   for (const v1::RetrievalVector& v : request.expansion_vectors()) expansion.emplace_back(v.values().begin(), v.values().end());
   switch (request.stage()) {
     case v1::RETRIEVE_STAGE_NEIGHBOURS:
-      if (request.query().has_mesh()) *response.mutable_query_features() = to_proto(*query);
-      return nearest_neighbours(*query, query_id, response);
-    case v1::RETRIEVE_STAGE_RERANK: return rerank_ids(*query, request, expansion, weight, response);
+      if (request.query().has_mesh()) *response.mutable_query_features() = to_proto(*query.features);
+      return nearest_neighbours(query, response);
+    case v1::RETRIEVE_STAGE_RERANK: return rerank_ids(query, request, expansion, weight, response);
     case v1::RETRIEVE_STAGE_CANDIDATES:
-      return ranked_hits(*query, query_id, request.k(), from_proto(request.chirality()), weight, 0, response,
-                         &expansion, /*candidates_only=*/true);
+      return ranked_hits(query, request.k(), from_proto(request.chirality()), weight, 0, response, &expansion,
+                         /*candidates_only=*/true);
     default:
-      return ranked_hits(*query, query_id, request.k(), from_proto(request.chirality()), weight, request.rerank(),
-                         response, expansion.empty() ? nullptr : &expansion);
+      return ranked_hits(query, request.k(), from_proto(request.chirality()), weight, request.rerank(), response,
+                         expansion.empty() ? nullptr : &expansion);
   }
+}
+
+ShapeService::RetrieveQuery ShapeService::retrieve_query(const v1::ShapeRef& ref, std::string id) const {
+  RetrieveQuery query;
+  query.id = std::move(id);
+  // The index records' vectors are computed with the default weights: a stored query's own is
+  // one of them exactly when the server's weights are those.
+  const bool stored = options_.retrieval.weights == RetrievalVectorWeights{};
+  query.features = resolve(ref, "query", false, stored ? &query.vector : nullptr);
+  if (query.vector.empty()) query.vector = retrieval_vector(*query.features, options_.retrieval.weights);
+  return query;
 }
 
 // The index's prefilter (server/shape_index.hpp): every compatible shape by retrieval distance
 // (an exact scan), or beyond the HNSW threshold the graph's nearest pool of them; the query
 // expansion works within that pool.
-static std::vector<Candidate> prefiltered(const ShapeIndex& index, const ServerOptions& options, const ShapeFeatures& query,
-                                          const std::string& query_id, v1::RetrieveResponse& response) {
-  const std::vector<float> q = retrieval_vector(query, options.retrieval.weights);
+static std::vector<Candidate> prefiltered(const ShapeIndex& index, const ServerOptions& options,
+                                          const std::vector<float>& query, const std::string& query_id,
+                                          v1::RetrieveResponse& response) {
   const int pool = index.ann_active() ? retrieve_graph_pool(options) : 0;
-  ShapeIndex::Prefiltered found = index.prefilter(q, query_id, pool);
+  ShapeIndex::Prefiltered found = index.prefilter(query, query_id, pool);
   std::vector<Candidate> candidates;
   for (auto& [entry, d] : found.candidates) candidates.push_back({std::move(entry), d, d, {}, 0});
   response.set_considered(found.considered);
@@ -125,9 +135,8 @@ static std::vector<Candidate> prefiltered(const ShapeIndex& index, const ServerO
   return candidates;
 }
 
-void ShapeService::nearest_neighbours(const ShapeFeatures& query, const std::string& query_id,
-                                      v1::RetrieveResponse& response) const {
-  std::vector<Candidate> candidates = prefiltered(index_, options_, query, query_id, response);
+void ShapeService::nearest_neighbours(const RetrieveQuery& query, v1::RetrieveResponse& response) const {
+  std::vector<Candidate> candidates = prefiltered(index_, options_, query.vector, query.id, response);
   const RetrievalOptions& ro = options_.retrieval;
   // With a collection re-rank, its pool (srd-router re-ranks it as one server would), else the
   // query expansion's neighbours.
@@ -147,11 +156,11 @@ void ShapeService::nearest_neighbours(const ShapeFeatures& query, const std::str
   *response.mutable_collection_rerank() = to_proto(ro.collection);
 }
 
-void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& query_id, int k, Chirality chirality,
-                               double distortion_weight, int rerank_limit, v1::RetrieveResponse& response,
+void ShapeService::ranked_hits(const RetrieveQuery& query, int k, Chirality chirality, double distortion_weight,
+                               int rerank_limit, v1::RetrieveResponse& response,
                                const std::vector<std::vector<float>>* given, bool candidates_only) const {
   const RetrievalOptions& ro = options_.retrieval;
-  std::vector<Candidate> candidates = prefiltered(index_, options_, query, query_id, response);
+  std::vector<Candidate> candidates = prefiltered(index_, options_, query.vector, query.id, response);
   const int n = static_cast<int>(candidates.size());
   // Query expansion: the query's nearest stored shapes (or the given ones) vote on every
   // candidate's distance.
@@ -208,7 +217,7 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
     });
     for (int i = 0; i < batch; ++i)
       if (loaded[i]) features.push_back(loaded[i].get()), positions.push_back(reranked + i);
-    const std::vector<RerankScore> scores = rerank(query, features, distortion_weight);
+    const std::vector<RerankScore> scores = rerank(*query.features, features, distortion_weight);
     for (size_t i = 0; i < positions.size(); ++i) {
       Candidate& c = candidates[positions[i]];
       c.rerank = scores[i];
@@ -228,10 +237,10 @@ void ShapeService::ranked_hits(const ShapeFeatures& query, const std::string& qu
   for (int i = 0; i < std::min(k, static_cast<int>(done.size())); ++i) add_hit(done[order[i]], response);  // left-out candidates have no hit
 }
 
-void ShapeService::rerank_ids(const ShapeFeatures& query, const v1::RetrieveRequest& request,
+void ShapeService::rerank_ids(const RetrieveQuery& query, const v1::RetrieveRequest& request,
                               const std::vector<std::vector<float>>& expansion, double distortion_weight,
                               v1::RetrieveResponse& response) const {
-  const std::vector<float> q = retrieval_vector(query, options_.retrieval.weights);
+  const std::vector<float>& q = query.vector;
   const int asked = request.rerank_ids_size();
   std::vector<Candidate> candidates(asked);
   std::vector<std::shared_ptr<const ShapeFeatures>> loaded(asked);
@@ -262,7 +271,7 @@ void ShapeService::rerank_ids(const ShapeFeatures& query, const v1::RetrieveRequ
     for (const std::vector<float>& v : expansion) neighbours.push_back(&v);
     expand(kept, neighbours);
   }
-  const std::vector<RerankScore> scores = rerank(query, features, distortion_weight);
+  const std::vector<RerankScore> scores = rerank(*query.features, features, distortion_weight);
   for (size_t i = 0; i < kept.size(); ++i) {
     kept[i].rerank = scores[i];
     kept[i].fused = fused_score(kept[i].distance, kept[i].rerank, options_.retrieval.rerank_weight);

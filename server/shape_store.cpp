@@ -57,9 +57,9 @@ Message parse(const std::string& bytes, const std::string& what) {
 // the 100-odd KB of a features record into a string first.
 template <class Message>
 std::optional<Message> read(rocksdb::DB& db, rocksdb::ColumnFamilyHandle* family, const std::string& id,
-                            const std::string& what) {
+                            const std::string& what, const rocksdb::ReadOptions& options = verified()) {
   rocksdb::PinnableSlice value;
-  const rocksdb::Status s = db.Get(verified(), family, id, &value);
+  const rocksdb::Status s = db.Get(options, family, id, &value);
   if (s.IsNotFound()) return std::nullopt;
   check(s, "read " + what);
   Message m;
@@ -309,6 +309,16 @@ void ShapeStore::put_batch(const std::vector<Shape>& shapes) {
 
 std::optional<v1::ShapeRecord> ShapeStore::get(const std::string& id) const {
   return read<v1::ShapeRecord>(*db_, features_, id, "features of " + id);
+}
+
+std::optional<ShapeStore::Stored> ShapeStore::get_with_index(const std::string& id) const {
+  rocksdb::ManagedSnapshot snapshot(db_.get());
+  rocksdb::ReadOptions options = verified();
+  options.snapshot = snapshot.snapshot();
+  std::optional<v1::ShapeRecord> record = read<v1::ShapeRecord>(*db_, features_, id, "features of " + id, options);
+  if (!record) return std::nullopt;
+  std::optional<v1::IndexRecord> index = read<v1::IndexRecord>(*db_, index_, id, "index record of " + id, options);
+  return Stored{std::move(*record), index ? std::move(*index) : v1::IndexRecord{}};
 }
 
 std::optional<v1::DenseData> ShapeStore::get_dense(const std::string& id) const {

@@ -101,6 +101,14 @@ class ShapeStore {
   // Many shapes in one synced WriteBatch (bulk loads: scale_bench).
   void put_batch(const std::vector<Shape>& shapes);
   std::optional<v1::ShapeRecord> get(const std::string& id) const;
+  // The features record and the index record of `id` from one snapshot of the store (a put
+  // between the two reads cannot pair one version's features with another's vector); nothing
+  // when the features record is absent. `index` is empty when its index record is missing.
+  struct Stored {
+    v1::ShapeRecord record;
+    v1::IndexRecord index;
+  };
+  std::optional<Stored> get_with_index(const std::string& id) const;
   std::optional<v1::DenseData> get_dense(const std::string& id) const;
   bool contains(const std::string& id) const;
   // Removes the three records in one synced batch; false when the id was not stored.

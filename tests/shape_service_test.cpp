@@ -13,7 +13,9 @@
 #include <gtest/gtest.h>
 
 #include "core/error.hpp"
+#include "core/retrieval.hpp"
 #include "core/shapes.hpp"
+#include "server/convert.hpp"
 #include "server/request_validation.hpp"
 #include "server/shape_service.hpp"
 #include "server/shape_store.hpp"
@@ -257,6 +259,33 @@ TEST_F(ShapeServiceTest, RetrieveAnswersLikeTheRpc) {
   service_->retrieve(request, direct);
   EXPECT_TRUE(same_answer(direct, rpc<v1::RetrieveRequest, v1::RetrieveResponse>(&v1::Srd::Stub::Retrieve, request)));
   for (const auto& hit : direct.hits()) EXPECT_EQ(hit.score(), hit.prefilter_distance()) << hit.id();
+}
+
+// Retrieve by a stored id takes the query's vector from its index record, read with its features
+// from one snapshot (ShapeStore::get_with_index), instead of computing it: that vector is the one
+// the features give, float for float, and the answer is the one an inline query of the same
+// features gets (exclude_id the same id).
+TEST_F(ShapeServiceTest, StoredQueryReadsItsIndexRecordsVector) {
+  for (const auto& [id, cls] : class_) {
+    const std::optional<server::ShapeStore::Stored> stored = store_->get_with_index(id);
+    ASSERT_TRUE(stored.has_value()) << id;
+    EXPECT_EQ(stored->index.summary().id(), id);
+    const std::vector<float> computed = retrieval_vector(server::from_proto(stored->record.features()));
+    const std::vector<float> kept(stored->index.retrieval_vector().begin(), stored->index.retrieval_vector().end());
+    EXPECT_EQ(kept, computed) << id;
+
+    v1::RetrieveRequest by_id, inline_features;
+    by_id.mutable_query()->set_id(id);
+    by_id.set_k(6);
+    inline_features = by_id;
+    *inline_features.mutable_query()->mutable_features() = stored->record.features();
+    inline_features.set_exclude_id(id);
+    v1::RetrieveResponse a, b;
+    service_->retrieve(by_id, a);
+    service_->retrieve(inline_features, b);
+    EXPECT_TRUE(same_answer(a, b)) << id;
+  }
+  EXPECT_FALSE(store_->get_with_index("no-such-shape").has_value());
 }
 
 // srd-router's stages (docs/design.md §6.2) recompose one server's Retrieve: NEIGHBOURS gives the
