@@ -610,7 +610,7 @@ std::vector<int> frame_assignment(const ShapeFeatures& source, const ShapeFeatur
         [&](const ChiralCosts& partial) { return i > 0 && score(partial, tuples) >= lowest; }, &counted);
     if (counted < 0) continue;  // given up: not below the lowest
     if (i == 0) tuples = counted;
-    if (score(both, counted) < lowest) lowest = score(both, counted), best = i;
+    if (const double whole = score(both, counted); whole < lowest) lowest = whole, best = i;
   }
   return cyclic[best].assignment;
 }

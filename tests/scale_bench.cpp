@@ -409,9 +409,8 @@ int retrieve(v1::Srd::Stub& stub, int64_t i) {
   return response.reranked();
 }
 
-// From one client: `queries` Retrieve calls of random stored ids (seed 11, after 5 unmeasured
-// ones), their latency and the server's CPU time a call; the trace gets a line a call (`label`,
-// stored id, ms, reranked).
+// From one client: `queries` Retrieve calls of random stored ids drawn from `rng`, their latency
+// and the server's CPU time a call; the trace gets a line a call (`label`, stored id, ms, reranked).
 Sequential measured_retrieves(v1::Srd::Stub& stub, const test::ServerProcess& server, std::mt19937_64& rng,
                               int64_t shapes, int queries, const char* label, std::ofstream* trace) {
   Sequential out;
@@ -434,8 +433,8 @@ Sequential measured_retrieves(v1::Srd::Stub& stub, const test::ServerProcess& se
   return out;
 }
 
-// The sequential calls twice, from one client: right after the start (`first`), then after
-// `warmup` more calls (`warm`).
+// The sequential calls twice, from one client (ids seeded 11, after 5 unmeasured calls): right
+// after the start (`first`), then after `warmup` more calls (`warm`).
 SequentialRuns sequential_retrieves(const test::ServerProcess& server, int64_t shapes, int queries, int warmup,
                                     const std::string& trace) {
   auto stub = v1::Srd::NewStub(grpc::CreateChannel(server.address, grpc::InsecureChannelCredentials()));
