@@ -45,6 +45,10 @@ inline constexpr const char* kOrientEmbeddingHelp =
     "among the embeddings of the winning extreme assignment, the one whose sparse map carries the angle fields "
     "best (off: the lowest candidate index)";
 
+// The help of --limb-frame-extremes (srd match, srd eval correspondence, srd eval flips).
+inline constexpr const char* kLimbFrameExtremesHelp =
+    "the limbs' frame reads only pairs whose shapes both have this many extreme points (a body's 5; 0: every pair)";
+
 // The help of --orient-zoomout (srd match, srd eval correspondence).
 inline constexpr const char* kOrientZoomOutHelp =
     "ZoomOut from 4, k/4 and k/2 basis pairs, keeping the refined map whose sparse points carry the angle "

@@ -57,6 +57,7 @@ struct CorrespondenceArgs {
   bool orient_embedding = MatchOptions{}.orient_embedding;
   bool orient_zoomout = MatchOptions{}.orient_zoomout;
   double limb_frame_side = MatchOptions{}.limb_frame_side;
+  int limb_frame_extremes = MatchOptions{}.limb_frame_extremes;
   int zoomout = 40;  // ZoomOut's last basis size for the methods with "+zoomout"
   int auto_k = kConsensusAutoK;  // +auto: the consensus collection's size
   std::string cache;             // +auto: the features cache of every mesh (srd eval retrieval --cache)
@@ -111,6 +112,7 @@ MatchOptions match_options(const MethodSpec& spec, const CorrespondenceArgs& arg
   options.orient_embedding = args.orient_embedding;
   options.orient_zoomout = args.orient_zoomout;
   options.limb_frame_side = args.limb_frame_side;
+  options.limb_frame_extremes = args.limb_frame_extremes;
   return options;
 }
 
@@ -564,7 +566,10 @@ json matcher_json(const CorrespondenceArgs& args) {
           {"bins", srd.bins},
           {"binning", srd.soft_bins ? "soft" : "hard"},
           {"gradient_weight", srd.gradient_weight}};
-  if (args.limb_frame_side > 0) out["limb_frame_side"] = args.limb_frame_side;  // absent when off, as before it existed
+  if (args.limb_frame_side > 0) {  // absent when off, as before it existed
+    out["limb_frame_side"] = args.limb_frame_side;
+    out["limb_frame_extremes"] = args.limb_frame_extremes;
+  }
   return out;
 }
 
@@ -661,6 +666,7 @@ void add_eval_correspondence_command(CLI::App* eval) {
   corr->add_option("--limb-frame-side", args->limb_frame_side,
                    "the matcher's limbs' frame (MatchOptions::limb_frame_side; 0 off)")
       ->capture_default_str();
+  corr->add_option("--limb-frame-extremes", args->limb_frame_extremes, kLimbFrameExtremesHelp)->capture_default_str();
   corr->add_option("--auto-k", args->auto_k, "+auto: the consensus collection's size (srd-server's consensus_auto default)")
       ->check(CLI::Range(1, 219))->capture_default_str();
   corr->add_option("--cache", args->cache,

@@ -63,6 +63,7 @@ struct FlipsArgs {
   double cut_radius = 0.12;
   int steiner_points = 1;  // the remeshed targets' evaluation geodesics (srd eval correspondence: 3)
   double limb_frame_side = MatchOptions{}.limb_frame_side;  // the matcher's limbs' frame (0: off)
+  int limb_frame_extremes = MatchOptions{}.limb_frame_extremes;
 };
 
 struct Method {
@@ -219,13 +220,14 @@ TestSet remeshed_set(const FlipsArgs& args, const eval::ShrecData& data, double 
 
 // ---- matching
 
-PairResult match_pair(const TestSet& set, int p, const Method& method, double limb_frame_side) {
+PairResult match_pair(const TestSet& set, int p, const Method& method, const FlipsArgs& args) {
   const auto [s, t] = set.pairs[p];
   const ShapeFeatures &fs = set.shapes[s].features, &ft = set.shapes[t].features;
   MatchOptions options;
   options.method = method.method;
   options.dense = true;
-  options.limb_frame_side = limb_frame_side;
+  options.limb_frame_side = args.limb_frame_side;
+  options.limb_frame_extremes = args.limb_frame_extremes;
   PairResult out{s, t};
   MatchResult r;
   if (method.consensus) {
@@ -249,11 +251,11 @@ PairResult match_pair(const TestSet& set, int p, const Method& method, double li
   return out;
 }
 
-json set_json(const TestSet& set, const std::vector<Method>& methods, double limb_frame_side, std::string& table) {
+json set_json(const TestSet& set, const std::vector<Method>& methods, const FlipsArgs& args, std::string& table) {
   std::vector<std::vector<PairResult>> results(methods.size(), std::vector<PairResult>(set.pairs.size()));
   tbb::parallel_for(0, static_cast<int>(methods.size() * set.pairs.size()), [&](int i) {
     const int m = i / static_cast<int>(set.pairs.size()), p = i % static_cast<int>(set.pairs.size());
-    results[m][p] = match_pair(set, p, methods[m], limb_frame_side);
+    results[m][p] = match_pair(set, p, methods[m], args);
   });
   json out = json::object();
   for (size_t m = 0; m < methods.size(); ++m) {
@@ -308,7 +310,7 @@ EvalOutput run_flips(const FlipsArgs& args) {
     }
     std::fprintf(stderr, "%s: shapes in %.1f s\n", name.c_str(), seconds_since(t0));
     for (const TestSet& set : built) {
-      json j = set_json(set, methods, args.limb_frame_side, table);
+      json j = set_json(set, methods, args, table);
       json shapes = json::array();
       for (const auto& s : set.shapes)
         shapes.push_back({{"name", s.name}, {"vertices", s.features.num_vertices}, {"extreme", s.features.num_extreme()}});
@@ -316,7 +318,10 @@ EvalOutput run_flips(const FlipsArgs& args) {
     }
   }
   json out = {{"sets", sets}, {"cut_radius", args.cut_radius}, {"subdivisions", args.subdivisions}};
-  if (args.limb_frame_side > 0) out["limb_frame_side"] = args.limb_frame_side;
+  if (args.limb_frame_side > 0) {
+    out["limb_frame_side"] = args.limb_frame_side;
+    out["limb_frame_extremes"] = args.limb_frame_extremes;
+  }
   out["seconds"] = seconds_since(start);
   return {out, table};
 }
@@ -339,6 +344,7 @@ void add_eval_flips_command(CLI::App* eval) {
       ->check(CLI::Range(0, 5))->capture_default_str();
   cmd->add_option("--limb-frame-side", args->limb_frame_side, "the matcher's limbs' frame (MatchOptions::limb_frame_side; 0 off)")
       ->capture_default_str();
+  cmd->add_option("--limb-frame-extremes", args->limb_frame_extremes, kLimbFrameExtremesHelp)->capture_default_str();
   cmd->add_option("--cut-radius", args->cut_radius, "open variants: hands and feet cut this far (along edges) from their tips")
       ->capture_default_str();
 }

@@ -124,6 +124,7 @@ struct MatchArgs {
   bool dense = MatchOptions{}.dense, one_to_one = MatchOptions{}.one_to_one_sparse, zoomout = MatchOptions{}.zoomout,
        orient_embedding = MatchOptions{}.orient_embedding, orient_zoomout = MatchOptions{}.orient_zoomout;
   double limb_frame_side = MatchOptions{}.limb_frame_side;
+  int limb_frame_extremes = MatchOptions{}.limb_frame_extremes;
   ChannelOptions security;           // with --server: TLS and token
   std::vector<std::string> through;  // consensus shapes: mesh files, or with --server stored ids
   FeatureOptions features;
@@ -198,6 +199,7 @@ void run_match(const MatchArgs& args) {
   options.zoomout = args.zoomout;
   options.orient_zoomout = args.orient_zoomout;
   options.limb_frame_side = args.limb_frame_side;
+  options.limb_frame_extremes = args.limb_frame_extremes;
   MatchReport report;
   if (!args.server.empty()) {  // SOURCE and TARGET are stored ids (or files sent inline)
     // The server computes features with its own parameters and has no mesh to colour.
@@ -328,6 +330,8 @@ void add_match_commands(CLI::App& app) {
                         "the limbs' frame for chirality same/mirror (docs/design.md §4.7): 0 off, " +
                             std::to_string(kLimbFrameSide).substr(0, 3) + " the in-sample choice")
           ->capture_default_str());
+  args->local_only.push_back(match->add_option("--limb-frame-extremes", args->limb_frame_extremes, kLimbFrameExtremesHelp)
+                                 ->capture_default_str());
   match->add_option("--through", args->through,
                     "collection consensus: check the extreme assignment against its compositions through these "
                     "shapes (mesh files; with --server stored ids), core/consensus.hpp; with --server, auto[:K] "

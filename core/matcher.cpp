@@ -690,6 +690,7 @@ void MatchOptions::validate() const {
           "chirality_frame_base is " + std::to_string(chirality_frame_base) + "; it must be in (0, 1)");
   require(std::isfinite(limb_frame_side) && limb_frame_side >= 0 && limb_frame_side < 1,
           "limb_frame_side is " + std::to_string(limb_frame_side) + "; it must be in [0, 1) (0: off)");
+  require(limb_frame_extremes >= 0, "limb_frame_extremes is " + std::to_string(limb_frame_extremes) + "; it must be ≥ 0 (0: any)");
   require(dense_landmarks >= 1, "dense_landmarks is " + std::to_string(dense_landmarks) + "; it must be ≥ 1");
   require(max_exhaustive_points >= 4 && max_exhaustive_points <= kMaxExhaustivePoints,
           "max_exhaustive_points is " + std::to_string(max_exhaustive_points) + "; it must be 4 to " +
@@ -729,17 +730,42 @@ MatchResult Matcher::match(const ShapeFeatures& source, const ShapeFeatures& tar
 
 namespace {
 
-// Stages 1 and 2 and the handedness decision, shared by Matcher::run and Matcher::decide: fills
-// `result`'s srd_decided, warnings, jain_zhang_choice, cost, chosen, distortion,
-// extreme_assignment, chirality_margin, chirality_frame and the "sign_search" (and method)
-// timings; returns the sign search, the assignment decision and `mirrored`, the decision the
-// chosen candidate carries (MatchResult::chosen_candidate().mirrored).
+// What decided_stages returns.
 struct DecidedStages {
   SignSearch search;
   AssignmentDecision decision;
   bool mirrored = false;
 };
 
+// The limbs' frame (MatchOptions::limb_frame_side and ::limb_frame_extremes, docs/design.md §4.7):
+// chirality kSame / kMirror, both shapes with the body's extreme count, the sign search's or the
+// partial search's decided assignment when it is the sign search's lowest (the partial search may
+// find another, which the frame does not review). When limb_frame_choice replaces it, the decision
+// becomes the replacing candidate's, with a warning naming both costs.
+void review_by_limb_frame(const ShapeFeatures& source, const ShapeFeatures& target, const MatchOptions& options,
+                          DecidedStages& out, MatchResult& result) {
+  const int count = options.limb_frame_extremes;
+  const bool body = count == 0 || (source.num_extreme() == count && target.num_extreme() == count);
+  if (!body || options.limb_frame_side <= 0 || options.chirality == Chirality::kAny ||
+      options.method == MatchMethod::kExhaustive)
+    return;
+  const int lowest = out.search.chosen;
+  if (out.decision.assignment != out.search.candidates[lowest].extreme_target) return;
+  out.search.chosen = limb_frame_choice(source, target, out.search, options, result.limb_frame);
+  result.limb_frame_replaced = out.search.chosen != lowest;
+  if (!result.limb_frame_replaced) return;
+  result.warnings.push_back("the limbs' frame reversed the lowest-cost extreme assignment (cost " +
+                            std::to_string(out.search.candidates[lowest].srd_cost) +
+                            "): the lowest-cost one that keeps it is used (cost " +
+                            std::to_string(out.search.candidates[out.search.chosen].srd_cost) + ")");
+  out.decision = sign_search_assignment(out.search);
+}
+
+// Stages 1 and 2 and the handedness decision, shared by Matcher::run and Matcher::decide: fills
+// `result`'s srd_decided, warnings, jain_zhang_choice, cost, chosen, distortion,
+// extreme_assignment, chirality_margin, chirality_frame and the "sign_search" (and method)
+// timings; returns the sign search, the assignment decision and `mirrored`, the decision the
+// chosen candidate carries (MatchResult::chosen_candidate().mirrored).
 DecidedStages decided_stages(const ShapeFeatures& source, const ShapeFeatures& target, const std::vector<int>* given,
                              const MatchOptions& options, bool jain_zhang_wanted, Clock::time_point start,
                              MatchResult& result) {
@@ -764,24 +790,12 @@ DecidedStages decided_stages(const ShapeFeatures& source, const ShapeFeatures& t
   result.jain_zhang_choice = out.search.jain_zhang_choice;
   result.timings_ms["sign_search"] = ms_since(start);
 
-  // The limbs' frame (kSame / kMirror, the sign search's own assignment): may replace a half turn.
-  if (result.srd_decided && given == nullptr && options.method == MatchMethod::kPaper &&
-      options.chirality != Chirality::kAny && options.limb_frame_side > 0) {
-    const int lowest = out.search.chosen;
-    out.search.chosen = limb_frame_choice(source, target, out.search, options, result.limb_frame);
-    result.limb_frame_replaced = out.search.chosen != lowest;
-    if (result.limb_frame_replaced)
-      result.warnings.push_back("the limbs' frame reversed the lowest-cost extreme assignment (cost " +
-                                std::to_string(out.search.candidates[lowest].srd_cost) +
-                                "): the lowest-cost one that keeps it is used (cost " +
-                                std::to_string(out.search.candidates[out.search.chosen].srd_cost) + ")");
-  }
-
   // 2. The extreme assignment.
   const auto t0 = Clock::now();
   out.decision = decide_assignment(source, target, out.search, tuples, m, result.srd_decided, given, options);
   if (given == nullptr && options.method != MatchMethod::kPaper)
     result.timings_ms[match_method_name(options.method)] = ms_since(t0);  // "exhaustive", "partial"
+  if (result.srd_decided && given == nullptr) review_by_limb_frame(source, target, options, out, result);
   result.warnings.insert(result.warnings.end(), out.decision.warnings.begin(), out.decision.warnings.end());
   const std::vector<int>& assignment = out.decision.assignment;
   result.cost = out.decision.cost;

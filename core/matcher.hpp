@@ -119,12 +119,17 @@ struct MatchOptions {
   // handedness asks for (+ same, − mirror) on the true assignment and reverses it on the swap.
   // When the lowest-C(π) assignment's ρ has the wrong sign, the lowest-C(π) assignment of the
   // sign search whose ρ has the wanted sign replaces it, if within chirality_frame_margin of it
-  // ((C′ − C)/(C′ + C) below it; no new margin). 0 (the default): off, the SRD alone.
-  // kLimbFrameSide is the value chosen for it. Off by default because it trades KLF11 between
-  // classes: it fixes every flip of the BIM humans (2 → 0; remeshed 6 → 0) and gains on the ants,
-  // airplanes and teddies, but loses on the hands, armadillos, pliers and fish, whose extremities
-  // have no front the toes would show (docs/flips.md "The limbs' frame").
-  double limb_frame_side = 0.0;
+  // ((C′ − C)/(C′ + C) below it; no new margin). 0: off, the SRD alone. On by default
+  // (kLimbFrameSide), for bodies only (limb_frame_extremes): it fixes every flip of the BIM humans
+  // (2 → 0; remeshed 6 → 0). On every pair it trades KLF11 between classes (gains on ants,
+  // airplanes, teddies; losses on hands, armadillos, pliers, fish), whose extremities have no
+  // front the toes would show; the gate leaves every other class's KLF11 pairs as the SRD's but
+  // one fish pair's (docs/flips.md "The limbs' frame").
+  double limb_frame_side = kLimbFrameSide;
+  // The limbs' frame reads only pairs whose two shapes each have this many extreme points (0:
+  // every pair). 5 is a body's count, its head and four limbs, not a fitted value (every SHREC'07
+  // human has 5; hands 6-7, pliers 4, ants 9-10): a plier's or a hand's extremities have no front.
+  int limb_frame_extremes = 5;
   // Jain-Zhang's criterion (MatchCandidate::embedding_cost, MatchResult::jain_zhang_choice) for
   // every candidate also when the SRD decides, where it chooses nothing and is only reported
   // (`srd match`'s jain_zhang_choice_agrees). It is most of the sign search's time; false (the
@@ -191,9 +196,10 @@ struct MatchResult {
   // MatchOptions::chirality_frame_cyclic, else extreme_assignment); empty otherwise. Not a
   // correspondence: the maps follow extreme_assignment.
   std::vector<int> chirality_frame_assignment;
-  // The limbs' frame (MatchOptions::limb_frame_side, chirality kSame / kMirror with the sign
-  // search): ρ of the final extreme assignment's frame, and whether the rule replaced the
-  // lowest-C(π) assignment (a warning then says so); NaN / false where it was not read.
+  // The limbs' frame (MatchOptions::limb_frame_side, chirality kSame / kMirror with the sign or
+  // the partial search, both shapes with limb_frame_extremes extremes): ρ of the final extreme
+  // assignment's frame, and whether the rule replaced the lowest-C(π) assignment (a warning then
+  // says so); NaN / false where it was not read.
   double limb_frame = std::numeric_limits<double>::quiet_NaN();
   bool limb_frame_replaced = false;
   // The flip detector on the final map (core/orientation_consistency.hpp): in [0, 1], 1 when the

@@ -187,13 +187,18 @@ TEST(FlipRepair, UndoesAFlippedAssignment) {
 }
 
 
-// ---- The limbs' frame (MatchOptions::limb_frame_side, docs/design.md §4.7): off by default; on
-// with kLimbFrameSide here.
+// ---- The limbs' frame (MatchOptions::limb_frame_side, docs/design.md §4.7): on by default, with
+// kLimbFrameSide, for pairs of 5-extreme shapes; srd_alone() turns it off.
 
 MatchOptions limbs(Chirality chirality = Chirality::kSame) {
   MatchOptions o;
   o.chirality = chirality;
-  o.limb_frame_side = kLimbFrameSide;
+  return o;
+}
+
+MatchOptions srd_alone() {
+  MatchOptions o;
+  o.limb_frame_side = 0;
   return o;
 }
 
@@ -275,9 +280,9 @@ TEST(LimbFrame, RefusesAnAssignmentThatSwapsTheLimbsWhereTheSrdCannotTell) {
   const std::vector<int> truth = landmark_assignment(standing, fs, finer, ft, false);
   const std::vector<int> swap = landmark_assignment(standing, fs, finer, ft, true);
   ft.sparse_positions.col(0) *= -1;
-  const MatchResult without = Matcher().match(fs, ft), with = Matcher(limbs()).match(fs, ft);
+  const MatchResult without = Matcher(srd_alone()).match(fs, ft), with = Matcher(limbs()).match(fs, ft);
   EXPECT_EQ(without.extreme_assignment, truth);
-  EXPECT_TRUE(std::isnan(without.limb_frame));  // the default: off, not read
+  EXPECT_TRUE(std::isnan(without.limb_frame));  // off: not read
   EXPECT_TRUE(with.limb_frame_replaced);
   EXPECT_EQ(with.extreme_assignment, swap);
   EXPECT_GT(with.limb_frame, 0.5);
@@ -307,12 +312,36 @@ TEST(LimbFrame, ExactMirrorsStayMirroredAndKAnyIsUntouched) {
   for (const auto& [vs, vt] : r.extreme) EXPECT_EQ(vs, vt);
 }
 
-TEST(LimbFrame, RejectsABadSideFraction) {
+TEST(LimbFrame, RejectsABadSideFractionOrExtremeCount) {
   for (double bad : {-0.1, 1.0, std::numeric_limits<double>::quiet_NaN()}) {
     MatchOptions o;
     o.limb_frame_side = bad;
     EXPECT_THROW(o.validate(), Error) << bad;
   }
+  MatchOptions o;
+  o.limb_frame_extremes = -1;
+  EXPECT_THROW(o.validate(), Error);
+}
+
+TEST(LimbFrame, ReadsOnlyPairsWithTheBodysExtremeCount) {
+  // The same swapped-limbs pair as above: with the gate at another count than the shapes' 5 the
+  // frame is not read and the SRD's assignment stands, bit for bit; at 0 (every pair) it is read.
+  const ShapeFeatures fs = chirality_blind(features_of(humanoid({.subdivisions = 2, .pose = {}})));
+  ShapeFeatures ft = chirality_blind(features_of(humanoid({.subdivisions = 3, .pose = {}})));
+  ft.sparse_positions.col(0) *= -1;
+  ASSERT_EQ(fs.num_extreme(), 5);
+  ASSERT_EQ(ft.num_extreme(), 5);
+  MatchOptions gated = limbs(), every = limbs();
+  gated.limb_frame_extremes = 6;
+  every.limb_frame_extremes = 0;
+  const MatchResult alone = Matcher(srd_alone()).match(fs, ft), g = Matcher(gated).match(fs, ft),
+                    e = Matcher(every).match(fs, ft);
+  EXPECT_TRUE(std::isnan(g.limb_frame));
+  EXPECT_FALSE(g.limb_frame_replaced);
+  EXPECT_EQ(g.extreme_assignment, alone.extreme_assignment);
+  EXPECT_EQ(g.cost, alone.cost);
+  EXPECT_TRUE(e.limb_frame_replaced);
+  EXPECT_NE(e.extreme_assignment, alone.extreme_assignment);
 }
 
 // SHREC'07 13 → 15 (the sitting human): the lowest C(π) is the half turn (left ↔ right hands and
@@ -338,7 +367,7 @@ TEST(LimbFrame, TheSittingHumansHalfTurnIsUndone) {
     const PreparedMesh ps = prepare_mesh(read_mesh(testing::shrec_mesh(s))), pt = prepare_mesh(read_mesh(testing::shrec_mesh(t)));
     const ShapeFeatures fs = compute_features(ps), ft = compute_features(pt);
     const std::vector<int> ts = tips(s, fs, ps), tt = tips(t, ft, pt);
-    const MatchResult before = Matcher().match(fs, ft), after = Matcher(limbs()).match(fs, ft);
+    const MatchResult before = Matcher(srd_alone()).match(fs, ft), after = Matcher().match(fs, ft);
     int right_before = 0, right_after = 0;
     for (int i = 0; i < fs.num_extreme(); ++i) {
       right_before += before.extreme_assignment[i] >= 0 && ts[i] == tt[before.extreme_assignment[i]];

@@ -585,8 +585,13 @@ TEST(Matcher, ConsensusThroughOtherHumansUndoesTheSittingHumansFlip) {
   tbb::parallel_for(0, static_cast<int>(through.size()), [&](int i) {
     others[i] = compute_features(prepare_mesh(read_mesh(testing::shrec_mesh(through[i]))));
   });
-  const MatchOptions partial{.method = MatchMethod::kPartial, .dense = true};
+  // The SRD alone (the limbs' frame off): consensus is what undoes the flip here. With the
+  // default the limbs' frame undoes it already in the direct match (docs/design.md §4.7).
+  const MatchOptions partial{.method = MatchMethod::kPartial, .dense = true, .limb_frame_side = 0};
   const MatchResult direct = pair.match(partial);
+  const auto [fr, fw] = pair.tally(pair.match({.method = MatchMethod::kPartial, .dense = true}));
+  EXPECT_EQ(fr, 5);
+  EXPECT_EQ(fw, 0);
   std::vector<const ShapeFeatures*> collection;
   for (const ShapeFeatures& x : others) collection.push_back(&x);
   const ConsensusMatch match = consensus_match(pair.source(), pair.target(), collection, partial);
