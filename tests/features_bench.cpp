@@ -245,14 +245,15 @@ void register_all() {
     const BenchShape *a = find(x), *b = find(y);
     if (a == nullptr || b == nullptr) continue;
     const std::string label = std::string(x) + "_" + y;
-    benchmark::RegisterBenchmark(("Match_paper/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, true, 0.0)
+    const double side = MatchOptions{}.limb_frame_side;  // the default: the limbs' frame on
+    benchmark::RegisterBenchmark(("Match_paper/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, true, side)
         ->Unit(benchmark::kMicrosecond)->Iterations(200);
     // MatchOptions::orient_embedding's cost: the same match keeping the lowest candidate index.
-    benchmark::RegisterBenchmark(("Match_paper_unoriented/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, false, 0.0)
+    benchmark::RegisterBenchmark(("Match_paper_unoriented/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, false, false, side)
         ->Unit(benchmark::kMicrosecond)->Iterations(200);
-    benchmark::RegisterBenchmark(("Match_exhaustive/" + label).c_str(), BM_Match, a, b, MatchMethod::kExhaustive, false, true, 0.0)
+    benchmark::RegisterBenchmark(("Match_exhaustive/" + label).c_str(), BM_Match, a, b, MatchMethod::kExhaustive, false, true, side)
         ->Unit(benchmark::kMicrosecond)->Iterations(50);
-    benchmark::RegisterBenchmark(("Match_paper_dense/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, true, true, 0.0)
+    benchmark::RegisterBenchmark(("Match_paper_dense/" + label).c_str(), BM_Match, a, b, MatchMethod::kPaper, true, true, side)
         ->Unit(benchmark::kMillisecond)->Iterations(5);
   }
   for (const char* name : {"shrec_1", "humanoid_L3"})
