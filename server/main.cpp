@@ -77,6 +77,9 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--ann-ef", options.index.ann.ef_search, "HNSW search list size (recall against time)")
       ->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--warmup-queries", options.warmup_queries,
+                 "Retrieve calls run at start, before listening, so the first clients' calls run warm (0: none)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
   srd::server::add_listen_security_flags(app, options, "server");
   bool quiet = false;
   if (const std::optional<int> exit_code = srd::server::parse_flags(app, argc, argv, quiet)) return *exit_code;

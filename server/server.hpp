@@ -43,6 +43,10 @@ struct ServerOptions {
   // Shapes whose dense distances, recomputed from the stored mesh for a dense map, are kept
   // (server/dense_distances.hpp): about V × n × 4 bytes each, 4.4 MB at 11k vertices.
   int dense_cache_shapes = 4;
+  // Retrieve calls (k = 10, by stored ids spread over the store) run at start before the service
+  // listens, so that its first clients' calls run at a serving node's speed (a new process's heap
+  // and block cache fault in fresh pages; docs/scale.md); their time is in the start-up. 0: none.
+  int warmup_queries = 0;
   IndexOptions index;   // the prefilter's exact scan / HNSW threshold (server/shape_index.hpp)
   // Retrieve's query expansion and the weight of the match in its fused score (core/retrieval.hpp).
   RetrievalOptions retrieval;

@@ -286,6 +286,23 @@ void ShapeIndex::page(const std::string& after, int size, v1::ListResponse& out)
   out.set_total(static_cast<int64_t>(entries_.size()));
 }
 
+std::vector<std::string> ShapeIndex::spread_ids(int count) const {
+  std::shared_lock lock(mutex_);
+  std::vector<std::string> out;
+  if (count <= 0 || compatible_ == 0) return out;
+  const double step = std::max(1.0, static_cast<double>(compatible_) / count);
+  double next = 0;
+  int64_t seen = 0;  // compatible entries passed
+  for (const auto& [id, stored] : entries_) {
+    if (!stored.entry->compatible) continue;
+    if (static_cast<double>(seen++) >= next && static_cast<int>(out.size()) < count) {
+      out.push_back(id);
+      next += step;
+    }
+  }
+  return out;
+}
+
 bool ShapeIndex::ann_active() const {
   std::shared_lock lock(mutex_);
   return ann_ != nullptr;

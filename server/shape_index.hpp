@@ -89,6 +89,9 @@ class ShapeIndex {
   // Up to `size` summaries after id `after` (from the first when empty), in id order, with the
   // next page token (the last id) when more follow, and the total.
   void page(const std::string& after, int size, v1::ListResponse& out) const;
+  // The ids of up to `count` compatible entries spread evenly over the id order (the start-up
+  // warm-up's queries, ServerOptions::warmup_queries).
+  std::vector<std::string> spread_ids(int count) const;
 
   struct Prefiltered {
     std::vector<std::pair<EntryPtr, double>> candidates;  // by prefilter distance, then id

@@ -93,6 +93,7 @@ ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
       },
       store_);
   load_ms_ = ms_since(start);  // no line here: srd-server's refusals must stay one line
+  warm_up(options_.warmup_queries);
   if (store_.previous_parameters() && !(*store_.previous_parameters() == parameters_))
     std::fprintf(stderr, "srd-server: the store's shapes were computed with other feature parameters; "
                          "they are reported FAILED_PRECONDITION until re-ingested\n");
@@ -221,6 +222,25 @@ void ShapeService::match(const v1::MatchRequest& request, v1::MatchResponse& res
   }
   response.set_match_ms(ms_since(start));
   set_match_response(result, *source, *target, request.dense(), response);
+}
+
+// Retrieve k = 10 (any chirality) by ids spread over the store, as a client's calls would run,
+// before the service answers anyone: the heap and the block cache grow to a serving node's size
+// here instead of on the first clients' calls (docs/scale.md, "Warm-up at start").
+void ShapeService::warm_up(int queries) {
+  const auto start = Clock::now();
+  for (const std::string& id : index_.spread_ids(queries)) {
+    v1::RetrieveRequest request;
+    request.mutable_query()->set_id(id);
+    request.set_k(std::min(10, options_.max_k));
+    request.set_chirality(v1::CHIRALITY_ANY);
+    v1::RetrieveResponse response;
+    try {
+      retrieve(request, response);
+    } catch (const Error&) {  // a record that does not read: its own call will say so
+    }
+  }
+  warmup_ms_ = queries > 0 ? ms_since(start) : 0;
 }
 
 void ShapeService::stats(v1::StatsResponse& response) const {

@@ -73,8 +73,10 @@ class ShapeService {
   void import_shape(const v1::ImportRequest& request, v1::ImportResponse& response);
   // What the service knows of the Stats answer: stored shapes and the feature parameters.
   void stats(v1::StatsResponse& response) const;
-  // The milliseconds the constructor took to load the index from the store.
+  // The milliseconds the constructor took to load the index from the store, and to run the
+  // warm-up after it (ServerOptions::warmup_queries; 0 when none).
   double load_ms() const { return load_ms_; }
+  double warmup_ms() const { return warmup_ms_; }
   const ShapeIndex& index() const { return index_; }
   // What the start-up did with the HNSW graph (loaded, built, none).
   const ShapeIndex::LoadReport& index_load() const { return index_load_; }
@@ -91,6 +93,8 @@ class ShapeService {
   const DenseDistances& dense_distances() const { return dense_distances_; }
 
  private:
+  // ServerOptions::warmup_queries Retrieve calls by stored ids, their answers dropped.
+  void warm_up(int queries);
   ShapeService(std::unique_ptr<ShapeStore> owned, const ServerOptions& options);
 
   // A stored shape's features (kNotFound when absent, kFailedPrecondition for other parameters),
@@ -141,6 +145,7 @@ class ShapeService {
   ShapeStore& store_;
   ShapeIndex index_;
   double load_ms_ = 0;
+  double warmup_ms_ = 0;
   ShapeIndex::LoadReport index_load_;
   mutable DenseDistances dense_distances_;
   std::atomic<int> ingests_running_{0};

@@ -4,6 +4,7 @@
 // path's, field for field, but for the timings (ingested_unix_ms, features_ms, timings_ms,
 // match_ms). The request validation functions and the error kinds are tested on their own.
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -286,6 +287,34 @@ TEST_F(ShapeServiceTest, StoredQueryReadsItsIndexRecordsVector) {
     EXPECT_TRUE(same_answer(a, b)) << id;
   }
   EXPECT_FALSE(store_->get_with_index("no-such-shape").has_value());
+}
+
+// ServerOptions::warmup_queries: a service opened on the same store with a warm-up runs it in its
+// constructor (warmup_ms > 0) and answers exactly as the one without; the warm-up's ids are spread
+// over the store's id order, distinct, at most as many as asked, all of them when asked for more.
+TEST_F(ShapeServiceTest, WarmUpAtStartChangesNoAnswer) {
+  const std::vector<std::string> five = service_->index().spread_ids(5);
+  ASSERT_EQ(five.size(), 5u);
+  EXPECT_TRUE(std::is_sorted(five.begin(), five.end()));
+  EXPECT_EQ(std::adjacent_find(five.begin(), five.end()), five.end());
+  EXPECT_EQ(five.front(), class_.begin()->first);  // the first id, then every 12/5-th
+  EXPECT_EQ(service_->index().spread_ids(100).size(), class_.size());
+  EXPECT_TRUE(service_->index().spread_ids(0).empty());
+  EXPECT_EQ(service_->warmup_ms(), 0);
+
+  server::ServerOptions options = *options_;
+  options.warmup_queries = 5;
+  const server::ShapeService warmed(*store_, options);
+  EXPECT_GT(warmed.warmup_ms(), 0);
+  for (const auto& [id, cls] : class_) {
+    v1::RetrieveRequest request;
+    request.mutable_query()->set_id(id);
+    request.set_k(5);
+    v1::RetrieveResponse a, b;
+    service_->retrieve(request, a);
+    warmed.retrieve(request, b);
+    EXPECT_TRUE(same_answer(a, b)) << id;
+  }
 }
 
 // srd-router's stages (docs/design.md §6.2) recompose one server's Retrieve: NEIGHBOURS gives the
