@@ -293,10 +293,10 @@ std::vector<std::string> ShapeIndex::spread_ids(int count) const {
   const double step = std::max(1.0, static_cast<double>(compatible_) / count);
   double next = 0;
   int64_t seen = 0;  // compatible entries passed
-  for (const auto& [id, stored] : entries_) {
-    if (!stored.entry->compatible) continue;
-    if (static_cast<double>(seen++) >= next && static_cast<int>(out.size()) < count) {
-      out.push_back(id);
+  for (auto it = entries_.begin(); it != entries_.end() && static_cast<int>(out.size()) < count; ++it) {
+    if (!it->second.entry->compatible) continue;
+    if (static_cast<double>(seen++) >= next) {
+      out.push_back(it->first);
       next += step;
     }
   }
