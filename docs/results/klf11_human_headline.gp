@@ -8,5 +8,5 @@ set yrange [0:1]
 set grid
 set key outside right top vertical Left reverse noenhanced
 plot 'docs/results/klf11_human_paper.dat' using 1:2 with lines lc rgb '#1f77b4' lw 2 dt 1 title 'SRD paper', \
-     'docs/results/klf11_human_partial+consensus+zoomout.dat' using 1:2 with lines lc rgb '#d62728' lw 2 dt 2 title 'SRD partial+consensus+zoomout', \
+     'docs/results/klf11_human_paper+zoomout.dat' using 1:2 with lines lc rgb '#1f77b4' lw 2 dt 2 title 'SRD paper+zoomout', \
      'docs/results/klf11_human_bim.dat' using 1:2 with lines lc rgb '#000000' lw 3 dt 1 title 'BIM (its files)'
