@@ -37,6 +37,9 @@ if [ "${REPORT_ONLY:-0}" != 1 ]; then
   /usr/bin/time -f "%e s wall" -o "$out/correspondence.time" \
     $srd eval correspondence --data "$data" --classes "$classes" --methods paper,exhaustive,partial,partial+consensus,paper+zoomout,exhaustive+zoomout,partial+zoomout,partial+consensus+zoomout,paper:any,exhaustive:any --out "$out/correspondence.json" \
     --table "$out/correspondence.md"
+  # Compact (the same data, no indentation): indented, every pair's per-label errors pass 2 MB.
+  /usr/bin/python3 -c 'import json, sys; d = json.load(open(sys.argv[1])); json.dump(d, open(sys.argv[1], "w"), separators=(",", ":"))' \
+    "$out/correspondence.json"
 
 fi
 

@@ -30,5 +30,6 @@ for prefix in prefixes:
     merged["steiner_vs_exact"] += run.get("steiner_vs_exact", [])
     rows = [line for line in open(prefix + ".md") if line.startswith("|")]
     table += rows if not table else rows[2:]
-json.dump(merged, open(out_json, "w"), indent=1)
+# Compact: with every pair's per-label errors the indented file passes 2 MB.
+json.dump(merged, open(out_json, "w"), separators=(",", ":"))
 open(out_md, "w").write("".join(table))
