@@ -634,10 +634,13 @@ struct SavedGraph {
 // missing file: each rebuilt with its reason; below the threshold no graph is read.
 void expect_damaged_graphs_rebuilt(SavedGraph& g) {
   using Graph = SavedGraph::Graph;
-  {  // Damaged: one byte of the file changed.
+  {  // Damaged: one byte of the file inverted (setting it to a constant could leave it unchanged).
     std::fstream f(g.store.ann_graph_path(), std::ios::in | std::ios::out | std::ios::binary);
+    char byte = 0;
+    f.seekg(1000);
+    ASSERT_TRUE(f.get(byte));
     f.seekp(1000);
-    f.put('\x5a');
+    f.put(static_cast<char>(~byte));
   }
   {
     server::ShapeIndex index(g.p, g.options);
