@@ -45,6 +45,11 @@ inline constexpr const char* kOrientEmbeddingHelp =
     "among the embeddings of the winning extreme assignment, the one whose sparse map carries the angle fields "
     "best (off: the lowest candidate index)";
 
+// The help of --limb-frame-side (srd match, srd eval correspondence, srd eval flips).
+inline constexpr const char* kLimbFrameSideHelp =
+    "the limbs' frame for chirality same/mirror (MatchOptions::limb_frame_side, docs/design.md §4.7): 0 off; the default "
+    "is the in-sample choice";
+
 // The help of --limb-frame-extremes (srd match, srd eval correspondence, srd eval flips).
 inline constexpr const char* kLimbFrameExtremesHelp =
     "the limbs' frame reads only pairs whose shapes both have this many extreme points (a body's 5; 0: every pair)";
@@ -81,6 +86,8 @@ struct MatchReport {
   double chirality_margin = std::numeric_limits<double>::quiet_NaN();  // NaN: not decided
   double chirality_frame = std::numeric_limits<double>::quiet_NaN();   // NaN: the frame did not decide (offline and --server)
   double orientation_consistency = std::numeric_limits<double>::quiet_NaN();  // the flip detector; NaN: not measured
+  double limb_frame = std::numeric_limits<double>::quiet_NaN();  // the limbs' frame's ρ; NaN: not read
+  bool limb_frame_replaced = false;                              // it replaced the lowest-cost assignment
   std::optional<int> candidates;
   std::optional<bool> jain_zhang_choice_agrees;
   int zoomout_start = 0;  // 0: not refined by ZoomOut
@@ -93,7 +100,8 @@ struct MatchReport {
 
 // {"source", "target", "method", "extreme": [[s, t], ...], "sparse": [[s, t], ...], "dense" (when
 // asked), "signs", "order", "cost", "distortion", "srd_decided", "mirrored", "chirality_margin", "chirality_frame"
-// (null when not decided), "orientation_consistency" (the flip detector; null when not measured), "candidates",
+// (null when not decided), "orientation_consistency" (the flip detector; null when not measured), "limb_frame" (the limbs' frame's ρ;
+// null when not read), "limb_frame_replaced", "candidates",
 // "jain_zhang_choice_agrees", "zoomout_start" (when refined), "consensus": {"through", "support",
 // "direct_support"} (when asked), "warnings", "timings_ms"}.
 nlohmann::ordered_json match_json(const MatchReport& report);

@@ -663,9 +663,7 @@ void add_eval_correspondence_command(CLI::App* eval) {
   corr->add_flag("--orient-embedding,!--no-orient-embedding", args->orient_embedding, kOrientEmbeddingHelp)
       ->capture_default_str();
   corr->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
-  corr->add_option("--limb-frame-side", args->limb_frame_side,
-                   "the matcher's limbs' frame (MatchOptions::limb_frame_side; 0 off)")
-      ->capture_default_str();
+  corr->add_option("--limb-frame-side", args->limb_frame_side, kLimbFrameSideHelp)->capture_default_str();
   corr->add_option("--limb-frame-extremes", args->limb_frame_extremes, kLimbFrameExtremesHelp)->capture_default_str();
   corr->add_option("--auto-k", args->auto_k, "+auto: the consensus collection's size (srd-server's consensus_auto default)")
       ->check(CLI::Range(1, 219))->capture_default_str();

@@ -342,8 +342,7 @@ void add_eval_flips_command(CLI::App* eval) {
       ->check(CLI::Range(1, 4))->capture_default_str();
   cmd->add_option("--steiner-points", args->steiner_points, "remeshed: Steiner points per edge of the evaluation geodesics")
       ->check(CLI::Range(0, 5))->capture_default_str();
-  cmd->add_option("--limb-frame-side", args->limb_frame_side, "the matcher's limbs' frame (MatchOptions::limb_frame_side; 0 off)")
-      ->capture_default_str();
+  cmd->add_option("--limb-frame-side", args->limb_frame_side, kLimbFrameSideHelp)->capture_default_str();
   cmd->add_option("--limb-frame-extremes", args->limb_frame_extremes, kLimbFrameExtremesHelp)->capture_default_str();
   cmd->add_option("--cut-radius", args->cut_radius, "open variants: hands and feet cut this far (along edges) from their tips")
       ->capture_default_str();

@@ -175,6 +175,8 @@ MatchReport offline_match(const MatchArgs& args, const MatchOptions& options) {
   report.chirality_margin = r.chirality_margin;
   report.chirality_frame = r.chirality_frame;
   report.orientation_consistency = r.orientation_consistency;
+  report.limb_frame = r.limb_frame;
+  report.limb_frame_replaced = r.limb_frame_replaced;
   report.candidates = static_cast<int>(r.candidates.size());
   report.jain_zhang_choice_agrees = r.jain_zhang_choice == r.chosen;
   report.zoomout_start = r.zoomout_start;
@@ -233,6 +235,7 @@ nlohmann::ordered_json match_json(const MatchReport& r) {
     return out;
   };
   auto or_null = [](const auto& value) { return value ? json(*value) : json(nullptr); };
+  auto finite_or_null = [](double value) { return std::isfinite(value) ? json(value) : json(nullptr); };  // NaN: not decided / read
   json out = {{"source", r.source}, {"target", r.target}, {"method", match_method_name(r.method)},
               {"extreme", pairs(r.extreme)}, {"sparse", pairs(r.sparse)}};
   if (r.dense) out["dense"] = *r.dense;
@@ -242,9 +245,11 @@ nlohmann::ordered_json match_json(const MatchReport& r) {
   out["distortion"] = r.distortion;
   out["srd_decided"] = r.srd_decided;
   out["mirrored"] = r.mirrored;
-  out["chirality_margin"] = std::isfinite(r.chirality_margin) ? nlohmann::ordered_json(r.chirality_margin) : nlohmann::ordered_json();
-  out["chirality_frame"] = std::isfinite(r.chirality_frame) ? nlohmann::ordered_json(r.chirality_frame) : nlohmann::ordered_json();
-  out["orientation_consistency"] = std::isfinite(r.orientation_consistency) ? nlohmann::ordered_json(r.orientation_consistency) : nlohmann::ordered_json();
+  out["chirality_margin"] = finite_or_null(r.chirality_margin);
+  out["chirality_frame"] = finite_or_null(r.chirality_frame);
+  out["orientation_consistency"] = finite_or_null(r.orientation_consistency);
+  out["limb_frame"] = finite_or_null(r.limb_frame);
+  out["limb_frame_replaced"] = r.limb_frame_replaced;
   out["candidates"] = or_null(r.candidates);
   out["jain_zhang_choice_agrees"] = or_null(r.jain_zhang_choice_agrees);
   if (r.zoomout_start > 0) out["zoomout_start"] = r.zoomout_start;
@@ -325,13 +330,8 @@ void add_match_commands(CLI::App& app) {
   match->add_flag("!--no-zoomout", args->zoomout,
                   "do not refine the dense map by ZoomOut (it is refined when both features carry --dense-basis)");
   match->add_flag("--orient-zoomout,!--no-orient-zoomout", args->orient_zoomout, kOrientZoomOutHelp)->capture_default_str();
-  args->local_only.push_back(
-      match->add_option("--limb-frame-side", args->limb_frame_side,
-                        "the limbs' frame for chirality same/mirror (docs/design.md §4.7): 0 off, " +
-                            std::to_string(kLimbFrameSide).substr(0, 3) + " the in-sample choice")
-          ->capture_default_str());
-  args->local_only.push_back(match->add_option("--limb-frame-extremes", args->limb_frame_extremes, kLimbFrameExtremesHelp)
-                                 ->capture_default_str());
+  match->add_option("--limb-frame-side", args->limb_frame_side, kLimbFrameSideHelp)->capture_default_str();
+  match->add_option("--limb-frame-extremes", args->limb_frame_extremes, kLimbFrameExtremesHelp)->capture_default_str();
   match->add_option("--through", args->through,
                     "collection consensus: check the extreme assignment against its compositions through these "
                     "shapes (mesh files; with --server stored ids), core/consensus.hpp; with --server, auto[:K] "

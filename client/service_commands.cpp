@@ -437,6 +437,8 @@ MatchReport remote_match(const std::string& server, const ChannelOptions& securi
   if (r.has_chirality_margin()) report.chirality_margin = r.chirality_margin();
   if (r.has_orientation_consistency()) report.orientation_consistency = r.orientation_consistency();
   if (r.has_chirality_frame()) report.chirality_frame = r.chirality_frame();
+  if (r.has_limb_frame()) report.limb_frame = r.limb_frame();
+  report.limb_frame_replaced = r.limb_frame_replaced();
   report.zoomout_start = r.zoomout_start();
   if (!through.empty())
     report.consensus = ConsensusReport{

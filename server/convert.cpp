@@ -448,6 +448,8 @@ MatchOptions match_options_from_proto(const v1::MatchRequest& request) {
   if (request.has_orient_embedding()) options.orient_embedding = request.orient_embedding();
   if (request.has_zoomout()) options.zoomout = request.zoomout();
   if (request.has_orient_zoomout()) options.orient_zoomout = request.orient_zoomout();
+  if (request.has_limb_frame_side()) options.limb_frame_side = request.limb_frame_side();
+  if (request.has_limb_frame_extremes()) options.limb_frame_extremes = request.limb_frame_extremes();
   options.jain_zhang = false;  // MatchResponse does not report it (core/matcher.hpp)
   return options;
 }
@@ -461,6 +463,8 @@ void set_match_options(const MatchOptions& options, v1::MatchRequest& request) {
   request.set_orient_embedding(options.orient_embedding);
   request.set_zoomout(options.zoomout);
   request.set_orient_zoomout(options.orient_zoomout);
+  request.set_limb_frame_side(options.limb_frame_side);
+  request.set_limb_frame_extremes(options.limb_frame_extremes);
 }
 
 Mesh decode_mesh(const v1::Mesh& mesh, int max_vertices, const std::string& name) {

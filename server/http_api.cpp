@@ -370,6 +370,8 @@ struct HttpApi::Impl {
     body["srd_decided"] = m.srd_decided();
     body["mirrored"] = m.mirrored();
     body.update(decision_json(m));
+    body["limb_frame"] = m.has_limb_frame() ? json(m.limb_frame()) : json(nullptr);
+    body["limb_frame_replaced"] = m.limb_frame_replaced();
     body["zoomout_start"] = m.zoomout_start();
     body["warnings"] = std::vector<std::string>(m.warnings().begin(), m.warnings().end());
     body["match_ms"] = m.match_ms();

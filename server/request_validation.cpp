@@ -33,6 +33,7 @@ MatchOptions validate_match(const v1::MatchRequest& request, const ServiceLimits
   validate_shape_ref(request.source(), "source");
   validate_shape_ref(request.target(), "target");
   MatchOptions options = match_options_from_proto(request);
+  options.validate();  // a bad limb_frame_side or limb_frame_extremes is refused before any read
   if (request.consensus_ids_size() > limits.max_consensus_ids)
     throw invalid_argument("at most " + std::to_string(limits.max_consensus_ids) + " consensus_ids, got " +
                            std::to_string(request.consensus_ids_size()));

@@ -65,6 +65,8 @@ void set_match_response(const MatchResult& result, const ShapeFeatures& source, 
   if (std::isfinite(result.chirality_margin)) response.set_chirality_margin(result.chirality_margin);
   if (std::isfinite(result.orientation_consistency)) response.set_orientation_consistency(result.orientation_consistency);
   if (std::isfinite(result.chirality_frame)) response.set_chirality_frame(result.chirality_frame);
+  if (std::isfinite(result.limb_frame)) response.set_limb_frame(result.limb_frame);
+  response.set_limb_frame_replaced(result.limb_frame_replaced);
   for (const auto& w : result.warnings) response.add_warnings(w);
 }
 

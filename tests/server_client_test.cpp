@@ -83,6 +83,16 @@ void match_stored(const CliFolder& f) {
   EXPECT_EQ(srd_cli("match rest posed --bins 8" + addr).exit_code, 3);
   EXPECT_EQ(srd_cli("match rest posed --binning hard" + addr).exit_code, 3);
   EXPECT_EQ(srd_cli("match rest posed --binning medium" + addr).exit_code, 2);  // not a binning: usage
+  // So does the limbs' frame (docs/design.md §4.7): read by default on these two 5-extreme bodies,
+  // not read when off, and a side fraction outside [0, 1) is refused by the server.
+  EXPECT_TRUE(j["limb_frame"].is_number()) << j["limb_frame"];
+  EXPECT_FALSE(j["limb_frame_replaced"].get<bool>());
+  CliRun frame_off = srd_cli("match rest posed --limb-frame-side 0" + addr);
+  ASSERT_EQ(frame_off.exit_code, 0);
+  EXPECT_TRUE(nlohmann::json::parse(frame_off.out)["limb_frame"].is_null());
+  CliRun frame_bad = srd_cli("match rest posed --limb-frame-side 1.5" + addr);
+  EXPECT_EQ(frame_bad.exit_code, 3);
+  EXPECT_NE(frame_bad.err.find("limb_frame_side"), std::string::npos) << frame_bad.err;
   // JSON is the match's only output: --json is accepted and changes nothing but the timings.
   CliRun json_flag = srd_cli("match rest posed --json" + addr);
   ASSERT_EQ(json_flag.exit_code, 0);
@@ -124,7 +134,8 @@ void dense_match_equals_offline(const CliFolder& f) {
     CliRun dense_served = srd_cli("match rest posed --dense" + f.addr);
     ASSERT_EQ(dense_served.exit_code, 0);
     const nlohmann::json dense_got = nlohmann::json::parse(dense_served.out);
-    for (const char* key : {"dense", "sparse", "extreme", "cost", "distortion", "orientation_consistency"})
+    for (const char* key : {"dense", "sparse", "extreme", "cost", "distortion", "orientation_consistency", "mirrored",
+                            "limb_frame", "limb_frame_replaced"})
       EXPECT_EQ(dense_got[key], dense_want[key]) << key << ", round " << round;
   }
 }

@@ -247,7 +247,21 @@ TEST(Service, MatchRequestCarriesTheMatcherOptions) {
   test::expect_same_extremes(partial, plain);
   EXPECT_NE(partial.cost(), plain.cost());
 
+  // The limbs' frame (docs/design.md §4.7): read on these two 5-extreme bodies by default, where it
+  // keeps the SRD's assignment; off, or gated to another extreme count, it is not read.
+  ASSERT_TRUE(plain.has_limb_frame());
+  EXPECT_GT(plain.limb_frame(), 0.5);
+  EXPECT_FALSE(plain.limb_frame_replaced());
+  const v1::MatchResponse frame_off = ask([](v1::MatchRequest& r) { r.set_limb_frame_side(0); });
+  EXPECT_FALSE(frame_off.has_limb_frame());
+  test::expect_same_extremes(frame_off, plain);
+  const v1::MatchResponse other_count = ask([](v1::MatchRequest& r) { r.set_limb_frame_extremes(6); });
+  EXPECT_FALSE(other_count.has_limb_frame());
+
   grpc::Status status;
+  ask([](v1::MatchRequest& r) { r.set_limb_frame_extremes(-1); }, &status);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("limb_frame_extremes"), std::string::npos) << status.error_message();
   ask([](v1::MatchRequest& r) { r.set_method(static_cast<v1::MatchMethod>(8)); }, &status);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(status.error_message().find("match method 8"), std::string::npos) << status.error_message();
