@@ -80,15 +80,17 @@ int main(int argc, char** argv) {
   app.add_option("--warmup-queries", options.warmup_queries,
                  "Retrieve calls run at start, before listening, so the first clients' calls run warm (0: none)")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--heap-reserve-mb", options.heap_reserve_mb,
+                 "MB of heap touched at start and kept by the allocator, so the first clients' calls fault no fresh "
+                 "pages (0: none)")
+      ->check(CLI::Range(0, 65536))->capture_default_str();
   srd::server::add_listen_security_flags(app, options, "server");
   bool quiet = false;
   if (const std::optional<int> exit_code = srd::server::parse_flags(app, argc, argv, quiet)) return *exit_code;
   options.log_requests = !quiet;
   options.store.block_cache_bytes = block_cache_mb << 20;
-  if (collection_rerank == "k-reciprocal") {
-    options.retrieval.collection = srd::kChosenCollectionRerank;
-    options.retrieval.collection.pool = collection_pool;
-  }
+  if (collection_rerank == "none") options.retrieval.collection = {};
+  options.retrieval.collection.pool = collection_pool;
 
   return srd::server::serve_until_signal("srd-server",
                                          [&] { return std::make_unique<srd::server::Server>(options); });

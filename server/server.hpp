@@ -47,6 +47,11 @@ struct ServerOptions {
   // listens, so that its first clients' calls run at a serving node's speed (a new process's heap
   // and block cache fault in fresh pages; docs/scale.md); their time is in the start-up. 0: none.
   int warmup_queries = 0;
+  // MB of heap touched at start, in 1 MB blocks, and freed, with tcmalloc's gradual release turned
+  // off: the allocator keeps those pages, and the first clients' calls reuse them instead of
+  // faulting fresh ones (12 µs a page on this machine; docs/scale.md, "Heap reserve"). An ingest's
+  // release (release_free_memory) still hands them back. 0: none.
+  int heap_reserve_mb = 0;
   IndexOptions index;   // the prefilter's exact scan / HNSW threshold (server/shape_index.hpp)
   // Retrieve's query expansion and the weight of the match in its fused score (core/retrieval.hpp).
   RetrievalOptions retrieval;

@@ -5,6 +5,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <memory>
+#include <vector>
 
 #include "core/consensus.hpp"
 #include "core/consensus_auto.hpp"
@@ -19,6 +22,7 @@
 
 // gperftools' C entry point, present when the binary links tcmalloc (srd_allocator).
 extern "C" void MallocExtension_ReleaseFreeMemory() __attribute__((weak));
+extern "C" void MallocExtension_SetMemoryReleaseRate(double rate) __attribute__((weak));
 
 namespace srd::server {
 namespace {
@@ -96,6 +100,7 @@ ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
       store_);
   load_ms_ = ms_since(start);  // no line here: srd-server's refusals must stay one line
   warm_up(options_.warmup_queries);
+  heap_reserve_ms_ = reserve_heap(options_.heap_reserve_mb);
   if (store_.previous_parameters() && !(*store_.previous_parameters() == parameters_))
     std::fprintf(stderr, "srd-server: the store's shapes were computed with other feature parameters; "
                          "they are reported FAILED_PRECONDITION until re-ingested\n");
@@ -306,8 +311,25 @@ std::shared_ptr<ShapeFeatures> ShapeService::stored_features(const std::string& 
   return features;
 }
 
+double reserve_heap(int mb) {
+  if (mb <= 0) return 0;
+  const auto start = Clock::now();
+  if (&MallocExtension_SetMemoryReleaseRate != nullptr) MallocExtension_SetMemoryReleaseRate(0);
+  constexpr size_t kBlock = size_t{1} << 20;
+  std::vector<std::unique_ptr<char[]>> blocks;
+  for (int i = 0; i < mb; ++i) {
+    blocks.emplace_back(new char[kBlock]);
+    std::memset(blocks.back().get(), 1, kBlock);
+    asm volatile("" : : "r"(blocks.back().get()) : "memory");  // the writes stay
+  }
+  blocks.clear();
+  return ms_since(start);
+}
+
+bool tcmalloc_linked() { return &MallocExtension_ReleaseFreeMemory != nullptr; }
+
 void release_free_memory() {
-  if (&MallocExtension_ReleaseFreeMemory != nullptr)
+  if (tcmalloc_linked())
     MallocExtension_ReleaseFreeMemory();  // tcmalloc (srd_allocator)
   else
     malloc_trim(0);  // glibc

@@ -73,10 +73,12 @@ class ShapeService {
   void import_shape(const v1::ImportRequest& request, v1::ImportResponse& response);
   // What the service knows of the Stats answer: stored shapes and the feature parameters.
   void stats(v1::StatsResponse& response) const;
-  // The milliseconds the constructor took to load the index from the store, and to run the
-  // warm-up after it (ServerOptions::warmup_queries; 0 when none).
+  // The milliseconds the constructor took to load the index from the store, to run the warm-up
+  // after it (ServerOptions::warmup_queries) and to touch the heap reserve
+  // (ServerOptions::heap_reserve_mb); 0 when none.
   double load_ms() const { return load_ms_; }
   double warmup_ms() const { return warmup_ms_; }
+  double heap_reserve_ms() const { return heap_reserve_ms_; }
   const ShapeIndex& index() const { return index_; }
   // What the start-up did with the HNSW graph (loaded, built, none).
   const ShapeIndex::LoadReport& index_load() const { return index_load_; }
@@ -146,10 +148,18 @@ class ShapeService {
   ShapeIndex index_;
   double load_ms_ = 0;
   double warmup_ms_ = 0;
+  double heap_reserve_ms_ = 0;
   ShapeIndex::LoadReport index_load_;
   mutable DenseDistances dense_distances_;
   std::atomic<int> ingests_running_{0};
 };
+
+// Touches `mb` MB of heap in 1 MB blocks and frees them, so that the allocator holds that many
+// faulted pages (ServerOptions::heap_reserve_mb); with tcmalloc its gradual release is turned off
+// first. Returns the milliseconds it took (0 for mb ≤ 0).
+double reserve_heap(int mb);
+// Whether the binary links tcmalloc (srd_allocator), whose pages reserve_heap keeps.
+bool tcmalloc_linked();
 
 // Hands the allocator's free pages back to the system (tcmalloc's ReleaseFreeMemory when linked,
 // glibc's malloc_trim otherwise).

@@ -75,13 +75,6 @@ double thread_cpu_ms() {
   return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
 }
 
-double rss_mb(pid_t pid) {
-  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
-  for (std::string line; std::getline(status, line);)
-    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
-  return -1;
-}
-
 // The CPU seconds a process has used (user + system, /proc/PID/stat fields 14 and 15).
 double process_cpu_s(pid_t pid) {
   std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
@@ -476,11 +469,11 @@ Served measure_server(const Options& o, int64_t shapes) {
   auto t = Clock::now();
   test::ServerProcess server = start_server(o.db, o.server_flags, 600);
   out.startup_s = seconds_since(t);
-  out.rss_start_mb = rss_mb(server.pid);
+  out.rss_start_mb = test::rss_mb(server.pid);
   std::fprintf(stderr, "srd-server up in %.2f s, RSS %.0f MB\n", out.startup_s, out.rss_start_mb);
   out.sequential = sequential_retrieves(server, shapes, o.queries, o.warmup, o.trace);
   out.qps = concurrent_qps(server.address, shapes, o.clients, o.seconds);
-  out.rss_end_mb = rss_mb(server.pid);
+  out.rss_end_mb = test::rss_mb(server.pid);
   std::fprintf(stderr, "%d clients: %.1f Retrieve/s; RSS after %.0f MB\n", o.clients, out.qps, out.rss_end_mb);
   kill(server.pid, SIGTERM);
   waitpid(server.pid, nullptr, 0);

@@ -28,6 +28,14 @@ struct ServerProcess {
   std::string address;
 };
 
+// A process's resident set (VmRSS of /proc/PID/status), in MB; -1 when it cannot be read.
+inline double rss_mb(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return -1;
+}
+
 // Runs build/server/<binary> with `args` and reads its stdout until `lines` lines have come
 // (`timeout_s` seconds at most); returns its pid and what it printed. Its stdout is closed then.
 inline std::pair<pid_t, std::string> spawn_reading_lines(const std::string& binary, const std::vector<std::string>& args,

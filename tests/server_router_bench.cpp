@@ -130,17 +130,14 @@ void BM_Ingest(benchmark::State& state) {
     std::uintmax_t disk = 0;
     for (const auto& e : std::filesystem::recursive_directory_iterator(d.dir.sub("single")))
       if (e.is_regular_file()) disk += e.file_size();
-    long rss_kb = 0;
-    std::ifstream status("/proc/" + std::to_string(d.processes.back().pid) + "/status");
-    for (std::string line; std::getline(status, line);)
-      if (line.rfind("VmRSS:", 0) == 0) rss_kb = std::atol(line.c_str() + 6);
+    const double rss = test::rss_mb(d.processes.back().pid);
     v1::GetRequest get;
     get.set_id(shapes().front().id);
     get.set_include_features(true);
     v1::GetResponse got;
     test::stub_for(d.address())->Get(test::context().get(), get, &got);
     state.counters["disk_KB/shape"] = disk / 1024.0 / stored;
-    state.counters["rss_MB"] = rss_kb / 1024.0;
+    state.counters["rss_MB"] = rss;
     state.counters["features_KB(humanoid)"] = got.record().features().ByteSizeLong() / 1024.0;
   }
   state.SetLabel(routed ? "router over 3 shards" : "one server");

@@ -9,6 +9,7 @@
 #include <limits>
 #include <map>
 #include <set>
+#include <string>
 
 #include <google/protobuf/util/message_differencer.h>
 #include <gtest/gtest.h>
@@ -22,6 +23,7 @@
 #include "server/shape_store.hpp"
 #include "server/status.hpp"
 #include "tests/server_fixtures.hpp"
+#include "tests/server_processes.hpp"
 
 namespace srd {
 namespace {
@@ -289,7 +291,7 @@ TEST_F(ShapeServiceTest, StoredQueryReadsItsIndexRecordsVector) {
   EXPECT_FALSE(store_->get_with_index("no-such-shape").has_value());
 }
 
-// ServerOptions::warmup_queries: a service opened on the same store with a warm-up runs it in its
+// ServerOptions::warmup_queries (and heap_reserve_mb): a service opened on the same store with a warm-up runs it in its
 // constructor (warmup_ms > 0) and answers exactly as the one without; the warm-up's ids are spread
 // over the store's id order, distinct, at most as many as asked, all of them when asked for more.
 TEST_F(ShapeServiceTest, WarmUpAtStartChangesNoAnswer) {
@@ -304,8 +306,11 @@ TEST_F(ShapeServiceTest, WarmUpAtStartChangesNoAnswer) {
 
   server::ServerOptions options = *options_;
   options.warmup_queries = 5;
+  options.heap_reserve_mb = 8;  // and the heap reserve (HeapReserve.* below)
   const server::ShapeService warmed(*store_, options);
   EXPECT_GT(warmed.warmup_ms(), 0);
+  EXPECT_GT(warmed.heap_reserve_ms(), 0);
+  EXPECT_EQ(service_->heap_reserve_ms(), 0);
   for (const auto& [id, cls] : class_) {
     v1::RetrieveRequest request;
     request.mutable_query()->set_id(id);
@@ -317,12 +322,35 @@ TEST_F(ShapeServiceTest, WarmUpAtStartChangesNoAnswer) {
   }
 }
 
+// ServerOptions::heap_reserve_mb's mechanism: 64 MB touched and freed stay resident (the allocator
+// keeps the pages), and the ingest's release hands them back. Only with tcmalloc (the sanitizer
+// trees run glibc's or the sanitizer's allocator, which keep nothing of the kind).
+TEST(HeapReserve, TouchedPagesStayWithTheAllocatorUntilReleased) {
+  if (!server::tcmalloc_linked()) GTEST_SKIP() << "tcmalloc is not linked (SRD_USE_TCMALLOC=OFF)";
+  server::release_free_memory();
+  const double before = test::rss_mb(getpid());
+  EXPECT_GT(server::reserve_heap(64), 0);
+  const double reserved = test::rss_mb(getpid());
+  std::printf("RSS %.1f MB, after reserving 64 MB %.1f MB\n", before, reserved);
+  EXPECT_GT(reserved - before, 48);
+  server::release_free_memory();
+  const double released = test::rss_mb(getpid());
+  std::printf("after the release %.1f MB\n", released);
+  EXPECT_LT(released, reserved - 48);
+  EXPECT_EQ(server::reserve_heap(0), 0);
+}
+
 // srd-router's stages (docs/design.md §6.2) recompose one server's Retrieve: NEIGHBOURS gives the
 // query's query_expansion nearest with their vectors; FULL given those as expansion_vectors
 // answers exactly as without; CANDIDATES lists the candidates in that answer's distance order;
 // RERANK of the answer's ids gives the very same hits; an id not stored is left out.
 TEST_F(ShapeServiceTest, RouterStagesRecomposeTheWholeRetrieve) {
-  const int expansion = options_->retrieval.query_expansion;
+  // The query expansion's stages (srd-server --retrieval-collection-rerank none); the collection
+  // re-rank's are tests/server_router_test.cpp's RouterCollectionCluster.
+  server::ServerOptions options = *options_;
+  options.retrieval.collection = {};
+  const server::ShapeService service(*store_, options);
+  const int expansion = options.retrieval.query_expansion;
   ASSERT_GT(expansion, 0);
   for (const char* id : {"humanoid-0", "sphere-1"})
     for (const v1::Chirality chirality : {v1::CHIRALITY_ANY, v1::CHIRALITY_SAME, v1::CHIRALITY_MIRROR}) {
@@ -332,13 +360,13 @@ TEST_F(ShapeServiceTest, RouterStagesRecomposeTheWholeRetrieve) {
       request.set_k(5);
       request.set_chirality(chirality);
       v1::RetrieveResponse whole;
-      service_->retrieve(request, whole);
+      service.retrieve(request, whole);
       ASSERT_EQ(whole.hits_size(), 5) << what;
 
       v1::RetrieveRequest staged = request;
       staged.set_stage(v1::RETRIEVE_STAGE_NEIGHBOURS);
       v1::RetrieveResponse neighbours;
-      service_->retrieve(staged, neighbours);
+      service.retrieve(staged, neighbours);
       EXPECT_EQ(neighbours.query_expansion(), expansion);
       EXPECT_EQ(neighbours.max_rerank(), server::ServerOptions{}.max_rerank);
       EXPECT_EQ(neighbours.considered(), whole.considered());
@@ -346,7 +374,7 @@ TEST_F(ShapeServiceTest, RouterStagesRecomposeTheWholeRetrieve) {
       for (int m = 0; m < expansion; ++m) {
         const v1::RetrieveHit& h = neighbours.hits(m);
         EXPECT_NE(h.id(), id);
-        EXPECT_EQ(h.retrieval_vector_size(), retrieval_vector_size(feature_parameters(options_->features)));
+        EXPECT_EQ(h.retrieval_vector_size(), retrieval_vector_size(feature_parameters(options.features)));
         EXPECT_EQ(h.prefilter_distance(), h.retrieval_distance());
         if (m > 0) {
           EXPECT_LE(neighbours.hits(m - 1).retrieval_distance(), h.retrieval_distance()) << what;
@@ -357,13 +385,13 @@ TEST_F(ShapeServiceTest, RouterStagesRecomposeTheWholeRetrieve) {
 
       staged.set_stage(v1::RETRIEVE_STAGE_FULL);
       v1::RetrieveResponse given;
-      service_->retrieve(staged, given);
+      service.retrieve(staged, given);
       EXPECT_TRUE(same_answer(given, whole)) << what;
 
       staged.set_stage(v1::RETRIEVE_STAGE_CANDIDATES);
       staged.set_k(whole.reranked());
       v1::RetrieveResponse candidates;
-      service_->retrieve(staged, candidates);
+      service.retrieve(staged, candidates);
       ASSERT_EQ(candidates.hits_size(), whole.reranked()) << what;
       std::set<std::string> reranked_ids;
       for (const v1::RetrieveHit& h : candidates.hits()) reranked_ids.insert(h.id());
@@ -382,7 +410,7 @@ TEST_F(ShapeServiceTest, RouterStagesRecomposeTheWholeRetrieve) {
       for (const v1::RetrieveHit& h : whole.hits()) staged.add_rerank_ids(h.id());
       staged.add_rerank_ids("not-stored");
       v1::RetrieveResponse reranked;
-      service_->retrieve(staged, reranked);
+      service.retrieve(staged, reranked);
       ASSERT_EQ(reranked.hits_size(), whole.hits_size()) << what;  // "not-stored" left out
       for (int i = 0; i < whole.hits_size(); ++i) EXPECT_TRUE(same_answer(reranked.hits(i), whole.hits(i))) << what << " " << i;
     }
