@@ -217,7 +217,7 @@ AutoCollections auto_collections(const std::vector<std::pair<int, int>>& pairs, 
       if (all[i] == s) query = static_cast<int>(i);
       else others.push_back(all[i]), collection.push_back(&vectors[i]);
     if (query < 0) throw invalid_argument("+auto: mesh " + std::to_string(s) + " is not one of the data's meshes");
-    for (int position : retrieval_order(vectors[query], collection, retrieval.query_expansion))
+    for (int position : retrieval_order(vectors[query], collection, retrieval))
       ranked[s].push_back(others[position]);
   }
   for (const auto& p : pairs) a.through[p] = consensus_auto_collection(ranked.at(p.first), p.second, args.auto_k);

@@ -213,8 +213,12 @@ std::vector<std::pair<std::string, Matrix>> method_distances(const std::vector<M
   const Matrix vector = matrix([&](int i, int j) { return retrieval_distance(vectors[i], vectors[j]); });
   const Matrix expanded_vector = query_expanded(vector, options.query_expansion);
   const Matrix score = matrix([&](int i, int j) { return matches[i][j].score; });
-  auto fused = [&](double w) {
-    return matrix([&, w](int i, int j) { return fused_score(expanded_vector[i][j], matches[i][j], w); });
+  // Retrieve's distance with `options`: the collection re-rank's (the default), or the expansion's.
+  const Matrix retrieve_distance = options.collection.method != CollectionRerank::kNone
+                                       ? collection_distances(vector, vectors, options.collection)
+                                       : expanded_vector;
+  auto fused = [&](const Matrix& base, double w) {
+    return matrix([&, w](int i, int j) { return fused_score(base[i][j], matches[i][j], w); });
   };
   // The previous Retrieve: every candidate reranked (k = 219 reranks max(4k, 32), capped at 256),
   // by the rerank score, ties by the previous prefilter.
@@ -229,8 +233,8 @@ std::vector<std::pair<std::string, Matrix>> method_distances(const std::vector<M
       {"rerank_only", score},
       {"vector_only", vector},
       {"vector_expanded", expanded_vector},
-      {"fused_w0.5", fused(0.5)},
-      {"fused_w1", fused(1.0)},
+      {"fused_w0.5", fused(expanded_vector, 0.5)},
+      {"fused_w1", fused(expanded_vector, 1.0)},
   };
   for (const auto& [name, o] : collection_variants()) out.emplace_back(name, collection_distances(vector, vectors, o));
   // The previous default vector (47 floats: ShapeDNA ×2, the extremes' HKS ×1, the geodesic
@@ -248,7 +252,7 @@ std::vector<std::pair<std::string, Matrix>> method_distances(const std::vector<M
                      collection_distances(d47, v47, {.method = CollectionRerank::kKReciprocal, .pool = 96, .k = 6,
                                                      .k2 = 3, .lambda = 0}));
   }
-  out.emplace_back("srd_retrieve", fused(options.rerank_weight));
+  out.emplace_back("srd_retrieve", fused(retrieve_distance, options.rerank_weight));
   return out;
 }
 

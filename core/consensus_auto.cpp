@@ -44,12 +44,22 @@ std::vector<double> query_expanded_distances(const std::vector<double>& distance
 
 std::vector<int> retrieval_order(const std::vector<float>& query, const std::vector<const std::vector<float>*>& collection,
                                  int query_expansion) {
+  RetrievalOptions options;
+  options.collection = {};
+  options.query_expansion = query_expansion;
+  return retrieval_order(query, collection, options);
+}
+
+std::vector<int> retrieval_order(const std::vector<float>& query, const std::vector<const std::vector<float>*>& collection,
+                                 const RetrievalOptions& options) {
   std::vector<double> distances;
   for (const std::vector<float>* x : collection) distances.push_back(retrieval_distance(query, *x));
-  const std::vector<double> expanded = query_expanded_distances(distances, collection, query_expansion);
+  const std::vector<double> ranked = options.collection.method != CollectionRerank::kNone
+                                         ? collection_reranked_distances(distances, collection, options.collection)
+                                         : query_expanded_distances(distances, collection, options.query_expansion);
   std::vector<int> order(collection.size());
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return expanded[a] < expanded[b]; });
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return ranked[a] < ranked[b]; });
   return order;
 }
 

@@ -5,12 +5,14 @@
 // order and the selection from here, so the evaluation ranks as Retrieve does.
 //
 // The order is Retrieve's with chirality any at the default rerank weight 0 (core/retrieval.hpp,
-// RetrievalOptions): the expanded retrieval distance alone, the matches deciding only handedness,
-// which chirality any does not use.
+// RetrievalOptions): the collection re-ranked retrieval distance (or, without a re-rank, the
+// expanded one) alone, the matches deciding only handedness, which chirality any does not use.
 #include <string>
 #include <vector>
 
 namespace srd {
+
+struct RetrievalOptions;
 
 // The consensus collection's default size (the Match RPC's consensus_auto without
 // consensus_auto_k, `srd match --through auto`, the evaluation's --auto-k).
@@ -28,6 +30,10 @@ std::vector<double> query_expanded_distances(const std::vector<double>& distance
 // positions of `collection` by expanded distance, ties to the lower position.
 std::vector<int> retrieval_order(const std::vector<float>& query, const std::vector<const std::vector<float>*>& collection,
                                  int query_expansion);
+// Retrieve's order with `options`: by collection_reranked_distances with options.collection's
+// method, else by the expanded distance (options.query_expansion); ties to the lower position.
+std::vector<int> retrieval_order(const std::vector<float>& query, const std::vector<const std::vector<float>*>& collection,
+                                 const RetrievalOptions& options);
 
 // The first k of `ranked` (best first) other than `target`: consensus auto's collection.
 // kInvalidArgument for k < 1.

@@ -117,6 +117,39 @@ std::vector<double> expanded_distances(const std::vector<double>& query_distance
   return out;
 }
 
+std::vector<double> expanded_prefix(const std::vector<double>& raw, const std::vector<const std::vector<float>*>& vectors,
+                                    const std::vector<const std::vector<float>*>& neighbours,
+                                    const std::vector<double>& neighbour_raw, int count) {
+  if (raw.size() != vectors.size() || neighbours.size() != neighbour_raw.size())
+    throw invalid_argument("expanded_prefix: raw and vectors, or neighbours and neighbour_raw, of different sizes");
+  if (!std::is_sorted(raw.begin(), raw.end())) throw invalid_argument("expanded_prefix: raw distances not ascending");
+  const size_t n = raw.size(), wanted = static_cast<size_t>(std::max(count, 1));
+  // |fl(a − b)| is within 2⁻²⁴ of |a − b| per element, so each computed L1 distance is within
+  // about 6e-8 of the true one, relatively: 1e-6 keeps the bound below every computed value.
+  constexpr double kSlack = 1e-6;
+  auto lower_bound = [&](double r) {
+    double sum = r;
+    for (double q : neighbour_raw) sum += std::max(0.0, r * (1 - kSlack) - q * (1 + kSlack));
+    return sum * (1 - kSlack) / static_cast<double>(neighbours.size() + 1);
+  };
+  std::vector<double> out;
+  std::vector<double> smallest;
+  for (size_t block = std::max<size_t>(2 * wanted, 64); out.size() < n; block *= 2) {
+    const size_t begin = out.size(), end = std::min(n, begin + block);
+    std::vector<double> base(raw.begin() + static_cast<std::ptrdiff_t>(begin), raw.begin() + static_cast<std::ptrdiff_t>(end));
+    std::vector<std::vector<double>> rows(neighbours.size(), std::vector<double>(end - begin));
+    for (size_t m = 0; m < neighbours.size(); ++m)
+      for (size_t x = begin; x < end; ++x) rows[m][x - begin] = retrieval_distance(*neighbours[m], *vectors[x]);
+    const std::vector<double> expanded = expanded_distances(base, rows);
+    out.insert(out.end(), expanded.begin(), expanded.end());
+    if (end == n || out.size() < wanted) continue;
+    smallest = out;
+    std::nth_element(smallest.begin(), smallest.begin() + static_cast<std::ptrdiff_t>(wanted - 1), smallest.end());
+    if (lower_bound(raw[end]) > smallest[wanted - 1]) break;
+  }
+  return out;
+}
+
 namespace {
 
 // Each member's other members by ascending distance, ties by index (the member itself left out).

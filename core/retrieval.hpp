@@ -53,6 +53,21 @@ double retrieval_distance(const std::vector<float>& a, const std::vector<float>&
 std::vector<double> expanded_distances(const std::vector<double>& query_distances,
                                        const std::vector<std::vector<double>>& neighbour_distances);
 
+// The expanded distances (expanded_distances, the same values bit for bit) of the candidates
+// nearest the query, without expanding all of them: `raw` is ascending (the candidates in raw
+// order, raw[x] = retrieval_distance(query, *vectors[x])), `neighbour_raw[n]` the query's own
+// distance to neighbours[n]. Candidates are expanded in raw order, in growing blocks, until the
+// triangle inequality of L1 bounds every later one's expanded distance, (raw + Σₙ max(0, raw −
+// neighbour_raw[n])) / (neighbours + 1) with a margin for the float differences, strictly above
+// the `count`-th smallest computed so far. Returns the expanded distances of a raw-order prefix,
+// which holds the first `count` candidates by expanded distance under any order of ties (every
+// candidate left out is strictly farther). The first block is 2 · count (at least 64): for
+// srd-server's exact scan at 10k stored shapes and max_rerank 256, 514 of the 10,000 candidates
+// when it suffices (docs/design.md §6.1). kInvalidArgument for unequal sizes or `raw` not ascending.
+std::vector<double> expanded_prefix(const std::vector<double>& raw, const std::vector<const std::vector<float>*>& vectors,
+                                    const std::vector<const std::vector<float>*>& neighbours,
+                                    const std::vector<double>& neighbour_raw, int count);
+
 // ---- Collection-aware re-ranking (docs/design.md §6.10; docs/retrieval.md) ----
 //
 // A query's nearest candidates re-ranked by the neighbour structure of the collection around
@@ -87,9 +102,9 @@ struct CollectionRerankOptions {
 std::vector<double> collection_rerank(const Eigen::MatrixXd& pool_distances, const CollectionRerankOptions& options);
 // The k-reciprocal re-ranking chosen on SHREC'07 meshes 1-10 and 1-5 of each class (the sum of
 // NN + FT + ST + DCG on both collections; docs/retrieval.md), over today's retrieval vector (the
-// largest sum on meshes 1-10 alone too): `srd eval retrieval`'s k_reciprocal, srd-server's
-// --retrieval-collection-rerank k-reciprocal. (Over the previous 47-float vector the same rule
-// chose k2 = 3, λ = 0.)
+// largest sum on meshes 1-10 alone too): `srd eval retrieval`'s k_reciprocal, Retrieve's default
+// (RetrievalOptions::collection; srd-server --retrieval-collection-rerank none turns it off).
+// (Over the previous 47-float vector the same rule chose k2 = 3, λ = 0.)
 inline constexpr CollectionRerankOptions kChosenCollectionRerank{
     .method = CollectionRerank::kKReciprocal, .pool = 96, .k = 6, .k2 = 4, .lambda = 0.1};
 
@@ -180,9 +195,9 @@ struct RetrievalOptions {
   double rerank_weight = 0;
   // The collection-aware re-ranking (collection_reranked_distances over the raw retrieval
   // distances; docs/design.md §6.10). With a method it replaces the query expansion, which is
-  // then not applied. kNone by default: kChosenCollectionRerank won on meshes 1-10 and 1-5, but
-  // the consensus auto figures (docs/results/klf11_auto.md) were not rerun with it.
-  CollectionRerankOptions collection;
+  // then not applied. kChosenCollectionRerank by default: it won on meshes 1-10 and 1-5 (and on
+  // the in-sample queries against the expansion alone, docs/retrieval.md); kNone: the expansion.
+  CollectionRerankOptions collection = kChosenCollectionRerank;
   // The query expansion actually applied: 0 with a collection re-rank.
   int effective_query_expansion() const {
     return collection.method == CollectionRerank::kNone ? query_expansion : 0;

@@ -38,11 +38,11 @@ int main(int argc, char** argv) {
   app.add_option("--retrieval-query-expansion", options.retrieval.query_expansion,
                  "Retrieve: the query's nearest stored shapes that vote on every distance (0: none)")
       ->check(CLI::Range(0, 64))->capture_default_str();
-  std::string collection_rerank = "none";
+  std::string collection_rerank = "k-reciprocal";
   int collection_pool = srd::kChosenCollectionRerank.pool;
   app.add_option("--retrieval-collection-rerank", collection_rerank,
                  "Retrieve: re-rank the nearest by their k-reciprocal neighbours among them (docs/design.md §6.10; "
-                 "replaces the query expansion), or none")
+                 "replaces the query expansion), or none (the query expansion)")
       ->check(CLI::IsMember({"none", "k-reciprocal"}))
       ->capture_default_str();
   app.add_option("--retrieval-collection-pool", collection_pool,

@@ -23,14 +23,21 @@ struct Scanned {
   const EntryPtr* entry;
 };
 
-bool nearer(const Scanned& a, const Scanned& b) {
-  return a.distance != b.distance ? a.distance < b.distance : (*a.entry)->summary.id() < (*b.entry)->summary.id();
-}
+struct Nearer {
+  bool operator()(const Scanned& a, const Scanned& b) const {
+    return a.distance != b.distance ? a.distance < b.distance : (*a.entry)->summary.id() < (*b.entry)->summary.id();
+  }
+};
 
-// The first `count` of `all` in (distance, id) order, sorted.
+// The first `count` of `all` in (distance, id) order, sorted. (partial_sort is a heap sort:
+// for all of them, as the exact scan asks, std::sort is about twice as fast; the same order, since
+// (distance, id) is a strict total order.)
 std::vector<Candidate> keep_nearest(std::vector<Scanned>& all, int count) {
   const auto n = std::min<size_t>(all.size(), static_cast<size_t>(std::max(count, 0)));
-  std::partial_sort(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(n), all.end(), nearer);
+  if (n == all.size())
+    std::sort(all.begin(), all.end(), Nearer{});
+  else
+    std::partial_sort(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(n), all.end(), Nearer{});
   std::vector<Candidate> out;
   out.reserve(n);
   for (size_t i = 0; i < n; ++i) out.emplace_back(*all[i].entry, all[i].distance);

@@ -1,15 +1,15 @@
 // ShapeService::retrieve, docs/design.md §3 retrieval: every compatible stored shape's retrieval
-// vector distance to the query (core/retrieval.hpp), expanded by the query's nearest stored
-// shapes; then, in that order and in batches, one kAny match per candidate (core rerank: the
-// handedness decision, the matcher's own, and the rerank score of the fused score), until the
-// next candidate's distance cannot beat the k-th answer; the answer in handedness order
-// (core/handedness.hpp): with SAME (MIRROR) the shapes decided to have the query's (the opposite)
-// handedness first, each group by fused score. The scores are
+// vector distance to the query (core/retrieval.hpp), re-ranked by the collection (below) or
+// expanded by the query's nearest stored shapes; then, in that order and in batches, one kAny
+// match per candidate (core rerank: the handedness decision, the matcher's own, and the rerank
+// score of the fused score), until the next candidate's distance cannot beat the k-th answer; the
+// answer in handedness order (core/handedness.hpp): with SAME (MIRROR) the shapes decided to have
+// the query's (the opposite) handedness first, each group by fused score. The scores are
 // core/retrieval.hpp's; this file picks the candidates and encodes the answer.
 //
-// With a collection re-rank (ServerOptions::retrieval.collection, docs/design.md §6.10) the
-// expansion is replaced: the first candidates by raw distance are re-ranked by their own
-// neighbours among them (core collection_reranked_distances), the rest follow in raw order.
+// With a collection re-rank (ServerOptions::retrieval.collection, the default; docs/design.md
+// §6.10) the expansion is replaced: the first candidates by raw distance are re-ranked by their
+// own neighbours among them (core collection_reranked_distances), the rest follow in raw order.
 //
 // srd-router's stages (RetrieveRequest.stage, docs/design.md §6.2) are the same steps cut apart:
 // NEIGHBOURS finds the query's nearest (the expansion's neighbours), CANDIDATES ranks by the
@@ -60,10 +60,26 @@ void expand(std::vector<Candidate>& candidates, const std::vector<const std::vec
   for (int x = 0; x < n; ++x) candidates[x].distance = expanded[x];
 }
 
-// Every candidate's distance re-ranked by the collection (core collection_reranked_distances,
-// docs/design.md §6.10): the pool is the first of (raw distance, id).
-void collection_rerank(std::vector<Candidate>& candidates, const CollectionRerankOptions& options) {
-  std::sort(candidates.begin(), candidates.end(), by_raw);
+// The candidates (in raw order) expanded by `neighbours` (core expanded_prefix: the values of
+// expanded_distances), as far as the first `wanted` by expanded distance need: the rest, each
+// strictly farther than those, are dropped unexpanded.
+void expand_nearest(std::vector<Candidate>& candidates, const std::vector<float>& query,
+                    const std::vector<const std::vector<float>*>& neighbours, int wanted) {
+  std::vector<double> raw, neighbour_raw;
+  std::vector<const std::vector<float>*> vectors;
+  for (const Candidate& c : candidates) raw.push_back(c.raw), vectors.push_back(&c.entry->descriptor);
+  for (const std::vector<float>* v : neighbours) neighbour_raw.push_back(retrieval_distance(query, *v));
+  const std::vector<double> expanded = expanded_prefix(raw, vectors, neighbours, neighbour_raw, wanted);
+  candidates.resize(expanded.size());
+  for (size_t x = 0; x < expanded.size(); ++x) candidates[x].distance = expanded[x];
+}
+
+// The first `keep` candidates (in raw order) re-ranked by the collection (core
+// collection_reranked_distances, docs/design.md §6.10; the pool is the first by (raw distance,
+// id)), the rest dropped: every candidate after the pool follows it in raw order, so with keep =
+// max(pool, wanted) the first `wanted` by re-ranked distance are among those kept.
+void collection_rerank(std::vector<Candidate>& candidates, const CollectionRerankOptions& options, int keep) {
+  candidates.resize(std::min(candidates.size(), static_cast<size_t>(keep)));
   std::vector<double> raw;
   std::vector<const std::vector<float>*> vectors;
   for (const Candidate& c : candidates) raw.push_back(c.raw), vectors.push_back(&c.entry->descriptor);
@@ -120,13 +136,13 @@ ShapeService::RetrieveQuery ShapeService::retrieve_query(const v1::ShapeRef& ref
   return query;
 }
 
-// The index's prefilter (server/shape_index.hpp): every compatible shape by retrieval distance
-// (an exact scan), or beyond the HNSW threshold the graph's nearest pool of them; the query
-// expansion works within that pool.
+// The index's prefilter (server/shape_index.hpp): the compatible shapes by retrieval distance (an
+// exact scan: all of them, or the first `scan_count` when positive), or beyond the HNSW threshold
+// the graph's nearest pool of them; the query expansion and the collection re-rank work within it.
 static std::vector<Candidate> prefiltered(const ShapeIndex& index, const ServerOptions& options,
                                           const std::vector<float>& query, const std::string& query_id,
-                                          v1::RetrieveResponse& response) {
-  const int pool = index.ann_active() ? retrieve_graph_pool(options) : 0;
+                                          v1::RetrieveResponse& response, int scan_count = 0) {
+  const int pool = index.ann_active() ? retrieve_graph_pool(options) : scan_count;
   ShapeIndex::Prefiltered found = index.prefilter(query, query_id, pool);
   std::vector<Candidate> candidates;
   for (auto& [entry, d] : found.candidates) candidates.push_back({std::move(entry), d, d, {}, 0});
@@ -160,28 +176,36 @@ void ShapeService::ranked_hits(const RetrieveQuery& query, int k, Chirality chir
                                int rerank_limit, v1::RetrieveResponse& response,
                                const std::vector<std::vector<float>>* given, bool candidates_only) const {
   const RetrievalOptions& ro = options_.retrieval;
-  std::vector<Candidate> candidates = prefiltered(index_, options_, query.vector, query.id, response);
+  // The rerank's most, and of the candidates in ranked order those it can read: the first
+  // most + 1 (the one after the last reranked bounds the rest), or the k the router asks for.
+  const int most = std::min(rerank_limit > 0 ? rerank_limit : options_.max_rerank, options_.max_rerank);
+  const int wanted = candidates_only ? k : most + 1;
+  // The collection re-rank reads only the first max(pool, wanted) by raw distance
+  // (collection_rerank), so the exact scan keeps only those.
+  const bool collection = !given && ro.collection.method != CollectionRerank::kNone;
+  const int keep = collection ? std::max(ro.collection.pool, wanted) : 0;
+  std::vector<Candidate> candidates = prefiltered(index_, options_, query.vector, query.id, response, keep);
   const int n = static_cast<int>(candidates.size());
-  // Query expansion: the query's nearest stored shapes (or the given ones) vote on every
-  // candidate's distance.
+  const int limit = std::min(most, n);
+  // Query expansion: the query's nearest stored shapes (or the given ones) vote on each
+  // candidate's distance. The prefilter's candidates are in raw order (by_raw).
   std::vector<const std::vector<float>*> neighbours;
   if (given) {
     for (const std::vector<float>& v : *given) neighbours.push_back(&v);
   } else {
     const int e = std::min(ro.effective_query_expansion(), n);
-    std::partial_sort(candidates.begin(), candidates.begin() + e, candidates.end(), by_raw);
     for (int m = 0; m < e; ++m) neighbours.push_back(&candidates[m].entry->descriptor);
   }
   if (!neighbours.empty()) {
-    expand(candidates, neighbours);
-  } else if (!given && ro.collection.method != CollectionRerank::kNone) {
+    expand_nearest(candidates, query.vector, neighbours, wanted);
+  } else if (collection) {
     // The whole Retrieve of one server: the collection re-rank. (srd-router's CANDIDATES stage
     // asks for the raw order: the router re-ranks the collection's pool itself.)
-    collection_rerank(candidates, ro.collection);
+    collection_rerank(candidates, ro.collection, keep);
   }
   std::sort(candidates.begin(), candidates.end(), by_distance);
   if (candidates_only) {
-    for (int i = 0; i < std::min(k, n); ++i) {
+    for (int i = 0; i < std::min(k, static_cast<int>(candidates.size())); ++i) {
       v1::RetrieveHit* hit = response.add_hits();
       hit->set_id(candidates[i].entry->summary.id());
       hit->set_prefilter_distance(candidates[i].distance);
@@ -191,7 +215,6 @@ void ShapeService::ranked_hits(const RetrieveQuery& query, int k, Chirality chir
   }
 
   // The rerank, in batches, until the fused scores decide the first k (docs/design.md §3).
-  const int limit = std::min({rerank_limit > 0 ? rerank_limit : options_.max_rerank, options_.max_rerank, n});
   int reranked = 0;
   std::vector<Candidate> done;
   std::vector<bool> mirrored;  // of `done`, for rerank_decided and handedness_order

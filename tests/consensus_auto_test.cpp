@@ -3,6 +3,9 @@
 // distances are worked out below. srd-server's Retrieve order against the same functions:
 // tests/server_test.cpp, Retrieval.AnyOrderIsTheCoreRetrievalOrder.
 
+#include <algorithm>
+#include <numeric>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -10,6 +13,7 @@
 
 #include "core/consensus_auto.hpp"
 #include "core/error.hpp"
+#include "core/retrieval.hpp"
 
 namespace srd {
 namespace {
@@ -57,6 +61,32 @@ TEST(ConsensusAuto, OrderIsByExpandedDistance) {
   const std::vector<std::vector<float>> tied = {{1}, {-1}};
   EXPECT_EQ(retrieval_order({0}, pointers(tied), 0), (std::vector<int>{0, 1}));
   EXPECT_TRUE(retrieval_order({0}, {}, 3).empty());
+}
+
+// With RetrievalOptions the order is Retrieve's default, the k-reciprocal re-rank (core
+// collection_reranked_distances of the raw distances), and with no re-rank the expansion's order.
+TEST(ConsensusAuto, OrderWithRetrievalOptionsIsTheCollectionRerankOrElseTheExpansion) {
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0, 1);
+  std::vector<std::vector<float>> v;  // three clusters of 15 on a line, the query near the first
+  for (float centre : {0.f, 6.f, 9.f})
+    for (int i = 0; i < 15; ++i) v.push_back({centre + noise(rng), noise(rng)});
+  const std::vector<float> query = {1.5f, 0.f};
+  const RetrievalOptions defaults;
+  ASSERT_EQ(defaults.collection.method, CollectionRerank::kKReciprocal);
+  std::vector<double> raw;
+  for (const auto& x : v) raw.push_back(retrieval_distance(query, x));
+  const std::vector<double> reranked = collection_reranked_distances(raw, pointers(v), defaults.collection);
+  std::vector<int> want(v.size());
+  std::iota(want.begin(), want.end(), 0);
+  std::stable_sort(want.begin(), want.end(), [&](int a, int b) { return reranked[a] < reranked[b]; });
+  const std::vector<int> order = retrieval_order(query, pointers(v), defaults);
+  EXPECT_EQ(order, want);
+  RetrievalOptions expansion = defaults;
+  expansion.collection = {};
+  const std::vector<int> expanded = retrieval_order(query, pointers(v), expansion);
+  EXPECT_EQ(expanded, retrieval_order(query, pointers(v), expansion.query_expansion));
+  EXPECT_NE(order, expanded);  // the two orders differ here, so the dispatch is seen
 }
 
 TEST(ConsensusAuto, SizesMustAgree) {

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <numeric>
+#include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -107,6 +109,71 @@ TEST(ExpandedDistances, AreTheMeanOverQueryAndNeighbours) {
   EXPECT_DOUBLE_EQ(e[1], 2.0);
   EXPECT_EQ(expanded_distances({1, 4}, {}), (std::vector<double>{1, 4}));
   EXPECT_THROW(expanded_distances({1, 4}, {{1}}), Error);
+}
+
+// A collection in clusters, as stored shapes are (poses of one body): 60 centres, 40 members each
+// within ±0.02 of theirs, 73 floats, and every 7th member a copy of another (exact ties).
+std::vector<std::vector<float>> clustered_collection(std::mt19937& rng) {
+  std::uniform_real_distribution<float> centre(0.f, 1.f), spread(-0.02f, 0.02f);
+  std::vector<std::vector<float>> out;
+  for (int c = 0; c < 60; ++c) {
+    std::vector<float> mid(73);
+    for (float& x : mid) x = centre(rng);
+    for (int m = 0; m < 40; ++m) {
+      std::vector<float> v = mid;
+      for (float& x : v) x += spread(rng);
+      out.push_back(m % 7 == 6 ? out[out.size() - 3] : v);
+    }
+  }
+  return out;
+}
+
+// expanded_prefix against expanding every candidate: the same values on its prefix, and every
+// candidate it leaves out strictly farther than the count-th nearest, for the query's own
+// neighbours (srd-server) and for given ones (srd-router's expansion_vectors).
+TEST(ExpandedPrefix, HoldsTheNearestByExpandedDistanceAndLeavesOutOnlyFartherOnes) {
+  std::mt19937 rng(7);
+  const std::vector<std::vector<float>> collection = clustered_collection(rng);
+  const int n = static_cast<int>(collection.size());
+  for (int q : {0, 123, 1999}) {
+    const std::vector<float>& query = collection[q];
+    std::vector<int> order(n);
+    std::iota(order.begin(), order.end(), 0);
+    std::vector<double> by_index(n);
+    for (int x = 0; x < n; ++x) by_index[x] = retrieval_distance(query, collection[x]);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return by_index[a] < by_index[b]; });
+    std::vector<double> raw;
+    std::vector<const std::vector<float>*> vectors;
+    for (int x : order) raw.push_back(by_index[x]), vectors.push_back(&collection[x]);
+    const std::vector<const std::vector<float>*> own = {vectors[0], vectors[1], vectors[2]};
+    const std::vector<const std::vector<float>*> given = {&collection[(q + 500) % n], &collection[(q + 1000) % n]};
+    for (const auto* neighbours : {&own, &given}) {
+      std::vector<double> neighbour_raw;
+      std::vector<std::vector<double>> rows;
+      for (const std::vector<float>* v : *neighbours) {
+        neighbour_raw.push_back(retrieval_distance(query, *v));
+        rows.emplace_back();
+        for (const std::vector<float>* x : vectors) rows.back().push_back(retrieval_distance(*v, *x));
+      }
+      const std::vector<double> all = expanded_distances(raw, rows);
+      for (int count : {1, 11, 41, 300}) {
+        const std::vector<double> prefix = expanded_prefix(raw, vectors, *neighbours, neighbour_raw, count);
+        ASSERT_GE(prefix.size(), static_cast<size_t>(count));
+        ASSERT_LE(prefix.size(), all.size());
+        for (size_t x = 0; x < prefix.size(); ++x) ASSERT_EQ(prefix[x], all[x]) << x;  // bit for bit
+        std::vector<double> sorted = prefix;
+        std::sort(sorted.begin(), sorted.end());
+        for (size_t x = prefix.size(); x < all.size(); ++x) ASSERT_GT(all[x], sorted[count - 1]) << x;
+        std::printf("query %d, %zu neighbours, count %d: %zu of %d expanded\n", q, neighbours->size(), count,
+                    prefix.size(), n);
+        if (neighbours == &own && count <= 41) {
+          EXPECT_LT(prefix.size(), all.size() / 4);  // it prunes
+        }
+      }
+    }
+  }
+  EXPECT_THROW(expanded_prefix({2, 1}, {&collection[0], &collection[1]}, {}, {}, 1), Error);  // not ascending
+  EXPECT_THROW(expanded_prefix({1}, {}, {}, {}, 1), Error);
 }
 
 TEST(FusedScore, NeverBelowTheDistance) {

@@ -147,15 +147,16 @@ void BM_IngestStream(benchmark::State& state) {
 BENCHMARK(BM_IngestStream)->Arg(1)->Arg(2)->ArgName("workers")->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 
 // A server with `n` stored shapes: the 12 generated ones, then level-1 humanoids in varied poses.
-// `collection`: srd-server --retrieval-collection-rerank k-reciprocal (docs/design.md §6.10).
+// `collection`: the default collection re-rank (docs/design.md §6.10); false: srd-server
+// --retrieval-collection-rerank none, the query expansion.
 server::ServerOptions stored_options(const std::string& db, bool collection) {
   server::ServerOptions o = bench_options(db, 2);
-  if (collection) o.retrieval.collection = kChosenCollectionRerank;
+  if (!collection) o.retrieval.collection = {};
   return o;
 }
 
 struct StoredServer {
-  explicit StoredServer(int n, bool collection = false) : server(stored_options(dir.sub("db"), collection)) {
+  explicit StoredServer(int n, bool collection = true) : server(stored_options(dir.sub("db"), collection)) {
     channel = grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials());
     stub = v1::Srd::NewStub(channel);
     auto ctx = test::context(3600);
@@ -189,7 +190,7 @@ struct StoredServer {
 
 // Servers by stored count, built on first use and shut down in main before static destruction.
 std::map<std::pair<int, bool>, std::unique_ptr<StoredServer>> g_servers;
-StoredServer& stored_server(int n, bool collection = false) {
+StoredServer& stored_server(int n, bool collection = true) {
   auto& s = g_servers[{n, collection}];
   if (!s) s = std::make_unique<StoredServer>(n, collection);
   return *s;
@@ -217,7 +218,8 @@ void BM_MatchRpc(benchmark::State& state) {
 }
 BENCHMARK(BM_MatchRpc)->Unit(benchmark::kMicrosecond)->UseRealTime()->Iterations(1000);
 
-// collection:1 — the same with the collection re-rank (kChosenCollectionRerank, a pool of 96).
+// collection:1 — the default, the collection re-rank (kChosenCollectionRerank, a pool of 96);
+// collection:0 — the query expansion (--retrieval-collection-rerank none).
 void BM_RetrieveRpc(benchmark::State& state) {
   StoredServer& s = stored_server(static_cast<int>(state.range(0)), state.range(1) != 0);
   const v1::RetrieveRequest request = retrieve_request();

@@ -6,14 +6,17 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include "core/retrieval.hpp"
 #include "core/shapes.hpp"
 #include "server/convert.hpp"
 #include "server/server.hpp"
@@ -91,6 +94,40 @@ struct NamedMesh {
 };
 
 // Poses for the humanoid class: rest and three re-posings (bends of 20-60°, docs/design.md §1).
+// Each stored id's retrieval vector with the server's default weights, from its stored features
+// (Get with include_features).
+inline std::map<std::string, std::vector<float>> stored_vectors(v1::Srd::Stub& stub, const std::vector<std::string>& ids) {
+  std::map<std::string, std::vector<float>> vectors;
+  for (const std::string& id : ids) {
+    v1::GetRequest request;
+    request.set_id(id);
+    request.set_include_features(true);
+    v1::GetResponse response;
+    EXPECT_TRUE(stub.Get(context().get(), request, &response).ok()) << id;
+    vectors[id] = retrieval_vector(server::from_proto(response.record().features()), RetrievalOptions{}.weights);
+  }
+  return vectors;
+}
+
+// One server's Retrieve distances from `query` to every shape of `collection` with its default
+// collection re-rank (core collection_reranked_distances; the pool in (raw distance, id) order),
+// as (distance, id) pairs, nearest first.
+inline std::vector<std::pair<double, std::string>> reranked_distances(
+    const std::vector<float>& query, const std::map<std::string, std::vector<float>>& collection) {
+  std::vector<std::pair<double, std::string>> by_raw;
+  for (const auto& [id, v] : collection) by_raw.emplace_back(retrieval_distance(query, v), id);
+  std::sort(by_raw.begin(), by_raw.end());
+  std::vector<double> raw;
+  std::vector<const std::vector<float>*> pool;
+  for (const auto& [d, id] : by_raw) raw.push_back(d), pool.push_back(&collection.at(id));
+  const std::vector<double> reranked =
+      collection_reranked_distances(raw, pool, server::ServerOptions{}.retrieval.collection);
+  std::vector<std::pair<double, std::string>> out;
+  for (size_t x = 0; x < by_raw.size(); ++x) out.emplace_back(reranked[x], by_raw[x].second);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 inline std::vector<HumanoidPose> test_poses() {
   return {HumanoidPose{},
           HumanoidPose{0.6, -0.4, 0.8, 0.5, 0.5, -0.3, 0.7, 0.2, 0.2},

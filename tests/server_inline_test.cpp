@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <map>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "core/mesh_io.hpp"
 #include "core/retrieval.hpp"
@@ -50,10 +53,9 @@ TEST(InlineQueries, MatchAndRetrieveAnInlineMeshLikeItsStoredCopy) {
 
   // Retrieve with the posed mesh inline: the stored posed copy is its best answer. It is the
   // query's exact copy: raw retrieval distance 0 and a match of SRD cost 0, distortion 0. Its
-  // score is not 0: the distance is expanded by the query's 3 nearest stored shapes (docs/design.md
-  // §3 retrieval), here all three (the copy itself, 0, then rest and sphere), so the copy's
-  // expanded distance is the mean of 0, 0, d(rest, posed) and d(sphere, posed) — what one server
-  // answers for any shape, and what the score and prefilter_distance report.
+  // score is the collection re-rank's distance (docs/design.md §6.10, the default) over the three
+  // stored shapes in raw order — what one server answers for any shape, and what the score and
+  // prefilter_distance report.
   v1::RetrieveRequest retrieve;
   *retrieve.mutable_query()->mutable_mesh() = test::mesh_message(posed);
   retrieve.set_k(3);
@@ -66,19 +68,10 @@ TEST(InlineQueries, MatchAndRetrieveAnInlineMeshLikeItsStoredCopy) {
   EXPECT_EQ(r.hits(0).srd_cost(), 0.0);
   EXPECT_EQ(r.hits(0).distortion(), 0.0);
   EXPECT_EQ(r.hits(1).id(), "rest");
-  std::map<std::string, std::vector<float>> vectors;
-  for (const char* id : {"rest", "posed", "sphere"}) {
-    v1::GetRequest get;
-    get.set_id(id);
-    get.set_include_features(true);
-    v1::GetResponse got;
-    ASSERT_TRUE(stub->Get(context().get(), get, &got).ok());
-    vectors[id] = retrieval_vector(server::from_proto(got.record().features()));
-  }
-  const double expanded = (retrieval_distance(vectors["rest"], vectors["posed"]) +
-                           retrieval_distance(vectors["sphere"], vectors["posed"])) / 4;
-  EXPECT_GT(expanded, 0.1);
-  EXPECT_DOUBLE_EQ(r.hits(0).prefilter_distance(), expanded);
+  std::map<std::string, std::vector<float>> vectors = test::stored_vectors(*stub, {"rest", "posed", "sphere"});
+  std::map<std::string, double> reranked;
+  for (const auto& [d, id] : test::reranked_distances(vectors["posed"], vectors)) reranked[id] = d;
+  for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(r.hits(i).prefilter_distance(), reranked.at(r.hits(i).id())) << i;
   EXPECT_EQ(r.hits(0).score(), r.hits(0).prefilter_distance());  // rerank_weight 0: the fused score is the distance
   for (const auto& h : r.hits()) EXPECT_DOUBLE_EQ(h.retrieval_distance(), retrieval_distance(vectors["posed"], vectors[h.id()]));
 

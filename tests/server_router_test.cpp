@@ -164,7 +164,7 @@ class RouterCluster : public ClusterBesideOneServer<RouterCluster> {
   static int owner(const std::string& id) { return server::owner_of(names_, id); }
 
   // ZStoppedShardGivesFlaggedPartialAnswers's expectations (defined beside it).
-  using Ranking = std::vector<std::pair<double, std::string>>;  // (expanded distance, id), nearest first
+  using Ranking = std::vector<std::pair<double, std::string>>;  // (Retrieve's distance, id), nearest first
   static void expected_partial_answer(const std::string& query, int down, Ranking* expected);
   static void check_partial(const v1::RetrieveResponse& r, const char* how, int down, const Ranking& expected);
 };
@@ -533,34 +533,21 @@ bool await_stopped(pid_t pid, int seconds = 10) {
 }
 
 // The partial answer with shard `down` stopped is one server's over the live shards' shapes: with
-// chirality ANY and the default fused score (the expanded distance), the live shapes other than
-// `query` by their retrieval distance expanded with the query's 3 nearest live shapes (docs/design.md
-// §3 retrieval), computed here from every shape's stored features (read through the router while
-// all shards are up). (Not the whole answer less the stopped shard's hits: a neighbour on the
-// stopped shard changes every expanded distance.) At least 10 of them.
+// chirality ANY and the default fused score (the collection re-rank's distance), the live shapes
+// other than `query` by core collection_reranked_distances over their retrieval distances in
+// (distance, id) order (docs/design.md §6.10), computed here from every shape's stored features
+// (read through the router while all shards are up). (Not the whole answer less the stopped
+// shard's hits: a neighbour on the stopped shard changes the reciprocal sets.) At least 10 of them.
 void RouterCluster::expected_partial_answer(const std::string& query, int down, Ranking* expected) {
   auto stub = test::stub_for(router_.address);
-  std::map<std::string, std::vector<float>> vectors;
-  for (const auto& s : shapes_) {
-    v1::GetRequest get;
-    get.set_id(s.id);
-    get.set_include_features(true);
-    v1::GetResponse got;
-    ASSERT_TRUE(stub->Get(context().get(), get, &got).ok()) << s.id;
-    vectors[s.id] = retrieval_vector(server::from_proto(got.record().features()));
-  }
-  Ranking raw;
+  std::vector<std::string> ids;
+  for (const auto& s : shapes_) ids.push_back(s.id);
+  const std::map<std::string, std::vector<float>> vectors = test::stored_vectors(*stub, ids);
+  std::map<std::string, std::vector<float>> live;
   for (const auto& [id, v] : vectors)
-    if (id != query && owner(id) != down) raw.emplace_back(retrieval_distance(vectors[query], v), id);
-  std::sort(raw.begin(), raw.end());
-  ASSERT_GE(raw.size(), 10u);
-  expected->clear();
-  for (const auto& [d, id] : raw) {
-    double sum = d;
-    for (int m = 0; m < 3; ++m) sum += retrieval_distance(vectors[raw[m].second], vectors[id]);
-    expected->emplace_back(sum / 4, id);
-  }
-  std::sort(expected->begin(), expected->end());
+    if (id != query && owner(id) != down) live[id] = v;
+  ASSERT_GE(live.size(), 10u);
+  *expected = test::reranked_distances(vectors.at(query), live);
 }
 
 // `r` (`how` the shard was down) is flagged partial, names shard `down` as the one missing,

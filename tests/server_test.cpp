@@ -27,6 +27,7 @@ namespace srd {
 namespace {
 
 using test::context;
+using test::stored_vectors;
 using test::mesh_message;
 
 server::ServerOptions options_for(const std::string& db) {
@@ -618,40 +619,121 @@ TEST_F(Retrieval, SameClassShapesFirst) {
 
 // consensus auto's order (core/consensus_auto.hpp, which `srd eval correspondence +auto` ranks
 // by) is Retrieve's: for every stored query, Retrieve ANY's hits over the other 11 are
-// retrieval_order over their stored features' retrieval vectors (rerank weight 0, the default:
-// the matches decide handedness only, which ANY does not use).
+// retrieval_order over their stored features' retrieval vectors with the server's default
+// options (the k-reciprocal re-rank; rerank weight 0: the matches decide handedness only, which
+// ANY does not use).
+// A Retrieve answer's hit ids, in its order.
+std::vector<std::string> hit_ids(const v1::RetrieveResponse& r) {
+  std::vector<std::string> ids;
+  for (const v1::RetrieveHit& hit : r.hits()) ids.push_back(hit.id());
+  return ids;
+}
+
+// Every stored id but `query`, and their vectors, in id order: the collection `query` retrieves from.
+std::pair<std::vector<std::string>, std::vector<const std::vector<float>*>> others_of(
+    const std::map<std::string, std::vector<float>>& vectors, const std::string& query) {
+  std::pair<std::vector<std::string>, std::vector<const std::vector<float>*>> out;
+  for (const auto& [id, x] : vectors)
+    if (id != query) out.first.push_back(id), out.second.push_back(&x);
+  return out;
+}
+
 TEST_F(Retrieval, AnyOrderIsTheCoreRetrievalOrder) {
   auto stub = test::stub_for(server_->address());
   const RetrievalOptions retrieval;  // ServerOptions' defaults
-  std::map<std::string, std::vector<float>> vectors;
-  for (const auto& [id, cls] : class_) {
-    v1::GetRequest request;
-    request.set_id(id);
-    request.set_include_features(true);
-    v1::GetResponse response;
-    ASSERT_TRUE(stub->Get(context().get(), request, &response).ok());
-    vectors[id] = retrieval_vector(server::from_proto(response.record().features()), retrieval.weights);
-  }
-  int agreeing = 0, expansion_changes = 0;
+  std::vector<std::string> ids;
+  for (const auto& [id, cls] : class_) ids.push_back(id);
+  const std::map<std::string, std::vector<float>> vectors = stored_vectors(*stub, ids);
+  int agreeing = 0, expansion_differs = 0;
   for (const auto& [query, v] : vectors) {
-    std::vector<std::string> others;
-    std::vector<const std::vector<float>*> collection;
-    for (const auto& [id, x] : vectors)
-      if (id != query) others.push_back(id), collection.push_back(&x);
+    const auto [others, collection] = others_of(vectors, query);
     std::vector<std::string> want;
-    for (int p : retrieval_order(v, collection, retrieval.query_expansion)) want.push_back(others[p]);
-    std::vector<std::string> got;
-    const v1::RetrieveResponse r = retrieve(*stub, query, 11, v1::CHIRALITY_ANY);
-    for (const v1::RetrieveHit& hit : r.hits()) got.push_back(hit.id());
+    for (int p : retrieval_order(v, collection, retrieval)) want.push_back(others[p]);
+    const std::vector<std::string> got = hit_ids(retrieve(*stub, query, 11, v1::CHIRALITY_ANY));
     EXPECT_EQ(got, want) << query;
     agreeing += got == want;
-    std::vector<std::string> plain;  // the order without the expansion
-    for (int p : retrieval_order(v, collection, 0)) plain.push_back(others[p]);
-    expansion_changes += plain != want;
+    std::vector<std::string> expanded;  // the order of --retrieval-collection-rerank none
+    for (int p : retrieval_order(v, collection, retrieval.query_expansion)) expanded.push_back(others[p]);
+    expansion_differs += expanded != want;
   }
   EXPECT_EQ(agreeing, 12);
-  std::printf("the query expansion changes the order of %d of 12 queries\n", expansion_changes);
-  EXPECT_GT(expansion_changes, 0);  // so the comparison would see an order without it
+  std::printf("the query expansion's order differs in %d of 12 queries\n", expansion_differs);
+  EXPECT_GT(expansion_differs, 0);  // so the comparison would see a server ranking by the expansion
+}
+
+// Retrieve expands only the candidates that can reach its answer (core expanded_prefix, docs/
+// design.md §6.1; the bound itself is tested in tests/retrieval_test.cpp): over 160 tori, with the
+// rerank limited to 8 so that the first 9 by expanded distance are all it needs, its hits are
+// still retrieval_order's over every stored vector, on queries where the bound leaves most of the
+// candidates unexpanded.
+// 160 tori t1000 … t1159 of slowly growing tube radius ingested into `server`; their ids.
+std::vector<std::string> ingest_tori(const server::Server& server) {
+  std::vector<std::string> ids;
+  std::vector<test::NamedMesh> tori;
+  for (int i = 0; i < 160; ++i) {
+    ids.push_back("t" + std::to_string(1000 + i));
+    tori.push_back({ids.back(), "torus", torus(24, 8, 1.0, 0.15 + 0.002 * i)});
+  }
+  EXPECT_NO_FATAL_FAILURE(test::ingest_all(server.address(), tori));
+  return ids;
+}
+
+TEST(Service, RetrieveExpandsOnlyTheCandidatesItNeedsAndAnswersAsTheWholeExpansion) {
+  test::TempDir dir;
+  server::ServerOptions o = options_for(dir.sub("db"));
+  o.max_rerank = 8;
+  o.retrieval.collection = {};  // the query expansion (srd-server --retrieval-collection-rerank none)
+  server::Server server(o);
+  auto stub = test::stub_for(server.address());
+  const std::map<std::string, std::vector<float>> vectors = stored_vectors(*stub, ingest_tori(server));
+  const int e = o.retrieval.query_expansion;
+  int pruned = 0;
+  for (const std::string query : {"t1000", "t1040", "t1081", "t1159"}) {
+    const auto [others, collection] = others_of(vectors, query);
+    const std::vector<int> order = retrieval_order(vectors.at(query), collection, e);
+    std::vector<std::string> want;
+    for (int i = 0; i < 8; ++i) want.push_back(others[order[i]]);
+    EXPECT_EQ(hit_ids(retrieve(*stub, query, 8, v1::CHIRALITY_ANY)), want) << query;
+    // What the bound expands of these 159, in raw order (the server's input to expanded_prefix).
+    std::vector<double> raw;
+    std::vector<const std::vector<float>*> by_raw;
+    for (int i : retrieval_order(vectors.at(query), collection, 0))
+      raw.push_back(retrieval_distance(vectors.at(query), *collection[i])), by_raw.push_back(collection[i]);
+    const std::vector<const std::vector<float>*> neighbours(by_raw.begin(), by_raw.begin() + e);
+    std::vector<double> neighbour_raw(raw.begin(), raw.begin() + e);
+    const size_t expanded = expanded_prefix(raw, by_raw, neighbours, neighbour_raw, 9).size();
+    std::printf("%s: %zu of 159 candidates expanded\n", query.c_str(), expanded);
+    pruned += expanded < 159;
+  }
+  EXPECT_GE(pruned, 3);  // so the comparison sees answers that left candidates out
+}
+
+// The collection re-rank (the default) ranks only the first max(pool, max_rerank + 1) candidates
+// by raw distance (design.md §6.10): over the 160 tori with a pool of 16 and the rerank limited to
+// 24, the 20 hits — the pool's 16 re-ranked, then 4 beyond it in raw order — are retrieval_order's
+// over every stored vector.
+TEST(Service, RetrieveReranksThePoolAndAnswersAsTheWholeCollectionRerank) {
+  test::TempDir dir;
+  server::ServerOptions o = options_for(dir.sub("db"));
+  o.max_rerank = 24;
+  o.retrieval.collection.pool = 16;
+  ASSERT_EQ(o.retrieval.collection.method, CollectionRerank::kKReciprocal);
+  server::Server server(o);
+  auto stub = test::stub_for(server.address());
+  const std::map<std::string, std::vector<float>> vectors = stored_vectors(*stub, ingest_tori(server));
+  int reordered = 0;
+  for (const std::string query : {"t1000", "t1040", "t1081", "t1159"}) {
+    const auto [others, collection] = others_of(vectors, query);
+    const std::vector<int> order = retrieval_order(vectors.at(query), collection, o.retrieval);
+    std::vector<std::string> want;
+    for (int i = 0; i < 20; ++i) want.push_back(others[order[i]]);
+    EXPECT_EQ(hit_ids(retrieve(*stub, query, 20, v1::CHIRALITY_ANY)), want) << query;
+    std::vector<std::string> plain;  // the raw order
+    for (int i : retrieval_order(vectors.at(query), collection, 0)) plain.push_back(others[i]);
+    plain.resize(20);
+    reordered += plain != want;
+  }
+  EXPECT_GE(reordered, 1);  // so the comparison sees the re-rank
 }
 
 // docs/design.md §1: a bilaterally symmetric body is congruent to its mirror through the left/right
