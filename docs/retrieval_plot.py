@@ -8,11 +8,11 @@ import json, os, subprocess, sys, tempfile
 data = json.load(open(sys.argv[1]))
 out = sys.argv[2]
 # Every curve its own colour and dash type, so coinciding curves stay apart (the match score
-# alone is the previous Retrieve at k = 219: dotted over its solid grey); the new Retrieve red and
-# thickest; the ShapeDNA baselines black and blue, dashed, as in every retrieval plot.
+# alone is the previous Retrieve at k = 219: dotted over its solid grey); Retrieve (the k-reciprocal
+# re-rank since 2026-12-18) red and thickest; the ShapeDNA baselines black and blue, dashed, as in every retrieval plot.
 STYLE = {  # method -> (style, label)
-    "srd_retrieve": ("lc rgb '#d62728' lw 3 dt 1", "srd Retrieve (73-float vector)"),
-    "k_reciprocal": ("lc rgb '#17becf' lw 3 dt 1", "k-reciprocal re-rank (--retrieval-collection-rerank)"),
+    "srd_retrieve": ("lc rgb '#d62728' lw 3 dt 1", "srd Retrieve (k-reciprocal re-rank)"),
+    "vector_expanded": ("lc rgb '#17becf' lw 2 dt 1", "73-float vector, expansion 3"),
     "vector47_expanded": ("lc rgb '#8c564b' lw 2 dt 1", "previous 47-float vector, expansion 3"),
     "vector_only": ("lc rgb '#ff7f0e' lw 2 dt 4", "retrieval vector alone"),
     "fused_w1": ("lc rgb '#9467bd' lw 2 dt 5", "expanded vector + match (w = 1)"),
