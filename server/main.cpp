@@ -80,15 +80,18 @@ int main(int argc, char** argv) {
   app.add_option("--warmup-queries", options.warmup_queries,
                  "Retrieve calls run at start, before listening, so the first clients' calls run warm (0: none)")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--heap-reserve-mb", options.heap_reserve_mb,
+  std::string heap_reserve = "0";
+  app.add_option("--heap-reserve-mb", heap_reserve,
                  "MB of heap touched at start and kept by the allocator, so the first clients' calls fault no fresh "
-                 "pages (0: none)")
-      ->check(CLI::Range(0, 65536))->capture_default_str();
+                 "pages (0: none; auto: the block cache's size + 64 MB when the stored features fill the cache, else none)")
+      ->check(CLI::IsMember({"auto"}) | CLI::Range(0, 65536))
+      ->capture_default_str();
   srd::server::add_listen_security_flags(app, options, "server");
   bool quiet = false;
   if (const std::optional<int> exit_code = srd::server::parse_flags(app, argc, argv, quiet)) return *exit_code;
   options.log_requests = !quiet;
   options.store.block_cache_bytes = block_cache_mb << 20;
+  options.heap_reserve_mb = heap_reserve == "auto" ? srd::server::kHeapReserveAuto : std::stoi(heap_reserve);
   if (collection_rerank == "none") options.retrieval.collection = {};
   options.retrieval.collection.pool = collection_pool;
 

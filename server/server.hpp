@@ -15,6 +15,20 @@
 
 namespace srd::server {
 
+// ServerOptions::heap_reserve_mb's default: sized from the store (heap_reserve_for).
+inline constexpr int kHeapReserveAuto = -1;
+// What a serving node's heap grows by beyond its block cache (the decoded features of the calls
+// in flight, the allocator's thread caches): RSS after the calls less RSS at start less the cache,
+// 49-71 MB at 10k and 100k stored shapes (docs/scale.md, "Heap reserve").
+inline constexpr int kServingHeapMb = 64;
+
+// The MB ServerOptions::heap_reserve_mb asks for on a store whose features family's SST files
+// take `features_bytes`, with a block cache of `block_cache_bytes`: `requested` when it is not
+// kHeapReserveAuto; for auto, when the family is at least as large as the cache (the cache will
+// fill), the cache's MB (rounded up) + kServingHeapMb, else 0 (a smaller store's node never grows
+// to that size).
+int heap_reserve_for(int requested, int64_t features_bytes, int64_t block_cache_bytes);
+
 struct ServerOptions {
   std::string db_path;                   // RocksDB directory (created when missing)
   std::string listen = "127.0.0.1:0";    // host:port; port 0 picks a free one
@@ -50,7 +64,10 @@ struct ServerOptions {
   // MB of heap touched at start, in 1 MB blocks, and freed, with tcmalloc's gradual release turned
   // off: the allocator keeps those pages, and the first clients' calls reuse them instead of
   // faulting fresh ones (12 µs a page on this machine; docs/scale.md, "Heap reserve"). An ingest's
-  // release (release_free_memory) still hands them back. 0: none.
+  // release (release_free_memory) still hands them back. 0: none (the default: the RSS after a
+  // start is then what loading costs); kHeapReserveAuto: the block cache's size and the serving
+  // heap's when the features family the cache reads is at least as large as the cache (a serving
+  // node grows to that), none for a smaller store (heap_reserve_for).
   int heap_reserve_mb = 0;
   IndexOptions index;   // the prefilter's exact scan / HNSW threshold (server/shape_index.hpp)
   // Retrieve's query expansion and the weight of the match in its fused score (core/retrieval.hpp).

@@ -100,7 +100,9 @@ ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
       store_);
   load_ms_ = ms_since(start);  // no line here: srd-server's refusals must stay one line
   warm_up(options_.warmup_queries);
-  heap_reserve_ms_ = reserve_heap(options_.heap_reserve_mb);
+  heap_reserve_mb_ =
+      heap_reserve_for(options_.heap_reserve_mb, store_.family_bytes("features"), options_.store.block_cache_bytes);
+  heap_reserve_ms_ = reserve_heap(heap_reserve_mb_);
   if (store_.previous_parameters() && !(*store_.previous_parameters() == parameters_))
     std::fprintf(stderr, "srd-server: the store's shapes were computed with other feature parameters; "
                          "they are reported FAILED_PRECONDITION until re-ingested\n");
@@ -309,6 +311,13 @@ std::shared_ptr<ShapeFeatures> ShapeService::stored_features(const std::string& 
   const auto& v = stored->index.retrieval_vector();
   if (v.size() == retrieval_vector_size(features->parameters)) stored_vector->assign(v.begin(), v.end());
   return features;
+}
+
+int heap_reserve_for(int requested, int64_t features_bytes, int64_t block_cache_bytes) {
+  if (requested != kHeapReserveAuto) return requested;
+  if (block_cache_bytes <= 0 || features_bytes < block_cache_bytes) return 0;
+  constexpr int64_t kMb = int64_t{1} << 20;
+  return static_cast<int>(std::min<int64_t>((block_cache_bytes + kMb - 1) / kMb + kServingHeapMb, 65536));
 }
 
 double reserve_heap(int mb) {

@@ -79,6 +79,8 @@ class ShapeService {
   double load_ms() const { return load_ms_; }
   double warmup_ms() const { return warmup_ms_; }
   double heap_reserve_ms() const { return heap_reserve_ms_; }
+  // The MB the heap reserve touched (ServerOptions::heap_reserve_mb resolved by heap_reserve_for).
+  int heap_reserve_mb() const { return heap_reserve_mb_; }
   const ShapeIndex& index() const { return index_; }
   // What the start-up did with the HNSW graph (loaded, built, none).
   const ShapeIndex::LoadReport& index_load() const { return index_load_; }
@@ -149,6 +151,7 @@ class ShapeService {
   double load_ms_ = 0;
   double warmup_ms_ = 0;
   double heap_reserve_ms_ = 0;
+  int heap_reserve_mb_ = 0;
   ShapeIndex::LoadReport index_load_;
   mutable DenseDistances dense_distances_;
   std::atomic<int> ingests_running_{0};

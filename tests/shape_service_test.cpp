@@ -322,6 +322,35 @@ TEST_F(ShapeServiceTest, WarmUpAtStartChangesNoAnswer) {
   }
 }
 
+// ServerOptions::heap_reserve_mb = auto (srd-server --heap-reserve-mb auto): the block cache's MB
+// and the serving heap's once the stored features are at least as large as the cache, none below
+// (this fixture's dozen shapes); a number as given; 0 by default.
+TEST_F(ShapeServiceTest, HeapReserveAutoIsTheBlockCacheAndTheServingHeapOnceTheFeaturesFillIt) {
+  constexpr int64_t kMb = int64_t{1} << 20;
+  constexpr int kHeap = server::kServingHeapMb;
+  EXPECT_EQ(server::heap_reserve_for(server::kHeapReserveAuto, 500 * kMb, 128 * kMb), 128 + kHeap);
+  EXPECT_EQ(server::heap_reserve_for(server::kHeapReserveAuto, 128 * kMb, 128 * kMb), 128 + kHeap);
+  EXPECT_EQ(server::heap_reserve_for(server::kHeapReserveAuto, 128 * kMb - 1, 128 * kMb), 0);
+  EXPECT_EQ(server::heap_reserve_for(server::kHeapReserveAuto, 10 * kMb, kMb / 2), 1 + kHeap);  // rounded up
+  EXPECT_EQ(server::heap_reserve_for(server::kHeapReserveAuto, 10 * kMb, 0), 0);               // no cache
+  EXPECT_EQ(server::heap_reserve_for(0, 500 * kMb, 128 * kMb), 0);
+  EXPECT_EQ(server::heap_reserve_for(192, kMb, 128 * kMb), 192);
+
+  EXPECT_EQ(server::ServerOptions{}.heap_reserve_mb, 0);
+  EXPECT_EQ(service_->heap_reserve_mb(), 0);
+  store_->compact();  // the features in SST files, as a restarted server finds them
+  const int64_t features = store_->family_bytes("features");
+  ASSERT_GT(features, 0);
+  server::ServerOptions options = *options_;
+  options.heap_reserve_mb = server::kHeapReserveAuto;
+  ASSERT_LT(features, options.store.block_cache_bytes);
+  EXPECT_EQ(server::ShapeService(*store_, options).heap_reserve_mb(), 0);  // auto on this small store: none
+  options.store.block_cache_bytes = features;  // as if the features filled the cache
+  const server::ShapeService reserved(*store_, options);
+  EXPECT_EQ(reserved.heap_reserve_mb(), (features + kMb - 1) / kMb + kHeap);
+  EXPECT_GT(reserved.heap_reserve_ms(), 0);
+}
+
 // ServerOptions::heap_reserve_mb's mechanism: 64 MB touched and freed stay resident (the allocator
 // keeps the pages), and the ingest's release hands them back. Only with tcmalloc (the sanitizer
 // trees run glibc's or the sanitizer's allocator, which keep nothing of the kind).
