@@ -661,11 +661,6 @@ TEST_F(Retrieval, AnyOrderIsTheCoreRetrievalOrder) {
   EXPECT_GT(expansion_differs, 0);  // so the comparison would see a server ranking by the expansion
 }
 
-// Retrieve expands only the candidates that can reach its answer (core expanded_prefix, docs/
-// design.md §6.1; the bound itself is tested in tests/retrieval_test.cpp): over 160 tori, with the
-// rerank limited to 8 so that the first 9 by expanded distance are all it needs, its hits are
-// still retrieval_order's over every stored vector, on queries where the bound leaves most of the
-// candidates unexpanded.
 // 160 tori t1000 … t1159 of slowly growing tube radius ingested into `server`; their ids.
 std::vector<std::string> ingest_tori(const server::Server& server) {
   std::vector<std::string> ids;
@@ -678,6 +673,11 @@ std::vector<std::string> ingest_tori(const server::Server& server) {
   return ids;
 }
 
+// Retrieve expands only the candidates that can reach its answer (core expanded_prefix, docs/
+// design.md §6.1; the bound itself is tested in tests/retrieval_test.cpp): over 160 tori, with the
+// rerank limited to 8 so that the first 9 by expanded distance are all it needs, its hits are
+// still retrieval_order's over every stored vector, on queries where the bound leaves most of the
+// candidates unexpanded.
 TEST(Service, RetrieveExpandsOnlyTheCandidatesItNeedsAndAnswersAsTheWholeExpansion) {
   test::TempDir dir;
   server::ServerOptions o = options_for(dir.sub("db"));
