@@ -100,8 +100,8 @@ ShapeService::ShapeService(ShapeStore& store, const ServerOptions& options)
       store_);
   load_ms_ = ms_since(start);  // no line here: srd-server's refusals must stay one line
   warm_up(options_.warmup_queries);
-  heap_reserve_mb_ =
-      heap_reserve_for(options_.heap_reserve_mb, store_.family_bytes("features"), options_.store.block_cache_bytes);
+  const int64_t features_bytes = options_.heap_reserve_mb == kHeapReserveAuto ? store_.family_bytes("features") : 0;
+  heap_reserve_mb_ = heap_reserve_for(options_.heap_reserve_mb, features_bytes, options_.store.block_cache_bytes);
   heap_reserve_ms_ = reserve_heap(heap_reserve_mb_);
   if (store_.previous_parameters() && !(*store_.previous_parameters() == parameters_))
     std::fprintf(stderr, "srd-server: the store's shapes were computed with other feature parameters; "

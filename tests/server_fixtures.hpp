@@ -93,7 +93,6 @@ struct NamedMesh {
   Mesh mesh;
 };
 
-// Poses for the humanoid class: rest and three re-posings (bends of 20-60°, docs/design.md §1).
 // Each stored id's retrieval vector with the server's default weights, from its stored features
 // (Get with include_features).
 inline std::map<std::string, std::vector<float>> stored_vectors(v1::Srd::Stub& stub, const std::vector<std::string>& ids) {
@@ -128,6 +127,7 @@ inline std::vector<std::pair<double, std::string>> reranked_distances(
   return out;
 }
 
+// Poses for the humanoid class: rest and three re-posings (bends of 20-60°, docs/design.md §1).
 inline std::vector<HumanoidPose> test_poses() {
   return {HumanoidPose{},
           HumanoidPose{0.6, -0.4, 0.8, 0.5, 0.5, -0.3, 0.7, 0.2, 0.2},
